@@ -1,0 +1,55 @@
+# exoskin — the two commands:
+#   make demo   install missing Debian packages, build, deform a bundled asset into out/
+#   make test   install missing Debian packages, build, run the whole suite through ctest
+# Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make bench, make clean.
+
+BUILD    ?= build
+SANITIZE ?= build-sanitize
+JOBS     ?= $(shell nproc)
+CMAKE_FLAGS ?=
+
+DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
+  libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libtinygltf-dev libceres-dev \
+  libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
+  libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
+
+.PHONY: demo test build deps configure test-sanitize bench clean
+
+deps:
+	@missing=$$(for p in $(DEBIAN_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing missing Debian packages:" $$missing; \
+	  if [ "$$(id -u)" != 0 ]; then SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+$(BUILD)/build.ninja:
+	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
+
+configure: deps $(BUILD)/build.ninja
+
+build: configure
+	cmake --build $(BUILD) -j $(JOBS)
+
+demo: build
+	@mkdir -p out
+	$(BUILD)/bin/exo deform --spec assets/demo/arm-compound.json assets/arm.obj out/arm-deformed.obj --report out/arm-deformed.report.json
+	@echo "demo: wrote out/arm-deformed.obj (report: out/arm-deformed.report.json)"
+
+test: build
+	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+$(SANITIZE)/build.ninja:
+	cmake -S . -B $(SANITIZE) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEXO_SANITIZE=ON $(CMAKE_FLAGS)
+
+test-sanitize: deps $(SANITIZE)/build.ninja
+	cmake --build $(SANITIZE) -j $(JOBS)
+	cd $(SANITIZE) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure -j $(JOBS)
+
+bench: build
+	$(BUILD)/bin/exo bench
+
+clean:
+	rm -rf $(BUILD) $(SANITIZE) out

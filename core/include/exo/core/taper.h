@@ -1,0 +1,47 @@
+// exo/core/taper.h — Barr's taper (Barr 1984, "Global and local deformations of solid
+// primitives"), in a local frame.
+//
+// Along the local axis a (z by default) the two other local coordinates are scaled by
+//   s(z) = s0 + (s1 − s0)·clamp((z − z0)/(z1 − z0), 0, 1),
+// so with range = the bounds along a and scale = [1, 0] this is the seed's
+// s(z) = (max z − z)/(max z − min z). Jacobian (axis z, inside the range, s' = (s1−s0)/(z1−z0)):
+//   J = [[s, 0, x s'], [0, s, y s'], [0, 0, 1]], det J = s².
+#pragma once
+
+#include <span>
+#include <string>
+
+#include "exo/core/frame.h"
+#include "exo/core/mesh.h"
+
+namespace exo::core {
+
+struct TaperParams {
+  LocalFrame frame;   ///< world_from_local
+  int axis = 2;       ///< 0, 1, 2 for x, y, z (local)
+  float z0 = 0.0f;    ///< range start along the axis (local)
+  float z1 = 1.0f;    ///< range end; z1 != z0
+  float s0 = 1.0f;    ///< scale at z0
+  float s1 = 0.0f;    ///< scale at z1
+
+  /// False (with a reason) for a zero-length range, an axis outside 0..2 or non-finite values.
+  bool IsValid(std::string* error) const;
+  /// The taper of one local point and, optionally, its Jacobian (local frame).
+  Vec3f Map(const Vec3f& local, Eigen::Matrix3f* jacobian = nullptr) const;
+};
+
+/// Tapers positions (and optionally normals) of a vertex range.
+struct TaperJob {
+  const TaperParams* params = nullptr;
+  std::span<const Vec3f> in_positions;   ///< #V by 3, world
+  std::span<Vec3f> out_positions;        ///< #V by 3, world; may not alias in_positions
+  std::span<const Vec3f> in_normals;     ///< empty, or #V by 3 unit normals at in_positions
+  std::span<Vec3f> out_normals;          ///< empty, or #V by 3
+
+  bool Validate() const;
+  bool Run() const;
+  std::size_t size() const { return in_positions.size(); }
+  TaperJob Slice(std::size_t begin, std::size_t end) const;
+};
+
+}  // namespace exo::core

@@ -1,0 +1,2 @@
+// exo_rig_offline: glTF import/export lands here (see issues).
+#include "exo/rig/version.h"

@@ -1,0 +1,18 @@
+// tools/exo/commands.h — the subcommands of `exo`. Each lives in its own cmd_*.cpp, registers
+// itself on the app and returns its exit code through the callback: 0 success, 2 bad input.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace exo::cli {
+
+/// Each Add* creates the subcommand on `app`; when it runs, it stores its exit code in *exit_code.
+void AddDeformCommand(CLI::App& app, int* exit_code);
+
+/// Runs `body` and maps errors to exit codes: InputError → message on stderr, 2; other exceptions
+/// → "internal error", 1.
+int RunGuarded(const std::function<int()>& body);
+
+}  // namespace exo::cli
