@@ -1,0 +1,34 @@
+// tools/exo/bench.h — the kernel benchmark suites behind `exo bench`.
+//
+// Each suite measures its kernels and appends one JSON record per configuration to `results`,
+// e.g. {"kernel": "ffd", "basis": "bezier", "control_points": [4, 4, 4], "normals": false,
+// "threads": 1, "vertices": 1000000, "mverts_per_s": 153.2}, mverts_per_s being the median of
+// `repeats` timed runs after a warm-up. Suites live in bench_*.cpp and are listed in cmd_bench.cpp.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace exo::cli {
+
+struct BenchOptions {
+  std::size_t vertices = 1000000;  ///< vertices per kernel run
+  int repeats = 7;                 ///< timed runs per configuration (the median is reported)
+  std::vector<int> threads;        ///< thread counts to measure (default: 1 and all cores)
+  std::string filter;              ///< only kernels whose name contains this (empty: all)
+  bool verbose = true;             ///< print a human-readable line per record on stderr
+};
+
+using BenchSuite = void (*)(const BenchOptions& options, std::vector<nlohmann::json>& results);
+
+// Suites (bench_*.cpp).
+void RunTaperBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+
+/// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
+double MedianSeconds(int repeats, const std::function<void()>& run);
+
+}  // namespace exo::cli

@@ -1,0 +1,56 @@
+// exo bench [--json] — medians of repeated runs of the runtime kernels (see bench.h).
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+#include <thread>
+
+#include "bench.h"
+#include "commands.h"
+
+namespace exo::cli {
+
+// The suites, one line each (defined in bench_*.cpp).
+static const std::pair<const char*, BenchSuite> kSuites[] = {
+    {"taper", RunTaperBenchmarks},
+};
+
+double MedianSeconds(int repeats, const std::function<void()>& run) {
+  run();  // warm-up: page in buffers, spin up the pool
+  std::vector<double> t;
+  for (int i = 0; i < std::max(1, repeats); ++i) {
+    const auto a = std::chrono::steady_clock::now();
+    run();
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+void AddBenchCommand(CLI::App& app, int* exit_code) {
+  auto opt = std::make_shared<BenchOptions>();
+  auto json = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand("bench", "Benchmark the runtime kernels (median of repeated runs)");
+  cmd->add_flag("--json", *json, "print one JSON object {\"results\": [...]} on stdout");
+  cmd->add_option("--vertices", opt->vertices, "vertices per run")->check(CLI::PositiveNumber);
+  cmd->add_option("--repeats", opt->repeats, "timed runs per configuration")->check(CLI::PositiveNumber);
+  cmd->add_option("--threads", opt->threads, "thread counts to measure (default: 1 and all cores)");
+  cmd->add_option("--filter", opt->filter, "only kernels whose name contains this");
+  cmd->callback([opt, json, exit_code] {
+    *exit_code = RunGuarded([&] {
+      if (opt->threads.empty()) {
+        const int all = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+        opt->threads = all > 1 ? std::vector<int>{1, all} : std::vector<int>{1};
+      }
+      opt->verbose = !*json;
+      std::vector<nlohmann::json> results;
+      for (const auto& [name, suite] : kSuites)
+        if (opt->filter.empty() || std::string(name).find(opt->filter) != std::string::npos ||
+            opt->filter.find(name) != std::string::npos)
+          suite(*opt, results);
+      if (*json) std::cout << nlohmann::json{{"results", results}}.dump(2) << "\n";
+      return 0;
+    });
+  });
+}
+
+}  // namespace exo::cli
