@@ -14,8 +14,9 @@ namespace fs = std::filesystem;
 
 void WriteFileAtomically(const fs::path& path, const std::function<void(std::ostream&)>& write) {
   std::random_device rd;
-  const fs::path tmp = path.parent_path() /
-                       ("." + path.filename().string() + ".tmp" + std::to_string(rd() % 1000000));
+  std::string name = ".";  // built by appends: GCC 12 warns falsely (-Wrestrict) on "." + string
+  name.append(path.filename().string()).append(".tmp").append(std::to_string(rd() % 1000000));
+  const fs::path tmp = path.parent_path() / name;
   try {
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
