@@ -5,6 +5,11 @@
 namespace exo::core {
 
 std::unique_ptr<Deformer> MakeTaperDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeTwistDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeBendDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeWarpDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeGrid2dDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakePolylineDeformer(const SpecNode& entry);
 
 namespace {
 struct Registration {
@@ -13,6 +18,11 @@ struct Registration {
 };
 constexpr Registration kDeformers[] = {
     {"taper", MakeTaperDeformer},
+    {"twist", MakeTwistDeformer},
+    {"bend", MakeBendDeformer},
+    {"warp", MakeWarpDeformer},
+    {"grid2d", MakeGrid2dDeformer},
+    {"polyline", MakePolylineDeformer},
 };
 }  // namespace
 
