@@ -1,0 +1,247 @@
+#include "exo/core/warp.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <cstring>
+#include <numbers>
+#include <random>
+
+#include "exo/core/job.h"
+#include "exo/core/offline/error.h"
+#include "exo/core/offline/geodesic_distances.h"
+#include "exo/core/offline/obj.h"
+#include "exo/core/offline/warp_bind.h"
+#include "test_util.h"
+
+namespace exo::core {
+namespace {
+
+/// A flat grid of (n+1) by (n+1) vertices in z = 0, vertex (i, j) at index i + (n+1)·j, quads.
+/// Its graph distance between (i, j) and (k, l) is |i − k| + |j − l|.
+Mesh QuadGrid(int n) {
+  Mesh m;
+  m.positions.resize((n + 1) * (n + 1), 3);
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) m.positions.row(i + (n + 1) * j) << static_cast<float>(i), static_cast<float>(j), 0.0f;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const std::int32_t a = i + (n + 1) * j;
+      const std::int32_t q[4] = {a, a + 1, a + n + 2, a + n + 1};
+      m.AddFace(q);
+    }
+  return m;
+}
+
+/// An icosphere of radius 1: the icosahedron with each triangle split into 4, `levels` times,
+/// new points pushed onto the sphere. Near-uniform triangles.
+Mesh Icosphere(int levels) {
+  const double g = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<Eigen::Vector3d> p = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
+                                    {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
+  std::vector<std::array<int, 3>> f = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                       {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
+                                       {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  for (auto& q : p) q.normalize();
+  for (int l = 0; l < levels; ++l) {
+    std::map<std::pair<int, int>, int> mid;
+    auto midpoint = [&](int a, int b) {
+      const auto key = std::minmax(a, b);
+      auto it = mid.find(key);
+      if (it != mid.end()) return it->second;
+      p.push_back((p[a] + p[b]).normalized());
+      return mid[key] = static_cast<int>(p.size()) - 1;
+    };
+    std::vector<std::array<int, 3>> next;
+    for (const auto& t : f) {
+      const int ab = midpoint(t[0], t[1]), bc = midpoint(t[1], t[2]), ca = midpoint(t[2], t[0]);
+      next.push_back({t[0], ab, ca});
+      next.push_back({t[1], bc, ab});
+      next.push_back({t[2], ca, bc});
+      next.push_back({ab, bc, ca});
+    }
+    f.swap(next);
+  }
+  Mesh m;
+  m.positions.resize(static_cast<Eigen::Index>(p.size()), 3);
+  for (std::size_t i = 0; i < p.size(); ++i) m.positions.row(static_cast<Eigen::Index>(i)) = p[i].cast<float>().transpose();
+  for (const auto& t : f) m.AddFace(std::span<const std::int32_t>(std::array<std::int32_t, 3>{t[0], t[1], t[2]}));
+  return m;
+}
+
+TEST(Warp, FalloffAtHandCheckedPoints) {
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.0, 0), 1.0);
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.5, 0), 0.5);     // 1 − u
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.5, 1), 0.75);    // 1 − u²
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.5, 2), 0.875);   // 1 − u³
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.5, -1), 0.25);   // (1 − u)²
+  EXPECT_DOUBLE_EQ(WarpFalloff(0.5, -2), 0.125);  // (1 − u)³
+  EXPECT_DOUBLE_EQ(WarpFalloff(1.0, 0), 0.0);
+  EXPECT_DOUBLE_EQ(WarpFalloff(1.5, -1), 0.0);
+  EXPECT_DOUBLE_EQ(WarpFalloff(std::numeric_limits<double>::infinity(), 1), 0.0);
+}
+
+TEST(Warp, OptionsRejectBadInput) {
+  WarpBindOptions o;
+  std::string why;
+  o.radius = -1;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("negative"), std::string::npos);
+  o.radius = 1.5;
+  EXPECT_FALSE(o.IsValid(&why));  // hops need an integer
+  o.radius = 0;
+  EXPECT_TRUE(o.IsValid(&why));  // only the seed moves
+  o.metric = WarpMetric::kEuclidean;
+  EXPECT_FALSE(o.IsValid(&why));
+  o.radius = std::nan("");
+  EXPECT_FALSE(o.IsValid(&why));
+  o.radius = 1;
+  o.exact = true;
+  EXPECT_FALSE(o.IsValid(&why));
+  o.metric = WarpMetric::kGeodesic;
+  EXPECT_TRUE(o.IsValid(&why));
+  o.k = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(o.IsValid(&why));
+}
+
+TEST(Warp, HopsFollowTheGraphDistance) {
+  const Mesh m = QuadGrid(6);
+  const auto hops = HopDistances(m, 0, 100);
+  for (int j = 0; j <= 6; ++j)
+    for (int i = 0; i <= 6; ++i) EXPECT_EQ(hops[i + 7 * j], i + j);
+  const auto capped = HopDistances(m, 24, 2);  // (3, 3)
+  for (int j = 0; j <= 6; ++j)
+    for (int i = 0; i <= 6; ++i) {
+      const int d = std::abs(i - 3) + std::abs(j - 3);
+      EXPECT_EQ(capped[i + 7 * j], d <= 2 ? d : -1);
+    }
+}
+
+TEST(Warp, HopsWarpMovesByTheAttenuatedDisplacement) {
+  const Mesh m = QuadGrid(6);
+  const std::int32_t seeds[] = {24};  // (3, 3)
+  WarpBindOptions o;
+  o.metric = WarpMetric::kHops;
+  o.radius = 3;  // u = i/4
+  o.k = 1;       // f = 1 − u²
+  const WarpTable t = BindWarp(m, seeds, o);
+  ASSERT_TRUE(t.IsValid(nullptr));
+  const Vec3f d[] = {{0, 0, 2}};
+  std::vector<Vec3f> out(static_cast<std::size_t>(m.vertex_count()));
+  ASSERT_TRUE((WarpJob{&t, d, AsSpan(m.positions), out}.Run()));
+  for (int j = 0; j <= 6; ++j)
+    for (int i = 0; i <= 6; ++i) {
+      const int h = std::abs(i - 3) + std::abs(j - 3);
+      const float u = h / 4.0f;
+      const float z = h <= 3 ? 2.0f * (1.0f - u * u) : 0.0f;
+      EXPECT_NEAR(out[i + 7 * j].z(), z, 1e-6f) << i << "," << j;
+      EXPECT_EQ(out[i + 7 * j].x(), static_cast<float>(i));
+    }
+  EXPECT_EQ(t.affected_count(), 25u);  // 1 + 4 + 8 + 12 vertices within 3 hops
+}
+
+TEST(Warp, SeedsAddUpAndZeroDisplacementIsTheIdentity) {
+  const Mesh m = QuadGrid(6);
+  const std::int32_t seeds[] = {0, 2};
+  WarpBindOptions o;
+  o.metric = WarpMetric::kEuclidean;
+  o.radius = 2;
+  o.k = 0;
+  const WarpTable t = BindWarp(m, seeds, o);
+  // Vertex 1 = (1, 0) is at distance 1 from both: f = 0.5 each.
+  const Vec3f d[] = {{0, 0, 1}, {0, 0, 3}};
+  std::vector<Vec3f> out(static_cast<std::size_t>(m.vertex_count()));
+  ASSERT_TRUE((WarpJob{&t, d, AsSpan(m.positions), out}.Run()));
+  EXPECT_NEAR(out[1].z(), 0.5f * 1 + 0.5f * 3, 1e-6f);
+  EXPECT_NEAR(out[7].z(), 0.5f, 1e-6f);  // (0, 1): 1 from seed 0, √5 from seed 2 (outside)
+  EXPECT_NEAR(out[8].z(), (1.0f - std::sqrt(2.0f) / 2.0f) * 4.0f, 1e-6f);  // (1, 1): √2 from both
+  const Vec3f zero[] = {{0, 0, 0}, {0, 0, 0}};
+  ASSERT_TRUE((WarpJob{&t, zero, AsSpan(m.positions), out}.Run()));
+  for (int v = 0; v < m.vertex_count(); ++v) EXPECT_EQ(out[v], Vec3f(m.positions.row(v)));
+  // Wrong sizes are rejected.
+  EXPECT_FALSE((WarpJob{&t, std::span<const Vec3f>(d, 1), AsSpan(m.positions), out}.Validate()));
+}
+
+/// Mean and worst relative error of surface distances from `source` against great circles on the
+/// unit sphere, over vertices between 0.3 and π − 0.3 from it (next to the source the relative
+/// error means little; at the antipode every direction is a shortest path).
+std::pair<double, double> GreatCircleError(const Mesh& sphere, std::span<const double> d, std::int32_t source) {
+  const Eigen::Vector3d c = sphere.positions.row(source).cast<double>().normalized();
+  double worst = 0, sum = 0;
+  int n = 0;
+  for (std::int32_t v = 0; v < sphere.vertex_count(); ++v) {
+    const double great = std::acos(std::clamp(c.dot(sphere.positions.row(v).cast<double>().normalized()), -1.0, 1.0));
+    if (great < 0.3 || great > std::numbers::pi - 0.3) continue;
+    const double rel = std::abs(d[static_cast<std::size_t>(v)] - great) / great;
+    worst = std::max(worst, rel);
+    sum += rel;
+    ++n;
+  }
+  return {sum / n, worst};
+}
+
+TEST(Warp, GeodesicDistancesOnSpheresMatchGreatCircles) {
+  const Mesh uv_sphere = ReadObj(test::AssetsDir() / "sphere.obj");  // radius 1, 64 × 32 quads
+  const std::int32_t north = uv_sphere.vertex_count() - 2;
+  ASSERT_NEAR(uv_sphere.positions(north, 2), 1.0f, 1e-6f);
+  const Mesh ico = Icosphere(4);  // 2562 vertices
+  struct Case {
+    const Mesh* mesh;
+    std::int32_t source;
+    const char* name;
+  };
+  const Case cases[] = {{&uv_sphere, north, "uv pole"}, {&uv_sphere, 64 * 15, "uv equator"},
+                        {&ico, 0, "ico vertex 0"}, {&ico, 1000, "ico vertex 1000"}};
+  for (const auto& c : cases) {
+    const std::int32_t sources[] = {c.source};
+    const auto heat = GeodesicDistances(*c.mesh, sources, GeodesicMethod::kHeat);
+    const auto exact = GeodesicDistances(*c.mesh, sources, GeodesicMethod::kExact);
+    EXPECT_EQ(heat[c.source], 0.0);
+    EXPECT_EQ(exact[c.source], 0.0);
+    const auto [heat_mean, heat_worst] = GreatCircleError(*c.mesh, heat, c.source);
+    const auto [exact_mean, exact_worst] = GreatCircleError(*c.mesh, exact, c.source);
+    std::printf("%s: heat mean %.4f worst %.4f; exact mean %.4f worst %.4f\n", c.name, heat_mean, heat_worst,
+                exact_mean, exact_worst);
+    // Polyhedral shortest paths run along chords, a little shorter than great circles.
+    EXPECT_LT(exact_worst, 0.01) << c.name;
+    // The heat method is an approximation: a few percent.
+    EXPECT_LT(heat_mean, 0.03) << c.name;
+    EXPECT_LT(heat_worst, 0.10) << c.name;
+  }
+}
+
+TEST(Warp, GeodesicRejectsNonManifoldMeshes) {
+  Mesh m;
+  m.positions.resize(5, 3);
+  m.positions << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1;
+  // Three triangles on the edge (0, 1).
+  for (std::int32_t c : {2, 3, 4}) {
+    const std::int32_t f[3] = {0, 1, c};
+    m.AddFace(f);
+  }
+  const std::int32_t sources[] = {0};
+  EXPECT_THROW(GeodesicDistances(m, sources, GeodesicMethod::kHeat), InputError);
+}
+
+TEST(Warp, AnySplitGivesTheSameBits) {
+  const Mesh m = QuadGrid(100);
+  const std::int32_t seeds[] = {0, 5050, 10200};
+  WarpBindOptions o;
+  o.metric = WarpMetric::kEuclidean;
+  o.radius = 40;
+  o.k = -1.5;
+  const WarpTable t = BindWarp(m, seeds, o);
+  const Vec3f d[] = {{0.1f, 0.2f, 0.3f}, {-1, 0.5f, 2}, {0, 0, -3}};
+  const std::size_t n = static_cast<std::size_t>(m.vertex_count());
+  std::vector<Vec3f> a(n), b(n);
+  ASSERT_TRUE((WarpJob{&t, d, AsSpan(m.positions), a}.Run()));
+  ThreadPool pool(4);
+  ASSERT_TRUE(RunParallel(WarpJob{&t, d, AsSpan(m.positions), b}, pool, 333));
+  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), n * sizeof(Vec3f)));
+}
+
+}  // namespace
+}  // namespace exo::core
