@@ -187,6 +187,11 @@ SpecNode ParseSpecText(std::string_view text, const std::filesystem::path& file)
     if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
     throw InputError(file.string() + ":" + std::to_string(line) + ":" + std::to_string(col) +
                      ": invalid JSON: " + what);
+  } catch (const Json::exception& e) {
+    // Numbers that overflow a double (1e400) and other non-syntax failures of the parser.
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw InputError(file.string() + ": invalid JSON: " + what);
   }
   return SpecNode(doc.get(), std::make_shared<const std::filesystem::path>(file), "", doc);
 }
