@@ -27,6 +27,11 @@ using BenchSuite = void (*)(const BenchOptions& options, std::vector<nlohmann::j
 
 // Suites (bench_*.cpp).
 void RunTaperBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+void RunTwistBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);     // bench_barr.cpp
+void RunBendBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_barr.cpp
+void RunWarpBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_bound.cpp
+void RunGrid2dBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);    // bench_bound.cpp
+void RunPolylineBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_bound.cpp
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

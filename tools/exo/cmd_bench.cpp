@@ -12,6 +12,11 @@ namespace exo::cli {
 // The suites, one line each (defined in bench_*.cpp).
 static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"taper", RunTaperBenchmarks},
+    {"twist", RunTwistBenchmarks},
+    {"bend", RunBendBenchmarks},
+    {"warp", RunWarpBenchmarks},
+    {"grid2d", RunGrid2dBenchmarks},
+    {"polyline", RunPolylineBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {
