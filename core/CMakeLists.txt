@@ -10,3 +10,11 @@ add_library(exo_core_offline STATIC ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
   PRIVATE exo_warnings CGAL::CGAL exo::opensubdiv)
+
+# CGAL 5.5's Eigen_sparse_matrix default constructor leaves its `m_is_symmetric` bool
+# uninitialised and Heat_method_3 swaps such a matrix (update_kronecker_delta), which UBSan's
+# `bool` check reports from inside CGAL's headers. Only that check, only in the CGAL unit.
+if(EXO_SANITIZE)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/geodesic_distances.cpp
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize=bool)
+endif()

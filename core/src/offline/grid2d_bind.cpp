@@ -106,8 +106,9 @@ Grid2dBinding BindGrid2d(std::span<const Vec3f> positions, GridPlane plane, std:
   }
   const Eigen::Vector2d extent = all.sizes().cwiseMax(1e-300);
   const double aspect = extent.x() / extent.y();
-  const int gx = std::clamp(static_cast<int>(std::ceil(std::sqrt(cell_count * aspect))), 1, 2048);
-  const int gy = std::clamp(static_cast<int>(std::ceil(static_cast<double>(cell_count) / gx)), 1, 2048);
+  // Clamped in double before the cast: a very thin grid has an enormous (or infinite) aspect.
+  const int gx = static_cast<int>(std::clamp(std::ceil(std::sqrt(cell_count * aspect)), 1.0, 2048.0));
+  const int gy = static_cast<int>(std::clamp(std::ceil(static_cast<double>(cell_count) / gx), 1.0, 2048.0));
   auto bucket_of = [&](double x, int n, int axis) {
     const double t = (x - all.min()[axis]) / extent[axis] * n;
     return std::clamp(static_cast<int>(std::floor(t)), 0, n - 1);
