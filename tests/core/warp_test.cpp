@@ -213,6 +213,24 @@ TEST(Warp, GeodesicDistancesOnSpheresMatchGreatCircles) {
   }
 }
 
+TEST(Warp, ExactGeodesicsOnAPatchEqualThoseOnTheWholeMesh) {
+  const Mesh sphere = ReadObj(test::AssetsDir() / "sphere.obj");
+  const std::int32_t sources[] = {64 * 15 + 7, 100};
+  const double r = 0.6;
+  const auto whole = GeodesicDistances(sphere, sources, GeodesicMethod::kExact);
+  const auto patch = GeodesicDistances(sphere, sources, GeodesicMethod::kExact, r);
+  int inside = 0;
+  for (std::size_t k = 0; k < whole.size(); ++k) {
+    if (whole[k] < r) {
+      ++inside;
+      EXPECT_NEAR(patch[k], whole[k], 1e-9) << k;
+    } else {
+      EXPECT_GE(patch[k], r - 1e-9) << k;
+    }
+  }
+  EXPECT_GT(inside, 100);
+}
+
 TEST(Warp, GeodesicRejectsNonManifoldMeshes) {
   Mesh m;
   m.positions.resize(5, 3);

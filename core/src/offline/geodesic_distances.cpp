@@ -10,6 +10,9 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/Surface_mesh_shortest_path.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -31,7 +34,7 @@ std::int32_t Find(std::vector<std::int32_t>& parent, std::int32_t a) {
 }  // namespace
 
 std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int32_t> sources,
-                                      GeodesicMethod method) {
+                                      GeodesicMethod method, double max_distance) {
   const std::int32_t nv = mesh.vertex_count();
   constexpr double kInf = std::numeric_limits<double>::infinity();
   std::vector<double> out(sources.size() * static_cast<std::size_t>(nv), kInf);
@@ -51,6 +54,8 @@ std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int
   // Connected components (union-find over faces): the heat method has no meaning across them.
   std::vector<std::int32_t> parent(global.size());
   std::iota(parent.begin(), parent.end(), 0);
+  std::vector<std::array<std::int32_t, 3>> triangles;  // CGAL-local vertex indices
+  double longest_edge = 0;
   for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
     const auto face = mesh.face(f);
     for (std::size_t c = 1; c + 1 < face.size(); ++c) {
@@ -64,6 +69,9 @@ std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int
         throw InputError("face " + std::to_string(f) + " (OBJ face " + std::to_string(f + 1) +
                          ") makes the mesh non-manifold or inconsistently oriented; the geodesic metric "
                          "needs an oriented manifold surface");
+      triangles.push_back({a, b, d});
+      longest_edge = std::max({longest_edge, std::sqrt(CGAL::squared_distance(pa, pb)),
+                               std::sqrt(CGAL::squared_distance(pb, pd)), std::sqrt(CGAL::squared_distance(pd, pa))});
       parent[Find(parent, a)] = Find(parent, b);
       parent[Find(parent, b)] = Find(parent, d);
     }
@@ -94,21 +102,57 @@ std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int
     }
   } else {
     using Traits = CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>;
-    CGAL::Surface_mesh_shortest_path<Traits> paths(sm);
     for (std::size_t s = 0; s < sources.size(); ++s) {
       const std::int32_t l = local[sources[s]];
       if (l < 0) {
         out[s * static_cast<std::size_t>(nv) + sources[s]] = 0.0;
         continue;
       }
-      paths.remove_all_source_points();
-      paths.add_source_point(VertexIndex(static_cast<std::uint32_t>(l)));
+      // A path shorter than max_distance stays inside the ball of that radius about the source, so
+      // the triangles with a corner within max_distance + the longest edge hold every such path:
+      // distances below max_distance are exact on that patch. (Falls back to the whole mesh when
+      // the patch is no valid Surface_mesh, e.g. two fans touching at one vertex.)
+      SurfaceMesh patch;
+      std::vector<std::int32_t> patch_of(global.size(), -1), local_of;
+      bool use_patch = std::isfinite(max_distance);
+      if (use_patch) {
+        const Kernel::Point_3& ps = sm.point(VertexIndex(static_cast<std::uint32_t>(l)));
+        const double reach2 = (max_distance + longest_edge) * (max_distance + longest_edge);
+        auto patch_vertex = [&](std::int32_t v) {
+          if (patch_of[v] < 0) {
+            patch_of[v] = static_cast<std::int32_t>(local_of.size());
+            local_of.push_back(v);
+            patch.add_vertex(sm.point(VertexIndex(static_cast<std::uint32_t>(v))));
+          }
+          return VertexIndex(static_cast<std::uint32_t>(patch_of[v]));
+        };
+        for (const auto& t : triangles) {
+          bool near = false;
+          for (std::int32_t v : t) near = near || CGAL::squared_distance(ps, sm.point(VertexIndex(static_cast<std::uint32_t>(v)))) <= reach2;
+          if (!near) continue;
+          const VertexIndex a = patch_vertex(t[0]), b = patch_vertex(t[1]), c = patch_vertex(t[2]);
+          if (patch.add_face(a, b, c) == SurfaceMesh::null_face()) {
+            use_patch = false;
+            break;
+          }
+        }
+      }
+      const SurfaceMesh& target = use_patch ? patch : sm;
+      CGAL::Surface_mesh_shortest_path<Traits> paths(target);
+      paths.add_source_point(VertexIndex(static_cast<std::uint32_t>(use_patch ? patch_of[l] : l)));
       paths.build_sequence_tree();
       const std::int32_t comp = Find(parent, l);
-      for (std::size_t v = 0; v < global.size(); ++v)
-        if (Find(parent, static_cast<std::int32_t>(v)) == comp)
-          distance_map[VertexIndex(static_cast<std::uint32_t>(v))] =
-              paths.shortest_distance_to_source_points(VertexIndex(static_cast<std::uint32_t>(v))).first;
+      for (std::size_t v = 0; v < global.size(); ++v) {
+        double d = kInf;
+        if (use_patch) {
+          if (patch_of[v] >= 0)
+            d = paths.shortest_distance_to_source_points(VertexIndex(static_cast<std::uint32_t>(patch_of[v]))).first;
+        } else if (Find(parent, static_cast<std::int32_t>(v)) == comp) {
+          d = paths.shortest_distance_to_source_points(VertexIndex(static_cast<std::uint32_t>(v))).first;
+        }
+        // The sequence tree reports unreachable vertices (another component of the patch) as negative.
+        distance_map[VertexIndex(static_cast<std::uint32_t>(v))] = d >= 0.0 ? d : kInf;
+      }
       store(s, l);
     }
   }

@@ -69,7 +69,7 @@ WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices
   std::vector<float> weight(S * static_cast<std::size_t>(nv), 0.0f);
   std::vector<double> geodesic;
   if (o.metric == WarpMetric::kGeodesic)
-    geodesic = GeodesicDistances(rest, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat);
+    geodesic = GeodesicDistances(rest, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat, o.radius);
   for (std::size_t s = 0; s < S; ++s) {
     float* row = weight.data() + s * static_cast<std::size_t>(nv);
     const std::int32_t seed = seed_vertices[s];

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <vector>
 
@@ -22,11 +23,16 @@ enum class GeodesicMethod {
 /// Distances along the surface of `mesh` (polygons are triangulated as fans) from each source
 /// vertex to every vertex, one source at a time.
 /// @param[in]  sources  #S vertex indices (in range; checked by the caller)
+/// @param[in]  max_distance  only distances below it are needed: the exact method then works on
+///                           the patch of triangles that can hold such paths (much faster on big
+///                           meshes); larger distances come back as +infinity or as any value
+///                           ≥ max_distance. The heat method always solves on the whole mesh.
 /// @return #S by #V distances, row-major (source s, vertex j at s·#V + j); +infinity where j
 ///         is not on the source's connected component (and for vertices in no face).
 /// @throws InputError when the mesh is no surface CGAL accepts (a non-manifold edge, a degenerate
 ///         triangle), naming the face.
 std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int32_t> sources,
-                                      GeodesicMethod method);
+                                      GeodesicMethod method,
+                                      double max_distance = std::numeric_limits<double>::infinity());
 
 }  // namespace exo::core
