@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <stdexcept>
 
 #include "bench.h"
 #include "exo/core/grid2d.h"
@@ -16,6 +17,11 @@
 
 namespace exo::cli {
 namespace {
+
+/// A benchmark of a job that refuses to run would time nothing.
+void MustRun(bool ran, const char* kernel) {
+  if (!ran) throw std::runtime_error(std::string(kernel) + ": the job did not validate");
+}
 
 double SecondsOnce(const std::function<void()>& run) {
   const auto a = std::chrono::steady_clock::now();
@@ -79,7 +85,7 @@ void RunWarpBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
            bind, std::string("warp bind ") + name);
     for (int threads : o.threads) {
       core::ThreadPool pool(threads);
-      const double s = MedianSeconds(o.repeats, [&] { core::RunParallel(core::WarpJob{&table, d, core::AsSpan(mesh.positions), out}, pool); });
+      const double s = MedianSeconds(o.repeats, [&] { MustRun(core::RunParallel(core::WarpJob{&table, d, core::AsSpan(mesh.positions), out}, pool), "warp"); });
       Record(o, results, {{"kernel", "warp"}, {"stage", "apply"}, {"metric", name}, {"seeds", 4}, {"threads", threads},
                           {"table_entries", table.seeds.size()}},
              s, std::string("warp apply ") + name + " threads=" + std::to_string(threads));
@@ -106,7 +112,7 @@ void RunGrid2dBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& res
                       {"inside", binding.inside_count()}}, bind, "grid2d bind 64x64");
   for (int threads : o.threads) {
     core::ThreadPool pool(threads);
-    const double s = MedianSeconds(o.repeats, [&] { core::RunParallel(core::Grid2dJob{&binding, deformed, in, out}, pool); });
+    const double s = MedianSeconds(o.repeats, [&] { MustRun(core::RunParallel(core::Grid2dJob{&binding, deformed, in, out}, pool), "grid2d"); });
     Record(o, results, {{"kernel", "grid2d"}, {"stage", "apply"}, {"size", {nu, nv}}, {"threads", threads}}, s,
            "grid2d apply 64x64 threads=" + std::to_string(threads));
   }
@@ -131,7 +137,7 @@ void RunPolylineBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
     // Per frame: the segment rotations, then the job.
     const double s = MedianSeconds(o.repeats, [&] {
       core::PolylineRotations(rest, deformed, rotations);
-      core::RunParallel(core::PolylineJob{&binding, deformed, rotations, out}, pool);
+      MustRun(core::RunParallel(core::PolylineJob{&binding, deformed, rotations, out}, pool), "polyline");
     });
     Record(o, results, {{"kernel", "polyline"}, {"stage", "apply"}, {"segments", 8}, {"threads", threads}}, s,
            "polyline apply 8 segments threads=" + std::to_string(threads));
