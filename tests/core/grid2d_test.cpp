@@ -158,7 +158,9 @@ TEST(Grid2d, BucketSearchAgreesWithBruteForce) {
       if (uv) found = c;
     }
     ASSERT_EQ(b.cells[k], found) << k;
-    if (found >= 0) EXPECT_LT((b.uv[k] - uv->cast<float>()).norm(), 1e-6f);
+    if (found >= 0) {
+      EXPECT_LT((b.uv[k] - uv->cast<float>()).norm(), 1e-6f);
+    }
   }
 }
 
