@@ -231,6 +231,32 @@ TEST(Warp, ExactGeodesicsOnAPatchEqualThoseOnTheWholeMesh) {
   EXPECT_GT(inside, 100);
 }
 
+TEST(Warp, HeatGeodesicsOnAPatchStayCloseToGreatCircles) {
+  // max_distance 0.5 on the unit icosphere: the heat method runs on the cap within 2·0.5 + one edge
+  // (about a quarter of the sphere). Distances below 0.5 stay within a few percent of great circles
+  // and of the whole-mesh heat method.
+  const Mesh ico = Icosphere(4);
+  const std::int32_t sources[] = {0, 1000};
+  const double r = 0.5;
+  const auto whole = GeodesicDistances(ico, sources, GeodesicMethod::kHeat);
+  const auto patch = GeodesicDistances(ico, sources, GeodesicMethod::kHeat, r);
+  const std::size_t V = static_cast<std::size_t>(ico.vertex_count());
+  int inside = 0, unreached = 0;
+  for (std::size_t s = 0; s < 2; ++s) {
+    const Eigen::Vector3d c = ico.positions.row(sources[s]).cast<double>().normalized();
+    for (std::size_t v = 0; v < V; ++v) {
+      const double great = std::acos(std::clamp(c.dot(ico.positions.row(static_cast<Eigen::Index>(v)).cast<double>().normalized()), -1.0, 1.0));
+      unreached += std::isinf(patch[s * V + v]);
+      if (great >= r) continue;
+      ++inside;
+      EXPECT_NEAR(patch[s * V + v], great, 0.05 * r) << v;
+      EXPECT_NEAR(patch[s * V + v], whole[s * V + v], 0.03 * r) << v;
+    }
+  }
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(unreached, static_cast<int>(V));  // the patch really was smaller than the sphere
+}
+
 TEST(Warp, GeodesicRejectsNonManifoldMeshes) {
   Mesh m;
   m.positions.resize(5, 3);

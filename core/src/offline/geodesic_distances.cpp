@@ -14,6 +14,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <string>
 
@@ -77,84 +78,96 @@ std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int
     }
   }
 
-  auto distance_map = sm.add_property_map<VertexIndex, double>("v:exo_distance", kInf).first;
-  auto store = [&](std::size_t s, std::int32_t source_local) {
-    double* row = out.data() + s * static_cast<std::size_t>(nv);
-    const std::int32_t comp = Find(parent, source_local);
-    for (std::size_t l = 0; l < global.size(); ++l)
-      if (Find(parent, static_cast<std::int32_t>(l)) == comp)
-        row[global[l]] = distance_map[VertexIndex(static_cast<std::uint32_t>(l))];
-    row[global[static_cast<std::size_t>(source_local)]] = 0.0;
+  // One source at a time. For a finite max_distance the work can shrink to a patch about the
+  // source: a path shorter than max_distance stays inside the ball of that radius, so the triangles
+  // with a corner within max_distance + the longest edge hold every such path, and exact distances
+  // below max_distance are the same on that patch. The heat method gets a patch twice as wide (its
+  // Poisson step is global; the margin keeps the patch's boundary away from the distances asked
+  // for) and the whole mesh when that patch would hold more than half the triangles.
+  // Patches fall back to the whole mesh when they are no valid Surface_mesh (two fans touching at
+  // one vertex).
+  struct Patch {
+    SurfaceMesh mesh;
+    std::vector<std::int32_t> of;      // CGAL-local vertex → patch vertex, or −1
+    std::vector<std::int32_t> origin;  // patch vertex → CGAL-local vertex
+  };
+  auto make_patch = [&](std::int32_t source_local, double reach, std::size_t max_triangles, Patch& patch) {
+    patch.of.assign(global.size(), -1);
+    const Kernel::Point_3 ps = sm.point(VertexIndex(static_cast<std::uint32_t>(source_local)));
+    const double reach2 = reach * reach;
+    std::vector<char> near(global.size());
+    for (std::size_t v = 0; v < global.size(); ++v)
+      near[v] = CGAL::squared_distance(ps, sm.point(VertexIndex(static_cast<std::uint32_t>(v)))) <= reach2;
+    std::size_t count = 0;
+    for (const auto& t : triangles) count += near[t[0]] || near[t[1]] || near[t[2]];
+    if (count > max_triangles) return false;
+    auto vertex = [&](std::int32_t v) {
+      if (patch.of[v] < 0) {
+        patch.of[v] = static_cast<std::int32_t>(patch.origin.size());
+        patch.origin.push_back(v);
+        patch.mesh.add_vertex(sm.point(VertexIndex(static_cast<std::uint32_t>(v))));
+      }
+      return VertexIndex(static_cast<std::uint32_t>(patch.of[v]));
+    };
+    for (const auto& t : triangles) {
+      if (!(near[t[0]] || near[t[1]] || near[t[2]])) continue;
+      const VertexIndex a = vertex(t[0]), b = vertex(t[1]), c = vertex(t[2]);
+      if (patch.mesh.add_face(a, b, c) == SurfaceMesh::null_face()) return false;
+    }
+    return true;
   };
 
-  if (method == GeodesicMethod::kHeat) {
-    CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<SurfaceMesh, CGAL::Heat_method_3::Intrinsic_Delaunay> heat(sm);
-    for (std::size_t s = 0; s < sources.size(); ++s) {
-      const std::int32_t l = local[sources[s]];
-      if (l < 0) {
-        out[s * static_cast<std::size_t>(nv) + sources[s]] = 0.0;
-        continue;
-      }
-      heat.clear_sources();
-      heat.add_source(VertexIndex(static_cast<std::uint32_t>(l)));
-      heat.estimate_geodesic_distances(distance_map);
-      store(s, l);
+  using Heat = CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<SurfaceMesh, CGAL::Heat_method_3::Intrinsic_Delaunay>;
+  using Paths = CGAL::Surface_mesh_shortest_path<CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>>;
+  std::unique_ptr<Heat> whole_heat;  // built once, on first use: the factorisation is the cost
+  for (std::size_t s = 0; s < sources.size(); ++s) {
+    double* row = out.data() + s * static_cast<std::size_t>(nv);
+    const std::int32_t l = local[sources[s]];
+    row[sources[s]] = 0.0;
+    if (l < 0) continue;  // a vertex in no face: only itself
+    Patch patch;
+    bool on_patch = false;
+    if (std::isfinite(max_distance)) {
+      on_patch = method == GeodesicMethod::kExact
+                     ? make_patch(l, max_distance + longest_edge, triangles.size(), patch)
+                     : make_patch(l, 2.0 * max_distance + longest_edge, triangles.size() / 2, patch);
     }
-  } else {
-    using Traits = CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>;
-    for (std::size_t s = 0; s < sources.size(); ++s) {
-      const std::int32_t l = local[sources[s]];
-      if (l < 0) {
-        out[s * static_cast<std::size_t>(nv) + sources[s]] = 0.0;
-        continue;
+    SurfaceMesh& target = on_patch ? patch.mesh : sm;
+    const VertexIndex source(static_cast<std::uint32_t>(on_patch ? patch.of[l] : l));
+    // (Returns the existing map when there is one.)
+    auto distance_map = target.add_property_map<VertexIndex, double>("v:exo_distance", kInf).first;
+    if (method == GeodesicMethod::kHeat) {
+      if (on_patch) {
+        Heat heat(target);
+        heat.add_source(source);
+        heat.estimate_geodesic_distances(distance_map);
+      } else {
+        if (!whole_heat) whole_heat = std::make_unique<Heat>(sm);
+        whole_heat->clear_sources();
+        whole_heat->add_source(source);
+        whole_heat->estimate_geodesic_distances(distance_map);
       }
-      // A path shorter than max_distance stays inside the ball of that radius about the source, so
-      // the triangles with a corner within max_distance + the longest edge hold every such path:
-      // distances below max_distance are exact on that patch. (Falls back to the whole mesh when
-      // the patch is no valid Surface_mesh, e.g. two fans touching at one vertex.)
-      SurfaceMesh patch;
-      std::vector<std::int32_t> patch_of(global.size(), -1), local_of;
-      bool use_patch = std::isfinite(max_distance);
-      if (use_patch) {
-        const Kernel::Point_3& ps = sm.point(VertexIndex(static_cast<std::uint32_t>(l)));
-        const double reach2 = (max_distance + longest_edge) * (max_distance + longest_edge);
-        auto patch_vertex = [&](std::int32_t v) {
-          if (patch_of[v] < 0) {
-            patch_of[v] = static_cast<std::int32_t>(local_of.size());
-            local_of.push_back(v);
-            patch.add_vertex(sm.point(VertexIndex(static_cast<std::uint32_t>(v))));
-          }
-          return VertexIndex(static_cast<std::uint32_t>(patch_of[v]));
-        };
-        for (const auto& t : triangles) {
-          bool near = false;
-          for (std::int32_t v : t) near = near || CGAL::squared_distance(ps, sm.point(VertexIndex(static_cast<std::uint32_t>(v)))) <= reach2;
-          if (!near) continue;
-          const VertexIndex a = patch_vertex(t[0]), b = patch_vertex(t[1]), c = patch_vertex(t[2]);
-          if (patch.add_face(a, b, c) == SurfaceMesh::null_face()) {
-            use_patch = false;
-            break;
-          }
-        }
-      }
-      const SurfaceMesh& target = use_patch ? patch : sm;
-      CGAL::Surface_mesh_shortest_path<Traits> paths(target);
-      paths.add_source_point(VertexIndex(static_cast<std::uint32_t>(use_patch ? patch_of[l] : l)));
+    } else {
+      Paths paths(target);
+      paths.add_source_point(source);
       paths.build_sequence_tree();
-      const std::int32_t comp = Find(parent, l);
-      for (std::size_t v = 0; v < global.size(); ++v) {
-        double d = kInf;
-        if (use_patch) {
-          if (patch_of[v] >= 0)
-            d = paths.shortest_distance_to_source_points(VertexIndex(static_cast<std::uint32_t>(patch_of[v]))).first;
-        } else if (Find(parent, static_cast<std::int32_t>(v)) == comp) {
-          d = paths.shortest_distance_to_source_points(VertexIndex(static_cast<std::uint32_t>(v))).first;
-        }
-        // The sequence tree reports unreachable vertices (another component of the patch) as negative.
-        distance_map[VertexIndex(static_cast<std::uint32_t>(v))] = d >= 0.0 ? d : kInf;
+      for (VertexIndex v : target.vertices()) {
+        const double d = paths.shortest_distance_to_source_points(v).first;
+        distance_map[v] = d >= 0.0 ? d : kInf;  // unreachable vertices come back negative
       }
-      store(s, l);
     }
+    // Vertices on the source's component (in the patch, when one was used) get their distance.
+    const std::int32_t comp = Find(parent, l);
+    if (on_patch) {
+      for (std::size_t pv = 0; pv < patch.origin.size(); ++pv)
+        if (Find(parent, patch.origin[pv]) == comp)
+          row[global[static_cast<std::size_t>(patch.origin[pv])]] = distance_map[VertexIndex(static_cast<std::uint32_t>(pv))];
+    } else {
+      for (std::size_t v = 0; v < global.size(); ++v)
+        if (Find(parent, static_cast<std::int32_t>(v)) == comp)
+          row[global[v]] = distance_map[VertexIndex(static_cast<std::uint32_t>(v))];
+    }
+    row[sources[s]] = 0.0;
   }
   return out;
 }
