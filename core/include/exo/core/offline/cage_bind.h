@@ -1,0 +1,168 @@
+// exo/core/offline/cage_bind.h — binding points to a Catmull-Clark cage (MacCracken & Joy 1996)
+// through 3D mean value coordinates (Ju, Schaefer & Warren 2005, "Mean value coordinates for
+// closed triangular meshes").
+//
+//   cage (coarse, any genus, creases and corners)
+//     → RefineCage: OpenSubdiv Far, Catmull-Clark, uniform refinement to `level`; the stencil
+//       matrix S (#R by #C) gives the refined points Q = S·P, and the refined quads are split
+//       into triangles;
+//     → MeanValueCoordinates: per bound point x, weights b (1 by #R) with x = Σ_r b_r Q_r;
+//     → BindCage: W = B·S (#B by #C), the runtime table of exo/core/cage.h.
+//
+// Only cage_refine.cpp sees OpenSubdiv; this header has none of it.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "exo/core/cage.h"
+#include "exo/core/mesh.h"
+#include "exo/core/parallel.h"
+
+namespace exo::core {
+
+/// #N by 3 double points, row-major.
+using Points3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+/// A closed polygon cage with sharpness tags (OpenSubdiv's: 0 smooth, ≥ 10 infinitely sharp).
+struct Cage {
+  Mesh mesh;          ///< positions #C by 3 (world) and polygon faces; normals and texcoords ignored
+  std::string name;   ///< names the cage in errors (its file)
+  struct Crease {
+    std::int32_t a = 0, b = 0;  ///< the edge's end points (cage vertex indices from 0)
+    float sharpness = 0.0f;
+  };
+  struct Corner {
+    std::int32_t vertex = 0;
+    float sharpness = 0.0f;
+  };
+  std::vector<Crease> creases;
+  std::vector<Corner> corners;
+};
+
+/// Checks that a cage can be bound with mean value coordinates: at least 4 vertices, every face
+/// with ≥ 3 distinct vertices and non-zero area, every vertex used, every edge shared by exactly
+/// two faces with opposite directions (closed, manifold, consistently oriented), every vertex's
+/// faces one fan (manifold vertices), creases on edges, corners on vertices, finite sharpness ≥ 0.
+/// Open cages are rejected: mean value coordinates are only defined for closed surfaces.
+/// @throws InputError "cage.name: message" naming the face, edge or vertex (from 0).
+void ValidateCage(const Cage& cage);
+
+/// The refined cage: topology, rest points and the stencils from the coarse points.
+struct RefinedCage {
+  int level = 0;
+  std::int32_t coarse_count = 0;                ///< #C
+  Points3d coarse_points;                       ///< #C by 3: P, the rest coarse cage points (world)
+  Points3d points;                              ///< #R by 3: Q = S·P at rest (world)
+  std::vector<std::int32_t> face_offsets{0};    ///< #RF+1: the refined polygons (quads for level ≥ 1)
+  std::vector<std::int32_t> face_vertices;
+  std::vector<Eigen::Vector3i> triangles;       ///< #T: the refined polygons split into triangles
+  /// S as CSR: refined point r = Σ_{n in [offsets[r], offsets[r+1])} weights[n] · P[indices[n]].
+  std::vector<std::int32_t> stencil_offsets;
+  std::vector<std::int32_t> stencil_indices;
+  std::vector<double> stencil_weights;
+
+  std::int32_t point_count() const { return static_cast<std::int32_t>(points.rows()); }
+  /// Q' = S·P' for any coarse points (#C by 3 → #R by 3).
+  Points3d Refine(const Points3d& coarse) const;
+};
+
+/// Refines a cage (ValidateCage first; this calls it). level ≥ 0 (0: the cage itself, S = I).
+/// @throws InputError naming cage.name when OpenSubdiv rejects the topology.
+RefinedCage RefineCage(const Cage& cage, int level);
+
+/// Where a point was found by MeanValueCoordinates.
+struct MeanValuePoint {
+  bool on_surface = false;  ///< on a vertex or a triangle (within eps): weights are the surface value
+  bool finite = true;       ///< false only when the sum of weights vanished (weights are then 0)
+  double winding = 0.0;     ///< generalised winding number Σ Ω_t / 4π (±1 inside, 0 outside)
+};
+
+/// A triangle mesh prepared for MeanValueCoordinates: its edges, shared by the two triangles on
+/// each side, so each angle at x is computed once. Built once, read by any number of threads.
+struct MeanValueMesh {
+  const Points3d* points = nullptr;          ///< #R by 3 (not owned; must outlive this)
+  std::vector<Eigen::Vector3i> triangles;    ///< #T oriented triangles (either orientation, consistent)
+  std::vector<Eigen::Vector2i> edges;        ///< #E end points
+  std::vector<Eigen::Vector3i> tri_edges;    ///< #T: edge opposite corner 0, 1, 2 of each triangle
+  double scale = 1.0;                        ///< bounding box diagonal (sets the eps of "on the surface")
+};
+MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::Vector3i> triangles);
+
+/// Per-thread scratch of MeanValueCoordinates (sized on first use).
+struct MeanValueScratch {
+  std::vector<double> ux, uy, uz, d;                          // #R unit vectors to the points, distances
+  std::vector<double> theta, half_sin, half_cos, sin_theta;  // #E angle at x of each edge
+  std::size_t bytes() const;
+};
+
+/// 3D mean value coordinates of x with respect to the closed triangle mesh, by the robust
+/// per-triangle formula of Ju, Schaefer & Warren 2005 (their Figure 4), in double:
+///   θ_i = angle at x opposite corner i, h = (θ_1 + θ_2 + θ_3)/2,
+///   c_i = 2 sin h sin(h − θ_i) / (sin θ_{i+1} sin θ_{i−1}) − 1, s_i = sign(det[u_1 u_2 u_3]) √(1 − c_i²),
+///   w_i = (θ_i − c_{i+1} θ_{i−1} − c_{i−1} θ_{i+1}) / (d_i sin θ_{i+1} s_{i−1}),   weights = w / Σ w.
+/// A point within eps of a vertex gets that vertex's weight 1; within eps of a triangle (π − h < eps)
+/// the triangle's barycentric coordinates; a triangle whose plane holds x outside it (|s_i| < eps)
+/// is skipped. Angles come from half-angle identities (one arctangent per edge, shared by the
+/// edge's two triangles; sin h and sin(h − θ_i) by the addition formulas). With `winding`, the
+/// generalised winding number (Van Oosterom & Strackee solid angles) comes with it.
+/// @param[out] weights #R weights, Σ = 1 (or all 0 when !finite)
+MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
+                                    MeanValueScratch& scratch, bool winding = true);
+
+/// The same coordinates computed the textbook way (std::asin, std::sin per triangle, Figure 4
+/// of the paper line by line): the reference the fast path is tested against.
+MeanValuePoint MeanValueCoordinatesReference(const Points3d& points, std::span<const Eigen::Vector3i> triangles,
+                                             const Eigen::Vector3d& x, std::span<double> weights);
+
+/// Distance from x to the triangle mesh (closest point on any triangle).
+double DistanceToTriangles(const Points3d& points, std::span<const Eigen::Vector3i> triangles,
+                           const Eigen::Vector3d& x);
+
+/// What happens to bound points outside the cage (|winding| < 1/2).
+enum class CageOutside {
+  kKeep,     ///< unchanged (zero row)
+  kAll,      ///< mean value coordinates extended outside (defined, but less well behaved: not
+             ///< positive, not bounded by the cage, large far away)
+  kFalloff,  ///< the extended displacement scaled by φ(d/falloff), φ(t) = (1 − t)²(1 + 2t) on [0, 1],
+             ///< 0 beyond; d = distance to the refined cage. φ(0) = 1 keeps the map continuous.
+};
+
+struct CageBindOptions {
+  CageOutside outside = CageOutside::kKeep;
+  double falloff = 0.0;  ///< kFalloff: the distance where the effect reaches 0 (> 0)
+  /// Relative pruning threshold: weights with |w| < prune·max|w| of their row are dropped and the
+  /// rest renormalised to Σ = 1 (translations stay exact). The change of a point is bounded by
+  /// ‖w' − w‖₁ · max_k ‖D_k − t‖ for every translation t (D = cage displacements); the largest
+  /// ‖w' − w‖₁ is reported. 0: no pruning.
+  double prune = 0.0;
+  /// Storage: CSR when nonzeros < csr_fill · #B·#C (measured with `exo bench --filter cage`).
+  double csr_fill = 0.5;
+  /// Called now and then with (points done, total) from any thread (serialised).
+  std::function<void(std::size_t, std::size_t)> progress;
+
+  bool IsValid(std::string* error) const;
+};
+
+/// What the bind did (`exo deform --report`).
+struct CageBindSummary {
+  std::size_t points = 0, inside = 0, on_surface = 0, outside = 0, outside_moved = 0, degenerate = 0;
+  std::int32_t coarse_points = 0, refined_points = 0, triangles = 0;
+  double mvc_seconds = 0.0;
+  std::size_t table_bytes = 0, scratch_bytes = 0;
+  std::size_t nonzeros = 0;
+  bool dense = true;
+  double prune_l1_max = 0.0;  ///< max over points of ‖w' − w‖₁ (0 without pruning)
+};
+
+/// Binds rest points to a refined cage: W = B·S, one row per point.
+/// @param[in] points #B by 3 rest positions (world)
+CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, const CageBindOptions& options,
+                   TaskRunner& runner, CageBindSummary* summary = nullptr);
+
+}  // namespace exo::core
