@@ -12,9 +12,14 @@ namespace exo::core {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-// A point closer than kVertexEps·scale to a cage vertex is on it; a triangle with π − h below
-// kAngleEps holds the point; |s_i| below kAngleEps means the point is in the triangle's plane.
+// A point closer than kVertexEps·scale to a cage vertex is on it, closer than kFaceEps·scale to
+// a triangle on that triangle (1e-6: a few float roundings of coordinates of the cage's size, so
+// float points on the surface snap to it). A triangle whose plane is closer to x than
+// kSkipRatio × x's distance to the triangle is skipped (its contribution is O(ratio), its
+// evaluation error O(1e-16/ratio)). The reference's Figure 4 tests (π − h, |s_i|) use kAngleEps.
 constexpr double kVertexEps = 1e-12;
+constexpr double kFaceEps = 1e-6;
+constexpr double kSkipRatio = 1e-8;
 constexpr double kAngleEps = 1e-10;
 
 // atan(x) for 0 ≤ x ≤ 1: Cephes' atan (S. L. Moshier), reduction by π/4 above 0.66 and the
@@ -64,6 +69,46 @@ MeanValuePoint OnTriangle(const Eigen::Vector3i& v, const double st[3], const do
   return r;
 }
 
+// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5), with its
+// barycentric coordinates.
+Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                  const Eigen::Vector3d& c, double bary[3]) {
+  auto set = [&](double u, double v, double w) {
+    bary[0] = u;
+    bary[1] = v;
+    bary[2] = w;
+    return Eigen::Vector3d(u * a + v * b + w * c);
+  };
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return set(1, 0, 0);
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return set(0, 1, 0);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return set(1 - v, v, 0);
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return set(0, 0, 1);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return set(1 - w, 0, w);
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return set(0, 1 - w, w);
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  if (!std::isfinite(denom)) return set(1, 0, 0);  // degenerate triangle
+  const double v = vb * denom, w = vc * denom;
+  return set(1 - v - w, v, w);
+}
+
 MeanValuePoint Normalise(std::span<double> weights, double sum, double omega) {
   MeanValuePoint r;
   r.winding = omega / (4.0 * kPi);
@@ -101,6 +146,12 @@ MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::V
       if (fresh) m.edges.emplace_back(a, b);
       m.tri_edges[t][i] = it->second;
     }
+  m.inv_double_area.resize(triangles.size());
+  for (std::size_t t = 0; t < triangles.size(); ++t) {
+    const Eigen::Vector3d a = points.row(triangles[t][0]), b = points.row(triangles[t][1]), c = points.row(triangles[t][2]);
+    const double area2 = (b - a).cross(c - a).norm();
+    m.inv_double_area[t] = area2 > 0.0 ? 1.0 / area2 : 0.0;
+  }
   if (points.rows() > 0) m.scale = (points.colwise().maxCoeff() - points.colwise().minCoeff()).norm();
   if (!(m.scale > 0.0)) m.scale = 1.0;
   return m;
@@ -108,27 +159,21 @@ MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::V
 
 std::size_t MeanValueScratch::bytes() const {
   return sizeof(double) * (ux.capacity() + uy.capacity() + uz.capacity() + d.capacity() + theta.capacity() +
-                           half_sin.capacity() + half_cos.capacity() + sin_theta.capacity());
+                           sin_theta.capacity() + cos_theta.capacity() + nx.capacity() + ny.capacity() + nz.capacity());
 }
 
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& s, bool want_winding) {
   const Points3d& P = *mesh.points;
   const std::size_t R = static_cast<std::size_t>(P.rows()), E = mesh.edges.size();
-  s.ux.resize(R);
-  s.uy.resize(R);
-  s.uz.resize(R);
-  s.d.resize(R);
-  s.theta.resize(E);
-  s.half_sin.resize(E);
-  s.half_cos.resize(E);
-  s.sin_theta.resize(E);
-  const double eps_d = kVertexEps * mesh.scale;
+  for (auto* v : {&s.ux, &s.uy, &s.uz, &s.d}) v->resize(R);
+  for (auto* v : {&s.theta, &s.sin_theta, &s.cos_theta, &s.nx, &s.ny, &s.nz}) v->resize(E);
+  const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
   const double* p = P.data();
   for (std::size_t j = 0; j < R; ++j) {
     const double dx = p[3 * j] - x.x(), dy = p[3 * j + 1] - x.y(), dz = p[3 * j + 2] - x.z();
     const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
-    if (d < eps_d) {  // on a cage vertex: its value exactly
+    if (d < eps_vertex) {  // on a cage vertex: its value exactly
       std::fill(weights.begin(), weights.end(), 0.0);
       weights[j] = 1.0;
       MeanValuePoint r;
@@ -141,69 +186,91 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     s.uz[j] = dz * inv;
     s.d[j] = d;
   }
-  // Per edge (a, b): half the angle at x, α = θ/2, from sin α = |u_a − u_b|/2, cos α = |u_a + u_b|/2.
+  // Per edge (a, b): the angle at x, θ = 2α with sin α = |u_a − u_b|/2, cos α = |u_a + u_b|/2
+  // (accurate at any angle), and the unit normal of the plane (x, a, b), n = u_a × u_b / sin θ.
   for (std::size_t e = 0; e < E; ++e) {
     const std::size_t a = static_cast<std::size_t>(mesh.edges[e][0]), b = static_cast<std::size_t>(mesh.edges[e][1]);
-    const double mx = s.ux[a] - s.ux[b], my = s.uy[a] - s.uy[b], mz = s.uz[a] - s.uz[b];
-    const double px = s.ux[a] + s.ux[b], py = s.uy[a] + s.uy[b], pz = s.uz[a] + s.uz[b];
-    const double sa = 0.5 * std::sqrt(mx * mx + my * my + mz * mz);
-    const double ca = 0.5 * std::sqrt(px * px + py * py + pz * pz);
-    s.half_sin[e] = sa;
-    s.half_cos[e] = ca;
+    const double ax = s.ux[a], ay = s.uy[a], az = s.uz[a], bx = s.ux[b], by = s.uy[b], bz = s.uz[b];
+    const double mx = ax - bx, my = ay - by, mz = az - bz;
+    const double px = ax + bx, py = ay + by, pz = az + bz;
+    const double sa = std::sqrt(mx * mx + my * my + mz * mz), ca = std::sqrt(px * px + py * py + pz * pz);
     s.theta[e] = 2.0 * Atan2FirstQuadrant(sa, ca);
-    s.sin_theta[e] = 2.0 * sa * ca;
+    const double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
+    const double sn = std::sqrt(cx * cx + cy * cy + cz * cz);
+    const double inv = sn > 0.0 ? 1.0 / sn : 0.0;
+    s.sin_theta[e] = sn;
+    s.cos_theta[e] = ax * bx + ay * by + az * bz;
+    s.nx[e] = cx * inv;
+    s.ny[e] = cy * inv;
+    s.nz[e] = cz * inv;
   }
   std::fill(weights.begin(), weights.end(), 0.0);
   double sum = 0.0, omega = 0.0;
+  double snap_dist = eps_face, snap_bary[3] = {0, 0, 0};
+  std::size_t snap_tri = mesh.triangles.size();
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Eigen::Vector3i& v = mesh.triangles[t];
-    const Eigen::Vector3i& te = mesh.tri_edges[t];
-    double th[3], sa[3], ca[3], st[3], d[3];
-    for (int i = 0; i < 3; ++i) {
-      const std::size_t e = static_cast<std::size_t>(te[i]);
-      th[i] = s.theta[e];
-      sa[i] = s.half_sin[e];
-      ca[i] = s.half_cos[e];
-      st[i] = s.sin_theta[e];
-      d[i] = s.d[static_cast<std::size_t>(v[i])];
-    }
-    const double h = 0.5 * (th[0] + th[1] + th[2]);
-    if (kPi - h < kAngleEps) return OnTriangle(v, st, d, weights);  // x on the triangle
     const std::size_t i0 = static_cast<std::size_t>(v[0]), i1 = static_cast<std::size_t>(v[1]),
                       i2 = static_cast<std::size_t>(v[2]);
     // det[u_0 u_1 u_2] = u_0 · (u_1 × u_2)
     const double det = s.ux[i0] * (s.uy[i1] * s.uz[i2] - s.uz[i1] * s.uy[i2]) +
                        s.uy[i0] * (s.uz[i1] * s.ux[i2] - s.ux[i1] * s.uz[i2]) +
                        s.uz[i0] * (s.ux[i1] * s.uy[i2] - s.uy[i1] * s.ux[i2]);
+    // Distance from x to the triangle's plane: 6·volume / (2·area), volume = det·d_0 d_1 d_2 / 6.
+    const double plane = std::abs(det) * s.d[i0] * s.d[i1] * s.d[i2] * mesh.inv_double_area[t];
+    if (!(plane >= eps_face)) {
+      double bary[3];
+      const Eigen::Vector3d q = ClosestOnTriangle(x, P.row(v[0]), P.row(v[1]), P.row(v[2]), bary);
+      const double dist = (q - x).norm();
+      if (dist < eps_face) {  // on the surface: remember the closest such triangle
+        if (dist < snap_dist) {
+          snap_dist = dist;
+          snap_tri = t;
+          std::copy(bary, bary + 3, snap_bary);
+        }
+        continue;
+      }
+      // In the plane, outside the triangle: the contribution vanishes there (it is O(plane/dist))
+      // and its evaluation loses accuracy as 1e-16·dist/plane, so skip it below kSkipRatio.
+      if (!(plane >= kSkipRatio * dist)) continue;
+    }
+    const Eigen::Vector3i& te = mesh.tri_edges[t];
+    double th[3], st[3], n[3][3];
+    for (int i = 0; i < 3; ++i) {
+      const std::size_t e = static_cast<std::size_t>(te[i]);
+      // n_i is the normal of (x, p_{i+1}, p_{i+2}); the edge stores (min, max).
+      const double sign = v[(i + 1) % 3] < v[(i + 2) % 3] ? 1.0 : -1.0;
+      th[i] = s.theta[e];
+      st[i] = s.sin_theta[e];
+      n[i][0] = sign * s.nx[e];
+      n[i][1] = sign * s.ny[e];
+      n[i][2] = sign * s.nz[e];
+    }
     if (want_winding) {
-      // tan(Ω/2) = det / (1 + u_0·u_1 + u_1·u_2 + u_2·u_0), u_a·u_b = cos θ = cos²α − sin²α.
-      const double den = 1.0 + (ca[0] * ca[0] - sa[0] * sa[0]) + (ca[1] * ca[1] - sa[1] * sa[1]) +
-                         (ca[2] * ca[2] - sa[2] * sa[2]);
+      // tan(Ω/2) = det / (1 + u_0·u_1 + u_1·u_2 + u_2·u_0)
+      const double den = 1.0 + s.cos_theta[static_cast<std::size_t>(te[0])] +
+                         s.cos_theta[static_cast<std::size_t>(te[1])] + s.cos_theta[static_cast<std::size_t>(te[2])];
       omega += 2.0 * FastAtan2(det, den);
     }
-    // sin h and sin(h − θ_i) = sin(α_{i+1} + α_{i−1} − α_i) by the addition formulas.
-    const double sss = sa[0] * sa[1] * sa[2];
-    const double scc0 = sa[0] * ca[1] * ca[2], scc1 = ca[0] * sa[1] * ca[2], scc2 = ca[0] * ca[1] * sa[2];
-    const double sin_h = scc0 + scc1 + scc2 - sss;
-    const double sin_h0 = -scc0 + scc1 + scc2 + sss;
-    const double sin_h1 = scc0 - scc1 + scc2 + sss;
-    const double sin_h2 = scc0 + scc1 - scc2 + sss;
-    const double c0 = 2.0 * sin_h * sin_h0 / (st[1] * st[2]) - 1.0;
-    const double c1 = 2.0 * sin_h * sin_h1 / (st[2] * st[0]) - 1.0;
-    const double c2 = 2.0 * sin_h * sin_h2 / (st[0] * st[1]) - 1.0;
-    const double sign = det < 0.0 ? -1.0 : 1.0;
-    const double s0 = sign * std::sqrt(std::max(0.0, 1.0 - c0 * c0));
-    const double s1 = sign * std::sqrt(std::max(0.0, 1.0 - c1 * c1));
-    const double s2 = sign * std::sqrt(std::max(0.0, 1.0 - c2 * c2));
-    // x in the triangle's plane, outside it (or NaN from a vanishing sin θ): no contribution.
-    if (!(std::abs(s0) > kAngleEps && std::abs(s1) > kAngleEps && std::abs(s2) > kAngleEps)) continue;
-    const double w0 = (th[0] - c1 * th[2] - c2 * th[1]) / (d[0] * st[1] * s2);
-    const double w1 = (th[1] - c2 * th[0] - c0 * th[2]) / (d[1] * st[2] * s0);
-    const double w2 = (th[2] - c0 * th[1] - c1 * th[0]) / (d[2] * st[0] * s1);
+    const double m0 = 0.5 * (th[0] * n[0][0] + th[1] * n[1][0] + th[2] * n[2][0]);
+    const double m1 = 0.5 * (th[0] * n[0][1] + th[1] * n[1][1] + th[2] * n[2][1]);
+    const double m2 = 0.5 * (th[0] * n[0][2] + th[1] * n[1][2] + th[2] * n[2][2]);
+    // μ_i = (n_i·m)/(n_i·u_i), n_i·u_i = det / sin θ_i.
+    const double inv_det = 1.0 / det;
+    const double w0 = (n[0][0] * m0 + n[0][1] * m1 + n[0][2] * m2) * st[0] * inv_det / s.d[i0];
+    const double w1 = (n[1][0] * m0 + n[1][1] * m1 + n[1][2] * m2) * st[1] * inv_det / s.d[i1];
+    const double w2 = (n[2][0] * m0 + n[2][1] * m1 + n[2][2] * m2) * st[2] * inv_det / s.d[i2];
     weights[i0] += w0;
     weights[i1] += w1;
     weights[i2] += w2;
     sum += w0 + w1 + w2;
+  }
+  if (snap_tri < mesh.triangles.size()) {  // on a triangle: the exact surface value at the closest point
+    std::fill(weights.begin(), weights.end(), 0.0);
+    for (int i = 0; i < 3; ++i) weights[static_cast<std::size_t>(mesh.triangles[snap_tri][i])] += snap_bary[i];
+    MeanValuePoint r;
+    r.on_surface = true;
+    return r;
   }
   return Normalise(weights, sum, omega);
 }
@@ -264,35 +331,11 @@ MeanValuePoint MeanValueCoordinatesReference(const Points3d& P, std::span<const 
   return Normalise(weights, sum, omega);
 }
 
-namespace {
-// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
-Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                                  const Eigen::Vector3d& c) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + d1 / (d1 - d3) * ab;
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + d2 / (d2 - d6) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
-  const double denom = 1.0 / (va + vb + vc);
-  if (!std::isfinite(denom)) return a;  // degenerate triangle
-  return a + ab * (vb * denom) + ac * (vc * denom);
-}
-}  // namespace
-
 double DistanceToTriangles(const Points3d& P, std::span<const Eigen::Vector3i> triangles, const Eigen::Vector3d& x) {
   double best = std::numeric_limits<double>::infinity();
   for (const Eigen::Vector3i& t : triangles) {
-    const Eigen::Vector3d q = ClosestOnTriangle(x, P.row(t[0]), P.row(t[1]), P.row(t[2]));
+    double bary[3];
+    const Eigen::Vector3d q = ClosestOnTriangle(x, P.row(t[0]), P.row(t[1]), P.row(t[2]), bary);
     best = std::min(best, (q - x).squaredNorm());
   }
   return std::sqrt(best);

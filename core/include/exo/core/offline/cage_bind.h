@@ -88,35 +88,43 @@ struct MeanValuePoint {
 struct MeanValueMesh {
   const Points3d* points = nullptr;          ///< #R by 3 (not owned; must outlive this)
   std::vector<Eigen::Vector3i> triangles;    ///< #T oriented triangles (either orientation, consistent)
-  std::vector<Eigen::Vector2i> edges;        ///< #E end points
+  std::vector<Eigen::Vector2i> edges;        ///< #E end points, smaller index first
   std::vector<Eigen::Vector3i> tri_edges;    ///< #T: edge opposite corner 0, 1, 2 of each triangle
+  std::vector<double> inv_double_area;       ///< #T: 1 / (2·area), 0 for a degenerate triangle
   double scale = 1.0;                        ///< bounding box diagonal (sets the eps of "on the surface")
 };
 MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::Vector3i> triangles);
 
 /// Per-thread scratch of MeanValueCoordinates (sized on first use).
 struct MeanValueScratch {
-  std::vector<double> ux, uy, uz, d;                          // #R unit vectors to the points, distances
-  std::vector<double> theta, half_sin, half_cos, sin_theta;  // #E angle at x of each edge
+  std::vector<double> ux, uy, uz, d;                       // #R unit vectors to the points, distances
+  std::vector<double> theta, sin_theta, cos_theta, nx, ny, nz;  // #E angle at x, unit normal of (x, a, b)
   std::size_t bytes() const;
 };
 
-/// 3D mean value coordinates of x with respect to the closed triangle mesh, by the robust
-/// per-triangle formula of Ju, Schaefer & Warren 2005 (their Figure 4), in double:
-///   θ_i = angle at x opposite corner i, h = (θ_1 + θ_2 + θ_3)/2,
-///   c_i = 2 sin h sin(h − θ_i) / (sin θ_{i+1} sin θ_{i−1}) − 1, s_i = sign(det[u_1 u_2 u_3]) √(1 − c_i²),
-///   w_i = (θ_i − c_{i+1} θ_{i−1} − c_{i−1} θ_{i+1}) / (d_i sin θ_{i+1} s_{i−1}),   weights = w / Σ w.
-/// A point within eps of a vertex gets that vertex's weight 1; within eps of a triangle (π − h < eps)
-/// the triangle's barycentric coordinates; a triangle whose plane holds x outside it (|s_i| < eps)
-/// is skipped. Angles come from half-angle identities (one arctangent per edge, shared by the
-/// edge's two triangles; sin h and sin(h − θ_i) by the addition formulas). With `winding`, the
-/// generalised winding number (Van Oosterom & Strackee solid angles) comes with it.
+/// 3D mean value coordinates of x with respect to the closed triangle mesh (Ju, Schaefer &
+/// Warren 2005), per triangle, in double. For a triangle with unit vectors u_i = (p_i − x)/d_i,
+/// θ_i the angle at x of the edge opposite corner i and n_i the unit normal of (x, edge):
+///   m = ½ Σ_i θ_i n_i (the triangle's mean vector, §3.2),  μ_i = (n_i·m)/(n_i·u_i),  w_{p_i} += μ_i / d_i,
+/// then weights = w / Σ w. The robust cases of their Figure 4: a point within eps of a vertex gets
+/// that vertex's weight 1; within eps of a triangle, the barycentric coordinates of its closest
+/// point there (the exact surface value); a triangle whose plane holds x outside it is skipped.
+/// eps = 1e-6 × the mesh's bounding box diagonal for triangles (float points on the surface snap
+/// to it), 1e-12 × for vertices; "in the plane" is plane distance < 1e-8 × distance to the triangle. The mean
+/// vector form is the paper's Figure 4 algebra without its √(1 − c_i²) step, whose cancellation
+/// costs ~1e-16/δ² relative accuracy at distance δ from a face (MeanValueCoordinatesReference
+/// keeps that step, and is compared with this away from the faces). The angles come from one
+/// arctangent per edge, shared by its two triangles. With `winding`, the generalised winding
+/// number Σ Ω_t / 4π (Van Oosterom & Strackee solid angles) comes with it.
 /// @param[out] weights #R weights, Σ = 1 (or all 0 when !finite)
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& scratch, bool winding = true);
 
-/// The same coordinates computed the textbook way (std::asin, std::sin per triangle, Figure 4
-/// of the paper line by line): the reference the fast path is tested against.
+/// The same coordinates computed the textbook way, Figure 4 of the paper line by line
+/// (θ_i = 2 asin(l_i/2), h = Σθ_i/2, c_i = 2 sin h sin(h − θ_i)/(sin θ_{i+1} sin θ_{i−1}) − 1,
+/// s_i = sign(det[u_1 u_2 u_3]) √(1 − c_i²), w_i = (θ_i − c_{i+1}θ_{i−1} − c_{i−1}θ_{i+1})/(d_i sin θ_{i+1} s_{i−1});
+/// on the triangle when π − h < eps; skipped when |s_i| ≤ eps), with std::asin and std::sin:
+/// the reference the fast path is tested against (accurate away from the faces).
 MeanValuePoint MeanValueCoordinatesReference(const Points3d& points, std::span<const Eigen::Vector3i> triangles,
                                              const Eigen::Vector3d& x, std::span<double> weights);
 

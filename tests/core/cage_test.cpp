@@ -1,0 +1,609 @@
+// Cage deformer: OpenSubdiv refinement with creases and corners, mean value coordinates, the bind
+// W = B·S and the runtime job (exo/core/cage.h, exo/core/offline/cage_bind.h).
+#include "exo/core/cage.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <numbers>
+#include <random>
+
+#include "exo/core/job.h"
+#include "exo/core/offline/cage_bind.h"
+#include "exo/core/offline/error.h"
+
+namespace exo::core {
+namespace {
+
+Cage MakeCage(const std::vector<Eigen::Vector3f>& points, const std::vector<std::vector<std::int32_t>>& faces,
+              const char* name = "test-cage") {
+  Cage c;
+  c.name = name;
+  c.mesh.positions.resize(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t i = 0; i < points.size(); ++i) c.mesh.positions.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+  for (const auto& f : faces) c.mesh.AddFace(f);
+  return c;
+}
+
+// The cube [-1, 1]³, outward quads. Vertex i has coordinates (±1 by bits 0, 1, 2 of i).
+Cage Cube() {
+  std::vector<Eigen::Vector3f> p;
+  for (int i = 0; i < 8; ++i) p.emplace_back(i & 1 ? 1.f : -1.f, i & 2 ? 1.f : -1.f, i & 4 ? 1.f : -1.f);
+  return MakeCage(p, {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}});
+}
+
+// A five-pointed star prism (non-convex, star-shaped about the z axis), z in [-0.5, 0.5].
+Cage StarPrism() {
+  std::vector<Eigen::Vector3f> p;
+  for (int layer = 0; layer < 2; ++layer)
+    for (int i = 0; i < 10; ++i) {
+      const float a = std::numbers::pi_v<float> * static_cast<float>(i) / 5.0f;
+      const float r = i % 2 ? 0.45f : 1.2f;
+      p.emplace_back(r * std::cos(a), r * std::sin(a), layer ? 0.5f : -0.5f);
+    }
+  p.emplace_back(0.f, 0.f, -0.5f);  // 20: bottom centre
+  p.emplace_back(0.f, 0.f, 0.5f);   // 21: top centre
+  std::vector<std::vector<std::int32_t>> f;
+  for (int i = 0; i < 10; ++i) {
+    const int j = (i + 1) % 10;
+    f.push_back({i, j, 10 + j, 10 + i});
+    f.push_back({20, j, i});
+    f.push_back({21, 10 + i, 10 + j});
+  }
+  return MakeCage(p, f);
+}
+
+// A genus-1 torus of square cross-section: 8 around the z axis × 4 around the tube.
+Cage Torus() {
+  std::vector<Eigen::Vector3f> p;
+  const int n = 8;
+  const float rr[4] = {1.0f, 2.0f, 2.0f, 1.0f}, zz[4] = {-0.5f, -0.5f, 0.5f, 0.5f};
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < 4; ++k) {
+      const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / n;
+      p.emplace_back(rr[k] * std::cos(a), rr[k] * std::sin(a), zz[k]);
+    }
+  std::vector<std::vector<std::int32_t>> f;
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < 4; ++k) {
+      const int i1 = (i + 1) % n, k1 = (k + 1) % 4;
+      f.push_back({i * 4 + k, i * 4 + k1, i1 * 4 + k1, i1 * 4 + k});
+    }
+  return MakeCage(p, f);
+}
+
+void ExpectInputError(const Cage& c, const std::string& expected) {
+  try {
+    ValidateCage(c);
+    ADD_FAILURE() << "no error, expected: " << expected;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind("test-cage: ", 0), 0u) << e.what();
+  }
+}
+
+Eigen::Index Nearest(const Points3d& q, const Eigen::Vector3d& x) {
+  Eigen::Index best = 0;
+  (q.rowwise() - x.transpose()).rowwise().squaredNorm().minCoeff(&best);
+  return best;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Runtime job validity first.
+
+TEST(CageJob, ValidateRejectsBadShapes) {
+  CageTable t;
+  t.rest_cage_points = {Vec3f::Zero(), Vec3f::Ones()};
+  t.rest_points = {Vec3f::Zero(), Vec3f::Zero(), Vec3f::Zero()};
+  t.weights.assign(6, 0.5f);
+  std::string why;
+  EXPECT_TRUE(t.IsValid(&why)) << why;
+  std::vector<Vec3f> cage(2), cage3(3), out(3), out4(4);
+  EXPECT_TRUE((CageJob{&t, cage, out, 0}.Validate()));
+  EXPECT_FALSE((CageJob{nullptr, cage, out, 0}.Validate()));
+  EXPECT_FALSE((CageJob{&t, cage3, out, 0}.Validate()));
+  EXPECT_FALSE((CageJob{&t, cage, out4, 0}.Validate()));
+  EXPECT_FALSE((CageJob{&t, cage, out, 1}.Validate()));
+  EXPECT_TRUE((CageJob{&t, cage, std::span<Vec3f>(out).first(2), 1}.Validate()));
+  t.weights.pop_back();
+  EXPECT_FALSE(t.IsValid(nullptr));
+  EXPECT_FALSE((CageJob{&t, cage, out, 0}.Run()));
+  t.weights.push_back(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_FALSE(t.IsValid(nullptr));
+  CageTable csr = t;
+  csr.dense = false;
+  csr.weights = {1.0f, 1.0f};
+  csr.columns = {0, 2};
+  csr.row_offsets = {0, 1, 2, 2};
+  EXPECT_FALSE(csr.IsValid(nullptr));  // column 2 out of range
+  csr.columns = {0, 1};
+  EXPECT_TRUE(csr.IsValid(&why)) << why;
+  csr.row_offsets = {0, 2, 1, 2};
+  EXPECT_FALSE(csr.IsValid(nullptr));
+}
+
+TEST(CageJob, FormulaAtHandCheckedPoints) {
+  // x_i = r_i + Σ_k W_ik (P'_k − P_k), dense and CSR.
+  CageTable t;
+  t.rest_cage_points = {Vec3f(0, 0, 0), Vec3f(1, 0, 0)};
+  t.rest_points = {Vec3f(0.25f, 0, 0), Vec3f(5, 5, 5)};
+  t.weights = {0.75f, 0.25f, 0.0f, 0.0f};
+  const std::vector<Vec3f> moved = {Vec3f(0, 1, 0), Vec3f(1, 0, 2)};
+  std::vector<Vec3f> out(2);
+  ASSERT_TRUE((CageJob{&t, moved, out, 0}.Run()));
+  EXPECT_LT((out[0] - Vec3f(0.25f, 0.75f, 0.5f)).norm(), 1e-6f);
+  EXPECT_EQ(out[1], Vec3f(5, 5, 5));
+  CageTable c = t;
+  c.dense = false;
+  c.weights = {0.75f, 0.25f};
+  c.columns = {0, 1};
+  c.row_offsets = {0, 2, 2};
+  std::vector<Vec3f> out2(2);
+  ASSERT_TRUE((CageJob{&c, moved, out2, 0}.Run()));
+  EXPECT_EQ(out2[0], out[0]);
+  EXPECT_EQ(out2[1], out[1]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Validation of cages.
+
+TEST(CageValidate, BadCagesAreErrorsNamingThePlace) {
+  EXPECT_NO_THROW(ValidateCage(Cube()));
+  EXPECT_NO_THROW(ValidateCage(StarPrism()));
+  EXPECT_NO_THROW(ValidateCage(Torus()));
+  Cage open = Cube();
+  open.mesh.face_offsets.pop_back();
+  open.mesh.face_vertices.resize(20);
+  ExpectInputError(open, "is a boundary edge: the cage is open");
+  Cage flipped = Cube();
+  std::swap(flipped.mesh.face_vertices[1], flipped.mesh.face_vertices[3]);
+  ExpectInputError(flipped, "not consistently oriented");
+  Cage repeated = Cube();
+  repeated.mesh.face_vertices[1] = repeated.mesh.face_vertices[0];
+  ExpectInputError(repeated, "face 0 is degenerate: it uses vertex 0 twice");
+  Cage flat = Cube();
+  for (Eigen::Index v = 0; v < 8; ++v) flat.mesh.positions(v, 2) = 0.0f;  // every face collinear or flat
+  ExpectInputError(flat, "is degenerate: it has zero area");
+  Cage unused = Cube();
+  unused.mesh.positions.conservativeResize(9, 3);
+  unused.mesh.positions.row(8) << 5, 5, 5;
+  ExpectInputError(unused, "vertex 8 is used by no face");
+  // Three faces on one edge: the cube plus a fin glued to edge (0, 1).
+  Cage fin = Cube();
+  fin.mesh.positions.conservativeResize(10, 3);
+  fin.mesh.positions.row(8) << -1, -3, -3;
+  fin.mesh.positions.row(9) << 1, -3, -3;
+  const std::int32_t fa[4] = {0, 1, 9, 8}, fb[4] = {8, 9, 1, 0};
+  fin.mesh.AddFace(fa);
+  fin.mesh.AddFace(fb);
+  ExpectInputError(fin, "more than two faces share it (non-manifold edge)");
+  // Two cubes sharing one vertex (vertex 7 of the first is vertex 0 of the second).
+  Cage two = Cube();
+  two.mesh.positions.conservativeResize(15, 3);
+  for (int i = 1; i < 8; ++i)
+    two.mesh.positions.row(7 + i) << (i & 1 ? 3.f : 1.f), (i & 2 ? 3.f : 1.f), (i & 4 ? 3.f : 1.f);
+  const Cage cube = Cube();
+  for (std::int32_t f = 0; f < 6; ++f) {
+    std::vector<std::int32_t> g;
+    for (std::int32_t v : cube.mesh.face(f)) g.push_back(v == 0 ? 7 : v + 7);
+    two.mesh.AddFace(g);
+  }
+  ExpectInputError(two, "vertex 7 is non-manifold");
+  Cage crease = Cube();
+  crease.creases.push_back({0, 7, 1.0f});
+  ExpectInputError(crease, "crease 0 (0, 7): not an edge of the cage");
+  Cage corner = Cube();
+  corner.corners.push_back({8, 1.0f});
+  ExpectInputError(corner, "corner 0 (vertex 8): vertex index out of range");
+  Cage tiny = MakeCage({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 1}});
+  ExpectInputError(tiny, "at least 4 vertices");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Refinement with OpenSubdiv.
+
+TEST(CageRefine, CatmullClarkRulesCreasesAndCornersAtHandCheckedPoints) {
+  // Smooth cube, level 1: the corner (1,1,1) goes to (Q + 2R + (n − 3)S)/n = (1/3 + 4/3)/3 = 5/9;
+  // the edge point of edge (1,1,±1) is (v_1 + v_2 + f_1 + f_2)/4 = (3/4, 3/4, 0).
+  const RefinedCage smooth = RefineCage(Cube(), 1);
+  EXPECT_EQ(smooth.point_count(), 8 + 12 + 6);
+  EXPECT_EQ(smooth.triangles.size(), 24u * 2);
+  const Eigen::Vector3d corner(5.0 / 9, 5.0 / 9, 5.0 / 9);
+  EXPECT_LT((smooth.points.row(Nearest(smooth.points, corner)).transpose() - corner).norm(), 1e-12);
+  const Eigen::Vector3d edge(0.75, 0.75, 0);
+  EXPECT_LT((smooth.points.row(Nearest(smooth.points, edge)).transpose() - edge).norm(), 1e-12);
+  // An infinitely sharp corner stays put; an infinitely sharp edge takes its midpoint.
+  Cage tagged = Cube();
+  tagged.corners.push_back({7, 10.0f});
+  tagged.creases.push_back({3, 7, 10.0f});  // (1,1,-1)–(1,1,1)
+  const RefinedCage sharp = RefineCage(tagged, 1);
+  const Eigen::Vector3d v7(1, 1, 1), mid(1, 1, 0);
+  EXPECT_LT((sharp.points.row(Nearest(sharp.points, v7)).transpose() - v7).norm(), 1e-12);
+  EXPECT_LT((sharp.points.row(Nearest(sharp.points, mid)).transpose() - mid).norm(), 1e-12);
+  // A semi-sharp crease (sharpness 0.5) lands in between (OpenSubdiv blends the rules).
+  Cage semi = Cube();
+  semi.creases.push_back({3, 7, 0.5f});
+  const RefinedCage half = RefineCage(semi, 1);
+  const Eigen::Vector3d hp = half.points.row(Nearest(half.points, mid)).transpose();
+  EXPECT_GT(hp.x(), 0.75 + 1e-6);
+  EXPECT_LT(hp.x(), 1.0 - 1e-6);
+}
+
+TEST(CageRefine, FullySharpCageRefinesToItsOwnPolygons) {
+  Cage c = Cube();
+  for (std::int32_t f = 0; f < 6; ++f) {
+    const auto face = c.mesh.face(f);
+    for (std::size_t i = 0; i < 4; ++i) c.creases.push_back({face[i], face[(i + 1) % 4], 10.0f});
+  }
+  const RefinedCage r = RefineCage(c, 2);
+  EXPECT_EQ(r.point_count(), 6 * 9 + 12 * 3 + 8);  // the 5×5 grid on each face of the cube
+  for (Eigen::Index i = 0; i < r.points.rows(); ++i) {
+    EXPECT_NEAR(r.points.row(i).cwiseAbs().maxCoeff(), 1.0, 1e-12) << i;  // on the cube
+    for (int k = 0; k < 3; ++k) {
+      const double g = r.points(i, k) * 2.0;  // on the bilinear grid of step 1/2
+      EXPECT_NEAR(g, std::round(g), 1e-12) << i;
+    }
+  }
+  // Without the tags the same cage shrinks away from its corners.
+  const RefinedCage s = RefineCage(Cube(), 2);
+  EXPECT_LT(s.points.cwiseAbs().rowwise().maxCoeff().minCoeff(), 0.9);
+}
+
+TEST(CageRefine, StencilsArePartitionsOfUnityAndReproduceAffineMaps) {
+  for (const Cage& c : {Cube(), StarPrism(), Torus()}) {
+    for (int level : {0, 1, 2}) {
+      const RefinedCage r = RefineCage(c, level);
+      for (std::size_t i = 0; i + 1 < r.stencil_offsets.size(); ++i) {
+        double sum = 0;
+        for (std::int32_t n = r.stencil_offsets[i]; n < r.stencil_offsets[i + 1]; ++n) sum += r.stencil_weights[static_cast<std::size_t>(n)];
+        EXPECT_NEAR(sum, 1.0, 1e-12);
+      }
+      Eigen::Matrix3d A;
+      A << 1.2, 0.3, -0.1, 0.0, 0.8, 0.4, 0.2, -0.3, 1.1;
+      const Eigen::RowVector3d t(0.5, -2, 3);
+      const Points3d moved = (r.coarse_points * A.transpose()).rowwise() + t;
+      const Points3d expected = (r.points * A.transpose()).rowwise() + t;
+      EXPECT_LT((r.Refine(moved) - expected).cwiseAbs().maxCoeff(), 1e-12);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Mean value coordinates.
+
+TEST(MeanValue, FastEqualsReferenceAndReproducesLinearFunctions) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.6, 1.6);
+  for (const Cage& c : {Cube(), StarPrism(), Torus()}) {
+    const RefinedCage r = RefineCage(c, 1);
+    const MeanValueMesh mesh = MakeMeanValueMesh(r.points, r.triangles);
+    MeanValueScratch scratch;
+    std::vector<double> fast(static_cast<std::size_t>(r.point_count())), ref(fast.size());
+    for (int n = 0; n < 200; ++n) {
+      Eigen::Vector3d x(u(rng), u(rng), u(rng));
+      if (c.mesh.vertex_count() == 32) x *= 1.5;  // the torus is larger
+      const MeanValuePoint a = MeanValueCoordinates(mesh, x, fast, scratch);
+      const MeanValuePoint b = MeanValueCoordinatesReference(r.points, r.triangles, x, ref);
+      ASSERT_TRUE(a.finite && b.finite);
+      EXPECT_NEAR(a.winding, b.winding, 1e-9);
+      EXPECT_NEAR(std::abs(a.winding), std::round(std::abs(a.winding)), 1e-6);
+      double err = 0, sum = 0;
+      Eigen::Vector3d rep = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < fast.size(); ++k) {
+        err = std::max(err, std::abs(fast[k] - ref[k]));
+        sum += fast[k];
+        rep += fast[k] * r.points.row(static_cast<Eigen::Index>(k)).transpose();
+      }
+      EXPECT_LT(err, 1e-10) << x.transpose();
+      EXPECT_NEAR(sum, 1.0, 1e-12);
+      EXPECT_LT((rep - x).norm(), 1e-9) << x.transpose();  // linear precision (inside and outside)
+      if (std::abs(a.winding) > 0.5) {
+        double wmin = 0;
+        for (double w : fast) wmin = std::min(wmin, w);
+        if (c.mesh.vertex_count() == 8) {
+          EXPECT_GE(wmin, -1e-12);  // positive inside a convex cage
+        }
+      }
+    }
+  }
+}
+
+TEST(MeanValue, PointsOnVerticesFacesAndNearFacesAreFiniteAndExact) {
+  const RefinedCage r = RefineCage(Cube(), 1);
+  const MeanValueMesh mesh = MakeMeanValueMesh(r.points, r.triangles);
+  MeanValueScratch scratch;
+  std::vector<double> w(static_cast<std::size_t>(r.point_count())), ref(w.size());
+  auto value = [&](const std::vector<double>& b) {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < b.size(); ++k) v += b[k] * r.points.row(static_cast<Eigen::Index>(k)).transpose();
+    return v;
+  };
+  // On every vertex: that vertex's weight is 1.
+  for (Eigen::Index j = 0; j < r.points.rows(); ++j) {
+    const MeanValuePoint p = MeanValueCoordinates(mesh, r.points.row(j).transpose(), w, scratch);
+    EXPECT_TRUE(p.on_surface && p.finite);
+    EXPECT_EQ(w[static_cast<std::size_t>(j)], 1.0);
+  }
+  // On triangles (centroids, edge midpoints) and 1e-9..1e-3 off them, both sides.
+  for (std::size_t t = 0; t < r.triangles.size(); t += 5) {
+    const Eigen::Vector3i& tri = r.triangles[t];
+    const Eigen::Vector3d a = r.points.row(tri[0]), b = r.points.row(tri[1]), c = r.points.row(tri[2]);
+    const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+    for (const Eigen::Vector3d& on : {Eigen::Vector3d((a + b + c) / 3), Eigen::Vector3d((a + b) / 2),
+                                      Eigen::Vector3d(0.6 * a + 0.3 * b + 0.1 * c)}) {
+      MeanValuePoint p = MeanValueCoordinates(mesh, on, w, scratch);
+      EXPECT_TRUE(p.on_surface && p.finite);
+      EXPECT_LT((value(w) - on).norm(), 1e-12);
+      for (double off : {1e-9, -1e-9, 1e-6, -1e-6, 1e-5, -1e-5, 1e-3, -1e-3}) {
+        const Eigen::Vector3d x = on + off * n;
+        p = MeanValueCoordinates(mesh, x, w, scratch);
+        ASSERT_TRUE(p.finite) << off;
+        for (double v : w) ASSERT_TRUE(std::isfinite(v));
+        if (std::abs(off) < 1e-6 * mesh.scale) {  // snapped: the surface value of its closest point
+          EXPECT_TRUE(p.on_surface);
+          EXPECT_LE((value(w) - x).norm(), std::abs(off) + 1e-15) << off;  // no farther than `on`
+        } else {
+          EXPECT_FALSE(p.on_surface);
+          EXPECT_LT((value(w) - x).norm(), 1e-9) << off;
+        }
+        // Figure 4's √(1 − c²) loses ~1e-16/δ² near a face: the reference is checked farther out.
+        if (std::abs(off) >= 1e-3) {
+          MeanValueCoordinatesReference(r.points, r.triangles, x, ref);
+          EXPECT_LT((value(ref) - x).norm(), 1e-8) << off;
+        }
+      }
+    }
+  }
+  // In the plane of a face, outside it (the triangles of that face are skipped): exact, finite.
+  for (const Eigen::Vector3d& x : {Eigen::Vector3d(2.5, 0.1, 0.0), Eigen::Vector3d(0.2, 3.0, -0.3)}) {
+    const MeanValuePoint p = MeanValueCoordinates(mesh, x, w, scratch);
+    ASSERT_TRUE(p.finite);
+    EXPECT_LT((value(w) - x).norm(), 1e-9);
+    EXPECT_NEAR(p.winding, 0.0, 1e-9);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The bind and the runtime.
+
+std::vector<Vec3f> RandomPoints(std::size_t n, float lo, float hi, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(lo, hi);
+  std::vector<Vec3f> p(n);
+  for (auto& x : p) x = Vec3f(u(rng), u(rng), u(rng));
+  return p;
+}
+
+std::vector<Vec3f> Apply(const CageTable& t, const std::vector<Vec3f>& cage_points, TaskRunner& runner) {
+  std::vector<Vec3f> out(t.point_count());
+  EXPECT_TRUE(RunParallel(CageJob{&t, cage_points, out, 0}, runner, 7));
+  return out;
+}
+
+std::vector<Vec3f> CagePoints(const RefinedCage& r, const Eigen::Matrix3d& A, const Eigen::Vector3d& t) {
+  std::vector<Vec3f> p(static_cast<std::size_t>(r.coarse_count));
+  for (std::size_t k = 0; k < p.size(); ++k)
+    p[k] = (A * r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose() + t).cast<float>();
+  return p;
+}
+
+TEST(CageBind, UndeformedIsIdentityAndAffineMapsAreReproduced) {
+  SerialRunner serial;
+  Eigen::Matrix3d A;
+  A << 0.9, 0.4, 0.0, -0.2, 1.3, 0.1, 0.3, 0.0, 0.7;
+  const Eigen::Vector3d t(0.3, -0.2, 0.5);
+  for (const Cage& c : {Cube(), StarPrism(), Torus()}) {
+    const RefinedCage r = RefineCage(c, 2);
+    const double size = (r.points.colwise().maxCoeff() - r.points.colwise().minCoeff()).norm();
+    CageBindOptions o;
+    o.outside = CageOutside::kAll;  // affine reproduction holds outside too
+    const std::vector<Vec3f> pts = RandomPoints(150, -2.5f, 2.5f, 3);
+    CageBindSummary s;
+    const CageTable table = BindCage(r, pts, o, serial, &s);
+    EXPECT_EQ(s.degenerate, 0u);
+    EXPECT_GT(s.inside, 0u);
+    // W·P = r (the identity through the weights, not only through the displacement form).
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < table.cage_point_count(); ++k)
+        x += table.weights[i * table.cage_point_count() + k] * r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
+      EXPECT_LT((x - pts[i].cast<double>()).norm(), 1e-5 * size) << i;
+    }
+    const auto same = Apply(table, CagePoints(r, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), serial);
+    for (std::size_t i = 0; i < pts.size(); ++i) EXPECT_LT((same[i] - pts[i]).norm(), 1e-5 * size);
+    const auto moved = Apply(table, CagePoints(r, A, t), serial);
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const Eigen::Vector3d expected = A * pts[i].cast<double>() + t;
+      EXPECT_LT((moved[i].cast<double>() - expected).norm(), 1e-5 * size) << i;
+    }
+  }
+}
+
+TEST(CageBind, FastApplyEqualsReferenceForAnyThreadsAndSplits) {
+  const Cage cage = StarPrism();
+  const RefinedCage r = RefineCage(cage, 2);
+  const std::vector<Vec3f> pts = RandomPoints(300, -1.3f, 1.3f, 11);
+  SerialRunner serial;
+  CageBindOptions o;
+  o.csr_fill = 0.0;  // dense
+  CageBindSummary s;
+  const CageTable table = BindCage(r, pts, o, serial, &s);
+  EXPECT_TRUE(table.dense);
+  EXPECT_GT(s.inside, 10u);
+  EXPECT_GT(s.outside, 10u);
+  // A non-affine deformation: every cage vertex pushed along its own random direction.
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0.0, 0.15);
+  Points3d moved = r.coarse_points;
+  for (Eigen::Index k = 0; k < moved.rows(); ++k) moved.row(k) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
+  std::vector<Vec3f> cage_points(static_cast<std::size_t>(moved.rows()));
+  for (std::size_t k = 0; k < cage_points.size(); ++k) cage_points[k] = moved.row(static_cast<Eigen::Index>(k)).transpose().cast<float>();
+  const auto fast = Apply(table, cage_points, serial);
+  // Reference: textbook MVC on the refined rest cage, applied to the refined deformed cage, double.
+  const Points3d q = r.Refine(moved);
+  std::vector<double> b(static_cast<std::size_t>(r.point_count()));
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const MeanValuePoint p = MeanValueCoordinatesReference(r.points, r.triangles, pts[i].cast<double>(), b);
+    Eigen::Vector3d x = pts[i].cast<double>();
+    if (p.on_surface || std::abs(p.winding) > 0.5) {
+      x.setZero();
+      for (std::size_t k = 0; k < b.size(); ++k) x += b[k] * q.row(static_cast<Eigen::Index>(k)).transpose();
+    }
+    EXPECT_LT((fast[i].cast<double>() - x).norm(), 1e-5) << i;
+  }
+  // Bit-for-bit the same for 1, 2, 3 threads, any grain, and hand-made slices.
+  for (int threads : {1, 2, 3}) {
+    ThreadPool pool(threads);
+    const auto again = Apply(table, cage_points, pool);
+    EXPECT_EQ(std::memcmp(again.data(), fast.data(), fast.size() * sizeof(Vec3f)), 0) << threads;
+    const CageTable bound2 = BindCage(r, pts, o, pool);
+    EXPECT_EQ(bound2.weights, table.weights) << threads;  // the bind is deterministic too
+  }
+  std::vector<Vec3f> sliced(pts.size());
+  const CageJob whole{&table, cage_points, sliced, 0};
+  for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 1}, {1, 100}, {100, 101}, {101, 300}})
+    ASSERT_TRUE(whole.Slice(b0, e0).Run());
+  EXPECT_EQ(std::memcmp(sliced.data(), fast.data(), fast.size() * sizeof(Vec3f)), 0);
+  // CSR and dense layouts give the same bits.
+  o.csr_fill = 1.0;
+  const CageTable csr = BindCage(r, pts, o, serial);
+  EXPECT_FALSE(csr.dense);
+  EXPECT_LT(csr.nonzeros(), table.nonzeros());  // the outside rows are empty
+  const auto from_csr = Apply(csr, cage_points, serial);
+  EXPECT_EQ(std::memcmp(from_csr.data(), fast.data(), fast.size() * sizeof(Vec3f)), 0);
+}
+
+TEST(CageBind, PointsOnTheRefinedSurfaceFollowItExactly) {
+  const RefinedCage r = RefineCage(Torus(), 2);
+  std::vector<Vec3f> pts;
+  std::vector<Eigen::Vector4d> where;  // triangle, barycentric a, b, c
+  for (std::size_t t = 0; t < r.triangles.size(); t += 3) {
+    const Eigen::Vector3i& tri = r.triangles[t];
+    for (const Eigen::Vector3d& bc : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(1.0 / 3, 1.0 / 3, 1.0 / 3),
+                                      Eigen::Vector3d(0.5, 0.5, 0), Eigen::Vector3d(0.2, 0.1, 0.7)}) {
+      const Eigen::Vector3d x = bc[0] * r.points.row(tri[0]) + bc[1] * r.points.row(tri[1]) + bc[2] * r.points.row(tri[2]);
+      pts.push_back(x.cast<float>());
+      where.emplace_back(static_cast<double>(t), bc[0], bc[1], bc[2]);
+    }
+  }
+  SerialRunner serial;
+  CageBindSummary s;
+  const CageTable table = BindCage(r, pts, CageBindOptions{}, serial, &s);
+  EXPECT_EQ(s.on_surface + s.inside, pts.size());  // float rounding may put a few just inside
+  Points3d moved = r.coarse_points;
+  for (Eigen::Index k = 0; k < moved.rows(); ++k) moved(k, 2) += 0.3 * std::sin(3.0 * k);
+  std::vector<Vec3f> cp(static_cast<std::size_t>(moved.rows()));
+  for (std::size_t k = 0; k < cp.size(); ++k) cp[k] = moved.row(static_cast<Eigen::Index>(k)).transpose().cast<float>();
+  const auto out = Apply(table, cp, serial);
+  const Points3d q = r.Refine(moved);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Eigen::Vector3i& tri = r.triangles[static_cast<std::size_t>(where[i][0])];
+    const Eigen::Vector3d expected = where[i][1] * q.row(tri[0]) + where[i][2] * q.row(tri[1]) + where[i][3] * q.row(tri[2]);
+    EXPECT_LT((out[i].cast<double>() - expected).norm(), 2e-5) << i;
+  }
+}
+
+TEST(CageBind, DeformationIsContinuousAndSmoothInside) {
+  const RefinedCage r = RefineCage(Cube(), 2);
+  // A line through the interior, step h; a non-affine deformation (one corner pulled out).
+  const double h = 1e-3;
+  std::vector<Vec3f> pts;
+  for (int i = 0; i <= 1000; ++i) pts.push_back(Vec3f(-0.5f + static_cast<float>(i * h), 0.1f + 0.2f * static_cast<float>(i * h), -0.2f));
+  SerialRunner serial;
+  const CageTable table = BindCage(r, pts, CageBindOptions{}, serial);
+  auto cp = CagePoints(r, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  cp[7] += Vec3f(0.6f, 0.4f, 0.5f);
+  const auto out = Apply(table, cp, serial);
+  double max_first = 0, max_second = 0;
+  for (std::size_t i = 1; i + 1 < out.size(); ++i) {
+    max_first = std::max(max_first, static_cast<double>((out[i + 1] - out[i]).norm()) / h);
+    max_second = std::max(max_second, static_cast<double>((out[i + 1] - 2 * out[i] + out[i - 1]).norm()) / (h * h));
+  }
+  EXPECT_LT(max_first, 3.0);  // |dx/ds| stays near the line's own speed (≈ 1.02): no jumps
+  // A kink of slope change k would show as k/h = 1000·k; float rounding adds ~1e-7/h² = 0.1.
+  EXPECT_LT(max_second, 5.0);
+}
+
+TEST(CageBind, OutsidePoliciesKeepAllFalloff) {
+  Cage c = Cube();  // fully sharp, so the refined surface is the cube and distances are by hand
+  for (std::int32_t f = 0; f < 6; ++f) {
+    const auto face = c.mesh.face(f);
+    for (std::size_t i = 0; i < 4; ++i) c.creases.push_back({face[i], face[(i + 1) % 4], 10.0f});
+  }
+  const RefinedCage r = RefineCage(c, 1);
+  const std::vector<Vec3f> pts = {Vec3f(0.2f, 0.1f, 0.0f), Vec3f(1.5f, 0.0f, 0.0f), Vec3f(0.0f, 2.25f, 0.0f),
+                                  Vec3f(3.0f, 0.0f, 0.0f)};
+  const Eigen::Vector3d t(0.4, -0.2, 0.1);
+  SerialRunner serial;
+  const auto cp = CagePoints(r, Eigen::Matrix3d::Identity(), t);
+  CageBindOptions o;
+  auto moved = Apply(BindCage(r, pts, o, serial), cp, serial);
+  EXPECT_LT((moved[0].cast<double>() - (pts[0].cast<double>() + t)).norm(), 1e-6);
+  for (int i = 1; i < 4; ++i) EXPECT_EQ(moved[static_cast<std::size_t>(i)], pts[static_cast<std::size_t>(i)]);
+  o.outside = CageOutside::kAll;
+  moved = Apply(BindCage(r, pts, o, serial), cp, serial);
+  for (int i = 0; i < 4; ++i)
+    EXPECT_LT((moved[static_cast<std::size_t>(i)].cast<double>() - (pts[static_cast<std::size_t>(i)].cast<double>() + t)).norm(), 1e-5);
+  o.outside = CageOutside::kFalloff;
+  o.falloff = 1.0;
+  CageBindSummary s;
+  moved = Apply(BindCage(r, pts, o, serial, &s), cp, serial);
+  EXPECT_EQ(s.outside, 3u);
+  EXPECT_EQ(s.outside_moved, 1u);
+  // d = 0.5: φ = 0.5² (1 + 1) = 0.5; d = 1.25, 2: beyond the falloff.
+  EXPECT_LT((moved[1].cast<double>() - (pts[1].cast<double>() + 0.5 * t)).norm(), 1e-6);
+  EXPECT_EQ(moved[2], pts[2]);
+  EXPECT_EQ(moved[3], pts[3]);
+  CageBindOptions bad;
+  bad.outside = CageOutside::kFalloff;
+  EXPECT_FALSE(bad.IsValid(nullptr));
+}
+
+TEST(CageBind, TorusHoleIsOutsideAndTubeIsInside) {
+  const RefinedCage r = RefineCage(Torus(), 2);
+  const std::vector<Vec3f> pts = {Vec3f(0, 0, 0), Vec3f(1.5f, 0, 0), Vec3f(0, -1.5f, 0.1f), Vec3f(0, 0, 2)};
+  SerialRunner serial;
+  CageBindSummary s;
+  const CageTable table = BindCage(r, pts, CageBindOptions{}, serial, &s);
+  EXPECT_EQ(s.inside, 2u);
+  EXPECT_EQ(s.outside, 2u);
+  const auto out = Apply(table, CagePoints(r, 2.0 * Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), serial);
+  EXPECT_EQ(out[0], pts[0]);
+  EXPECT_LT((out[1] - 2.0f * pts[1]).norm(), 1e-5f);
+  EXPECT_LT((out[2] - 2.0f * pts[2]).norm(), 1e-5f);
+  EXPECT_EQ(out[3], pts[3]);
+}
+
+TEST(CageBind, PruningStaysWithinItsBound) {
+  const RefinedCage r = RefineCage(StarPrism(), 1);
+  const std::vector<Vec3f> pts = RandomPoints(200, -0.6f, 0.6f, 9);
+  SerialRunner serial;
+  CageBindOptions o;
+  const CageTable full = BindCage(r, pts, o, serial);
+  o.prune = 0.05;
+  CageBindSummary s;
+  const CageTable pruned = BindCage(r, pts, o, serial, &s);
+  EXPECT_LT(s.nonzeros, full.nonzeros());
+  EXPECT_GT(s.prune_l1_max, 0.0);
+  std::mt19937 rng(2);
+  std::normal_distribution<float> g(0.0f, 0.2f);
+  auto cp = CagePoints(r, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  Vec3f mean = Vec3f::Zero();
+  std::vector<Vec3f> disp(cp.size());
+  for (std::size_t k = 0; k < cp.size(); ++k) {
+    disp[k] = Vec3f(g(rng), g(rng), g(rng)) + Vec3f(1, 2, 3);
+    cp[k] += disp[k];
+    mean += disp[k] / static_cast<float>(cp.size());
+  }
+  double spread = 0;
+  for (const Vec3f& d : disp) spread = std::max(spread, static_cast<double>((d - mean).norm()));
+  const auto a = Apply(full, cp, serial), b = Apply(pruned, cp, serial);
+  double worst = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, static_cast<double>((a[i] - b[i]).norm()));
+  EXPECT_GT(worst, 0.0);
+  EXPECT_LE(worst, s.prune_l1_max * spread + 1e-5);
+}
+
+}  // namespace
+}  // namespace exo::core
