@@ -10,3 +10,6 @@ add_library(exo_core_offline STATIC ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
   PRIVATE exo_warnings CGAL::CGAL exo::opensubdiv)
+# The mean value coordinates' per-edge loop vectorises only without errno and FP traps.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
+  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")

@@ -2,11 +2,17 @@
 //   arm.obj     a capped cylinder along +z (radius 0.1, length 1, 48 around × 96 along), quads and
 //               triangle fans at the caps: the demo's limb.
 //   sphere.obj  a UV sphere of radius 1 (64 × 32), quads and triangles, for closed-mesh tests.
+//   arm_cage.obj       a Catmull-Clark cage around arm.obj: a closed 8-sided prism of radius 0.18
+//                      over z in [-0.1, 1.1], 23 segments, triangle fans as caps (200 faces);
+//   arm_cage.cage.json its sidecar: the two cap rims as infinitely sharp creases (sharpness 10);
+//   arm_cage_bent.obj  the same cage bent above z = 0.5 about a centre 0.6 below the axis (−y),
+//                      θ = (z − 0.5)/0.6: the deformed cage of assets/demo/arm-cage.json.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <numbers>
 
+#include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
 
@@ -72,6 +78,65 @@ Mesh Sphere(float radius, int around, int rings) {
   return m;
 }
 
+constexpr int kCageAround = 8, kCageRings = 24;
+
+Mesh ArmCage(float radius, float z0, float z1) {
+  Mesh m;
+  m.positions.resize(kCageAround * kCageRings + 2, 3);
+  for (int j = 0; j < kCageRings; ++j)
+    for (int i = 0; i < kCageAround; ++i) {
+      const float a = 2.0f * std::numbers::pi_v<float> * (static_cast<float>(i) + 0.5f) / kCageAround;
+      m.positions.row(j * kCageAround + i) << radius * std::cos(a), radius * std::sin(a),
+          z0 + (z1 - z0) * static_cast<float>(j) / static_cast<float>(kCageRings - 1);
+    }
+  const int bottom = kCageAround * kCageRings, top = bottom + 1;
+  m.positions.row(bottom) << 0, 0, z0;
+  m.positions.row(top) << 0, 0, z1;
+  for (int j = 0; j + 1 < kCageRings; ++j)
+    for (int i = 0; i < kCageAround; ++i) {
+      const int i1 = (i + 1) % kCageAround;
+      const std::int32_t q[4] = {j * kCageAround + i, j * kCageAround + i1, (j + 1) * kCageAround + i1,
+                                 (j + 1) * kCageAround + i};
+      m.AddFace(q);
+    }
+  const int last = (kCageRings - 1) * kCageAround;
+  for (int i = 0; i < kCageAround; ++i) {
+    const int i1 = (i + 1) % kCageAround;
+    const std::int32_t b[3] = {bottom, i1, i};
+    m.AddFace(b);
+    const std::int32_t t[3] = {top, last + i, last + i1};
+    m.AddFace(t);
+  }
+  m.groups.push_back({'o', "arm_cage", 0});
+  return m;
+}
+
+std::string ArmCageSidecar() {
+  std::string s = "{\n  \"creases\": [";
+  const int last = (kCageRings - 1) * kCageAround;
+  for (int ring : {0, last})
+    for (int i = 0; i < kCageAround; ++i) {
+      s += (ring == 0 && i == 0 ? "\n    " : ",\n    ");
+      s += '[';
+      s += std::to_string(ring + i);
+      s += ", ";
+      s += std::to_string(ring + (i + 1) % kCageAround);
+      s += ", 10]";
+    }
+  return s + "\n  ]\n}\n";
+}
+
+Mesh Bent(Mesh m, float z_start, float rho) {
+  for (Eigen::Index v = 0; v < m.positions.rows(); ++v) {
+    const float y = m.positions(v, 1), z = m.positions(v, 2);
+    if (z <= z_start) continue;
+    const float theta = (z - z_start) / rho, r = rho + y;
+    m.positions(v, 1) = -rho + r * std::cos(theta);
+    m.positions(v, 2) = z_start + r * std::sin(theta);
+  }
+  return m;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -84,6 +149,10 @@ int main(int argc, char** argv) {
     std::filesystem::create_directories(dir);
     exo::core::WriteObj(Cylinder(0.1f, 1.0f, 48, 96), dir / "arm.obj");
     exo::core::WriteObj(Sphere(1.0f, 64, 32), dir / "sphere.obj");
+    const Mesh cage = ArmCage(0.18f, -0.1f, 1.1f);
+    exo::core::WriteObj(cage, dir / "arm_cage.obj");
+    exo::core::WriteFileAtomically(dir / "arm_cage.cage.json", ArmCageSidecar());
+    exo::core::WriteObj(Bent(cage, 0.5f, 0.6f), dir / "arm_cage_bent.obj");
   } catch (const exo::core::InputError& e) {
     std::fprintf(stderr, "exo-gen-assets: %s\n", e.what());
     return 2;

@@ -1,6 +1,8 @@
 // 3D mean value coordinates (Ju, Schaefer & Warren 2005, "Mean value coordinates for closed
 // triangular meshes", Figure 4: the robust per-triangle evaluation), the winding number of a
 // closed triangle mesh (Van Oosterom & Strackee 1983 solid angles), and point-triangle distance.
+// Compiled with -fno-math-errno -fno-trapping-math (core/CMakeLists.txt) so that the per-edge
+// loop vectorises: sqrt of non-negative values, branch-free selects around divisions.
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -22,36 +24,58 @@ constexpr double kFaceEps = 1e-6;
 constexpr double kSkipRatio = 1e-8;
 constexpr double kAngleEps = 1e-10;
 
-// atan(x) for 0 ≤ x ≤ 1: Cephes' atan (S. L. Moshier), reduction by π/4 above 0.66 and the
-// rational approximation x + x·z·P(z)/Q(z), z = x², with relative error ~1e-16. Branch-free, so
-// the loops that call it stay simple; std::atan is checked against it in the tests.
-inline double AtanUnit(double x) {
-  const bool big = x > 0.66;
-  const double r = big ? (x - 1.0) / (x + 1.0) : x;
-  const double z = r * r;
+// atan(n/d) for 0 ≤ n ≤ d, d > 0: Cephes' atan (S. L. Moshier): above 0.66 the argument is
+// reduced by π/4, atan(r) = π/4 + atan((r − 1)/(r + 1)) = π/4 + atan((n − d)/(n + d)), then the
+// rational approximation a + a·z·P(z)/Q(z), z = a², relative error ~1e-16. Two divisions and no
+// branches; std::atan2 is the reference it is tested against (through the reference MVC).
+inline double AtanRatio(double n, double d) {
+  const bool big = n > 0.66 * d;
+  const double a = (big ? n - d : n) / (big ? n + d : d);
+  const double z = a * a;
   const double p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z -
                      7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z -
                    6.485021904942025371773e1;
   const double q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z +
                      4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z +
                    1.945506571482613964425e2;
-  const double a = r + r * (z * p / q);
-  return big ? 0.25 * kPi + (a + 0.5 * 6.123233995736765886130e-17) : a;
+  const double r = a + a * (z * p / q);
+  return big ? 0.25 * kPi + (r + 0.5 * 6.123233995736765886130e-17) : r;
 }
 
 // atan2(y, x) for y, x ≥ 0, not both 0.
 inline double Atan2FirstQuadrant(double y, double x) {
   const bool swap = y > x;
   const double num = swap ? x : y, den = swap ? y : x;
-  const double a = AtanUnit(den > 0.0 ? num / den : 0.0);
+  const double a = AtanRatio(num, std::max(den, 1e-300));
   return swap ? 0.5 * kPi - a : a;
 }
 
-inline double FastAtan2(double y, double x) {
-  double a = Atan2FirstQuadrant(std::abs(y), std::abs(x));
-  if (x < 0.0) a = kPi - a;
-  return y < 0.0 ? -a : a;
-}
+// The winding number Σ_t Ω_t / 4π without an arctangent per triangle: Ω_t/2 = arg z_t with
+// z_t = (1 + u_0·u_1 + u_1·u_2 + u_2·u_0) + i det[u_0 u_1 u_2] (Van Oosterom & Strackee), each
+// |arg z_t| < π. The product Z = Π z_t turns by Σ arg z_t; every time it passes the negative real
+// axis counter-clockwise (clockwise) the sum gains (loses) 2π. So Σ arg z_t = 2π·k + arg Z.
+struct WindingAccumulator {
+  double re = 1.0, im = 0.0;
+  int k = 0, steps = 0;
+  void Add(double zr, double zi) {
+    const double nr = re * zr - im * zi, ni = re * zi + im * zr;
+    if (zi > 0.0 && im >= 0.0 && ni < 0.0) ++k;
+    if (zi < 0.0 && im < 0.0 && ni >= 0.0) --k;
+    re = nr;
+    im = ni;
+    if (++steps == 8) {  // keep Z in range: |z_t| ≤ 4, and tiny near the surface
+      steps = 0;
+      const double m = std::max(std::abs(re), std::abs(im));
+      if (m > 0.0 && std::isfinite(m)) {
+        const int e = std::ilogb(m);
+        re = std::ldexp(re, -e);
+        im = std::ldexp(im, -e);
+      }
+    }
+  }
+  /// Σ Ω_t / 4π = (2π·k + arg Z) / 2π.
+  double Winding() const { return static_cast<double>(k) + std::atan2(im, re) / (2.0 * kPi); }
+};
 
 // Barycentric coordinates of a point on a triangle from the angles at it (Ju et al.: w_i =
 // sin θ_i d_{i−1} d_{i+1}), normalised.
@@ -158,16 +182,17 @@ MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::V
 }
 
 std::size_t MeanValueScratch::bytes() const {
-  return sizeof(double) * (ux.capacity() + uy.capacity() + uz.capacity() + d.capacity() + theta.capacity() +
-                           sin_theta.capacity() + cos_theta.capacity() + nx.capacity() + ny.capacity() + nz.capacity());
+  return sizeof(Vertex) * vertices.capacity() + sizeof(Edge) * edges.capacity();
 }
 
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& s, bool want_winding) {
   const Points3d& P = *mesh.points;
   const std::size_t R = static_cast<std::size_t>(P.rows()), E = mesh.edges.size();
-  for (auto* v : {&s.ux, &s.uy, &s.uz, &s.d}) v->resize(R);
-  for (auto* v : {&s.theta, &s.sin_theta, &s.cos_theta, &s.nx, &s.ny, &s.nz}) v->resize(E);
+  s.vertices.resize(R);
+  s.edges.resize(E);
+  MeanValueScratch::Vertex* U = s.vertices.data();
+  MeanValueScratch::Edge* G = s.edges.data();
   const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
   const double* p = P.data();
   for (std::size_t j = 0; j < R; ++j) {
@@ -181,44 +206,60 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
       return r;
     }
     const double inv = 1.0 / d;
-    s.ux[j] = dx * inv;
-    s.uy[j] = dy * inv;
-    s.uz[j] = dz * inv;
-    s.d[j] = d;
+    U[j] = {dx * inv, dy * inv, dz * inv, inv};
   }
   // Per edge (a, b): the angle at x, θ = 2α with sin α = |u_a − u_b|/2, cos α = |u_a + u_b|/2
   // (accurate at any angle), and the unit normal of the plane (x, a, b), n = u_a × u_b / sin θ.
+  // Two passes: the gather (indexed), then the arithmetic on contiguous arrays, which the
+  // compiler vectorises (sqrt, the branch-free arctangent, the division).
+  for (auto* v : {&s.e_minus, &s.e_plus, &s.e_cross_x, &s.e_cross_y, &s.e_cross_z, &s.e_dot}) v->resize(E);
+  double* __restrict em = s.e_minus.data();
+  double* __restrict ep = s.e_plus.data();
+  double* __restrict ex = s.e_cross_x.data();
+  double* __restrict ey = s.e_cross_y.data();
+  double* __restrict ez = s.e_cross_z.data();
+  double* __restrict ed = s.e_dot.data();
   for (std::size_t e = 0; e < E; ++e) {
-    const std::size_t a = static_cast<std::size_t>(mesh.edges[e][0]), b = static_cast<std::size_t>(mesh.edges[e][1]);
-    const double ax = s.ux[a], ay = s.uy[a], az = s.uz[a], bx = s.ux[b], by = s.uy[b], bz = s.uz[b];
-    const double mx = ax - bx, my = ay - by, mz = az - bz;
-    const double px = ax + bx, py = ay + by, pz = az + bz;
-    const double sa = std::sqrt(mx * mx + my * my + mz * mz), ca = std::sqrt(px * px + py * py + pz * pz);
-    s.theta[e] = 2.0 * Atan2FirstQuadrant(sa, ca);
-    const double cx = ay * bz - az * by, cy = az * bx - ax * bz, cz = ax * by - ay * bx;
-    const double sn = std::sqrt(cx * cx + cy * cy + cz * cz);
-    const double inv = sn > 0.0 ? 1.0 / sn : 0.0;
-    s.sin_theta[e] = sn;
-    s.cos_theta[e] = ax * bx + ay * by + az * bz;
-    s.nx[e] = cx * inv;
-    s.ny[e] = cy * inv;
-    s.nz[e] = cz * inv;
+    const MeanValueScratch::Vertex& A = U[mesh.edges[e][0]];
+    const MeanValueScratch::Vertex& B = U[mesh.edges[e][1]];
+    const double mx = A.ux - B.ux, my = A.uy - B.uy, mz = A.uz - B.uz;
+    const double px = A.ux + B.ux, py = A.uy + B.uy, pz = A.uz + B.uz;
+    em[e] = mx * mx + my * my + mz * mz;
+    ep[e] = px * px + py * py + pz * pz;
+    ex[e] = A.uy * B.uz - A.uz * B.uy;
+    ey[e] = A.uz * B.ux - A.ux * B.uz;
+    ez[e] = A.ux * B.uy - A.uy * B.ux;
+    ed[e] = A.ux * B.ux + A.uy * B.uy + A.uz * B.uz;
   }
+  for (std::size_t e = 0; e < E; ++e) {
+    const double sa = std::sqrt(em[e]), ca = std::sqrt(ep[e]);
+    const double sn = std::sqrt(ex[e] * ex[e] + ey[e] * ey[e] + ez[e] * ez[e]);
+    const double inv = 1.0 / std::max(sn, 1e-300);  // the cross product is 0 when sn is
+    em[e] = 2.0 * Atan2FirstQuadrant(sa, ca);  // θ
+    ep[e] = sn;
+    ex[e] *= inv;
+    ey[e] *= inv;
+    ez[e] *= inv;
+  }
+  for (std::size_t e = 0; e < E; ++e) G[e] = {em[e], ep[e], ed[e], ex[e], ey[e], ez[e]};
   std::fill(weights.begin(), weights.end(), 0.0);
-  double sum = 0.0, omega = 0.0;
+  double sum = 0.0;
   double snap_dist = eps_face, snap_bary[3] = {0, 0, 0};
   std::size_t snap_tri = mesh.triangles.size();
+  WindingAccumulator winding;
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Eigen::Vector3i& v = mesh.triangles[t];
     const std::size_t i0 = static_cast<std::size_t>(v[0]), i1 = static_cast<std::size_t>(v[1]),
                       i2 = static_cast<std::size_t>(v[2]);
+    const MeanValueScratch::Vertex &U0 = U[i0], &U1 = U[i1], &U2 = U[i2];
     // det[u_0 u_1 u_2] = u_0 · (u_1 × u_2)
-    const double det = s.ux[i0] * (s.uy[i1] * s.uz[i2] - s.uz[i1] * s.uy[i2]) +
-                       s.uy[i0] * (s.uz[i1] * s.ux[i2] - s.ux[i1] * s.uz[i2]) +
-                       s.uz[i0] * (s.ux[i1] * s.uy[i2] - s.uy[i1] * s.ux[i2]);
-    // Distance from x to the triangle's plane: 6·volume / (2·area), volume = det·d_0 d_1 d_2 / 6.
-    const double plane = std::abs(det) * s.d[i0] * s.d[i1] * s.d[i2] * mesh.inv_double_area[t];
-    if (!(plane >= eps_face)) {
+    const double det = U0.ux * (U1.uy * U2.uz - U1.uz * U2.uy) + U0.uy * (U1.uz * U2.ux - U1.ux * U2.uz) +
+                       U0.uz * (U1.ux * U2.uy - U1.uy * U2.ux);
+    // Distance from x to the triangle's plane: 6·volume / (2·area), volume = det·d_0 d_1 d_2 / 6;
+    // compared without dividing: plane < eps ⟺ |det|/(2·area) < eps / (d_0 d_1 d_2).
+    const double inv_ddd = U0.inv_d * U1.inv_d * U2.inv_d;
+    if (!(std::abs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd)) {
+      const double plane = std::abs(det) * mesh.inv_double_area[t] / inv_ddd;
       double bary[3];
       const Eigen::Vector3d q = ClosestOnTriangle(x, P.row(v[0]), P.row(v[1]), P.row(v[2]), bary);
       const double dist = (q - x).norm();
@@ -235,31 +276,19 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
       if (!(plane >= kSkipRatio * dist)) continue;
     }
     const Eigen::Vector3i& te = mesh.tri_edges[t];
-    double th[3], st[3], n[3][3];
-    for (int i = 0; i < 3; ++i) {
-      const std::size_t e = static_cast<std::size_t>(te[i]);
-      // n_i is the normal of (x, p_{i+1}, p_{i+2}); the edge stores (min, max).
-      const double sign = v[(i + 1) % 3] < v[(i + 2) % 3] ? 1.0 : -1.0;
-      th[i] = s.theta[e];
-      st[i] = s.sin_theta[e];
-      n[i][0] = sign * s.nx[e];
-      n[i][1] = sign * s.ny[e];
-      n[i][2] = sign * s.nz[e];
-    }
-    if (want_winding) {
-      // tan(Ω/2) = det / (1 + u_0·u_1 + u_1·u_2 + u_2·u_0)
-      const double den = 1.0 + s.cos_theta[static_cast<std::size_t>(te[0])] +
-                         s.cos_theta[static_cast<std::size_t>(te[1])] + s.cos_theta[static_cast<std::size_t>(te[2])];
-      omega += 2.0 * FastAtan2(det, den);
-    }
-    const double m0 = 0.5 * (th[0] * n[0][0] + th[1] * n[1][0] + th[2] * n[2][0]);
-    const double m1 = 0.5 * (th[0] * n[0][1] + th[1] * n[1][1] + th[2] * n[2][1]);
-    const double m2 = 0.5 * (th[0] * n[0][2] + th[1] * n[1][2] + th[2] * n[2][2]);
-    // μ_i = (n_i·m)/(n_i·u_i), n_i·u_i = det / sin θ_i.
+    const MeanValueScratch::Edge &G0 = G[te[0]], &G1 = G[te[1]], &G2 = G[te[2]];
+    // n_i is the normal of (x, p_{i+1}, p_{i+2}); the edge stores it for (min, max).
+    const double s0 = v[1] < v[2] ? 1.0 : -1.0, s1 = v[2] < v[0] ? 1.0 : -1.0, s2 = v[0] < v[1] ? 1.0 : -1.0;
+    if (want_winding) winding.Add(1.0 + G0.cos_theta + G1.cos_theta + G2.cos_theta, det);
+    const double a0 = 0.5 * s0 * G0.theta, a1 = 0.5 * s1 * G1.theta, a2 = 0.5 * s2 * G2.theta;
+    const double m0 = a0 * G0.nx + a1 * G1.nx + a2 * G2.nx;
+    const double m1 = a0 * G0.ny + a1 * G1.ny + a2 * G2.ny;
+    const double m2 = a0 * G0.nz + a1 * G1.nz + a2 * G2.nz;
+    // μ_i = (n_i·m)/(n_i·u_i), n_i·u_i = det / sin θ_i; the coordinate gets μ_i / d_i.
     const double inv_det = 1.0 / det;
-    const double w0 = (n[0][0] * m0 + n[0][1] * m1 + n[0][2] * m2) * st[0] * inv_det / s.d[i0];
-    const double w1 = (n[1][0] * m0 + n[1][1] * m1 + n[1][2] * m2) * st[1] * inv_det / s.d[i1];
-    const double w2 = (n[2][0] * m0 + n[2][1] * m1 + n[2][2] * m2) * st[2] * inv_det / s.d[i2];
+    const double w0 = s0 * (G0.nx * m0 + G0.ny * m1 + G0.nz * m2) * G0.sin_theta * inv_det * U0.inv_d;
+    const double w1 = s1 * (G1.nx * m0 + G1.ny * m1 + G1.nz * m2) * G1.sin_theta * inv_det * U1.inv_d;
+    const double w2 = s2 * (G2.nx * m0 + G2.ny * m1 + G2.nz * m2) * G2.sin_theta * inv_det * U2.inv_d;
     weights[i0] += w0;
     weights[i1] += w1;
     weights[i2] += w2;
@@ -272,7 +301,7 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     r.on_surface = true;
     return r;
   }
-  return Normalise(weights, sum, omega);
+  return Normalise(weights, sum, 4.0 * kPi * winding.Winding());
 }
 
 MeanValuePoint MeanValueCoordinatesReference(const Points3d& P, std::span<const Eigen::Vector3i> triangles,

@@ -97,8 +97,15 @@ MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::V
 
 /// Per-thread scratch of MeanValueCoordinates (sized on first use).
 struct MeanValueScratch {
-  std::vector<double> ux, uy, uz, d;                       // #R unit vectors to the points, distances
-  std::vector<double> theta, sin_theta, cos_theta, nx, ny, nz;  // #E angle at x, unit normal of (x, a, b)
+  struct Vertex {
+    double ux, uy, uz, inv_d;  // unit vector from x to the point, 1 / distance
+  };
+  struct Edge {
+    double theta, sin_theta, cos_theta, nx, ny, nz;  // angle at x, unit normal of (x, a, b)
+  };
+  std::vector<Vertex> vertices;  // #R, one cache line each with the fields a triangle reads together
+  std::vector<Edge> edges;       // #E
+  std::vector<double> e_minus, e_plus, e_cross_x, e_cross_y, e_cross_z, e_dot;  // #E gathered edge terms
   std::size_t bytes() const;
 };
 
