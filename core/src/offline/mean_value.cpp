@@ -46,7 +46,7 @@ inline double AtanRatio(double n, double d) {
 inline double Atan2FirstQuadrant(double y, double x) {
   const bool swap = y > x;
   const double num = swap ? x : y, den = swap ? y : x;
-  const double a = AtanRatio(num, std::max(den, 1e-300));
+  const double a = AtanRatio(num, std::max(den, 1e-300));  // (0, 0) gives 0
   return swap ? 0.5 * kPi - a : a;
 }
 
@@ -185,6 +185,11 @@ std::size_t MeanValueScratch::bytes() const {
   return sizeof(Vertex) * vertices.capacity() + sizeof(Edge) * edges.capacity();
 }
 
+// Compiled for AVX2 and for the baseline, picked at run time (the same IEEE operations in the
+// same order: no FMA contraction in ISO C++ mode, no reassociation, so the same bits).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& s, bool want_winding) {
   const Points3d& P = *mesh.points;
@@ -208,13 +213,12 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     const double inv = 1.0 / d;
     U[j] = {dx * inv, dy * inv, dz * inv, inv};
   }
-  // Per edge (a, b): the angle at x, θ = 2α with sin α = |u_a − u_b|/2, cos α = |u_a + u_b|/2
-  // (accurate at any angle), and the unit normal of the plane (x, a, b), n = u_a × u_b / sin θ.
-  // Two passes: the gather (indexed), then the arithmetic on contiguous arrays, which the
-  // compiler vectorises (sqrt, the branch-free arctangent, the division).
-  for (auto* v : {&s.e_minus, &s.e_plus, &s.e_cross_x, &s.e_cross_y, &s.e_cross_z, &s.e_dot}) v->resize(E);
-  double* __restrict em = s.e_minus.data();
-  double* __restrict ep = s.e_plus.data();
+  // Per edge (a, b): the angle at x, θ = atan2(|u_a × u_b|, u_a·u_b) (accurate at any angle),
+  // and the unit normal of the plane (x, a, b), n = u_a × u_b / sin θ. Two passes: the gather
+  // (indexed), then the arithmetic on contiguous arrays, which the compiler vectorises.
+  for (auto* v : {&s.e_theta, &s.e_sin, &s.e_cross_x, &s.e_cross_y, &s.e_cross_z, &s.e_dot}) v->resize(E);
+  double* __restrict et = s.e_theta.data();
+  double* __restrict es = s.e_sin.data();
   double* __restrict ex = s.e_cross_x.data();
   double* __restrict ey = s.e_cross_y.data();
   double* __restrict ez = s.e_cross_z.data();
@@ -222,26 +226,22 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
   for (std::size_t e = 0; e < E; ++e) {
     const MeanValueScratch::Vertex& A = U[mesh.edges[e][0]];
     const MeanValueScratch::Vertex& B = U[mesh.edges[e][1]];
-    const double mx = A.ux - B.ux, my = A.uy - B.uy, mz = A.uz - B.uz;
-    const double px = A.ux + B.ux, py = A.uy + B.uy, pz = A.uz + B.uz;
-    em[e] = mx * mx + my * my + mz * mz;
-    ep[e] = px * px + py * py + pz * pz;
     ex[e] = A.uy * B.uz - A.uz * B.uy;
     ey[e] = A.uz * B.ux - A.ux * B.uz;
     ez[e] = A.ux * B.uy - A.uy * B.ux;
     ed[e] = A.ux * B.ux + A.uy * B.uy + A.uz * B.uz;
   }
   for (std::size_t e = 0; e < E; ++e) {
-    const double sa = std::sqrt(em[e]), ca = std::sqrt(ep[e]);
     const double sn = std::sqrt(ex[e] * ex[e] + ey[e] * ey[e] + ez[e] * ez[e]);
     const double inv = 1.0 / std::max(sn, 1e-300);  // the cross product is 0 when sn is
-    em[e] = 2.0 * Atan2FirstQuadrant(sa, ca);  // θ
-    ep[e] = sn;
+    const double a = Atan2FirstQuadrant(sn, std::abs(ed[e]));
+    et[e] = ed[e] < 0.0 ? kPi - a : a;
+    es[e] = sn;
     ex[e] *= inv;
     ey[e] *= inv;
     ez[e] *= inv;
   }
-  for (std::size_t e = 0; e < E; ++e) G[e] = {em[e], ep[e], ed[e], ex[e], ey[e], ez[e]};
+  for (std::size_t e = 0; e < E; ++e) G[e] = {et[e], es[e], ed[e], ex[e], ey[e], ez[e]};
   std::fill(weights.begin(), weights.end(), 0.0);
   double sum = 0.0;
   double snap_dist = eps_face, snap_bary[3] = {0, 0, 0};

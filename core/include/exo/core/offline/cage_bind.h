@@ -105,7 +105,7 @@ struct MeanValueScratch {
   };
   std::vector<Vertex> vertices;  // #R, one cache line each with the fields a triangle reads together
   std::vector<Edge> edges;       // #E
-  std::vector<double> e_minus, e_plus, e_cross_x, e_cross_y, e_cross_z, e_dot;  // #E gathered edge terms
+  std::vector<double> e_theta, e_sin, e_cross_x, e_cross_y, e_cross_z, e_dot;  // #E per-edge terms
   std::size_t bytes() const;
 };
 
