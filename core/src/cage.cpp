@@ -9,6 +9,13 @@ std::size_t CageTable::bytes() const {
          weights.size() * sizeof(float) + (row_offsets.size() + columns.size()) * sizeof(std::int32_t);
 }
 
+float CageTable::Weight(std::size_t i, std::size_t k) const {
+  if (dense) return weights[DenseIndex(i, k)];
+  for (std::int32_t n = row_offsets[i]; n < row_offsets[i + 1]; ++n)
+    if (static_cast<std::size_t>(columns[static_cast<std::size_t>(n)]) == k) return weights[static_cast<std::size_t>(n)];
+  return 0.0f;
+}
+
 bool CageTable::IsValid(std::string* error) const {
   auto fail = [&](const std::string& why) {
     if (error) *error = why;
@@ -16,7 +23,7 @@ bool CageTable::IsValid(std::string* error) const {
   };
   const std::size_t B = point_count(), C = cage_point_count();
   if (dense) {
-    if (weights.size() != B * C) return fail("dense weights must be #B·#C");
+    if (weights.size() != padded_point_count() * C) return fail("dense weights must be padded #B·#C");
     if (!row_offsets.empty() || !columns.empty()) return fail("dense table with CSR arrays");
   } else {
     if (row_offsets.size() != B + 1 || row_offsets.front() != 0) return fail("CSR row offsets must be #B+1 from 0");
@@ -42,7 +49,7 @@ bool CageJob::Validate() const {
   const std::size_t B = t.point_count(), C = t.cage_point_count();
   if (cage_points.size() != C) return false;
   if (first > B || out_positions.size() > B - first) return false;
-  if (t.dense) return t.weights.size() == B * C;
+  if (t.dense) return t.weights.size() == t.padded_point_count() * C;
   return t.row_offsets.size() == B + 1 && t.columns.size() == t.weights.size();
 }
 
@@ -59,17 +66,35 @@ bool CageJob::Run() const {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
   const Vec3f* moved = cage_points.data();
-  for (std::size_t i = 0; i < out_positions.size(); ++i) {
-    const std::size_t row = first + i;
-    // Three scalar accumulators: the compiler keeps them in registers and the order of the sum is
-    // fixed, so every split of the range gives the same bits.
+  const std::size_t end = first + out_positions.size();
+  // Every row is summed over k = 0..#C−1 in order with separate multiplies and adds, whether it
+  // runs in a block of four (one vector lane per row) or alone, so any split gives the same bits.
+  std::size_t row = first;
+  while (row < end) {
+    const Vec3f* r = t.rest_points.data() + row;
+    Vec3f* o = out_positions.data() + (row - first);
+    if (t.dense && row % CageTable::kRowBlock == 0 && row + CageTable::kRowBlock <= end) {
+      const float* w = t.weights.data() + t.DenseIndex(row, 0);
+      float x[4] = {0, 0, 0, 0}, y[4] = {0, 0, 0, 0}, z[4] = {0, 0, 0, 0};
+      for (std::size_t k = 0; k < C; ++k) {
+        const float dx = moved[k].x() - rest[k].x(), dy = moved[k].y() - rest[k].y(), dz = moved[k].z() - rest[k].z();
+        for (int j = 0; j < 4; ++j) {
+          x[j] += w[4 * k + static_cast<std::size_t>(j)] * dx;
+          y[j] += w[4 * k + static_cast<std::size_t>(j)] * dy;
+          z[j] += w[4 * k + static_cast<std::size_t>(j)] * dz;
+        }
+      }
+      for (int j = 0; j < 4; ++j) o[j] = Vec3f(r[j].x() + x[j], r[j].y() + y[j], r[j].z() + z[j]);
+      row += CageTable::kRowBlock;
+      continue;
+    }
     float x = 0.0f, y = 0.0f, z = 0.0f;
     if (t.dense) {
-      const float* w = t.weights.data() + row * C;
+      const float* w = t.weights.data() + t.DenseIndex(row, 0);
       for (std::size_t k = 0; k < C; ++k) {
-        x += w[k] * (moved[k].x() - rest[k].x());
-        y += w[k] * (moved[k].y() - rest[k].y());
-        z += w[k] * (moved[k].z() - rest[k].z());
+        x += w[4 * k] * (moved[k].x() - rest[k].x());
+        y += w[4 * k] * (moved[k].y() - rest[k].y());
+        z += w[4 * k] * (moved[k].z() - rest[k].z());
       }
     } else {
       const std::int32_t b = t.row_offsets[row], e = t.row_offsets[row + 1];
@@ -81,8 +106,8 @@ bool CageJob::Run() const {
         z += w * (moved[k].z() - rest[k].z());
       }
     }
-    const Vec3f& r = t.rest_points[row];
-    out_positions[i] = Vec3f(r.x() + x, r.y() + y, r.z() + z);
+    *o = Vec3f(r->x() + x, r->y() + y, r->z() + z);
+    ++row;
   }
   return true;
 }

@@ -96,7 +96,7 @@ TEST(CageJob, ValidateRejectsBadShapes) {
   CageTable t;
   t.rest_cage_points = {Vec3f::Zero(), Vec3f::Ones()};
   t.rest_points = {Vec3f::Zero(), Vec3f::Zero(), Vec3f::Zero()};
-  t.weights.assign(6, 0.5f);
+  t.weights.assign(8, 0.5f);  // 3 rows padded to 4, 2 cage points
   std::string why;
   EXPECT_TRUE(t.IsValid(&why)) << why;
   std::vector<Vec3f> cage(2), cage3(3), out(3), out4(4);
@@ -128,7 +128,8 @@ TEST(CageJob, FormulaAtHandCheckedPoints) {
   CageTable t;
   t.rest_cage_points = {Vec3f(0, 0, 0), Vec3f(1, 0, 0)};
   t.rest_points = {Vec3f(0.25f, 0, 0), Vec3f(5, 5, 5)};
-  t.weights = {0.75f, 0.25f, 0.0f, 0.0f};
+  // Dense rows in blocks of 4: W_ik at 4·k + i (one block).
+  t.weights = {0.75f, 0.0f, 0.0f, 0.0f, 0.25f, 0.0f, 0.0f, 0.0f};
   const std::vector<Vec3f> moved = {Vec3f(0, 1, 0), Vec3f(1, 0, 2)};
   std::vector<Vec3f> out(2);
   ASSERT_TRUE((CageJob{&t, moved, out, 0}.Run()));
@@ -407,7 +408,7 @@ TEST(CageBind, UndeformedIsIdentityAndAffineMapsAreReproduced) {
     for (std::size_t i = 0; i < pts.size(); ++i) {
       Eigen::Vector3d x = Eigen::Vector3d::Zero();
       for (std::size_t k = 0; k < table.cage_point_count(); ++k)
-        x += table.weights[i * table.cage_point_count() + k] * r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
+        x += table.Weight(i, k) * r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
       EXPECT_LT((x - pts[i].cast<double>()).norm(), 1e-5 * size) << i;
     }
     const auto same = Apply(table, CagePoints(r, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), serial);

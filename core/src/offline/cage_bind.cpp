@@ -45,7 +45,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   const std::size_t R = static_cast<std::size_t>(refined.point_count());
   const MeanValueMesh mesh = MakeMeanValueMesh(refined.points, refined.triangles);
   // The winding number is needed for keep and falloff; with `all` it only feeds the counts of
-  // the summary, which cost one arctangent per triangle (measured: ~10% of the bind).
+  // the summary (a complex multiply per triangle, a few percent of the bind).
   const bool need_winding = true;
 
   CageTable table;
@@ -53,7 +53,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   table.rest_cage_points.resize(C);
   for (std::size_t k = 0; k < C; ++k)
     table.rest_cage_points[k] = refined.coarse_points.row(static_cast<Eigen::Index>(k)).transpose().cast<float>();
-  std::vector<float> dense(B * C, 0.0f);
+  std::vector<float> dense(table.padded_point_count() * C, 0.0f);
 
   std::mutex mutex;  // guards counts and progress
   Counts total;
@@ -67,7 +67,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     for (std::size_t i = begin; i < end; ++i) {
       const Eigen::Vector3d x = points[i].cast<double>();
       const MeanValuePoint mv = MeanValueCoordinates(mesh, x, b, scratch, need_winding);
-      float* row = dense.data() + i * C;
+      const std::size_t row = table.DenseIndex(i, 0);  // W_ik at dense[row + kRowBlock·k]
       if (!mv.finite) {
         ++counts.degenerate;
         continue;  // zero row: the point stays where it is
@@ -112,7 +112,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
           counts.prune_l1 = std::max(counts.prune_l1, dropped_l1 + std::abs(1.0 / kept - 1.0) * kept_l1);
         }
       }
-      for (std::size_t k = 0; k < C; ++k) row[k] = static_cast<float>(scale * w[k]);
+      for (std::size_t k = 0; k < C; ++k) dense[row + CageTable::kRowBlock * k] = static_cast<float>(scale * w[k]);
     }
     const std::size_t now = done.fetch_add(end - begin) + (end - begin);
     std::lock_guard lock(mutex);
@@ -128,7 +128,8 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
 
   std::size_t nnz = 0;
   for (float v : dense) nnz += v != 0.0f;
-  if (B * C > 0 && static_cast<double>(nnz) < options.csr_fill * static_cast<double>(B * C)) {
+  if (B * C > 0 && static_cast<double>(nnz) <= options.csr_fill * static_cast<double>(B * C)) {
+    // CSR when the nonzeros are few: 8 bytes each (weight + column) against 4 per dense entry.
     table.dense = false;
     table.row_offsets.reserve(B + 1);
     table.columns.reserve(nnz);
@@ -136,9 +137,9 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     table.row_offsets.push_back(0);
     for (std::size_t i = 0; i < B; ++i) {
       for (std::size_t k = 0; k < C; ++k)
-        if (dense[i * C + k] != 0.0f) {
+        if (dense[table.DenseIndex(i, k)] != 0.0f) {
           table.columns.push_back(static_cast<std::int32_t>(k));
-          table.weights.push_back(dense[i * C + k]);
+          table.weights.push_back(dense[table.DenseIndex(i, k)]);
         }
       table.row_offsets.push_back(static_cast<std::int32_t>(table.columns.size()));
     }

@@ -25,19 +25,30 @@
 
 namespace exo::core {
 
-/// The bind table. Two layouts of W: dense (#B by #C row-major) or CSR (rows of nonzeros). The
-/// bind picks CSR when it saves memory and time (see docs/deform-spec.md, "cage").
+/// The bind table. Two layouts of W: dense or CSR (rows of nonzeros). The bind picks CSR when it
+/// saves memory and time (see docs/deform-spec.md, "cage"). The dense layout keeps rows in blocks
+/// of kRowBlock: weights[(i / 4)·4·#C + 4·k + i % 4] is W_ik, so the runtime reads the weights of
+/// four rows for one cage point as one vector; #B is padded with zero rows to a multiple of 4.
 struct CageTable {
+  static constexpr std::size_t kRowBlock = 4;
   std::vector<Vec3f> rest_cage_points;  ///< #C by 3: P, the rest coarse cage points (world)
   std::vector<Vec3f> rest_points;       ///< #B by 3: r, the bound points at rest (world)
   bool dense = true;
-  std::vector<float> weights;             ///< dense: #B·#C, row-major; CSR: the nonzeros, row by row
+  std::vector<float> weights;             ///< dense: padded #B·#C in row blocks; CSR: the nonzeros, row by row
   std::vector<std::int32_t> row_offsets;  ///< CSR: #B+1 offsets into weights and columns; dense: empty
   std::vector<std::int32_t> columns;      ///< CSR: coarse cage point of each nonzero; dense: empty
 
   std::size_t point_count() const { return rest_points.size(); }
   std::size_t cage_point_count() const { return rest_cage_points.size(); }
   std::size_t nonzeros() const { return dense ? weights.size() : columns.size(); }
+  /// #B rounded up to a multiple of kRowBlock (the rows of the dense layout).
+  std::size_t padded_point_count() const { return (point_count() + kRowBlock - 1) / kRowBlock * kRowBlock; }
+  /// Index of W_ik in the dense layout.
+  std::size_t DenseIndex(std::size_t i, std::size_t k) const {
+    return (i / kRowBlock) * kRowBlock * cage_point_count() + kRowBlock * k + i % kRowBlock;
+  }
+  /// W_ik in either layout (CSR: a scan of the row). For tests and tools, not for kernels.
+  float Weight(std::size_t i, std::size_t k) const;
   /// Bytes held by the table's arrays.
   std::size_t bytes() const;
   /// Full check of the contents (sizes, monotone offsets, columns in range, finite weights).

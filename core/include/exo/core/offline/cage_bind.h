@@ -156,8 +156,10 @@ struct CageBindOptions {
   /// ‖w' − w‖₁ · max_k ‖D_k − t‖ for every translation t (D = cage displacements); the largest
   /// ‖w' − w‖₁ is reported. 0: no pruning.
   double prune = 0.0;
-  /// Storage: CSR when nonzeros < csr_fill · #B·#C (measured with `exo bench --filter cage`).
-  double csr_fill = 0.5;
+  /// Storage: CSR when nonzeros ≤ csr_fill · #B·#C (1: always CSR, 0: dense unless all zero).
+  /// `exo bench --filter cage` measured the dense kernel (4 rows per vector) 3.3× faster per
+  /// stored weight than CSR, and CSR costs 8 bytes per weight against 4: CSR pays below ~30% fill.
+  double csr_fill = 0.25;
   /// Called now and then with (points done, total) from any thread (serialised).
   std::function<void(std::size_t, std::size_t)> progress;
 

@@ -1,0 +1,155 @@
+// The cage suite of `exo bench`: the runtime x_i = r_i + Σ_k W_ik (P'_k − P_k) (CageJob) for
+// cages of several sizes, dense and CSR layouts, and the offline bind (mean value coordinates
+// composed with the Catmull-Clark stencils) on a sample of points.
+//
+// Binding a million points would take minutes, so the apply runs on a table whose rows are the
+// rows of a bound sample (512 points inside the cage) repeated up to `vertices`: the same weights,
+// the same memory traffic as a real bind of that many points. The dense table is capped at 128 MB
+// of weights (`vertices` is then smaller than asked, and the record says so).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <random>
+
+#include "bench.h"
+#include "exo/core/cage.h"
+#include "exo/core/job.h"
+#include "exo/core/offline/cage_bind.h"
+
+namespace exo::cli {
+namespace {
+
+// A closed prism cage: `around` sides, `rings` rings over z in [0, 1], radius 1, fan caps;
+// around·rings + 2 points, around·(rings − 1) + 2·around faces.
+core::Cage PrismCage(int around, int rings) {
+  core::Cage c;
+  c.name = "bench-cage";
+  core::Mesh& m = c.mesh;
+  m.positions.resize(around * rings + 2, 3);
+  for (int j = 0; j < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(around);
+      m.positions.row(j * around + i) << std::cos(a), std::sin(a), static_cast<float>(j) / static_cast<float>(rings - 1);
+    }
+  const int bottom = around * rings, top = bottom + 1;
+  m.positions.row(bottom) << 0, 0, 0;
+  m.positions.row(top) << 0, 0, 1;
+  for (int j = 0; j + 1 < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const int i1 = (i + 1) % around;
+      const std::int32_t q[4] = {j * around + i, j * around + i1, (j + 1) * around + i1, (j + 1) * around + i};
+      m.AddFace(q);
+    }
+  for (int i = 0; i < around; ++i) {
+    const int i1 = (i + 1) % around;
+    const std::int32_t b[3] = {bottom, i1, i};
+    const std::int32_t t[3] = {top, (rings - 1) * around + i, (rings - 1) * around + i1};
+    m.AddFace(b);
+    m.AddFace(t);
+  }
+  return c;
+}
+
+// `n` points inside the prism's refined cage (radius < 0.6, z in [0.2, 0.8]).
+std::vector<core::Vec3f> InsidePoints(std::size_t n) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.6f, 0.6f), z(0.2f, 0.8f);
+  std::vector<core::Vec3f> p;
+  while (p.size() < n) {
+    const core::Vec3f q(u(rng), u(rng), z(rng));
+    if (q.head<2>().norm() < 0.6f) p.push_back(q);
+  }
+  return p;
+}
+
+// The bound sample's rows repeated to `vertices` rows.
+core::CageTable Tile(const core::CageTable& t, std::size_t vertices) {
+  core::CageTable out;
+  out.rest_cage_points = t.rest_cage_points;
+  out.dense = t.dense;
+  const std::size_t C = t.cage_point_count(), B = t.point_count();
+  out.rest_points.resize(vertices);
+  if (t.dense) out.weights.assign(out.padded_point_count() * C, 0.0f);
+  else out.row_offsets.push_back(0);
+  for (std::size_t i = 0; i < vertices; ++i) {
+    const std::size_t r = i % B;
+    out.rest_points[i] = t.rest_points[r];
+    if (t.dense) {
+      for (std::size_t k = 0; k < C; ++k) out.weights[out.DenseIndex(i, k)] = t.weights[t.DenseIndex(r, k)];
+    } else {
+      for (std::int32_t n = t.row_offsets[r]; n < t.row_offsets[r + 1]; ++n) {
+        out.columns.push_back(t.columns[static_cast<std::size_t>(n)]);
+        out.weights.push_back(t.weights[static_cast<std::size_t>(n)]);
+      }
+      out.row_offsets.push_back(static_cast<std::int32_t>(out.columns.size()));
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& results) {
+  const int level = 2;
+  struct Config {
+    int around, rings;
+  };
+  // 26, 98 and 194 cage points (the last is the size of assets/arm_cage.obj: 200 faces).
+  for (const Config cfg : {Config{8, 3}, Config{8, 12}, Config{8, 24}}) {
+    const core::Cage cage = PrismCage(cfg.around, cfg.rings);
+    const core::RefinedCage refined = core::RefineCage(cage, level);
+    const std::vector<core::Vec3f> sample = InsidePoints(512);
+    const int C = refined.coarse_count;
+    core::SerialRunner serial;
+
+    // Bind: mean value coordinates + composition, points per second.
+    for (int threads : o.threads) {
+      core::ThreadPool pool(threads);
+      const std::size_t n = 128 * static_cast<std::size_t>(threads);
+      const std::span<const core::Vec3f> pts(sample.data(), std::min(n, sample.size()));
+      const double s = MedianSeconds(std::min(o.repeats, 3), [&] { core::BindCage(refined, pts, {}, pool); });
+      nlohmann::json r = {{"kernel", "cage_bind"}, {"cage_points", C}, {"level", level},
+                          {"triangles", refined.triangles.size()}, {"threads", threads},
+                          {"vertices", pts.size()}, {"mverts_per_s", static_cast<double>(pts.size()) / s / 1e6}};
+      if (o.verbose)
+        std::fprintf(stderr, "%-40s %8.4f M vertices/s\n",
+                     ("cage_bind C=" + std::to_string(C) + " threads=" + std::to_string(threads)).c_str(),
+                     r["mverts_per_s"].get<double>());
+      results.push_back(r);
+    }
+
+    // Apply: dense, CSR with every weight, CSR after pruning at 1% (renormalised).
+    struct Layout {
+      const char* name;
+      double csr_fill, prune;
+    };
+    for (const Layout layout : {Layout{"dense", 0.0, 0.0}, Layout{"csr", 1.0, 0.0}, Layout{"csr_pruned", 1.0, 0.01}}) {
+      core::CageBindOptions bo;
+      bo.csr_fill = layout.csr_fill;
+      bo.prune = layout.prune;
+      const std::size_t vertices = std::min(o.vertices, (std::size_t{32} << 20) / static_cast<std::size_t>(C));
+      const core::CageTable table = Tile(core::BindCage(refined, sample, bo, serial), vertices);
+      std::vector<core::Vec3f> cage_points(table.rest_cage_points);
+      for (auto& p : cage_points) p += core::Vec3f(0.01f, 0.02f, -0.01f) * p.z();
+      std::vector<core::Vec3f> out(vertices);
+      for (int threads : o.threads) {
+        core::ThreadPool pool(threads);
+        const double s = MedianSeconds(o.repeats, [&] {
+          core::RunParallel(core::CageJob{&table, cage_points, out, 0}, pool);
+        });
+        nlohmann::json r = {{"kernel", "cage"}, {"cage_points", C}, {"level", level}, {"layout", layout.name},
+                            {"nonzeros_per_vertex", static_cast<double>(table.nonzeros()) / static_cast<double>(vertices)},
+                            {"threads", threads}, {"vertices", vertices},
+                            {"mverts_per_s", static_cast<double>(vertices) / s / 1e6}};
+        if (o.verbose)
+          std::fprintf(stderr, "%-40s %8.1f M vertices/s\n",
+                       ("cage C=" + std::to_string(C) + " " + layout.name + " threads=" + std::to_string(threads)).c_str(),
+                       r["mverts_per_s"].get<double>());
+        results.push_back(r);
+      }
+    }
+  }
+}
+
+}  // namespace exo::cli
