@@ -156,7 +156,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     summary->coarse_points = refined.coarse_count;
     summary->refined_points = refined.point_count();
     summary->triangles = static_cast<std::int32_t>(refined.triangles.size());
-    summary->nonzeros = table.nonzeros();
+    summary->nonzeros = nnz;  // nonzero weights (a dense table also stores its zeros)
     summary->dense = table.dense;
     summary->prune_l1_max = total.prune_l1;
     summary->table_bytes = table.bytes();

@@ -40,6 +40,7 @@ struct CageTable {
 
   std::size_t point_count() const { return rest_points.size(); }
   std::size_t cage_point_count() const { return rest_cage_points.size(); }
+  /// Stored weights (dense: padded #B·#C, zeros included; CSR: the nonzeros).
   std::size_t nonzeros() const { return dense ? weights.size() : columns.size(); }
   /// #B rounded up to a multiple of kRowBlock (the rows of the dense layout).
   std::size_t padded_point_count() const { return (point_count() + kRowBlock - 1) / kRowBlock * kRowBlock; }
