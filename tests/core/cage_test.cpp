@@ -197,6 +197,9 @@ TEST(CageValidate, BadCagesAreErrorsNamingThePlace) {
   Cage corner = Cube();
   corner.corners.push_back({8, 1.0f});
   ExpectInputError(corner, "corner 0 (vertex 8): vertex index out of range");
+  Cage out_of_range = Cube();
+  out_of_range.mesh.face_vertices[5] = 8;
+  ExpectInputError(out_of_range, "face 1: vertex index 8 out of range");
   Cage tiny = MakeCage({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}, {0, 2, 1}});
   ExpectInputError(tiny, "at least 4 vertices");
 }

@@ -65,6 +65,8 @@ void ValidateCage(const Cage& cage) {
     const auto face = m.face(f);
     const std::string fname = "face " + std::to_string(f);
     if (face.size() < 3) Fail(cage, fname + " has fewer than 3 vertices");
+    for (std::int32_t v : face)
+      if (v < 0 || v >= V) Fail(cage, fname + ": vertex index " + std::to_string(v) + " out of range");
     for (std::size_t i = 0; i < face.size(); ++i)
       for (std::size_t j = i + 1; j < face.size(); ++j)
         if (face[i] == face[j])
