@@ -10,6 +10,7 @@ add_library(exo_core_offline STATIC ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
   PRIVATE exo_warnings CGAL::CGAL exo::opensubdiv)
-# The mean value coordinates' per-edge loop vectorises only without errno and FP traps.
+# The mean value coordinates' per-edge loop vectorises only without errno, FP traps and CGAL's
+# -frounding-math (this file uses no CGAL).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
-  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math")

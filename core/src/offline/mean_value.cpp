@@ -1,8 +1,8 @@
 // 3D mean value coordinates (Ju, Schaefer & Warren 2005, "Mean value coordinates for closed
 // triangular meshes", Figure 4: the robust per-triangle evaluation), the winding number of a
 // closed triangle mesh (Van Oosterom & Strackee 1983 solid angles), and point-triangle distance.
-// Compiled with -fno-math-errno -fno-trapping-math (core/CMakeLists.txt) so that the per-edge
-// loop vectorises: sqrt of non-negative values, branch-free selects around divisions.
+// Compiled with -fno-math-errno -fno-trapping-math -fno-rounding-math (core/CMakeLists.txt) so
+// that the per-edge loop vectorises: sqrt of non-negative values, branch-free selects.
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -76,6 +76,25 @@ struct WindingAccumulator {
   /// Σ Ω_t / 4π = (2π·k + arg Z) / 2π.
   double Winding() const { return static_cast<double>(k) + std::atan2(im, re) / (2.0 * kPi); }
 };
+
+// θ = atan2(|c|, dot) and the unit normal c/|c| of each edge, over contiguous arrays (a loop the
+// compiler vectorises; a separate function so that the restrict pointers are parameters).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void EdgeAngles(std::size_t n, const double* __restrict dot, double* __restrict cx, double* __restrict cy,
+                double* __restrict cz, double* __restrict theta, double* __restrict sin_theta) {
+  for (std::size_t e = 0; e < n; ++e) {
+    const double sn = std::sqrt(cx[e] * cx[e] + cy[e] * cy[e] + cz[e] * cz[e]);
+    const double inv = 1.0 / std::max(sn, 1e-300);  // the cross product is 0 when sn is
+    const double a = Atan2FirstQuadrant(sn, std::abs(dot[e]));
+    theta[e] = dot[e] < 0.0 ? kPi - a : a;
+    sin_theta[e] = sn;
+    cx[e] *= inv;
+    cy[e] *= inv;
+    cz[e] *= inv;
+  }
+}
 
 // Barycentric coordinates of a point on a triangle from the angles at it (Ju et al.: w_i =
 // sin θ_i d_{i−1} d_{i+1}), normalised.
@@ -231,16 +250,7 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     ez[e] = A.ux * B.uy - A.uy * B.ux;
     ed[e] = A.ux * B.ux + A.uy * B.uy + A.uz * B.uz;
   }
-  for (std::size_t e = 0; e < E; ++e) {
-    const double sn = std::sqrt(ex[e] * ex[e] + ey[e] * ey[e] + ez[e] * ez[e]);
-    const double inv = 1.0 / std::max(sn, 1e-300);  // the cross product is 0 when sn is
-    const double a = Atan2FirstQuadrant(sn, std::abs(ed[e]));
-    et[e] = ed[e] < 0.0 ? kPi - a : a;
-    es[e] = sn;
-    ex[e] *= inv;
-    ey[e] *= inv;
-    ez[e] *= inv;
-  }
+  EdgeAngles(E, ed, ex, ey, ez, et, es);
   for (std::size_t e = 0; e < E; ++e) G[e] = {et[e], es[e], ed[e], ex[e], ey[e], ez[e]};
   std::fill(weights.begin(), weights.end(), 0.0);
   double sum = 0.0;
