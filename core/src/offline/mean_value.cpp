@@ -56,21 +56,21 @@ inline double Atan2FirstQuadrant(double y, double x) {
 // axis counter-clockwise (clockwise) the sum gains (loses) 2π. So Σ arg z_t = 2π·k + arg Z.
 struct WindingAccumulator {
   double re = 1.0, im = 0.0;
-  int k = 0, steps = 0;
+  int k = 0;
   void Add(double zr, double zi) {
     const double nr = re * zr - im * zi, ni = re * zi + im * zr;
     if (zi > 0.0 && im >= 0.0 && ni < 0.0) ++k;
     if (zi < 0.0 && im < 0.0 && ni >= 0.0) --k;
     re = nr;
     im = ni;
-    if (++steps == 8) {  // keep Z in range: |z_t| ≤ 4, and tiny near the surface
-      steps = 0;
-      const double m = std::max(std::abs(re), std::abs(im));
-      if (m > 0.0 && std::isfinite(m)) {
-        const int e = std::ilogb(m);
-        re = std::ldexp(re, -e);
-        im = std::ldexp(im, -e);
-      }
+    // Keep Z in range (|z_t| ≤ 4; tiny near the surface): exact power-of-two rescaling.
+    const double m = std::max(std::abs(re), std::abs(im));
+    if (m > 0x1p200) {
+      re *= 0x1p-200;
+      im *= 0x1p-200;
+    } else if (m < 0x1p-200 && m > 0.0) {
+      re *= 0x1p200;
+      im *= 0x1p200;
     }
   }
   /// Σ Ω_t / 4π = (2π·k + arg Z) / 2π.
@@ -201,7 +201,9 @@ MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::V
 }
 
 std::size_t MeanValueScratch::bytes() const {
-  return sizeof(Vertex) * vertices.capacity() + sizeof(Edge) * edges.capacity();
+  return sizeof(Vertex) * vertices.capacity() +
+         sizeof(double) * (e_theta.capacity() + e_sin.capacity() + e_cross_x.capacity() + e_cross_y.capacity() +
+                           e_cross_z.capacity() + e_dot.capacity());
 }
 
 // Compiled for AVX2 and for the baseline, picked at run time (the same IEEE operations in the
@@ -214,9 +216,7 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
   const Points3d& P = *mesh.points;
   const std::size_t R = static_cast<std::size_t>(P.rows()), E = mesh.edges.size();
   s.vertices.resize(R);
-  s.edges.resize(E);
   MeanValueScratch::Vertex* U = s.vertices.data();
-  MeanValueScratch::Edge* G = s.edges.data();
   const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
   const double* p = P.data();
   for (std::size_t j = 0; j < R; ++j) {
@@ -251,12 +251,13 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     ed[e] = A.ux * B.ux + A.uy * B.uy + A.uz * B.uz;
   }
   EdgeAngles(E, ed, ex, ey, ez, et, es);
-  for (std::size_t e = 0; e < E; ++e) G[e] = {et[e], es[e], ed[e], ex[e], ey[e], ez[e]};
   std::fill(weights.begin(), weights.end(), 0.0);
   double sum = 0.0;
   double snap_dist = eps_face, snap_bary[3] = {0, 0, 0};
   std::size_t snap_tri = mesh.triangles.size();
-  WindingAccumulator winding;
+  // Four independent products (triangle t into t mod 4), so the multiplications do not wait on
+  // each other; Σ arg = Σ_j (2π k_j + arg Z_j).
+  WindingAccumulator winding[4];
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     const Eigen::Vector3i& v = mesh.triangles[t];
     const std::size_t i0 = static_cast<std::size_t>(v[0]), i1 = static_cast<std::size_t>(v[1]),
@@ -286,10 +287,11 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
       if (!(plane >= kSkipRatio * dist)) continue;
     }
     const Eigen::Vector3i& te = mesh.tri_edges[t];
-    const MeanValueScratch::Edge &G0 = G[te[0]], &G1 = G[te[1]], &G2 = G[te[2]];
+    auto edge = [&](int e) { return MeanValueScratch::Edge{et[e], es[e], ed[e], ex[e], ey[e], ez[e]}; };
+    const MeanValueScratch::Edge G0 = edge(te[0]), G1 = edge(te[1]), G2 = edge(te[2]);
     // n_i is the normal of (x, p_{i+1}, p_{i+2}); the edge stores it for (min, max).
     const double s0 = v[1] < v[2] ? 1.0 : -1.0, s1 = v[2] < v[0] ? 1.0 : -1.0, s2 = v[0] < v[1] ? 1.0 : -1.0;
-    if (want_winding) winding.Add(1.0 + G0.cos_theta + G1.cos_theta + G2.cos_theta, det);
+    if (want_winding) winding[t & 3].Add(1.0 + G0.cos_theta + G1.cos_theta + G2.cos_theta, det);
     const double a0 = 0.5 * s0 * G0.theta, a1 = 0.5 * s1 * G1.theta, a2 = 0.5 * s2 * G2.theta;
     const double m0 = a0 * G0.nx + a1 * G1.nx + a2 * G2.nx;
     const double m1 = a0 * G0.ny + a1 * G1.ny + a2 * G2.ny;
@@ -311,7 +313,8 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
     r.on_surface = true;
     return r;
   }
-  return Normalise(weights, sum, 4.0 * kPi * winding.Winding());
+  const double wn = winding[0].Winding() + winding[1].Winding() + winding[2].Winding() + winding[3].Winding();
+  return Normalise(weights, sum, 4.0 * kPi * wn);
 }
 
 MeanValuePoint MeanValueCoordinatesReference(const Points3d& P, std::span<const Eigen::Vector3i> triangles,

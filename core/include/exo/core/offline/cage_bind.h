@@ -104,8 +104,7 @@ struct MeanValueScratch {
     double theta, sin_theta, cos_theta, nx, ny, nz;  // angle at x, unit normal of (x, a, b)
   };
   std::vector<Vertex> vertices;  // #R, one cache line each with the fields a triangle reads together
-  std::vector<Edge> edges;       // #E
-  std::vector<double> e_theta, e_sin, e_cross_x, e_cross_y, e_cross_z, e_dot;  // #E per-edge terms
+  std::vector<double> e_theta, e_sin, e_cross_x, e_cross_y, e_cross_z, e_dot;  // #E: the Edge fields
   std::size_t bytes() const;
 };
 
