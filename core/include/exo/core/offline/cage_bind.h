@@ -116,12 +116,13 @@ struct MeanValueScratch {
 /// that vertex's weight 1; within eps of a triangle, the barycentric coordinates of its closest
 /// point there (the exact surface value); a triangle whose plane holds x outside it is skipped.
 /// eps = 1e-6 × the mesh's bounding box diagonal for triangles (float points on the surface snap
-/// to it), 1e-12 × for vertices; "in the plane" is plane distance < 1e-8 × distance to the triangle. The mean
-/// vector form is the paper's Figure 4 algebra without its √(1 − c_i²) step, whose cancellation
-/// costs ~1e-16/δ² relative accuracy at distance δ from a face (MeanValueCoordinatesReference
-/// keeps that step, and is compared with this away from the faces). The angles come from one
-/// arctangent per edge, shared by its two triangles. With `winding`, the generalised winding
-/// number Σ Ω_t / 4π (Van Oosterom & Strackee solid angles) comes with it.
+/// to it), 1e-12 × for vertices; "in the plane" is plane distance < 1e-8 × distance to the
+/// triangle. The mean vector form is the paper's Figure 4 algebra without its √(1 − c_i²) step,
+/// whose cancellation costs ~1e-16/δ² relative accuracy at distance δ from a face
+/// (MeanValueCoordinatesReference keeps that step, and is compared with this away from the
+/// faces). The angles come from one arctangent per edge, shared by its two triangles. With
+/// `winding`, the generalised winding number Σ Ω_t / 4π comes with it (Van Oosterom & Strackee
+/// solid angles, tan(Ω/2) = det / (1 + Σ u_i·u_j), summed as the turning of a complex product).
 /// @param[out] weights #R weights, Σ = 1 (or all 0 when !finite)
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& scratch, bool winding = true);
@@ -156,7 +157,7 @@ struct CageBindOptions {
   /// ‖w' − w‖₁ is reported. 0: no pruning.
   double prune = 0.0;
   /// Storage: CSR when nonzeros ≤ csr_fill · #B·#C (1: always CSR, 0: dense unless all zero).
-  /// `exo bench --filter cage` measured the dense kernel (4 rows per vector) 3.3× faster per
+  /// `exo bench --filter cage` measured the dense kernel (4 rows per vector) about 3× faster per
   /// stored weight than CSR, and CSR costs 8 bytes per weight against 4: CSR pays below ~30% fill.
   double csr_fill = 0.25;
   /// Called now and then with (points done, total) from any thread (serialised).
