@@ -18,3 +18,7 @@ if(EXO_SANITIZE)
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/geodesic_distances.cpp
     PROPERTIES COMPILE_OPTIONS -fno-sanitize=bool)
 endif()
+# The mean value coordinates' per-edge loop vectorises only without errno, FP traps and CGAL's
+# -frounding-math (this file uses no CGAL).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
+  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math")

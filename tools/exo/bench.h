@@ -32,6 +32,7 @@ void RunBendBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>&
 void RunWarpBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_bound.cpp
 void RunGrid2dBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);    // bench_bound.cpp
 void RunPolylineBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_bound.cpp
+void RunCageBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

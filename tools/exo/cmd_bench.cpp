@@ -17,6 +17,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"warp", RunWarpBenchmarks},
     {"grid2d", RunGrid2dBenchmarks},
     {"polyline", RunPolylineBenchmarks},
+    {"cage", RunCageBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {

@@ -10,6 +10,7 @@ std::unique_ptr<Deformer> MakeBendDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakeWarpDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakeGrid2dDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakePolylineDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeCageDeformer(const SpecNode& entry);
 
 namespace {
 struct Registration {
@@ -23,6 +24,7 @@ constexpr Registration kDeformers[] = {
     {"warp", MakeWarpDeformer},
     {"grid2d", MakeGrid2dDeformer},
     {"polyline", MakePolylineDeformer},
+    {"cage", MakeCageDeformer},
 };
 }  // namespace
 
