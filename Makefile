@@ -35,7 +35,8 @@ build: configure
 demo: build
 	@mkdir -p out
 	$(BUILD)/bin/exo deform --spec assets/demo/arm-compound.json assets/arm.obj out/arm-deformed.obj --report out/arm-deformed.report.json
-	@echo "demo: wrote out/arm-deformed.obj (report: out/arm-deformed.report.json)"
+	$(BUILD)/bin/exo deform --spec assets/demo/arm-cage.json assets/arm.obj out/arm-cage.obj --report out/arm-cage.report.json
+	@echo "demo: wrote out/arm-deformed.obj (taper + twist + bend) and out/arm-cage.obj (Catmull-Clark cage); reports beside them"
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
