@@ -1,0 +1,48 @@
+// exo/rig/offline/gltf_export.h — baking an animation into a glTF any viewer plays.
+//
+// The output has one node per mesh instance of the default scene (named as in `exo pose`, world
+// transform baked into the vertices, no skin) whose mesh keeps the primitives' indices, texture
+// coordinates and materials and carries one morph target per frame: target k holds
+// frame_k − base for POSITION and NORMAL, base being frame 0. A STEP `weights` channel sets
+// weight k to 1 and the others to 0 at t_k = k / fps (the last frame at the duration), so frame k
+// is base + Δ_k = the pose at t_k, exactly what `exo pose --time t_k` writes.
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <functional>
+
+#include "exo/core/parallel.h"
+#include "exo/rig/scene.h"
+
+namespace exo::rig {
+
+struct BakeOptions {
+  std::int32_t animation = 0;  ///< index into Scene::animations (-1: rest pose, one frame)
+  double fps = 30.0;           ///< frames per second, > 0
+  SkinningMethod skinning = SkinningMethod::kLinear;
+  /// Called after each frame with (frames done, total frames). May be empty.
+  std::function<void(int, int)> progress;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct BakeSummary {
+  int frames = 0;                    ///< frames baked (= morph targets per primitive)
+  int primitives = 0;                ///< primitives written
+  double duration_in_seconds = 0.0;  ///< the animation's duration
+  std::size_t bytes = 0;             ///< size of the written file
+};
+
+/// Bakes `options.animation` of `scene` into `out` (.glb: binary; .gltf: JSON with an embedded
+/// buffer), written atomically. Materials, textures and images are copied from scene.file when
+/// it can be read again. @throws core::InputError.
+BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::filesystem::path& out,
+                     core::TaskRunner& runner);
+
+/// The time of frame k of a bake: min(k / fps, duration), and the number of frames:
+/// ⌈duration·fps⌉ + 1 (1 for a zero duration).
+int BakeFrameCount(double duration, double fps);
+float BakeFrameTime(int frame, double duration, double fps);
+
+}  // namespace exo::rig

@@ -1,2 +1,0 @@
-// exo_rig: the skeleton runtime lands here (see issues).
-#include "exo/rig/version.h"
