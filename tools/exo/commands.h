@@ -11,6 +11,9 @@ namespace exo::cli {
 /// Each Add* creates the subcommand on `app`; when it runs, it stores its exit code in *exit_code.
 void AddDeformCommand(CLI::App& app, int* exit_code);
 void AddBenchCommand(CLI::App& app, int* exit_code);
+void AddInfoCommand(CLI::App& app, int* exit_code);
+void AddPoseCommand(CLI::App& app, int* exit_code);
+void AddBakeCommand(CLI::App& app, int* exit_code);
 
 /// Runs `body` and maps errors to exit codes: InputError → message on stderr, 2; other exceptions
 /// → "internal error", 1.

@@ -32,6 +32,9 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   exo::cli::AddDeformCommand(app, &exit_code);
   exo::cli::AddBenchCommand(app, &exit_code);
+  exo::cli::AddInfoCommand(app, &exit_code);
+  exo::cli::AddPoseCommand(app, &exit_code);
+  exo::cli::AddBakeCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -1,14 +1,25 @@
+// Baking an animation into a glTF that needs no skinning (see exo/rig/offline/gltf_export.h).
+// The JSON is written with nlohmann::json, the binary chunk by hand; materials, textures,
+// samplers and images are copied from the source file.
 #include "exo/rig/offline/gltf_export.h"
 
-#include <cmath>
+#include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+#include "exo/core/job.h"
+#include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "gltf_model.h"
 
 namespace exo::rig {
 
 bool BakeOptions::IsValid(std::string* error) const {
-  if (!(fps > 0.0) || !std::isfinite(fps)) {
-    if (error) *error = "fps must be a positive number";
+  if (!(fps > 0.0) || !std::isfinite(fps) || fps > 10000.0) {
+    if (error) *error = "fps must be a positive number (at most 10000)";
     return false;
   }
   return true;
@@ -23,8 +34,296 @@ float BakeFrameTime(int frame, double duration, double fps) {
   return static_cast<float>(std::min(static_cast<double>(frame) / fps, std::max(0.0, duration)));
 }
 
-BakeSummary BakeGltf(const Scene&, const BakeOptions&, const std::filesystem::path& out, core::TaskRunner&) {
-  throw core::InputError(out.string() + ": baking is not implemented yet");
+namespace {
+
+using nlohmann::json;
+
+constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
+constexpr int kFloat = 5126, kUnsignedInt = 5125;
+
+class BinaryWriter {
+ public:
+  /// Appends a tightly packed bufferView (4-byte aligned) and returns its index.
+  int View(const void* data, std::size_t bytes, int target) {
+    while (bin_.size() % 4) bin_.push_back(0);
+    json v = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", bytes}};
+    if (target) v["target"] = target;
+    const auto* p = static_cast<const unsigned char*>(data);
+    bin_.insert(bin_.end(), p, p + bytes);
+    views_.push_back(std::move(v));
+    return static_cast<int>(views_.size()) - 1;
+  }
+  /// A VEC3 float accessor over n points (min/max included: required for POSITION).
+  int Vec3(const float* xyz, std::size_t n, bool bounds) {
+    const int view = View(xyz, n * 12, kArrayBuffer);
+    json a = {{"bufferView", view}, {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
+    if (bounds && n > 0) {
+      float lo[3] = {xyz[0], xyz[1], xyz[2]}, hi[3] = {xyz[0], xyz[1], xyz[2]};
+      for (std::size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) {
+          lo[c] = std::min(lo[c], xyz[3 * i + static_cast<std::size_t>(c)]);
+          hi[c] = std::max(hi[c], xyz[3 * i + static_cast<std::size_t>(c)]);
+        }
+      a["min"] = {lo[0], lo[1], lo[2]};
+      a["max"] = {hi[0], hi[1], hi[2]};
+    }
+    return Accessor(std::move(a));
+  }
+  int Accessor(json a) {
+    accessors_.push_back(std::move(a));
+    return static_cast<int>(accessors_.size()) - 1;
+  }
+  std::vector<unsigned char>& bin() { return bin_; }
+  json& views() { return views_; }
+  json& accessors() { return accessors_; }
+
+ private:
+  std::vector<unsigned char> bin_;
+  json views_ = json::array(), accessors_ = json::array();
+};
+
+std::string Base64(const std::vector<unsigned char>& d) {
+  static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((d.size() + 2) / 3 * 4);
+  for (std::size_t i = 0; i < d.size(); i += 3) {
+    const std::uint32_t b = (static_cast<std::uint32_t>(d[i]) << 16) |
+                            (i + 1 < d.size() ? static_cast<std::uint32_t>(d[i + 1]) << 8 : 0u) |
+                            (i + 2 < d.size() ? static_cast<std::uint32_t>(d[i + 2]) : 0u);
+    out.push_back(k[(b >> 18) & 63]);
+    out.push_back(k[(b >> 12) & 63]);
+    out.push_back(i + 1 < d.size() ? k[(b >> 6) & 63] : '=');
+    out.push_back(i + 2 < d.size() ? k[b & 63] : '=');
+  }
+  return out;
+}
+
+// Area-weighted vertex normals of a triangle list (for primitives that have none).
+void TriangleNormals(const core::Points3f& p, const std::vector<std::uint32_t>& tris, core::Points3f& n) {
+  n.setZero(p.rows(), 3);
+  for (std::size_t f = 0; f + 2 < tris.size(); f += 3) {
+    const Eigen::Index a = tris[f], b = tris[f + 1], c = tris[f + 2];
+    const Eigen::RowVector3f an = (p.row(b) - p.row(a)).cross(p.row(c) - p.row(a));
+    n.row(a) += an, n.row(b) += an, n.row(c) += an;
+  }
+  for (Eigen::Index v = 0; v < n.rows(); ++v) {
+    const float len = n.row(v).norm();
+    if (len > 0) n.row(v) /= len;
+  }
+}
+
+// glTF requires unit normals; a degenerate one (no area around the vertex) becomes +Y.
+void UnitNormals(core::Points3f& n) {
+  for (Eigen::Index v = 0; v < n.rows(); ++v) {
+    const float len = n.row(v).norm();
+    if (!(len > 0.5f)) n.row(v) = Eigen::RowVector3f(0, 1, 0);
+    else n.row(v) /= len;
+  }
+}
+
+// Materials, textures, samplers and images of the source, or nothing when they cannot be copied.
+struct CopiedMaterials {
+  json materials, textures, samplers, images;
+  bool ok = false;
+};
+
+CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter& bin) {
+  CopiedMaterials out;
+  try {
+    const std::string bytes = core::ReadFile(source);
+    json doc;
+    if (bytes.size() >= 20 && std::memcmp(bytes.data(), "glTF", 4) == 0) {
+      std::uint32_t len = 0;
+      std::memcpy(&len, bytes.data() + 12, 4);
+      if (len > bytes.size() - 20) return out;
+      doc = json::parse(bytes.begin() + 20, bytes.begin() + 20 + len);
+    } else {
+      doc = json::parse(bytes);
+    }
+    if (!doc.contains("materials")) return out;
+    std::vector<std::string> warnings;
+    const tinygltf::Model model = gltf::ReadModel(source, true, &warnings);
+    json images = json::array();
+    for (const tinygltf::Image& im : model.images) {
+      std::string mime = im.mimeType;
+      const std::string uri = im.uri;
+      auto ends = [&](const char* e) {
+        const std::string s(e);
+        return uri.size() >= s.size() && std::equal(s.rbegin(), s.rend(), uri.rbegin(),
+                                                    [](char a, char b) { return a == std::tolower(b); });
+      };
+      if (mime.empty()) mime = ends(".png") ? "image/png" : (ends(".jpg") || ends(".jpeg")) ? "image/jpeg" : "";
+      if (mime.rfind("image/png", 0) == 0) mime = "image/png";
+      if (mime.rfind("image/jpeg", 0) == 0) mime = "image/jpeg";
+      if (im.image.empty() || (mime != "image/png" && mime != "image/jpeg")) return out;
+      json j = {{"bufferView", bin.View(im.image.data(), im.image.size(), 0)}, {"mimeType", mime}};
+      if (!im.name.empty()) j["name"] = im.name;
+      images.push_back(std::move(j));
+    }
+    out.materials = doc["materials"];
+    out.textures = doc.value("textures", json::array());
+    out.samplers = doc.value("samplers", json::array());
+    out.images = std::move(images);
+    out.ok = true;
+  } catch (const std::exception&) {
+    out.ok = false;  // materials are a courtesy: bake without them
+  }
+  return out;
+}
+
+}  // namespace
+
+BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::filesystem::path& out,
+                     core::TaskRunner& runner) {
+  std::string why;
+  if (!options.IsValid(&why)) throw core::InputError(out.string() + ": " + why);
+  if (options.animation >= static_cast<std::int32_t>(scene.animations.size()))
+    throw core::InputError(scene.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
+  const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
+  const double duration = anim ? anim->duration : 0.0;
+  const int frames = anim ? BakeFrameCount(duration, options.fps) : 1;
+
+  // Posed positions and normals per frame of every (instance, primitive).
+  struct Baked {
+    std::int32_t instance, primitive;
+    std::vector<core::Points3f> positions, normals;  // per frame
+  };
+  std::vector<Baked> baked;
+  for (std::size_t i = 0; i < scene.instances.size(); ++i)
+    for (std::size_t p = 0; p < scene.meshes[static_cast<std::size_t>(scene.instances[i].mesh)].primitives.size(); ++p)
+      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}});
+  ScenePose pose;
+  pose.Resize(scene);
+  DeformScratch scratch;
+  for (int k = 0; k < frames; ++k) {
+    EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
+    for (Baked& b : baked) {
+      const Primitive& prim = scene.meshes[static_cast<std::size_t>(scene.instances[static_cast<std::size_t>(b.instance)].mesh)]
+                                  .primitives[static_cast<std::size_t>(b.primitive)];
+      core::Points3f pos, nrm;
+      DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, pos, &nrm, runner, &scratch);
+      if (nrm.rows() != pos.rows()) TriangleNormals(pos, prim.triangles, nrm);
+      if (k == 0) UnitNormals(nrm);
+      b.positions.push_back(std::move(pos));
+      b.normals.push_back(std::move(nrm));
+    }
+    if (options.progress) options.progress(k + 1, frames);
+  }
+
+  BinaryWriter bin;
+  const CopiedMaterials mats = CopyMaterials(scene.file, bin);
+  json meshes = json::array(), nodes = json::array();
+  // Times and the STEP weights (row k = e_k), shared by every channel.
+  int times_acc = -1, weights_acc = -1;
+  if (frames > 1) {
+    std::vector<float> t(static_cast<std::size_t>(frames));
+    for (int k = 0; k < frames; ++k) t[static_cast<std::size_t>(k)] = BakeFrameTime(k, duration, options.fps);
+    times_acc = bin.Accessor({{"bufferView", bin.View(t.data(), t.size() * 4, 0)}, {"componentType", kFloat},
+                              {"count", frames}, {"type", "SCALAR"}, {"min", {t.front()}}, {"max", {t.back()}}});
+    std::vector<float> w(static_cast<std::size_t>(frames) * static_cast<std::size_t>(frames), 0.0f);
+    for (int k = 0; k < frames; ++k) w[static_cast<std::size_t>(k) * static_cast<std::size_t>(frames) + static_cast<std::size_t>(k)] = 1.0f;
+    weights_acc = bin.Accessor({{"bufferView", bin.View(w.data(), w.size() * 4, 0)}, {"componentType", kFloat},
+                                {"count", w.size()}, {"type", "SCALAR"}});
+  }
+  std::size_t b = 0;
+  int primitive_count = 0;
+  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+    const MeshInstance& inst = scene.instances[i];
+    const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+    json prims = json::array();
+    for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) {
+      const Primitive& prim = sm.primitives[p];
+      const Baked& bk = baked[b];
+      const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
+      json attrs = {{"POSITION", bin.Vec3(bk.positions[0].data(), n, true)},
+                    {"NORMAL", bin.Vec3(bk.normals[0].data(), n, false)}};
+      if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
+        attrs["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
+                                            {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+      json jp = {{"attributes", attrs}, {"mode", 4}};
+      if (!prim.triangles.empty())
+        jp["indices"] = bin.Accessor({{"bufferView", bin.View(prim.triangles.data(), prim.triangles.size() * 4, kElementArrayBuffer)},
+                                      {"componentType", kUnsignedInt}, {"count", prim.triangles.size()}, {"type", "SCALAR"}});
+      if (mats.ok && prim.material >= 0) jp["material"] = prim.material;
+      if (frames > 1) {
+        json targets = json::array();
+        core::Points3f dp, dn;
+        for (int k = 0; k < frames; ++k) {
+          dp = bk.positions[static_cast<std::size_t>(k)] - bk.positions[0];
+          dn = bk.normals[static_cast<std::size_t>(k)] - bk.normals[0];
+          targets.push_back({{"POSITION", bin.Vec3(dp.data(), n, true)}, {"NORMAL", bin.Vec3(dn.data(), n, false)}});
+        }
+        jp["targets"] = std::move(targets);
+      }
+      prims.push_back(std::move(jp));
+      ++primitive_count;
+    }
+    json mesh = {{"name", inst.name}, {"primitives", prims}};
+    if (frames > 1) mesh["weights"] = std::vector<float>(static_cast<std::size_t>(frames), 0.0f);
+    meshes.push_back(std::move(mesh));
+    nodes.push_back({{"name", inst.name}, {"mesh", static_cast<int>(i)}});
+  }
+  json doc = {{"asset", {{"version", "2.0"}, {"generator", "exoskin exo bake"}}}, {"scene", 0}};
+  json roots = json::array();
+  for (std::size_t i = 0; i < nodes.size(); ++i) roots.push_back(i);
+  doc["scenes"] = json::array({json{{"nodes", roots}}});
+  if (!nodes.empty()) {
+    doc["nodes"] = nodes;
+    doc["meshes"] = meshes;
+  }
+  if (frames > 1 && !nodes.empty()) {
+    json samplers = json::array(), channels = json::array();
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      samplers.push_back({{"input", times_acc}, {"output", weights_acc}, {"interpolation", "STEP"}});
+      channels.push_back({{"sampler", i}, {"target", {{"node", i}, {"path", "weights"}}}});
+    }
+    doc["animations"] = json::array({json{{"name", anim->name.empty() ? "baked" : anim->name},
+                                          {"samplers", samplers}, {"channels", channels}}});
+  }
+  if (mats.ok) {
+    doc["materials"] = mats.materials;
+    if (!mats.textures.empty()) doc["textures"] = mats.textures;
+    if (!mats.samplers.empty()) doc["samplers"] = mats.samplers;
+    if (!mats.images.empty()) doc["images"] = mats.images;
+  }
+  std::vector<unsigned char>& data = bin.bin();
+  while (data.size() % 4) data.push_back(0);
+  const std::string ext = out.extension().string();
+  const bool glb = ext != ".gltf";
+  if (!data.empty()) {
+    doc["bufferViews"] = bin.views();
+    doc["accessors"] = bin.accessors();
+    json buffer = {{"byteLength", data.size()}};
+    if (!glb) buffer["uri"] = "data:application/octet-stream;base64," + Base64(data);
+    doc["buffers"] = json::array({buffer});
+  }
+  std::string text = doc.dump(glb ? -1 : 1);
+  std::string file;
+  if (glb) {
+    while (text.size() % 4) text.push_back(' ');
+    const std::uint32_t total = static_cast<std::uint32_t>(12 + 8 + text.size() + (data.empty() ? 0 : 8 + data.size()));
+    auto u32 = [&](std::uint32_t v) { file.append(reinterpret_cast<const char*>(&v), 4); };
+    file.append("glTF", 4);
+    u32(2);
+    u32(total);
+    u32(static_cast<std::uint32_t>(text.size()));
+    u32(0x4E4F534Au);  // JSON
+    file += text;
+    if (!data.empty()) {
+      u32(static_cast<std::uint32_t>(data.size()));
+      u32(0x004E4942u);  // BIN
+      file.append(reinterpret_cast<const char*>(data.data()), data.size());
+    }
+  } else {
+    file = text + "\n";
+  }
+  core::WriteFileAtomically(out, file);
+  BakeSummary summary;
+  summary.frames = frames;
+  summary.primitives = primitive_count;
+  summary.duration_in_seconds = duration;
+  summary.bytes = file.size();
+  return summary;
 }
 
 }  // namespace exo::rig

@@ -1,0 +1,59 @@
+// exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs] -o OUT.glb
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+
+#include "commands.h"
+#include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/gltf_export.h"
+
+namespace exo::cli {
+
+std::int32_t ResolveAnimation(const rig::Scene& scene, const std::string& key, bool given);
+rig::SkinningMethod ParseSkinning(const std::string& s);
+
+void AddBakeCommand(CLI::App& app, int* exit_code) {
+  struct Options {
+    std::string file, animation, skinning = "lbs", out;
+    double fps = 30.0;
+    int threads = 0;
+    bool quiet = false;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* cmd = app.add_subcommand(
+      "bake", "Bake an animation into a glTF that plays without skinning (one morph target per frame, STEP weights)");
+  cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
+  CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default: the first)");
+  cmd->add_option("--fps", opt->fps, "frames per second")->check(CLI::PositiveNumber);
+  cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
+  cmd->add_option("-o,--output", opt->out, "output (.glb binary, .gltf with an embedded buffer), written atomically")->required();
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
+  cmd->callback([opt, anim, exit_code] {
+    *exit_code = RunGuarded([&] {
+      const rig::Scene scene = rig::LoadGltf(opt->file);
+      for (const auto& w : scene.warnings) std::cerr << "exo: warning: " << w << "\n";
+      rig::BakeOptions bake;
+      bake.animation = ResolveAnimation(scene, opt->animation, anim->count() > 0);
+      bake.fps = opt->fps;
+      bake.skinning = ParseSkinning(opt->skinning);
+      const bool tty = !opt->quiet && isatty(fileno(stderr));
+      if (tty)
+        bake.progress = [](int done, int total) {
+          const int width = 40, filled = total > 0 ? done * width / total : width;
+          std::fprintf(stderr, "\rbaking [%s%s] %d/%d frames", std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                       std::string(static_cast<std::size_t>(width - filled), ' ').c_str(), done, total);
+          if (done == total) std::fprintf(stderr, "\n");
+          std::fflush(stderr);
+        };
+      core::ThreadPool pool(opt->threads);
+      const rig::BakeSummary s = rig::BakeGltf(scene, bake, opt->out, pool);
+      std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
+                << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes)\n";
+      return 0;
+    });
+  });
+}
+
+}  // namespace exo::cli
