@@ -100,6 +100,8 @@ void SampleSampler(const AnimationSampler& s, float time, bool rotation, std::sp
       if (rotation && c == 4) {
         // Slerp along the shorter arc (glTF Appendix C).
         Eigen::Quaternionf qa(a[3], a[0], a[1], a[2]), qb(b[3], b[0], b[1], b[2]);
+        qa.normalize();  // keys a little off unit length (4-digit exports) would bend the arc
+        qb.normalize();
         const Eigen::Quaternionf q = qa.slerp(u, qb).normalized();  // Eigen's slerp takes the shorter arc
         out[0] = q.x(), out[1] = q.y(), out[2] = q.z(), out[3] = q.w();
         return;
