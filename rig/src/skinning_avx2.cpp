@@ -34,10 +34,15 @@ EXO_AVX2 inline void Store3(float* out, __m128 v) {
 }
 
 EXO_AVX2 inline __m128 Normalize3(__m128 v) {
-  const __m128 len2 = _mm_dp_ps(v, v, 0x7F);
-  const __m128 len = _mm_sqrt_ps(len2);
-  const __m128 r = _mm_div_ps(v, len);
-  return _mm_and_ps(r, _mm_cmpgt_ps(len, _mm_setzero_ps()));  // 0 for a zero vector
+  // |v|² in every lane (w ignored), then 1/√ by rsqrt and one Newton step (relative error ~1e-7).
+  const __m128 sq = _mm_mul_ps(v, v);
+  const __m128 yzx = _mm_shuffle_ps(sq, sq, _MM_SHUFFLE(3, 0, 2, 1));
+  const __m128 zxy = _mm_shuffle_ps(sq, sq, _MM_SHUFFLE(3, 1, 0, 2));
+  const __m128 len2 = _mm_add_ps(_mm_add_ps(sq, yzx), zxy);
+  const __m128 y = _mm_rsqrt_ps(len2);
+  const __m128 inv = _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(0.5f), y),
+                                _mm_fnmadd_ps(_mm_mul_ps(len2, y), y, _mm_set1_ps(3.0f)));
+  return _mm_and_ps(_mm_mul_ps(v, inv), _mm_cmpgt_ps(len2, _mm_set1_ps(1e-30f)));  // 0 for a zero vector
 }
 
 template <int K>
