@@ -1,4 +1,5 @@
 // exo pose FILE.gltf [--animation NAME|INDEX] [--time SECONDS] [--skinning lbs|dqs] -o OUT.obj
+#include <algorithm>
 #include <iostream>
 
 #include "commands.h"
@@ -47,7 +48,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
       rig::ScenePose pose;
       pose.Resize(scene);
       rig::EvaluatePose(scene, a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr,
-                        static_cast<float>(opt->time), pose);
+                        static_cast<float>(std::clamp(opt->time, -1e30, 1e30)), pose);
       core::ThreadPool pool(opt->threads);
       const core::Mesh mesh = rig::PosedMesh(scene, pose, ParseSkinning(opt->skinning), pool);
       core::WriteObj(mesh, std::filesystem::path(opt->out));

@@ -274,6 +274,8 @@ class Loader {
     p.target_count = static_cast<std::int32_t>(g.targets.size());
     if (!g.targets.empty()) {
       const std::size_t t = g.targets.size();
+      if (t * n > (std::size_t(1) << 26))
+        Fail(where + ".targets", std::to_string(t) + " morph targets of " + std::to_string(n) + " vertices are too many");
       p.morph_positions.setZero(static_cast<Eigen::Index>(t * n), 3);
       bool any_normals = false;
       for (const auto& tg : g.targets) any_normals = any_normals || tg.count("NORMAL") > 0;

@@ -26,8 +26,9 @@ bool BakeOptions::IsValid(std::string* error) const {
 }
 
 int BakeFrameCount(double duration, double fps) {
-  if (!(duration > 0.0)) return 1;
-  return static_cast<int>(std::ceil(duration * fps - 1e-6)) + 1;
+  if (!(duration > 0.0) || !(fps > 0.0)) return 1;
+  const double frames = std::ceil(duration * fps - 1e-6) + 1;
+  return frames < 1e9 ? static_cast<int>(frames) : 1000000000;  // the caller rejects that many
 }
 
 float BakeFrameTime(int frame, double duration, double fps) {
@@ -182,6 +183,14 @@ BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::
   const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
   const double duration = anim ? anim->duration : 0.0;
   const int frames = anim ? BakeFrameCount(duration, options.fps) : 1;
+  std::size_t vertices = 0;
+  for (const MeshInstance& inst : scene.instances)
+    for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives)
+      vertices += static_cast<std::size_t>(p.vertex_count());
+  if (frames > 100000 || static_cast<double>(frames) * static_cast<double>(vertices) > 5e7)
+    throw core::InputError(scene.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
+                           " fps is " + std::to_string(frames) + " frames of " + std::to_string(vertices) +
+                           " vertices: too much to bake (at most 100000 frames and 5e7 vertex-frames)");
 
   // Posed positions and normals per frame of every (instance, primitive).
   struct Baked {

@@ -163,7 +163,9 @@ void AccessorReader::ForEachElement(int index, const std::string& where, Fn&& fn
   const int csize = ComponentSize(a.componentType), ncomp = ComponentCount(a.type);
   if (csize == 0) Fail(self, "componentType " + std::to_string(a.componentType) + " is not valid");
   if (ncomp == 0) Fail(self, "type is not valid");
-  if (a.count > (1u << 28)) Fail(self, "count " + std::to_string(a.count) + " is too large");
+  // 2^24 elements (16 M vertices or keys) is far beyond any character; larger counts are treated as
+  // corrupt rather than risk allocating gigabytes of zeros for an accessor without a bufferView.
+  if (a.count > (1u << 24)) Fail(self, "count " + std::to_string(a.count) + " is too large");
   const std::uint64_t elem = static_cast<std::uint64_t>(csize) * static_cast<std::uint64_t>(ncomp);
   auto view_bytes = [&](int view, std::uint64_t offset, std::uint64_t stride, std::uint64_t esize, std::uint64_t count,
                         const std::string& who) -> const unsigned char* {
