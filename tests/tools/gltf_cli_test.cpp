@@ -211,7 +211,8 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
   WriteText(dir / "cut.glb", glb.substr(0, glb.size() / 3));
   r = Exo("pose " + Q(dir / "cut.glb") + " -o " + Q(dir / "cut.obj"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("cut.glb: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("cut.glb: GLB header: length 162852 but the file has 54284 bytes (truncated)"), std::string::npos)
+      << r.output;
 }
 
 }  // namespace

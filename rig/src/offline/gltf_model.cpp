@@ -123,6 +123,21 @@ tinygltf::Model ReadModel(const std::filesystem::path& file, bool keep_image_byt
   std::string err, warn;
   const std::string base = file.parent_path().string();
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  if (binary) {
+    // Name what is cut short before tinygltf's generic "Invalid glTF binary".
+    auto u32 = [&](std::size_t at) {
+      std::uint32_t v = 0;
+      std::memcpy(&v, bytes.data() + at, 4);
+      return v;
+    };
+    const std::string f = file.string();
+    if (bytes.size() < 20) throw core::InputError(f + ": GLB header: truncated (" + std::to_string(bytes.size()) + " bytes)");
+    if (u32(8) > bytes.size())
+      throw core::InputError(f + ": GLB header: length " + std::to_string(u32(8)) + " but the file has " +
+                             std::to_string(bytes.size()) + " bytes (truncated)");
+    if (static_cast<std::uint64_t>(u32(12)) + 20 > bytes.size())
+      throw core::InputError(f + ": GLB chunk 0 (JSON): " + std::to_string(u32(12)) + " bytes do not fit in the file (truncated)");
+  }
   bool ok;
   if (binary) {
     ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
