@@ -80,9 +80,8 @@ Vec3f LinearBlendPoint(std::span<const Eigen::Matrix4f> m, std::span<const std::
   return a.leftCols<3>() * p + a.col(3);
 }
 
-namespace {
 
-bool HasAvx2Fma() {
+bool detail::HasAvx2Fma() {
 #if defined(__x86_64__) && defined(__GNUC__)
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
@@ -91,7 +90,8 @@ bool HasAvx2Fma() {
 #endif
 }
 
-void RunLbsPortable(const SkinningJob& job) {
+
+void detail::RunLbsPortable(const SkinningJob& job) {
   const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.world_from_bind.size() - 1);
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
@@ -111,6 +111,8 @@ void RunLbsPortable(const SkinningJob& job) {
     }
   }
 }
+
+namespace {
 
 // Kavan et al. 2007, with the stretch of each joint blended linearly and applied first.
 // Scalar float code: the rigid path transforms by the blended unit dual quaternion directly,
@@ -176,16 +178,16 @@ void RunDqs(const SkinningJob& job) {
 
 }  // namespace
 
-const char* LbsKernelName() { return HasAvx2Fma() ? "avx2-fma" : "portable"; }
+const char* LbsKernelName() { return detail::HasAvx2Fma() ? "avx2-fma" : "portable"; }
 
 bool SkinningJob::Run() const {
   if (!Validate()) return false;
   if (method == SkinningMethod::kDualQuaternion) {
     RunDqs(*this);
-  } else if (HasAvx2Fma()) {
+  } else if (detail::HasAvx2Fma()) {
     detail::RunLbsAvx2(*this);
   } else {
-    RunLbsPortable(*this);
+    detail::RunLbsPortable(*this);
   }
   return true;
 }

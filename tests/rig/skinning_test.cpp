@@ -7,6 +7,7 @@
 #include "exo/core/job.h"
 #include "exo/rig/skeleton.h"
 #include "exo/rig/skinning.h"
+#include "../../rig/src/skinning_kernels.h"  // internal: both LBS kernels, to compare them
 
 namespace exo::rig {
 namespace {
@@ -312,6 +313,35 @@ TEST(LocalToModel, ChainsParentsFirst) {
   EXPECT_FALSE(s.IsValid(&why));
   std::vector<Eigen::Matrix4f> short_out(2);
   EXPECT_FALSE((LocalToModelJob{&s, s.rest, short_out}.Validate()));
+}
+
+}  // namespace
+}  // namespace exo::rig
+
+// The AVX2 kernel against the portable one (both run on this machine when it has AVX2).
+
+namespace exo::rig {
+namespace {
+
+TEST(Skinning, Avx2KernelMatchesThePortableOne) {
+  if (!detail::HasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  for (int k : {1, 2, 4, 5, 8}) {
+    Fixture f(k, 1001, 9, 40 + static_cast<std::uint32_t>(k), false);
+    std::vector<Vec4f> tin(f.n), ta(f.n), tb(f.n);
+    for (std::size_t v = 0; v < f.n; ++v) tin[v] = Vec4f(f.nrm[v].y(), -f.nrm[v].x(), 0.3f, 1.0f);
+    SkinningJob a = f.Job(SkinningMethod::kLinear);
+    a.in_tangents = tin;
+    a.out_tangents = ta;
+    detail::RunLbsAvx2(a);
+    const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+    a.out_tangents = tb;
+    detail::RunLbsPortable(a);
+    for (std::size_t v = 0; v < f.n; ++v) {
+      ASSERT_LT((pa[v] - f.out_p[v]).norm(), 1e-5) << k << " " << v;
+      ASSERT_LT((na[v] - f.out_n[v]).norm(), 1e-5) << k << " " << v;
+      ASSERT_LT((ta[v] - tb[v]).norm(), 1e-5) << k << " " << v;
+    }
+  }
 }
 
 }  // namespace
