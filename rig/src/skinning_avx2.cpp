@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "dqs_kernel.h"
 #include "skinning_kernels.h"
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -109,12 +110,15 @@ void RunLbsAvx2(const SkinningJob& job) {
   }
 }
 
+EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) { DqsKernel<1>(job); }
+
 }  // namespace exo::rig::detail
 
 #else
 
 namespace exo::rig::detail {
 void RunLbsAvx2(const SkinningJob&) {}  // never called: HasAvx2Fma() is false off x86-64
+void RunDqsAvx2(const SkinningJob&) {}
 }  // namespace exo::rig::detail
 
 #endif

@@ -9,6 +9,8 @@ namespace exo::rig::detail {
 void RunLbsAvx2(const SkinningJob& job);
 /// LBS in portable C++ (Eigen); the fallback, and the reference the AVX2 kernel is tested against.
 void RunLbsPortable(const SkinningJob& job);
+/// DQS compiled for AVX2 + FMA (same code as the portable DqsKernel).
+void RunDqsAvx2(const SkinningJob& job);
 /// True when the CPU runs AVX2 and FMA (checked once).
 bool HasAvx2Fma();
 

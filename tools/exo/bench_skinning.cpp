@@ -40,8 +40,9 @@ void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
   }
   for (rig::SkinningMethod method : {rig::SkinningMethod::kLinear, rig::SkinningMethod::kDualQuaternion}) {
     const std::string kernel = rig::ToString(method);
-    if (!o.filter.empty() && o.filter != "skinning" && kernel.find(o.filter) == std::string::npos &&
-        std::string("skinning").find(o.filter) == std::string::npos)
+    // --filter skinning (or a part of it) runs both; "skinning-lbs" / "skinning-dqs" one of them.
+    if (!o.filter.empty() && std::string("skinning").find(o.filter) == std::string::npos &&
+        o.filter.find(kernel) == std::string::npos)
       continue;
     for (bool normals : {false, true})
       for (int threads : o.threads) {

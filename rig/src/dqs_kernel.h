@@ -1,0 +1,78 @@
+// Internal: the DQS kernel body, compiled twice: portable (skinning.cpp) and with AVX2+FMA code
+// generation (skinning_avx2.cpp, inlined into a target("avx2,fma") function). `Variant` keeps the
+// two instantiations distinct.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "exo/core/job.h"
+#include "exo/rig/skinning.h"
+
+namespace exo::rig::detail {
+
+// Kavan et al. 2007, with the stretch of each joint blended linearly and applied first.
+// Scalar float code: the rigid path transforms by the blended unit dual quaternion directly,
+//   p' = p + 2 r×(r×p + w p) + t,  t = 2 (w d_v − d_w r_v + r_v × d_v)  (r = real.vec, w = real.w).
+template <int Variant>
+__attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job) {
+  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
+  const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
+  const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
+  const DualQuatJoint* dqs = job.dual_quats.data();
+  for (std::size_t v = 0; v < n; ++v) {
+    float br[4] = {0, 0, 0, 0}, bd[4] = {0, 0, 0, 0};  // x y z w
+    const float* pivot = nullptr;
+    bool rigid = true;
+    for (std::size_t i = 0; i < k; ++i) {
+      const float w = job.weights[v * k + i];
+      if (w == 0.0f) continue;
+      const DualQuatJoint& d = dqs[std::min<std::uint32_t>(job.joints[v * k + i], last)];
+      const float* r = d.real.coeffs().data();
+      const float* du = d.dual.coeffs().data();
+      if (!pivot) pivot = r;
+      // Antipodality: every quaternion in the hemisphere of the first influence's.
+      const float dot = pivot[0] * r[0] + pivot[1] * r[1] + pivot[2] * r[2] + pivot[3] * r[3];
+      const float sw = std::copysign(w, dot);  // branch-free: the sign is random across joints
+      for (int c = 0; c < 4; ++c) {
+        br[c] += sw * r[c];
+        bd[c] += sw * du[c];
+      }
+      rigid = rigid && d.rigid;
+    }
+    const float len2 = br[0] * br[0] + br[1] * br[1] + br[2] * br[2] + br[3] * br[3];
+    if (!(len2 > 0.0f)) {  // no influence: keep the bind position
+      job.out_positions[v] = job.in_positions[v];
+      if (normals) job.out_normals[v] = job.in_normals[v];
+      if (tangents) job.out_tangents[v] = job.in_tangents[v];
+      continue;
+    }
+    const float inv = 1.0f / std::sqrt(len2);
+    const Vec3f r(br[0] * inv, br[1] * inv, br[2] * inv), dv(bd[0] * inv, bd[1] * inv, bd[2] * inv);
+    const float rw = br[3] * inv, dw = bd[3] * inv;
+    const Vec3f t = 2.0f * (rw * dv - dw * r + r.cross(dv));
+    auto rotate = [&](const Vec3f& x) -> Vec3f { return x + 2.0f * r.cross(r.cross(x) + rw * x); };
+    Eigen::Matrix3f s;
+    if (!rigid) {
+      s.setZero();
+      for (std::size_t i = 0; i < k; ++i) {
+        const float w = job.weights[v * k + i];
+        if (w != 0.0f) s += w * dqs[std::min<std::uint32_t>(job.joints[v * k + i], last)].stretch;
+      }
+    }
+    const Vec3f p = rigid ? job.in_positions[v] : Vec3f(s * job.in_positions[v]);
+    job.out_positions[v] = rotate(p) + t;
+    if (normals) {
+      const Vec3f nn = rigid ? job.in_normals[v] : Vec3f(core::Cofactor(s) * job.in_normals[v]);
+      job.out_normals[v] = core::SafeNormalized(rotate(nn));
+    }
+    if (tangents) {
+      const Vec4f& tg = job.in_tangents[v];
+      const Vec3f x = core::SafeNormalized(rotate(rigid ? Vec3f(tg.head<3>()) : Vec3f(s * tg.head<3>())));
+      job.out_tangents[v] = Vec4f(x.x(), x.y(), x.z(), tg.w());
+    }
+  }
+}
+
+}  // namespace exo::rig::detail
