@@ -110,7 +110,71 @@ void RunLbsAvx2(const SkinningJob& job) {
   }
 }
 
-EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) { DqsKernel<1>(job); }
+// DQS with the rigid path in SIMD: real and dual parts blended as __m128 (x y z w), the sign of
+// each influence taken from its dot product with the pivot (antipodality), then
+// p' = p + 2 r×(r×p + w p) + t, t = 2 (w d_v − d_w r + r × d_v). Vertices with a stretched
+// influence take the scalar DqsKernel (same formulas as the portable path).
+EXO_AVX2 inline __m128 Dot4(__m128 a, __m128 b) {
+  __m128 m = _mm_mul_ps(a, b);
+  m = _mm_add_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
+  return _mm_add_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));  // the sum in every lane
+}
+
+EXO_AVX2 inline __m128 Load3(const float* p) { return _mm_setr_ps(p[0], p[1], p[2], 0.0f); }
+
+EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) {
+  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
+  const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
+  const DualQuatJoint* dqs = job.dual_quats.data();
+  const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
+  const float* in = job.in_positions.data()->data();
+  float* out = job.out_positions.data()->data();
+  const __m128 sign_mask = _mm_set1_ps(-0.0f), two = _mm_set1_ps(2.0f);
+  for (std::size_t v = 0; v < n; ++v) {
+    const std::uint16_t* jj = job.joints.data() + v * k;
+    const float* ww = job.weights.data() + v * k;
+    bool rigid = true;
+    std::size_t first = k;
+    for (std::size_t i = 0; i < k; ++i) {
+      if (ww[i] == 0.0f) continue;
+      if (first == k) first = i;
+      rigid = rigid && dqs[std::min<std::uint32_t>(jj[i], last)].rigid;
+    }
+    if (!rigid || first == k) {
+      DqsKernel<1>(job.Slice(v, v + 1));
+      continue;
+    }
+    const __m128 pivot = _mm_loadu_ps(dqs[std::min<std::uint32_t>(jj[first], last)].real.coeffs().data());
+    __m128 br = _mm_setzero_ps(), bd = _mm_setzero_ps();
+    for (std::size_t i = first; i < k; ++i) {
+      const DualQuatJoint& d = dqs[std::min<std::uint32_t>(jj[i], last)];
+      const __m128 r = _mm_loadu_ps(d.real.coeffs().data()), du = _mm_loadu_ps(d.dual.coeffs().data());
+      const __m128 sw = _mm_xor_ps(_mm_set1_ps(ww[i]), _mm_and_ps(Dot4(pivot, r), sign_mask));
+      br = _mm_fmadd_ps(sw, r, br);
+      bd = _mm_fmadd_ps(sw, du, bd);
+    }
+    const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_sqrt_ps(Dot4(br, br)));
+    br = _mm_mul_ps(br, inv);
+    bd = _mm_mul_ps(bd, inv);
+    const __m128 rw = _mm_shuffle_ps(br, br, _MM_SHUFFLE(3, 3, 3, 3));
+    const __m128 dw = _mm_shuffle_ps(bd, bd, _MM_SHUFFLE(3, 3, 3, 3));
+    const __m128 t = _mm_mul_ps(two, _mm_add_ps(_mm_fmsub_ps(rw, bd, _mm_mul_ps(dw, br)), Cross(br, bd)));
+    auto rotate = [&](__m128 x) EXO_AVX2 {
+      return _mm_fmadd_ps(two, Cross(br, _mm_fmadd_ps(rw, x, Cross(br, x))), x);
+    };
+    const __m128 p = v + 1 < n ? _mm_loadu_ps(in + 3 * v) : Load3(in + 3 * v);
+    const __m128 q = _mm_add_ps(rotate(p), t);
+    if (v + 1 < n) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
+    else Store3(out + 3 * v, q);
+    if (normals) Store3(job.out_normals[v].data(), Normalize3(rotate(Load3(job.in_normals[v].data()))));
+    if (tangents) {
+      const float* tg = job.in_tangents[v].data();
+      alignas(16) float tmp[4];
+      _mm_store_ps(tmp, Normalize3(rotate(Load3(tg))));
+      job.out_tangents[v] = Vec4f(tmp[0], tmp[1], tmp[2], tg[3]);
+    }
+  }
+}
 
 }  // namespace exo::rig::detail
 

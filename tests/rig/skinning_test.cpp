@@ -7,7 +7,8 @@
 #include "exo/core/job.h"
 #include "exo/rig/skeleton.h"
 #include "exo/rig/skinning.h"
-#include "../../rig/src/skinning_kernels.h"  // internal: both LBS kernels, to compare them
+#include "../../rig/src/dqs_kernel.h"        // internal: the portable DQS kernel
+#include "../../rig/src/skinning_kernels.h"  // internal: the SIMD kernels, to compare them
 
 namespace exo::rig {
 namespace {
@@ -342,6 +343,29 @@ TEST(Skinning, Avx2KernelMatchesThePortableOne) {
       ASSERT_LT((ta[v] - tb[v]).norm(), 1e-5) << k << " " << v;
     }
   }
+}
+
+TEST(Skinning, Avx2DqsMatchesThePortableOne) {
+  if (!detail::HasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  for (bool rigid : {true, false})
+    for (int k : {1, 4, 8}) {
+      Fixture f(k, 777, 9, 60 + static_cast<std::uint32_t>(k), rigid);
+      for (std::size_t i = 0; i < f.weights.size(); i += 7) f.weights[i] = 0.0f;  // some unused slots
+      std::vector<Vec4f> tin(f.n), ta(f.n), tb(f.n);
+      for (std::size_t v = 0; v < f.n; ++v) tin[v] = Vec4f(f.nrm[v].y(), -f.nrm[v].x(), 0.3f, -1.0f);
+      SkinningJob a = f.Job(SkinningMethod::kDualQuaternion);
+      a.in_tangents = tin;
+      a.out_tangents = ta;
+      detail::RunDqsAvx2(a);
+      const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+      a.out_tangents = tb;
+      detail::DqsKernel<0>(a);
+      for (std::size_t v = 0; v < f.n; ++v) {
+        ASSERT_LT((pa[v] - f.out_p[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
+        ASSERT_LT((na[v] - f.out_n[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
+        ASSERT_LT((ta[v] - tb[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
+      }
+    }
 }
 
 }  // namespace
