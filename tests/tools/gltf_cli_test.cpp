@@ -105,6 +105,13 @@ TEST(PoseCli, SimpleSkinMatchesHandComputedPositions) {
       EXPECT_NEAR(m.positions(v, 2), 0.0, 1e-6) << v;
     }
   }
+  // No --time and no --animation: the rest pose, the bind positions themselves here.
+  ASSERT_EQ(Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " -o " + Q(dir / "rest.obj")).exit_code, 0);
+  const core::Mesh rest = core::ReadObj(dir / "rest.obj");
+  for (int v = 0; v < 10; ++v) {
+    EXPECT_NEAR(rest.positions(v, 0), v % 2 ? 0.5 : -0.5, 1e-6);
+    EXPECT_NEAR(rest.positions(v, 1), 0.5 * (v / 2), 1e-6);
+  }
   // DQS agrees with LBS on the vertices bound to one joint (rows 0 and 4).
   ASSERT_EQ(Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time 1.3 --skinning dqs -o " +
                 Q(dir / "dqs.obj")).exit_code, 0);

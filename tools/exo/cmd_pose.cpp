@@ -35,16 +35,19 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand("pose", "Write every mesh of a glTF's default scene, posed at a time, as one OBJ (world space)");
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
-  CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default: the first; none: the rest pose)");
-  cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
+  CLI::Option* anim = cmd->add_option("--animation", opt->animation,
+                                      "animation name or index (default with --time: the first; with neither: the rest pose)");
+  CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
   cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
   cmd->add_option("-o,--output", opt->out, "output mesh (.obj), written atomically")->required();
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  cmd->callback([opt, anim, exit_code] {
+  cmd->callback([opt, anim, time, exit_code] {
     *exit_code = RunGuarded([&] {
       const rig::Scene scene = rig::LoadGltf(opt->file);
       for (const auto& w : scene.warnings) std::cerr << "exo: warning: " << w << "\n";
-      const std::int32_t a = ResolveAnimation(scene, opt->animation, anim->count() > 0);
+      // No --animation and no --time: the rest pose. --time alone: the first animation.
+      const bool animated = anim->count() > 0 || time->count() > 0;
+      const std::int32_t a = animated ? ResolveAnimation(scene, opt->animation, anim->count() > 0) : -1;
       rig::ScenePose pose;
       pose.Resize(scene);
       rig::EvaluatePose(scene, a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr,
