@@ -295,7 +295,9 @@ TEST_F(Malformed, TruncatedBuffersAndBadJson) {
   const std::string bin = ::exo::test::ReadText(dir / "skinningData.bin");
   ::exo::test::WriteText(dir / "skinningData.bin", bin.substr(0, 100));
   std::string err = LoadError(doc);
-  EXPECT_NE(err.find("skinningData.bin"), std::string::npos) << err;
+  EXPECT_NE(err.find("bad.gltf: buffers[1]: \"skinningData.bin\" has 100 bytes, byteLength is 320 (truncated)"),
+            std::string::npos)
+      << err;
   // A truncated GLB, at many lengths: an error, never a crash.
   const std::string glb = ::exo::test::ReadText(SharedDir() / "assets/RiggedSimple/glTF-Binary/RiggedSimple.glb");
   for (std::size_t len : {std::size_t(0), std::size_t(11), std::size_t(20), std::size_t(100), glb.size() / 2, glb.size() - 1}) {

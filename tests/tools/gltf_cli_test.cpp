@@ -195,7 +195,9 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
       {[](auto& d) { d["skins"][0]["joints"][1] = 97; }, "bad.gltf: skins[0].joints[1]: node 97 does not exist"},
       {[](auto& d) { d["accessors"][0]["count"] = 5000; }, "accessors[0]: 5000 elements"},
       {[](auto& d) { d["meshes"][0]["primitives"][0]["indices"] = 1; }, "meshes[0].primitives[0].indices: accessor 1 is VEC3"},
-      {[](auto& d) { d["buffers"][1]["byteLength"] = 4000; }, "skinningData.bin"},
+      {[](auto& d) { d["buffers"][1]["byteLength"] = 4000; },
+       "bad.gltf: buffers[1]: \"skinningData.bin\" has 320 bytes, byteLength is 4000 (truncated)"},
+      {[](auto& d) { d["buffers"][3]["uri"] = "gone.bin"; }, "bad.gltf: buffers[3]: cannot open \"gone.bin\""},
   };
   for (const auto& c : cases) {
     auto d = doc;
@@ -213,7 +215,7 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
   WriteText(dir / "bad.gltf", ReadText(dir / "SimpleSkin.gltf").substr(0, 700));
   auto r = Exo("info " + Q(dir / "bad.gltf"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("bad.gltf: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("bad.gltf:43:13: invalid JSON"), std::string::npos) << r.output;
   const std::string glb = ReadText(Asset("Fox/glTF-Binary/Fox.glb"));
   WriteText(dir / "cut.glb", glb.substr(0, glb.size() / 3));
   r = Exo("pose " + Q(dir / "cut.glb") + " -o " + Q(dir / "cut.obj"));

@@ -7,6 +7,7 @@
 
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/spec_node.h"
 
 namespace exo::rig::gltf {
 namespace {
@@ -110,6 +111,30 @@ std::uint32_t ReadUint(const unsigned char* p, int type) {
   }
 }
 
+// Checks the JSON before tinygltf sees it, for errors that name the place: syntax errors with
+// line:column, and external buffers that are missing or shorter than their byteLength.
+void PrecheckJson(std::string_view text, const std::filesystem::path& file, const std::filesystem::path& shown) {
+  const core::SpecNode root = core::ParseSpecText(text, shown);
+  const nlohmann::json& doc = root.json();
+  if (!doc.is_object()) throw core::InputError(shown.string() + ": the glTF JSON must be an object");
+  const auto it = doc.find("buffers");
+  if (it == doc.end() || !it->is_array()) return;
+  for (std::size_t i = 0; i < it->size(); ++i) {
+    const nlohmann::json& b = (*it)[i];
+    if (!b.is_object() || !b.contains("uri") || !b["uri"].is_string()) continue;
+    const std::string uri = b["uri"].get<std::string>();
+    if (uri.rfind("data:", 0) == 0) continue;
+    const std::string where = shown.string() + ": buffers[" + std::to_string(i) + "]";
+    std::error_code ec;
+    const std::filesystem::path path = file.parent_path() / uri;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) throw core::InputError(where + ": cannot open \"" + uri + "\"");
+    if (b.contains("byteLength") && b["byteLength"].is_number_unsigned() && b["byteLength"].get<std::uint64_t>() > size)
+      throw core::InputError(where + ": \"" + uri + "\" has " + std::to_string(size) + " bytes, byteLength is " +
+                             std::to_string(b["byteLength"].get<std::uint64_t>()) + " (truncated)");
+  }
+}
+
 }  // namespace
 
 tinygltf::Model ReadModel(const std::filesystem::path& file, bool keep_image_bytes,
@@ -137,6 +162,9 @@ tinygltf::Model ReadModel(const std::filesystem::path& file, bool keep_image_byt
                              std::to_string(bytes.size()) + " bytes (truncated)");
     if (static_cast<std::uint64_t>(u32(12)) + 20 > bytes.size())
       throw core::InputError(f + ": GLB chunk 0 (JSON): " + std::to_string(u32(12)) + " bytes do not fit in the file (truncated)");
+    PrecheckJson(std::string_view(bytes).substr(20, u32(12)), file, f + " (JSON chunk)");
+  } else {
+    PrecheckJson(bytes, file, file);
   }
   bool ok;
   if (binary) {
