@@ -161,7 +161,6 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
     SCOPED_TRACE(c.file);
     const auto r = Exo("bake " + Q(Asset(c.file)) + " " + c.args + " -o " + Q(dir / c.out));
     ASSERT_EQ(r.exit_code, 0) << r.output;
-    EXO_VALIDATE_GLTF(dir / c.out);
     const double fps = std::string(c.args).find("--fps 24") != std::string::npos ? 24.0 : 30.0;
     char t[32];
     std::snprintf(t, sizeof t, "%.9g", static_cast<double>(static_cast<float>(c.frame / fps)));
@@ -181,6 +180,8 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
     ASSERT_EQ(Exo("pose " + Q(dir / c.out) + " --time 0 -o " + Q(dir / "first.obj")).exit_code, 0);
     EXPECT_GT(MaxDifference(core::ReadObj(dir / "first.obj"), baked), 1e-3);
   }
+  // Last, as it may skip: the Khronos glTF-Validator finds no errors.
+  for (const auto& c : cases) EXO_VALIDATE_GLTF(dir / c.out);
 }
 
 TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
