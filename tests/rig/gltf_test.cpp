@@ -279,6 +279,11 @@ TEST_F(Malformed, BadIndicesNameTheElement) {
        "animations[0].samplers[0].interpolation"},
       {[](auto& d) { d["skins"][0]["joints"] = {1}; }, "does not exist in skins[0] (1 joints"},
       {[](auto& d) { d["scenes"][0]["nodes"] = {0, 2}; }, "scenes[0].nodes[1]: node 2 is not a root"},
+      {[](auto& d) {
+         d["extensionsUsed"] = {"KHR_draco_mesh_compression"};
+         d["extensionsRequired"] = {"KHR_draco_mesh_compression"};
+       },
+       "extensionsRequired[0]: KHR_draco_mesh_compression is not supported"},
       {[](auto& d) { d["skins"][0]["inverseBindMatrices"] = 3; }, "skins[0].inverseBindMatrices: accessor 3 is VEC4, expected MAT4"},
   };
   for (const auto& c : cases) {

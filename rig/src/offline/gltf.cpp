@@ -20,6 +20,12 @@ class Loader {
 
   Scene Load() {
     scene_.file = file_;
+    // Compressed geometry needs a decoder exoskin does not have: say so rather than fail later.
+    for (std::size_t i = 0; i < m_.extensionsRequired.size(); ++i) {
+      const std::string& e = m_.extensionsRequired[i];
+      if (e == "KHR_draco_mesh_compression" || e == "EXT_meshopt_compression" || e == "KHR_meshopt_compression")
+        Fail("extensionsRequired[" + std::to_string(i) + "]", e + " is not supported (decompress the file first)");
+    }
     BuildHierarchy();
     LoadMeshes();
     LoadSkins();
