@@ -14,7 +14,11 @@
 //       stretches are blended linearly, S = Σ w_i S_i, and applied first:
 //       v' = DQ(b̂) (S v). Without scale or shear this is exactly Kavan's DQS; a uniform scale of
 //       all influences is reproduced exactly. Normals: rotated by b̂ after cof(S).
-// Weights are used as given (the loader normalises them); influences with weight 0 are skipped.
+// Weights are used as given (the loader normalises them); influences with weight 0 contribute
+// nothing (DQS takes its antipodality pivot from the first influence with a weight). Joint indices
+// at or beyond #J are clamped to #J − 1, so a bad index never reads out of bounds (the loader
+// rejects them). Run() picks an AVX2+FMA kernel when the CPU has it, a portable one otherwise; the
+// two agree to ~1e-6 (tests compare them), and each is bit-for-bit the same under any split.
 #pragma once
 
 #include <Eigen/Core>
