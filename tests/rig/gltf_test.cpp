@@ -253,6 +253,33 @@ class Malformed : public ::testing::Test {
   nlohmann::json doc;
 };
 
+// Eight influences (JOINTS_1/WEIGHTS_1): SimpleSkin with its joint set repeated as the second set.
+// Every row then sums to 2, is normalised back (one warning counting all 10 vertices), and the
+// posed mesh is the original's.
+TEST_F(Malformed, EightInfluencesNormalisedToTheFourInfluencePose) {
+  EXO_NEED_SHARED();
+  nlohmann::json d = doc;
+  d["meshes"][0]["primitives"][0]["attributes"]["JOINTS_1"] = 2;
+  d["meshes"][0]["primitives"][0]["attributes"]["WEIGHTS_1"] = 3;
+  ::exo::test::WriteText(dir / "eight.gltf", d.dump());
+  const Scene s8 = LoadGltf(dir / "eight.gltf"), s4 = LoadGltf(dir / "SimpleSkin.gltf");
+  ASSERT_EQ(s8.meshes[0].primitives[0].influences, 8);
+  ASSERT_EQ(s8.warnings.size(), 1u);
+  EXPECT_NE(s8.warnings[0].find("10 of 10 vertices have weights that do not sum to 1"), std::string::npos);
+  ScenePose p8, p4;
+  p8.Resize(s8);
+  p4.Resize(s4);
+  core::SerialRunner serial;
+  for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    EvaluatePose(s8, &s8.animations[0], 1.3f, p8);
+    EvaluatePose(s4, &s4.animations[0], 1.3f, p4);
+    core::Points3f a, b;
+    DeformPrimitive(s8, p8, 0, 0, m, a, nullptr, serial);
+    DeformPrimitive(s4, p4, 0, 0, m, b, nullptr, serial);
+    EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-5);
+  }
+}
+
 TEST_F(Malformed, BadIndicesNameTheElement) {
   EXO_NEED_SHARED();
   struct Case {

@@ -139,7 +139,26 @@ TEST(PoseCli, AnimationSelectionAndErrors) {
   // InterpolationTest: ten unskinned nodes, each its own `o` group, in depth-first scene order.
   r = Exo("pose " + Q(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) + " -o " + Q(dir / "i.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_EQ(core::ReadObj(dir / "i.obj").groups.size(), 10u);
+  const core::Mesh rest = core::ReadObj(dir / "i.obj");
+  ASSERT_EQ(rest.groups.size(), 10u);
+  EXPECT_EQ(rest.groups[0].name, "Cube_p0");
+  EXPECT_EQ(rest.groups[8].name, "Cube.009_p0");
+  EXPECT_EQ(rest.groups[9].name, "Plane_p0");
+  // Unskinned meshes take their node's world transform: "Linear Translation" moves Cube.009 from
+  // y = 6.8 (its rest translation) to 8.8 at t = 0.25, x stays −3.4; the cube's own vertices are
+  // centred on its origin (24 vertices per cube, group 8 starts at vertex 8·24).
+  r = Exo("pose " + Q(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) +
+          " --animation \"Linear Translation\" --time 0.25 -o " + Q(dir / "t.obj"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const core::Mesh moved = core::ReadObj(dir / "t.obj");
+  const Eigen::RowVector3f c_rest = rest.positions.middleRows(8 * 24, 24).colwise().mean();
+  const Eigen::RowVector3f c_moved = moved.positions.middleRows(8 * 24, 24).colwise().mean();
+  EXPECT_NEAR(c_rest.x(), -3.4, 1e-5);
+  EXPECT_NEAR(c_rest.y(), 6.8, 1e-5);
+  EXPECT_NEAR(c_moved.x(), -3.4, 1e-5);
+  EXPECT_NEAR(c_moved.y(), 8.8, 1e-5);
+  // The other cubes stay where they are.
+  EXPECT_LT((rest.positions.topRows(8 * 24) - moved.positions.topRows(8 * 24)).cwiseAbs().maxCoeff(), 1e-6);
 }
 
 double MaxDifference(const core::Mesh& a, const core::Mesh& b) {
