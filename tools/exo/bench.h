@@ -33,6 +33,7 @@ void RunWarpBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>&
 void RunGrid2dBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);    // bench_bound.cpp
 void RunPolylineBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_bound.cpp
 void RunCageBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+void RunSkinningBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

@@ -18,6 +18,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"grid2d", RunGrid2dBenchmarks},
     {"polyline", RunPolylineBenchmarks},
     {"cage", RunCageBenchmarks},
+    {"skinning", RunSkinningBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {
