@@ -18,9 +18,13 @@ inline std::filesystem::path SourceDir() { return EXO_SOURCE_DIR; }
 inline std::filesystem::path BinDir() { return EXO_BIN_DIR; }
 inline std::filesystem::path AssetsDir() { return SourceDir() / "assets"; }
 
-/// A fresh scratch folder for one test (removed and recreated).
+/// A fresh scratch folder for one test (removed and recreated). The running test's name is part of
+/// the folder, so tests that ctest runs in parallel processes never share one.
 inline std::filesystem::path TempDir(const std::string& name) {
-  const std::filesystem::path p = std::filesystem::path(EXO_TEST_TMP_DIR) / name;
+  std::string unique = name;
+  if (const auto* info = ::testing::UnitTest::GetInstance()->current_test_info())
+    unique += std::string("-") + info->test_suite_name() + "." + info->name();
+  const std::filesystem::path p = std::filesystem::path(EXO_TEST_TMP_DIR) / unique;
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p;
@@ -53,6 +57,18 @@ inline std::string ReadText(const std::filesystem::path& p) {
 }
 inline void WriteText(const std::filesystem::path& p, const std::string& s) {
   std::ofstream(p, std::ios::binary) << s;
+}
+
+/// `p` in single quotes for the shell (paths with spaces). Built by appends: GCC 12 warns falsely
+/// (-Wrestrict) on "'" + string.
+inline std::string ShellQuote(const std::filesystem::path& p) {
+  std::string q = "'";
+  for (const char c : p.string()) {
+    if (c == '\'') q.append("'\\''");
+    else q.push_back(c);
+  }
+  q.push_back('\'');
+  return q;
 }
 
 /// Result of running a command line.

@@ -16,7 +16,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path Asset(const std::string& rel) { return SharedDir() / "assets" / rel; }
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string Q(const fs::path& p) { return ShellQuote(p); }
 
 // Runs the validator on `file`; skips (or fails under EXO_REQUIRE_SHARED=1) when Node.js or the
 // gltf-validator package is missing.
@@ -193,7 +193,9 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
     EXPECT_EQ(src.groups[0].name, baked.groups[0].name);
     ASSERT_TRUE(baked.has_normals());  // included even when the source has none (Fox)
     ASSERT_EQ(src.vertex_count(), baked.vertex_count());
-    if (src.has_normals()) EXPECT_LT((src.normals - baked.normals).rowwise().norm().maxCoeff(), 1e-3);
+    if (src.has_normals()) {
+      EXPECT_LT((src.normals - baked.normals).rowwise().norm().maxCoeff(), 1e-3);
+    }
     EXPECT_EQ(src.face_vertices, baked.face_vertices);
     // And a different frame is a different shape (the bake animates).
     ASSERT_EQ(Exo("pose " + Q(dir / c.out) + " --time 0 -o " + Q(dir / "first.obj")).exit_code, 0);
