@@ -7,11 +7,12 @@
 #include "exo/core/bend.h"
 #include "exo/core/job.h"
 #include "exo/core/offline/deformer.h"
+#include "global_deformer.h"
 
 namespace exo::core {
 namespace {
 
-class BendDeformer final : public Deformer {
+class BendDeformer final : public GlobalDeformer<BendParams> {
  public:
   explicit BendDeformer(const SpecNode& entry) : entry_(entry) {
     params_.frame = ReadFrame(entry);
@@ -44,15 +45,6 @@ class BendDeformer final : public Deformer {
     if (!params_.IsValid(&why))
       entry_.Fail(zmin_ && zmax_ ? why : why + " (with the default range from the mesh's bounds; give \"zmin\" and \"zmax\")");
   }
-  void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
-    RunParallel(BendJob{&params_, in, out, {}, {}}, runner);
-  }
-  bool HasJacobian() const override { return true; }
-  void TransformNormals(std::span<const Vec3f> in, std::span<Vec3f> normals, TaskRunner& runner) const override {
-    std::vector<Vec3f> scratch_positions(in.size());
-    const std::vector<Vec3f> in_normals(normals.begin(), normals.end());
-    RunParallel(BendJob{&params_, in, scratch_positions, in_normals, normals}, runner);
-  }
   void Report(nlohmann::json& out) const override {
     out["zmin"] = params_.zmin;
     out["zmax"] = params_.zmax;
@@ -62,7 +54,6 @@ class BendDeformer final : public Deformer {
 
  private:
   SpecNode entry_;
-  BendParams params_;
   std::optional<double> zmin_, zmax_;
 };
 

@@ -4,8 +4,9 @@
 #include <vector>
 
 #include "exo/core/job.h"
-#include "exo/core/offline/deformer.h"
 #include "exo/core/taper.h"
+#include "exo/core/offline/deformer.h"
+#include "global_deformer.h"
 
 namespace exo::core {
 namespace {
@@ -15,7 +16,7 @@ int ReadAxis(const SpecNode& entry) {
   return a[0] - 'x';
 }
 
-class TaperDeformer final : public Deformer {
+class TaperDeformer final : public GlobalDeformer<TaperParams> {
  public:
   explicit TaperDeformer(const SpecNode& entry) : entry_(entry) {
     params_.frame = ReadFrame(entry);
@@ -54,20 +55,10 @@ class TaperDeformer final : public Deformer {
       entry_.Fail(has_range_ ? why : why + " (the mesh is flat along the taper axis; give \"range\")");
   }
 
-  void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
-    RunParallel(TaperJob{&params_, in, out, {}, {}}, runner);
-  }
-  bool HasJacobian() const override { return true; }
-  void TransformNormals(std::span<const Vec3f> in, std::span<Vec3f> normals, TaskRunner& runner) const override {
-    std::vector<Vec3f> scratch_positions(in.size());
-    const std::vector<Vec3f> in_normals(normals.begin(), normals.end());
-    RunParallel(TaperJob{&params_, in, scratch_positions, in_normals, normals}, runner);
-  }
   void Report(nlohmann::json& out) const override { out["range"] = {params_.z0, params_.z1}; }
 
  private:
   SpecNode entry_;
-  TaperParams params_;
   std::array<double, 2> range_{0, 0};
   bool has_range_ = false;
 };

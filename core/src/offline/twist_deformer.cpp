@@ -2,13 +2,14 @@
 #include <vector>
 
 #include "exo/core/job.h"
-#include "exo/core/offline/deformer.h"
 #include "exo/core/twist.h"
+#include "exo/core/offline/deformer.h"
+#include "global_deformer.h"
 
 namespace exo::core {
 namespace {
 
-class TwistDeformer final : public Deformer {
+class TwistDeformer final : public GlobalDeformer<TwistParams> {
  public:
   explicit TwistDeformer(const SpecNode& entry) {
     params_.frame = ReadFrame(entry);
@@ -19,19 +20,8 @@ class TwistDeformer final : public Deformer {
   }
   std::string_view type() const override { return "twist"; }
   void Bind(const Mesh&) override {}
-  void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
-    RunParallel(TwistJob{&params_, in, out, {}, {}}, runner);
-  }
-  bool HasJacobian() const override { return true; }
-  void TransformNormals(std::span<const Vec3f> in, std::span<Vec3f> normals, TaskRunner& runner) const override {
-    std::vector<Vec3f> scratch_positions(in.size());
-    const std::vector<Vec3f> in_normals(normals.begin(), normals.end());
-    RunParallel(TwistJob{&params_, in, scratch_positions, in_normals, normals}, runner);
-  }
   void Report(nlohmann::json& out) const override { out["rate"] = params_.rate; }
 
- private:
-  TwistParams params_;
 };
 
 }  // namespace

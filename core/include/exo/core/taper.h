@@ -12,6 +12,7 @@
 #include <string>
 
 #include "exo/core/frame.h"
+#include "exo/core/global_deformation.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -30,18 +31,8 @@ struct TaperParams {
   Vec3f Map(const Vec3f& local, Eigen::Matrix3f* jacobian = nullptr) const;
 };
 
-/// Tapers positions (and optionally normals) of a vertex range.
-struct TaperJob {
-  const TaperParams* params = nullptr;
-  std::span<const Vec3f> in_positions;   ///< #V by 3, world
-  std::span<Vec3f> out_positions;        ///< #V by 3, world; may not alias in_positions
-  std::span<const Vec3f> in_normals;     ///< empty, or #V by 3 unit normals at in_positions
-  std::span<Vec3f> out_normals;          ///< empty, or #V by 3
-
-  bool Validate() const;
-  bool Run() const;
-  std::size_t size() const { return in_positions.size(); }
-  TaperJob Slice(std::size_t begin, std::size_t end) const;
-};
+/// Tapers positions (and optionally normals) of a vertex range (see global_deformation.h).
+using TaperJob = GlobalDeformationJob<TaperParams>;
+extern template struct GlobalDeformationJob<TaperParams>;
 
 }  // namespace exo::core

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "exo/core/frame.h"
+#include "exo/core/global_deformation.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -28,18 +29,8 @@ struct TwistParams {
   Vec3f Map(const Vec3f& local, Eigen::Matrix3f* jacobian = nullptr) const;
 };
 
-/// Twists positions (and optionally normals) of a vertex range.
-struct TwistJob {
-  const TwistParams* params = nullptr;
-  std::span<const Vec3f> in_positions;   ///< #V by 3, world
-  std::span<Vec3f> out_positions;        ///< #V by 3, world; may not alias in_positions
-  std::span<const Vec3f> in_normals;     ///< empty, or #V by 3 unit normals at in_positions
-  std::span<Vec3f> out_normals;          ///< empty, or #V by 3
-
-  bool Validate() const;
-  bool Run() const;
-  std::size_t size() const { return in_positions.size(); }
-  TwistJob Slice(std::size_t begin, std::size_t end) const;
-};
+/// Twists positions (and optionally normals) of a vertex range (see global_deformation.h).
+using TwistJob = GlobalDeformationJob<TwistParams>;
+extern template struct GlobalDeformationJob<TwistParams>;
 
 }  // namespace exo::core
