@@ -10,3 +10,8 @@ add_library(exo_core_offline STATIC ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
   PRIVATE exo_warnings CGAL::CGAL exo::opensubdiv)
+
+# The FFD apply kernel's AVX2/FMA build: this one file only, chosen at run time (ffd.cpp).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/ffd_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+endif()
