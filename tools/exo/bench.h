@@ -27,6 +27,7 @@ using BenchSuite = void (*)(const BenchOptions& options, std::vector<nlohmann::j
 
 // Suites (bench_*.cpp).
 void RunTaperBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

@@ -12,6 +12,7 @@ namespace exo::cli {
 // The suites, one line each (defined in bench_*.cpp).
 static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"taper", RunTaperBenchmarks},
+    {"ffd", RunFfdBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {
