@@ -116,7 +116,7 @@ TEST(FfdPygem, SphereCaseMatchesPygemToFloatPrecision) {
   std::vector<Vec3f> in(orig.size()), out(orig.size());
   for (std::size_t v = 0; v < orig.size(); ++v) in[v] = orig[v].cast<float>();
   const FfdBinding b = BindFfd(L, in);
-  ASSERT_TRUE((FfdJob{&b, P, out}.Run()));
+  ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
   int inside = 0, moved = 0;
   double worst = 0.0;
   for (std::size_t v = 0; v < orig.size(); ++v) {

@@ -37,8 +37,8 @@ void ExpectSameMap(const FfdLattice& A, const std::vector<Vec3f>& PA, const FfdL
   for (Vec3f& p : pts) p = where.WorldFromLocal({u(rng), u(rng), u(rng)}).cast<float>();
   const FfdBinding ba = BindFfd(A, pts), bb = BindFfd(B, pts);
   std::vector<Vec3f> oa(pts.size()), ob(pts.size());
-  ASSERT_TRUE((FfdJob{&ba, PA, oa}.Run()));
-  ASSERT_TRUE((FfdJob{&bb, PB, ob}.Run()));
+  ASSERT_TRUE((FfdJob{&ba, PA, oa, {}, {}}.Run()));
+  ASSERT_TRUE((FfdJob{&bb, PB, ob, {}, {}}.Run()));
   for (std::size_t v = 0; v < pts.size(); ++v) {
     const Eigen::Vector3d ra = EvaluateFfd(A, PA, pts[v].cast<double>());
     const Eigen::Vector3d rb = EvaluateFfd(B, PB, pts[v].cast<double>());

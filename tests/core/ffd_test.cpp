@@ -75,13 +75,13 @@ TEST(Ffd, ValidityChecks) {
   const FfdBinding b = BindFfd(ok, rest);
   const std::vector<Vec3f> cps = ok.RestControlPoints();
   std::vector<Vec3f> out(2), out1(1), n(2), n1(1);
-  EXPECT_TRUE((FfdJob{&b, cps, out}.Validate()));
-  EXPECT_FALSE((FfdJob{nullptr, cps, out}.Validate()));
-  EXPECT_FALSE((FfdJob{&b, std::span<const Vec3f>(cps).first(7), out}.Validate()));
-  EXPECT_FALSE((FfdJob{&b, cps, out1}.Validate()));
+  EXPECT_TRUE((FfdJob{&b, cps, out, {}, {}}.Validate()));
+  EXPECT_FALSE((FfdJob{nullptr, cps, out, {}, {}}.Validate()));
+  EXPECT_FALSE((FfdJob{&b, std::span<const Vec3f>(cps).first(7), out, {}, {}}.Validate()));
+  EXPECT_FALSE((FfdJob{&b, cps, out1, {}, {}}.Validate()));
   EXPECT_FALSE((FfdJob{&b, cps, out, n1, n}.Validate()));
   EXPECT_TRUE((FfdJob{&b, cps, out, n, n}.Validate()));
-  FfdJob j{&b, cps, out};
+  FfdJob j{&b, cps, out, {}, {}};
   j.begin = 1;
   j.end = 3;
   EXPECT_FALSE(j.Validate());
@@ -128,7 +128,7 @@ TEST(Ffd, TrilinearHandChecked) {
   const std::vector<Vec3f> pts = {{0.5f, 0.5f, 0.5f}, {0.25f, 0.5f, 1.0f}, {2.0f, 0.5f, 0.5f}};
   const FfdBinding b = BindFfd(L, pts);
   std::vector<Vec3f> out(3);
-  ASSERT_TRUE((FfdJob{&b, P, out}.Run()));
+  ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
   EXPECT_LT((out[0] - (pts[0] + d / 8)).norm(), 1e-6f);
   EXPECT_LT((out[1] - (pts[1] + d / 8)).norm(), 1e-6f);
   EXPECT_LT((out[2] - pts[2]).norm(), 1e-6f);  // outside, kept
@@ -150,7 +150,7 @@ TEST(Ffd, UndeformedLatticeIsTheIdentity) {
       const std::vector<Vec3f> P = L.RestControlPoints();
       const FfdBinding b = BindFfd(L, pts);
       std::vector<Vec3f> out(pts.size());
-      ASSERT_TRUE((FfdJob{&b, P, out}.Run()));
+      ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
       const double tol = (outside == FfdOutside::kExtrapolate ? 1e-5 : 2e-6) * LatticeSize(L);
       for (std::size_t v = 0; v < pts.size(); ++v) {
         EXPECT_LT((out[v] - pts[v]).norm(), tol) << static_cast<int>(basis) << static_cast<int>(outside) << " " << v;
@@ -173,7 +173,7 @@ TEST(Ffd, AffinePrecision) {
     const std::vector<Vec3f> pts = RandomPoints(L, rng, 1000, 0.001, 0.999);
     const FfdBinding b = BindFfd(L, pts);
     std::vector<Vec3f> out(pts.size());
-    ASSERT_TRUE((FfdJob{&b, P, out}.Run()));
+    ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
     for (std::size_t v = 0; v < pts.size(); ++v) {
       const Eigen::Vector3d e = M * pts[v].cast<double>() + tr;
       EXPECT_LT((out[v].cast<double>() - e).norm(), 1e-5 * (1 + e.norm()));
@@ -194,8 +194,8 @@ TEST(Ffd, BSplineOfDegreeEqualToDivisionsIsBezier) {
   const std::vector<Vec3f> pts = RandomPoints(bez, rng, 500, 0.0, 1.0);
   const FfdBinding b1 = BindFfd(bez, pts), b2 = BindFfd(bsp, pts);
   std::vector<Vec3f> o1(pts.size()), o2(pts.size());
-  ASSERT_TRUE((FfdJob{&b1, P, o1}.Run()));
-  ASSERT_TRUE((FfdJob{&b2, P, o2}.Run()));
+  ASSERT_TRUE((FfdJob{&b1, P, o1, {}, {}}.Run()));
+  ASSERT_TRUE((FfdJob{&b2, P, o2, {}, {}}.Run()));
   for (std::size_t v = 0; v < pts.size(); ++v) {
     EXPECT_LT((o1[v] - o2[v]).norm(), 1e-5f);
     Eigen::Matrix3d J1, J2;
@@ -319,7 +319,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
       ASSERT_TRUE(whole.Run());
       ExpectKernelMatchesReference(L, P, pts, normals, out, nout);
       std::vector<Vec3f> pos_only(pts.size());
-      FfdJob positions{&b, P, pos_only};
+      FfdJob positions{&b, P, pos_only, {}, {}};
       positions.kernel = kernel;
       ASSERT_TRUE(positions.Run());
       EXPECT_EQ(0, std::memcmp(out.data(), pos_only.data(), out.size() * sizeof(Vec3f)));
@@ -390,7 +390,7 @@ TEST(Ffd, MovingObjectsAndLatticesRebindWithoutAllocating) {
     for (Vec3f& p : pts) p += 0.1f * L.axes.col(0);
     if (frame == 3) L.origin += Vec3f(0.05f, 0.0f, -0.02f);  // the lattice moves too
     BindFfd(L, pts, &b);
-    ASSERT_TRUE((FfdJob{&b, P, out}.Run()));
+    ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
     for (std::size_t v = 0; v < pts.size(); ++v) {
       const Eigen::Vector3d r = EvaluateFfd(L, P, pts[v].cast<double>());
       ASSERT_LT((out[v].cast<double>() - r).norm(), 1e-5 * LatticeSize(L));

@@ -43,7 +43,7 @@ void RunFfdBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& result
     for (bool with_normals : {false, true})
       for (int threads : o.threads) {
         core::ThreadPool pool(threads);
-        core::FfdJob job{&binding, cps, out};
+        core::FfdJob job{&binding, cps, out, {}, {}};
         if (with_normals) {
           job.in_normals = normals;
           job.out_normals = out_normals;

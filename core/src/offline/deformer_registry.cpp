@@ -5,6 +5,7 @@
 namespace exo::core {
 
 std::unique_ptr<Deformer> MakeTaperDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeFfdDeformer(const SpecNode& entry);
 
 namespace {
 struct Registration {
@@ -13,6 +14,7 @@ struct Registration {
 };
 constexpr Registration kDeformers[] = {
     {"taper", MakeTaperDeformer},
+    {"ffd", MakeFfdDeformer},
 };
 }  // namespace
 

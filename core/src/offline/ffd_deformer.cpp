@@ -1,0 +1,267 @@
+// The "ffd" entry of a deform spec (docs/deform-spec.md): a Sederberg–Parry / B-spline lattice,
+// optionally moved by direct manipulation, bound to the mesh and applied with the runtime FfdJob.
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+#include "exo/core/ffd.h"
+#include "exo/core/job.h"
+#include "exo/core/offline/deformer.h"
+#include "exo/core/offline/ffd_manipulate.h"
+
+namespace exo::core {
+namespace {
+
+// Signed volume of a closed mesh: Σ over fan triangles (1/6) p0·(p1×p2); nullopt when the mesh is
+// not closed (some edge not shared by exactly two faces in opposite directions).
+std::optional<double> ClosedVolume(const std::vector<std::int32_t>& offsets, const std::vector<std::int32_t>& corners,
+                                   std::span<const Vec3f> positions) {
+  if (offsets.size() < 2) return std::nullopt;
+  std::map<std::pair<std::int32_t, std::int32_t>, int> edges;  // directed edge → count
+  double v = 0.0;
+  for (std::size_t f = 0; f + 1 < offsets.size(); ++f) {
+    const std::int32_t b = offsets[f], e = offsets[f + 1];
+    for (std::int32_t c = b; c < e; ++c) ++edges[{corners[static_cast<std::size_t>(c)], corners[static_cast<std::size_t>(c + 1 < e ? c + 1 : b)]}];
+    const Eigen::Vector3d p0 = positions[static_cast<std::size_t>(corners[static_cast<std::size_t>(b)])].cast<double>();
+    for (std::int32_t c = b + 1; c + 1 < e; ++c) {
+      const Eigen::Vector3d p1 = positions[static_cast<std::size_t>(corners[static_cast<std::size_t>(c)])].cast<double>();
+      const Eigen::Vector3d p2 = positions[static_cast<std::size_t>(corners[static_cast<std::size_t>(c + 1)])].cast<double>();
+      v += p0.dot(p1.cross(p2)) / 6.0;
+    }
+  }
+  for (const auto& [edge, count] : edges) {
+    if (count != 1) return std::nullopt;
+    auto it = edges.find({edge.second, edge.first});
+    if (it == edges.end() || it->second != 1) return std::nullopt;
+  }
+  return v;
+}
+
+class FfdDeformer final : public Deformer {
+ public:
+  explicit FfdDeformer(const SpecNode& entry) : entry_(entry) {
+    if (auto o = entry.Find("origin")) origin_ = o->Vec3();
+    if (auto a = entry.Find("axes")) {
+      if (a->ArraySize() != 3) a->Fail("expected three axes [S, T, U]");
+      Eigen::Matrix3d axes;
+      for (std::size_t i = 0; i < 3; ++i) axes.col(static_cast<Eigen::Index>(i)) = a->At(i).Vec3();
+      axes_ = axes;
+    }
+    if (auto d = entry.Find("divisions")) {
+      if (d->ArraySize() != 3) d->Fail("expected three divisions [l, m, n]");
+      for (std::size_t i = 0; i < 3; ++i) {
+        const long long v = d->At(i).Integer();
+        if (v < 1 || v > 4096) d->At(i).Fail("divisions must be between 1 and 4096");
+        lattice_.divisions[i] = static_cast<int>(v);
+      }
+    }
+    lattice_.basis = entry.Choice("basis", {"bezier", "bspline"}, "bezier") == "bspline" ? FfdBasis::kBSpline
+                                                                                        : FfdBasis::kBezier;
+    for (int a = 0; a < 3; ++a) lattice_.degree[static_cast<std::size_t>(a)] = std::min(3, lattice_.divisions[static_cast<std::size_t>(a)]);
+    if (auto d = entry.Find("degree")) {
+      if (lattice_.basis != FfdBasis::kBSpline)
+        d->Fail("\"degree\" applies to basis \"bspline\" (a Bezier lattice's degree is its divisions)");
+      std::vector<SpecNode> per_axis;  // one degree for all axes, or three
+      if (d->json().is_array()) {
+        if (d->ArraySize() != 3) d->Fail("expected a degree or three degrees [dl, dm, dn]");
+        for (std::size_t i = 0; i < 3; ++i) per_axis.push_back(d->At(i));
+      } else {
+        per_axis = {*d, *d, *d};
+      }
+      for (std::size_t i = 0; i < 3; ++i) {
+        const SpecNode& di = per_axis[i];
+        const long long v = di.Integer();
+        if (v < 1) di.Fail("degree must be at least 1");
+        if (v > lattice_.divisions[i])
+          di.Fail("degree " + std::to_string(v) + " exceeds divisions " + std::to_string(lattice_.divisions[i]));
+        if (v > kFfdMaxDegree) di.Fail("degree must be at most " + std::to_string(kFfdMaxDegree));
+        lattice_.degree[i] = static_cast<int>(v);
+      }
+    }
+    if (lattice_.basis == FfdBasis::kBezier)
+      for (std::size_t i = 0; i < 3; ++i)
+        if (lattice_.divisions[i] > kFfdMaxDegree)
+          entry["divisions"].At(i).Fail("a Bezier lattice's divisions are its degree, at most " +
+                                        std::to_string(kFfdMaxDegree) + "; use basis \"bspline\" for more");
+    if (lattice_.basis == FfdBasis::kBSpline)
+      for (std::size_t i = 0; i < 3; ++i)
+        if (lattice_.divisions[i] - lattice_.degree[i] + 1 > kFfdMaxCells)
+          entry["divisions"].At(i).Fail("at most " + std::to_string(kFfdMaxCells) + " cells per axis");
+    const std::string outside = entry.Choice("outside", {"keep", "extrapolate", "falloff"}, "keep");
+    lattice_.outside = outside == "extrapolate" ? FfdOutside::kExtrapolate
+                       : outside == "falloff"   ? FfdOutside::kFalloff
+                                                : FfdOutside::kKeep;
+    if (auto f = entry.Find("falloff")) {
+      falloff_ = f->Number();
+      if (!(*falloff_ > 0.0)) f->Fail("falloff distance must be positive");
+    }
+    normals_transform_ = entry.Choice("normals", {"transform", "recompute"}, "transform") == "transform";
+
+    const std::size_t count = static_cast<std::size_t>(lattice_.ControlPointCount());
+    auto read_points = [&](const SpecNode& node) {
+      if (node.ArraySize() != count)
+        node.Fail("expected " + std::to_string(count) + " control points for divisions [" +
+                  std::to_string(lattice_.divisions[0]) + ", " + std::to_string(lattice_.divisions[1]) + ", " +
+                  std::to_string(lattice_.divisions[2]) + "], got " + std::to_string(node.ArraySize()));
+      std::vector<Eigen::Vector3d> pts(count);
+      for (std::size_t i = 0; i < count; ++i) pts[i] = node.At(i).Vec3();
+      return pts;
+    };
+    auto cp = entry.Find("control_points");
+    auto disp = entry.Find("displacements");
+    if (cp && disp) disp->Fail("give \"control_points\" or \"displacements\", not both");
+    if (cp) absolute_ = read_points(*cp);
+    if (disp) displacements_ = read_points(*disp);
+    if (auto c = entry.Find("constraints")) {
+      for (std::size_t i = 0; i < c->ArraySize(); ++i) {
+        const SpecNode k = c->At(i);
+        k.ExpectObject();
+        constraints_.push_back({k["point"].Vec3(), k["target"].Vec3()});
+        k.Finish();
+      }
+    }
+    if (auto f = entry.Find("fixed")) {
+      for (std::size_t i = 0; i < f->ArraySize(); ++i) {
+        const long long v = f->At(i).Integer();
+        if (v < 0 || v >= static_cast<long long>(count))
+          f->At(i).Fail("control point index " + std::to_string(v) + " out of range (" + std::to_string(count) +
+                        " control points)");
+        fixed_.push_back(static_cast<int>(v));
+      }
+    }
+    // Axes given: check them now, so the error names them.
+    if (axes_) {
+      FfdLattice probe = lattice_;
+      probe.axes = axes_->cast<float>();
+      std::string why;
+      if (!probe.IsValid(&why)) entry["axes"].Fail(why);
+    }
+  }
+
+  std::string_view type() const override { return "ffd"; }
+
+  void Bind(const Mesh& rest) override {
+    // Defaults from the mesh's bounds: the lattice is the bounding box.
+    const Bounds3f b = ComputeBounds(AsSpan(rest.positions));
+    const bool has_bounds = rest.vertex_count() > 0;
+    lattice_.origin = origin_ ? origin_->cast<float>() : (has_bounds ? b.min : Vec3f::Zero());
+    if (axes_) {
+      lattice_.axes = axes_->cast<float>();
+    } else {
+      const Vec3f extent = has_bounds ? Vec3f(b.max - b.min) : Vec3f::Ones();
+      lattice_.axes = extent.asDiagonal();
+    }
+    if (lattice_.outside == FfdOutside::kFalloff)
+      lattice_.falloff = static_cast<float>(falloff_ ? *falloff_ : 0.25 * lattice_.axes.colwise().norm().minCoeff());
+    std::string why;
+    if (!lattice_.IsValid(&why)) {
+      if (!axes_) entry_.Fail(why + " (the lattice defaults to the mesh's bounding box, which is flat: give \"axes\")");
+      entry_.Fail(why);
+    }
+    control_points_ = lattice_.RestControlPoints();
+    for (std::size_t i = 0; i < control_points_.size(); ++i) {
+      if (absolute_) control_points_[i] = (*absolute_)[i].cast<float>();
+      if (displacements_) control_points_[i] += (*displacements_)[i].cast<float>();
+    }
+    if (!constraints_.empty()) summary_ = ManipulateFfd(lattice_, control_points_, constraints_, fixed_);
+    binding_ = BindFfd(lattice_, AsSpan(rest.positions));
+    face_offsets_ = rest.face_offsets;
+    face_vertices_ = rest.face_vertices;
+  }
+
+  void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
+    RunParallel(FfdJob{&binding_, control_points_, out, {}, {}}, runner);
+    // Statistics for the report: det J over the vertices (double reference), volumes.
+    std::mutex m;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    std::size_t inside = 0;
+    runner.ParallelFor(in.size(), kDefaultVertexGrain, [&](std::size_t b, std::size_t e) {
+      double l = std::numeric_limits<double>::infinity(), h = -l;
+      std::size_t n = 0;
+      Eigen::Matrix3d J;
+      for (std::size_t v = b; v < e; ++v) {
+        const Eigen::Vector3d p = in[v].cast<double>();
+        EvaluateFfd(lattice_, control_points_, p, &J);
+        const double d = J.determinant();
+        l = std::min(l, d);
+        h = std::max(h, d);
+        const Eigen::Vector3d stu = lattice_.LocalFromWorld(p);
+        n += (stu.array() >= 0.0).all() && (stu.array() <= 1.0).all();
+      }
+      std::lock_guard<std::mutex> lock(m);
+      lo = std::min(lo, l);
+      hi = std::max(hi, h);
+      inside += n;
+    });
+    stats_.det_j_min = lo;
+    stats_.det_j_max = hi;
+    stats_.inside = inside;
+    stats_.volume_before = ClosedVolume(face_offsets_, face_vertices_, in);
+    stats_.volume_after = ClosedVolume(face_offsets_, face_vertices_, out);
+  }
+
+  bool HasJacobian() const override { return normals_transform_; }
+
+  void TransformNormals(std::span<const Vec3f> in, std::span<Vec3f> normals, TaskRunner& runner) const override {
+    (void)in;  // the binding holds everything
+    std::vector<Vec3f> scratch(normals.size());
+    RunParallel(FfdJob{&binding_, control_points_, scratch, normals, normals}, runner);
+  }
+
+  void Report(nlohmann::json& out) const override {
+    out["basis"] = lattice_.basis == FfdBasis::kBezier ? "bezier" : "bspline";
+    out["divisions"] = lattice_.divisions;
+    out["degree"] = lattice_.Degrees();
+    out["cells"] = lattice_.Cells();
+    out["control_points"] = lattice_.ControlPointCount();
+    out["inside_vertices"] = stats_.inside;
+    out["det_j_min"] = stats_.det_j_min;
+    out["det_j_max"] = stats_.det_j_max;
+    out["closed"] = stats_.volume_before.has_value();
+    if (stats_.volume_before && stats_.volume_after) {
+      out["volume_before"] = *stats_.volume_before;
+      out["volume_after"] = *stats_.volume_after;
+    }
+    if (!constraints_.empty())
+      out["manipulation"] = {{"constraints", summary_.constraints},
+                             {"free_control_points", summary_.free_control_points},
+                             {"rank", summary_.rank},
+                             {"exact", summary_.exact},
+                             {"max_residual", summary_.max_residual},
+                             {"displacement_norm", summary_.displacement_norm}};
+  }
+
+ private:
+  struct Stats {
+    double det_j_min = 0, det_j_max = 0;
+    std::size_t inside = 0;
+    std::optional<double> volume_before, volume_after;
+  };
+
+  SpecNode entry_;
+  FfdLattice lattice_;
+  std::optional<Eigen::Vector3d> origin_;
+  std::optional<Eigen::Matrix3d> axes_;
+  std::optional<double> falloff_;
+  std::optional<std::vector<Eigen::Vector3d>> absolute_, displacements_;
+  std::vector<FfdConstraint> constraints_;
+  std::vector<int> fixed_;
+  bool normals_transform_ = true;
+
+  std::vector<Vec3f> control_points_;
+  FfdBinding binding_;
+  FfdManipulationSummary summary_;
+  std::vector<std::int32_t> face_offsets_, face_vertices_;
+  mutable Stats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<Deformer> MakeFfdDeformer(const SpecNode& entry) { return std::make_unique<FfdDeformer>(entry); }
+
+}  // namespace exo::core
