@@ -187,6 +187,11 @@ SpecNode ParseSpecText(std::string_view text, const std::filesystem::path& file)
     if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
     throw InputError(file.string() + ":" + std::to_string(line) + ":" + std::to_string(col) +
                      ": invalid JSON: " + what);
+  } catch (const Json::out_of_range& e) {
+    // A number too large for a double (1e999): nlohmann reports no position, only the text.
+    std::string what = e.what();
+    if (auto p = what.find("number overflow"); p != std::string::npos) what = what.substr(p);
+    throw InputError(file.string() + ": invalid JSON: " + what);
   }
   return SpecNode(doc.get(), std::make_shared<const std::filesystem::path>(file), "", doc);
 }
