@@ -57,7 +57,6 @@ void RunFfdBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& result
                             {"threads", threads},
                             {"vertices", n},
                             {"mverts_per_s", static_cast<double>(n) / s / 1e6}};
-        if (c.basis == core::FfdBasis::kBSpline) r["degree"] = {3, 3, 3};
         if (o.verbose) {
           char name[96];
           std::snprintf(name, sizeof name, "ffd %s %d^3%s threads=%d", basis, c.control_points,
