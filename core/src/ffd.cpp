@@ -102,7 +102,8 @@ Eigen::Vector3d FfdLattice::WorldFromLocal(const Eigen::Vector3d& stu) const {
 namespace {
 
 int CellOf(double x, int cells) {
-  const double c = std::clamp(x, 0.0, 1.0) * cells;
+  if (!(x > 0.0)) return 0;  // also NaN
+  const double c = std::min(x, 1.0) * cells;
   return std::clamp(static_cast<int>(std::floor(c)), 0, cells - 1);
 }
 
@@ -321,9 +322,19 @@ Eigen::Vector3d FfdControlWeights(const FfdLattice& lattice, const Eigen::Vector
 // ---------------------------------------------------------------------------------------------
 // Bind.
 
-void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding* binding) {
+bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding* binding) {
   FfdBinding& b = *binding;
   b.lattice = lattice;
+  if (!lattice.IsValid(nullptr)) {
+    b.s.clear();
+    b.t.clear();
+    b.u.clear();
+    b.cell.clear();
+    b.order.clear();
+    for (auto& v : b.basis) v.clear();
+    for (auto& v : b.dbasis) v.clear();
+    return false;
+  }
   for (int a = 0; a < 3; ++a) AxisTables(lattice, a, b.basis[a], b.dbasis[a]);
   const std::size_t n = rest.size();
   b.s.resize(n);
@@ -341,7 +352,7 @@ void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding*
       b.t[v] = static_cast<float>(l[1]);
       b.u[v] = static_cast<float>(l[2]);
     }
-    return;
+    return true;
   }
   // Stable counting sort by cell, so that runs of vertices share their control points.
   b.cell.resize(n);
@@ -364,6 +375,7 @@ void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding*
     b.t[at] = static_cast<float>(l[1]);
     b.u[at] = static_cast<float>(l[2]);
   }
+  return true;
 }
 
 FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest) {
@@ -399,6 +411,7 @@ FfdJob FfdJob::Slice(std::size_t b, std::size_t e) const {
 bool FfdJob::Validate() const {
   if (!binding) return false;
   const FfdBinding& b = *binding;
+  if (!b.lattice.IsValid(nullptr)) return false;
   const std::size_t n = b.size();
   if (b.t.size() != n || b.u.size() != n) return false;
   if (!b.cell.empty() && (b.cell.size() != n || b.order.size() != n)) return false;

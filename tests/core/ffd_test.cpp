@@ -81,6 +81,12 @@ TEST(Ffd, ValidityChecks) {
   EXPECT_FALSE((FfdJob{&b, cps, out1, {}, {}}.Validate()));
   EXPECT_FALSE((FfdJob{&b, cps, out, n1, n}.Validate()));
   EXPECT_TRUE((FfdJob{&b, cps, out, n, n}.Validate()));
+  // An invalid lattice binds to nothing and no job runs on it.
+  FfdLattice bad = ok;
+  bad.divisions = {0, 1, 1};
+  FfdBinding empty;
+  EXPECT_FALSE(BindFfd(bad, rest, &empty));
+  EXPECT_FALSE((FfdJob{&empty, cps, out, {}, {}}.Validate()));
   FfdJob j{&b, cps, out, {}, {}};
   j.begin = 1;
   j.end = 3;

@@ -135,11 +135,13 @@ struct FfdBinding {
   std::size_t vertex_count() const { return s.size(); }
 };
 
-/// Embeds rest positions in `lattice` (which must be valid). Re-binding the same number of points
-/// into an existing binding allocates nothing (moving objects and moving lattices re-bind every
-/// frame; static ones once).
+/// Embeds rest positions in `lattice`. Re-binding the same number of points into an existing
+/// binding allocates nothing (moving objects and moving lattices re-bind every frame; static ones
+/// once). Returns false, leaving an empty binding that no job validates against, when the lattice
+/// is invalid.
 /// @param[in] rest_positions #V by 3, world
-void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions, FfdBinding* binding);
+bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions, FfdBinding* binding);
+/// The same into a new binding (empty for an invalid lattice).
 FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions);
 
 /// Which implementation of the apply kernel runs.
