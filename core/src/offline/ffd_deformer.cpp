@@ -1,11 +1,9 @@
 // The "ffd" entry of a deform spec (docs/deform-spec.md): a Sederberg–Parry / B-spline lattice,
 // optionally moved by direct manipulation, bound to the mesh and applied with the runtime FfdJob.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -44,6 +42,12 @@ std::optional<double> ClosedVolume(const std::vector<std::int32_t>& offsets, con
 
 class FfdDeformer final : public Deformer {
  public:
+  struct Stats {
+    double det_j_min = 0, det_j_max = 0;
+    std::size_t inside = 0;
+    std::optional<double> volume_before, volume_after;
+  };
+
   explicit FfdDeformer(const SpecNode& entry) : entry_(entry) {
     if (auto o = entry.Find("origin")) origin_ = o->Vec3();
     if (auto a = entry.Find("axes")) {
@@ -176,33 +180,9 @@ class FfdDeformer final : public Deformer {
 
   void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(FfdJob{&binding_, control_points_, out, {}, {}}, runner);
-    // Statistics for the report: det J over the vertices (double reference), volumes.
-    std::mutex m;
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    std::size_t inside = 0;
-    runner.ParallelFor(in.size(), kDefaultVertexGrain, [&](std::size_t b, std::size_t e) {
-      double l = std::numeric_limits<double>::infinity(), h = -l;
-      std::size_t n = 0;
-      Eigen::Matrix3d J;
-      for (std::size_t v = b; v < e; ++v) {
-        const Eigen::Vector3d p = in[v].cast<double>();
-        EvaluateFfd(lattice_, control_points_, p, &J);
-        const double d = J.determinant();
-        l = std::min(l, d);
-        h = std::max(h, d);
-        const Eigen::Vector3d stu = lattice_.LocalFromWorld(p);
-        n += (stu.array() >= 0.0).all() && (stu.array() <= 1.0).all();
-      }
-      std::lock_guard<std::mutex> lock(m);
-      lo = std::min(lo, l);
-      hi = std::max(hi, h);
-      inside += n;
-    });
-    stats_.det_j_min = lo;
-    stats_.det_j_max = hi;
-    stats_.inside = inside;
-    stats_.volume_before = ClosedVolume(face_offsets_, face_vertices_, in);
-    stats_.volume_after = ClosedVolume(face_offsets_, face_vertices_, out);
+    // Kept for Report(), which computes its statistics only when a report is asked for.
+    rest_.assign(in.begin(), in.end());
+    deformed_.assign(out.begin(), out.end());
   }
 
   bool HasJacobian() const override { return normals_transform_; }
@@ -213,19 +193,40 @@ class FfdDeformer final : public Deformer {
     RunParallel(FfdJob{&binding_, control_points_, scratch, normals, normals}, runner);
   }
 
+  // det J over the vertices (double reference), vertices inside, volumes of closed meshes.
+  Stats ComputeStats() const {
+    Stats st;
+    st.det_j_min = std::numeric_limits<double>::infinity();
+    st.det_j_max = -st.det_j_min;
+    Eigen::Matrix3d J;
+    for (const Vec3f& v : rest_) {
+      const Eigen::Vector3d p = v.cast<double>();
+      EvaluateFfd(lattice_, control_points_, p, &J);
+      const double d = J.determinant();
+      st.det_j_min = std::min(st.det_j_min, d);
+      st.det_j_max = std::max(st.det_j_max, d);
+      const Eigen::Vector3d stu = lattice_.LocalFromWorld(p);
+      st.inside += (stu.array() >= 0.0).all() && (stu.array() <= 1.0).all();
+    }
+    st.volume_before = ClosedVolume(face_offsets_, face_vertices_, rest_);
+    if (st.volume_before) st.volume_after = ClosedVolume(face_offsets_, face_vertices_, deformed_);
+    return st;
+  }
+
   void Report(nlohmann::json& out) const override {
+    const Stats stats = ComputeStats();
     out["basis"] = lattice_.basis == FfdBasis::kBezier ? "bezier" : "bspline";
     out["divisions"] = lattice_.divisions;
     out["degree"] = lattice_.Degrees();
     out["cells"] = lattice_.Cells();
     out["control_points"] = lattice_.ControlPointCount();
-    out["inside_vertices"] = stats_.inside;
-    out["det_j_min"] = stats_.det_j_min;
-    out["det_j_max"] = stats_.det_j_max;
-    out["closed"] = stats_.volume_before.has_value();
-    if (stats_.volume_before && stats_.volume_after) {
-      out["volume_before"] = *stats_.volume_before;
-      out["volume_after"] = *stats_.volume_after;
+    out["inside_vertices"] = stats.inside;
+    out["det_j_min"] = stats.det_j_min;
+    out["det_j_max"] = stats.det_j_max;
+    out["closed"] = stats.volume_before.has_value();
+    if (stats.volume_before && stats.volume_after) {
+      out["volume_before"] = *stats.volume_before;
+      out["volume_after"] = *stats.volume_after;
     }
     if (!constraints_.empty())
       out["manipulation"] = {{"constraints", summary_.constraints},
@@ -237,12 +238,6 @@ class FfdDeformer final : public Deformer {
   }
 
  private:
-  struct Stats {
-    double det_j_min = 0, det_j_max = 0;
-    std::size_t inside = 0;
-    std::optional<double> volume_before, volume_after;
-  };
-
   SpecNode entry_;
   FfdLattice lattice_;
   std::optional<Eigen::Vector3d> origin_;
@@ -257,7 +252,7 @@ class FfdDeformer final : public Deformer {
   FfdBinding binding_;
   FfdManipulationSummary summary_;
   std::vector<std::int32_t> face_offsets_, face_vertices_;
-  mutable Stats stats_;
+  mutable std::vector<Vec3f> rest_, deformed_;  // of the last Apply
 };
 
 }  // namespace
