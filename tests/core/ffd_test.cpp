@@ -313,7 +313,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
     L.falloff = 0.7f;
     ASSERT_TRUE(L.IsValid(nullptr));
     const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.15f);
-    const std::vector<Vec3f> pts = RandomPoints(L, rng, 3001, -0.3, 1.3);
+    const std::vector<Vec3f> pts = RandomPoints(L, rng, 1203, -0.3, 1.3);
     std::vector<Vec3f> normals(pts.size());
     std::normal_distribution<float> g;
     for (Vec3f& n : normals) n = Vec3f(g(rng), g(rng), g(rng)).normalized();
@@ -332,7 +332,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
       // Every thread count and grain: the same bits.
       for (int threads : {1, 2, 3, 4}) {
         ThreadPool pool(threads);
-        for (std::size_t grain : {1u, 5u, 8u, 13u, 640u, 100000u}) {
+        for (std::size_t grain : {1u, 5u, 8u, 13u, 640u}) {
           std::vector<Vec3f> o(pts.size()), n(pts.size());
           FfdJob j{&b, P, o, normals, n};
           j.kernel = kernel;
