@@ -126,8 +126,9 @@ struct FfdBinding {
   std::vector<std::uint32_t> order;  ///< #V output index of evaluation slot i; empty = identity
 
   // Derived from the lattice at bind (not per vertex): the basis of each cell as polynomials in
-  // x = 2r − 1, r the position in the cell; axis a, cell c, function q: coefficient p at
-  // basis_[a][(c·order + q)·order + p] (value) and dbasis_[a] (d/ds of the global parameter).
+  // x = 2r − 1, r ∈ [0, 1] the position in the cell (exact, from Cox–de Boor in polynomial
+  // arithmetic); axis a, cell c, function q (N_{c+q}), power p: basis[a][(c·order + q)·order + p],
+  // order = degree + 1; dbasis[a] likewise for dN/ds (s the lattice parameter).
   std::array<std::vector<float>, 3> basis, dbasis;
   std::vector<std::uint32_t> scratch;  ///< bucket counts reused by re-binding
 
