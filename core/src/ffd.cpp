@@ -169,13 +169,12 @@ struct Poly {
   }
 };
 
-// The per-cell tables of one axis for the kernel: N_q as a polynomial in x = 2r − 1 (r the position
-// in the cell, s = (cell + r)/cells), and dN_q/ds.
-void AxisTables(const FfdLattice& lattice, int axis, std::vector<float>& value, std::vector<float>& deriv) {
+// The per-cell table of one axis for the kernel: N_q as a polynomial in x = 2r − 1 (r the position
+// in the cell, s = (cell + r)/cells).
+void AxisTable(const FfdLattice& lattice, int axis, std::vector<double>& value) {
   const int d = lattice.Degrees()[axis], c = lattice.Cells()[axis], o = d + 1;
   const std::vector<double> U = lattice.Knots(axis);
-  value.assign(static_cast<std::size_t>(c * o * o), 0.0f);
-  deriv.assign(static_cast<std::size_t>(c * o * o), 0.0f);
+  value.assign(static_cast<std::size_t>(c * o * o), 0.0);
   for (int cell = 0; cell < c; ++cell) {
     Poly s;  // s(x) = (cell + (x + 1)/2) / c
     s.c[0] = (cell + 0.5) / c;
@@ -183,12 +182,7 @@ void AxisTables(const FfdLattice& lattice, int axis, std::vector<float>& value, 
     Poly N[ffd_detail::kMaxOrder];
     BasisFuns(U, d + cell, d, s, N);
     for (int q = 0; q < o; ++q)
-      for (int p = 0; p < o; ++p) {
-        const std::size_t at = static_cast<std::size_t>((cell * o + q) * o + p);
-        value[at] = static_cast<float>(N[q].c[p]);
-        // dN/ds = dN/dx · dx/ds = 2c · dN/dx.
-        if (p + 1 < o) deriv[at] = static_cast<float>((p + 1) * N[q].c[p + 1] * 2.0 * c);
-      }
+      for (int p = 0; p < o; ++p) value[static_cast<std::size_t>((cell * o + q) * o + p)] = N[q].c[p];
   }
 }
 
@@ -332,10 +326,9 @@ bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding*
     b.cell.clear();
     b.order.clear();
     for (auto& v : b.basis) v.clear();
-    for (auto& v : b.dbasis) v.clear();
     return false;
   }
-  for (int a = 0; a < 3; ++a) AxisTables(lattice, a, b.basis[a], b.dbasis[a]);
+  for (int a = 0; a < 3; ++a) AxisTable(lattice, a, b.basis[a]);
   const std::size_t n = rest.size();
   b.s.resize(n);
   b.t.resize(n);
@@ -418,9 +411,7 @@ bool FfdJob::Validate() const {
   if (control_points.size() != static_cast<std::size_t>(b.lattice.ControlPointCount())) return false;
   for (int a = 0; a < 3; ++a) {
     const std::size_t o = static_cast<std::size_t>(b.lattice.Degrees()[a] + 1);
-    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a]) ||
-        b.dbasis[a].size() != b.basis[a].size())
-      return false;
+    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a])) return false;
   }
   if (out_positions.size() != n) return false;
   if (!in_normals.empty() || !out_normals.empty())
@@ -458,7 +449,6 @@ bool FfdJob::Run() const {
     a.order[i] = deg[i] + 1;
     a.cells[i] = cells[i];
     a.basis[i] = b.basis[i].data();
-    a.dbasis[i] = b.dbasis[i].data();
     a.origin[i] = L.origin[i];
     for (int c = 0; c < 3; ++c) a.axes[3 * i + c] = L.axes(c, i);
   }

@@ -15,8 +15,7 @@ struct KernelArgs {
   int order[3];            // degree + 1 per axis
   int cells[3];            // cells per axis
   int stride_i, stride_j;  // control point index strides along S and T ((m+1)(n+1), n+1)
-  const float* basis[3];   // per axis: [cell][q][p] coefficients of N_q in x = 2r − 1
-  const float* dbasis[3];  // same for dN_q/ds (global parameter)
+  const double* basis[3];  // per axis: [cell][q][p] coefficients of N_q in x = 2r − 1
   float origin[3];
   float axes[9];           // S, T, U, each xyz
   float axes_t[9];         // sign(det A)·Aᵀ, row-major: maps a rest normal before cof(M)

@@ -3,12 +3,12 @@
 // Include it inside an anonymous namespace after defining V, Mask, Fma, Select, Sqrt, Min, Max,
 // LoadAoS8, StoreAoS8, AnyTrue and LaneTrue.
 //
-// Per group of up to 8 evaluation slots sharing a cell (BindFfd sorts by cell), with r the position
-// in the cell and x = 2r − 1:
-//   weights  N_q(x) by Horner from the per-cell tables (and dN_q/ds for normals),
-//   F   = Σ_i N_i(s) Σ_j N_j(t) Σ_k N_k(u) P_ijk            (control points broadcast to all lanes),
-//   M   = [∂F/∂s ∂F/∂t ∂F/∂u],  J = M A⁻¹ with A = [S T U],
-//   n'  ∝ cof(J) n = det(A)⁻¹ cof(M) Aᵀ n                    (job.h's Cofactor, Cramer's rule).
+// Per run of slots sharing a cell (BindFfd sorts by cell) the cell's map is brought to power form
+// once (PrepareCell, in double); per group of up to 8 slots, with r the position in the cell and
+// x = 2r − 1 per axis:
+//   F  = Σ_abc A_abc x^a y^b z^c   by Horner (coefficients broadcast to all lanes),
+//   M  = [∂F/∂s ∂F/∂t ∂F/∂u],  J = M A⁻¹ with A = [S T U] the lattice axes,
+//   n' ∝ cof(J) n = det(A)⁻¹ cof(M) Aᵀ n                    (job.h's Cofactor, Cramer's rule).
 // Every lane is computed by the same instructions whatever the group it falls in, so any split of
 // the slots gives the same bits.
 
@@ -55,22 +55,79 @@ inline void StoreXyz(float* base, const std::uint32_t* order, std::size_t slot, 
   }
 }
 
-// Basis values of one axis at x by Horner: w[q] = Σ_p c[q·O + p] x^p (c has O coefficients per
-// function; derivative tables use the first O−1).
+// The cell's map in power form: F(x, y, z) = Σ_abc A_abc x^a y^b z^c with
+//   A_abc = Σ_ijk C⁰_ia C¹_jb C²_kc P_ijk   (C^axis_qp: coefficient p of basis function q in the cell),
+// contracted one axis at a time in double. A depends only on the cell and the control points, so
+// every split of the slots computes the same A. Layout: A[((a·O1 + b)·O2 + c)·3 + xyz].
 template <int ORD>
-inline void Weights(const float* c, int o, int terms, V x, V* w) {
-  const int O = ORD ? ORD : o;
-  const int P = terms;
-  for (int q = 0; q < O; ++q) {
-    const float* cq = c + q * O;
-    V acc = V::Set(cq[P - 1]);
-    for (int p = P - 2; p >= 0; --p) acc = Fma(acc, x, V::Set(cq[p]));
-    w[q] = acc;
-  }
+void PrepareCell(const KernelArgs& a, std::uint32_t packed, float* A) {
+  const int O0 = ORD ? ORD : a.order[0];
+  const int O1 = ORD ? ORD : a.order[1];
+  const int O2 = ORD ? ORD : a.order[2];
+  const int ci = static_cast<int>(packed & 1023u);
+  const int cj = static_cast<int>((packed >> 10) & 1023u);
+  const int ck = static_cast<int>((packed >> 20) & 1023u);
+  const double* C0 = a.basis[0] + ci * O0 * O0;
+  const double* C1 = a.basis[1] + cj * O1 * O1;
+  const double* C2 = a.basis[2] + ck * O2 * O2;
+  const std::size_t si = static_cast<std::size_t>(a.stride_i), sj = static_cast<std::size_t>(a.stride_j);
+  const float* P = a.control_points + 3 * (static_cast<std::size_t>(ci) * si + static_cast<std::size_t>(cj) * sj +
+                                           static_cast<std::size_t>(ck));
+  double T1[kMaxOrder * kMaxOrder * kMaxOrder * 3];  // [i][j][c]
+  double T2[kMaxOrder * kMaxOrder * kMaxOrder * 3];  // [i][b][c]
+  for (int i = 0; i < O0; ++i)
+    for (int j = 0; j < O1; ++j) {
+      const float* Pij = P + 3 * (static_cast<std::size_t>(i) * si + static_cast<std::size_t>(j) * sj);
+      for (int c = 0; c < O2; ++c) {
+        double x = 0, y = 0, z = 0;
+        for (int k = 0; k < O2; ++k) {
+          const double w = C2[k * O2 + c];
+          x += w * Pij[3 * k];
+          y += w * Pij[3 * k + 1];
+          z += w * Pij[3 * k + 2];
+        }
+        double* t = T1 + 3 * ((i * O1 + j) * O2 + c);
+        t[0] = x;
+        t[1] = y;
+        t[2] = z;
+      }
+    }
+  for (int i = 0; i < O0; ++i)
+    for (int b = 0; b < O1; ++b)
+      for (int c = 0; c < O2; ++c) {
+        double x = 0, y = 0, z = 0;
+        for (int j = 0; j < O1; ++j) {
+          const double w = C1[j * O1 + b];
+          const double* t = T1 + 3 * ((i * O1 + j) * O2 + c);
+          x += w * t[0];
+          y += w * t[1];
+          z += w * t[2];
+        }
+        double* t = T2 + 3 * ((i * O1 + b) * O2 + c);
+        t[0] = x;
+        t[1] = y;
+        t[2] = z;
+      }
+  for (int aa = 0; aa < O0; ++aa)
+    for (int b = 0; b < O1; ++b)
+      for (int c = 0; c < O2; ++c) {
+        double x = 0, y = 0, z = 0;
+        for (int i = 0; i < O0; ++i) {
+          const double w = C0[i * O0 + aa];
+          const double* t = T2 + 3 * ((i * O1 + b) * O2 + c);
+          x += w * t[0];
+          y += w * t[1];
+          z += w * t[2];
+        }
+        float* o = A + 3 * ((aa * O1 + b) * O2 + c);
+        o[0] = static_cast<float>(x);
+        o[1] = static_cast<float>(y);
+        o[2] = static_cast<float>(z);
+      }
 }
 
 template <int ORD, bool NORMALS>
-void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t packed) {
+void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t packed, const float* A) {
   const int O0 = ORD ? ORD : a.order[0];
   const int O1 = ORD ? ORD : a.order[1];
   const int O2 = ORD ? ORD : a.order[2];
@@ -104,73 +161,69 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
   const V xt = Fma(ct, V::Set(2.0f * static_cast<float>(a.cells[1])), V::Set(-2.0f * static_cast<float>(cj) - 1.0f));
   const V xu = Fma(cu, V::Set(2.0f * static_cast<float>(a.cells[2])), V::Set(-2.0f * static_cast<float>(ck) - 1.0f));
 
-  V ws[kMaxOrder], wt[kMaxOrder], wu[kMaxOrder];
-  V dws[kMaxOrder], dwt[kMaxOrder], dwu[kMaxOrder];
-  Weights<ORD>(a.basis[0] + ci * O0 * O0, O0, O0, xs, ws);
-  Weights<ORD>(a.basis[1] + cj * O1 * O1, O1, O1, xt, wt);
-  Weights<ORD>(a.basis[2] + ck * O2 * O2, O2, O2, xu, wu);
-  if (NORMALS) {
-    Weights<ORD>(a.dbasis[0] + ci * O0 * O0, O0, O0 - 1, xs, dws);
-    Weights<ORD>(a.dbasis[1] + cj * O1 * O1, O1, O1 - 1, xt, dwt);
-    Weights<ORD>(a.dbasis[2] + ck * O2 * O2, O2, O2 - 1, xu, dwu);
-  }
-
-  const std::size_t si = static_cast<std::size_t>(a.stride_i), sj = static_cast<std::size_t>(a.stride_j);
-  const float* base = a.control_points + 3 * (static_cast<std::size_t>(ci) * si + static_cast<std::size_t>(cj) * sj +
-                                              static_cast<std::size_t>(ck));
+  // F(x, y, z) = Σ_abc A_abc x^a y^b z^c by Horner, innermost along z (u), then y (t), then x (s);
+  // with normals also ∂F/∂x, ∂F/∂y, ∂F/∂z (Horner's derivative recurrence), scaled to ∂/∂s etc.
   V Fx = zero, Fy = zero, Fz = zero;
   V Fsx = zero, Fsy = zero, Fsz = zero, Ftx = zero, Fty = zero, Ftz = zero, Fux = zero, Fuy = zero, Fuz = zero;
-  for (int i = 0; i < O0; ++i) {
-    V Rx = zero, Ry = zero, Rz = zero;
-    V Rtx = zero, Rty = zero, Rtz = zero, Rux = zero, Ruy = zero, Ruz = zero;
-    for (int j = 0; j < O1; ++j) {
-      const float* p = base + 3 * (static_cast<std::size_t>(i) * si + static_cast<std::size_t>(j) * sj);
-      V Qx = wu[0] * V::Bcast(p + 0), Qy = wu[0] * V::Bcast(p + 1), Qz = wu[0] * V::Bcast(p + 2);
-      V Qux = zero, Quy = zero, Quz = zero;
-      if (NORMALS) {
-        Qux = dwu[0] * V::Bcast(p + 0);
-        Quy = dwu[0] * V::Bcast(p + 1);
-        Quz = dwu[0] * V::Bcast(p + 2);
-      }
-      for (int k = 1; k < O2; ++k) {
-        const V px = V::Bcast(p + 3 * k), py = V::Bcast(p + 3 * k + 1), pz = V::Bcast(p + 3 * k + 2);
-        Qx = Fma(wu[k], px, Qx);
-        Qy = Fma(wu[k], py, Qy);
-        Qz = Fma(wu[k], pz, Qz);
+  for (int i = O0 - 1; i >= 0; --i) {
+    V Gx = zero, Gy = zero, Gz = zero;            // Σ_b t^b h_ib
+    V Gtx = zero, Gty = zero, Gtz = zero;         // its derivative along y
+    V Gux = zero, Guy = zero, Guz = zero;         // Σ_b y^b ∂h_ib/∂z
+    for (int j = O1 - 1; j >= 0; --j) {
+      const float* c = A + 3 * static_cast<std::size_t>((i * O1 + j) * O2);
+      V hx = V::Bcast(c + 3 * (O2 - 1)), hy = V::Bcast(c + 3 * (O2 - 1) + 1), hz = V::Bcast(c + 3 * (O2 - 1) + 2);
+      V dx = zero, dy = zero, dz = zero;
+      for (int k = O2 - 2; k >= 0; --k) {
         if (NORMALS) {
-          Qux = Fma(dwu[k], px, Qux);
-          Quy = Fma(dwu[k], py, Quy);
-          Quz = Fma(dwu[k], pz, Quz);
+          dx = Fma(dx, xu, hx);
+          dy = Fma(dy, xu, hy);
+          dz = Fma(dz, xu, hz);
         }
+        hx = Fma(hx, xu, V::Bcast(c + 3 * k));
+        hy = Fma(hy, xu, V::Bcast(c + 3 * k + 1));
+        hz = Fma(hz, xu, V::Bcast(c + 3 * k + 2));
       }
-      Rx = Fma(wt[j], Qx, Rx);
-      Ry = Fma(wt[j], Qy, Ry);
-      Rz = Fma(wt[j], Qz, Rz);
       if (NORMALS) {
-        Rtx = Fma(dwt[j], Qx, Rtx);
-        Rty = Fma(dwt[j], Qy, Rty);
-        Rtz = Fma(dwt[j], Qz, Rtz);
-        Rux = Fma(wt[j], Qux, Rux);
-        Ruy = Fma(wt[j], Quy, Ruy);
-        Ruz = Fma(wt[j], Quz, Ruz);
+        Gtx = Fma(Gtx, xt, Gx);
+        Gty = Fma(Gty, xt, Gy);
+        Gtz = Fma(Gtz, xt, Gz);
+        Gux = Fma(Gux, xt, dx);
+        Guy = Fma(Guy, xt, dy);
+        Guz = Fma(Guz, xt, dz);
       }
+      Gx = Fma(Gx, xt, hx);
+      Gy = Fma(Gy, xt, hy);
+      Gz = Fma(Gz, xt, hz);
     }
-    Fx = Fma(ws[i], Rx, Fx);
-    Fy = Fma(ws[i], Ry, Fy);
-    Fz = Fma(ws[i], Rz, Fz);
     if (NORMALS) {
-      Fsx = Fma(dws[i], Rx, Fsx);
-      Fsy = Fma(dws[i], Ry, Fsy);
-      Fsz = Fma(dws[i], Rz, Fsz);
-      Ftx = Fma(ws[i], Rtx, Ftx);
-      Fty = Fma(ws[i], Rty, Fty);
-      Ftz = Fma(ws[i], Rtz, Ftz);
-      Fux = Fma(ws[i], Rux, Fux);
-      Fuy = Fma(ws[i], Ruy, Fuy);
-      Fuz = Fma(ws[i], Ruz, Fuz);
+      Fsx = Fma(Fsx, xs, Fx);
+      Fsy = Fma(Fsy, xs, Fy);
+      Fsz = Fma(Fsz, xs, Fz);
+      Ftx = Fma(Ftx, xs, Gtx);
+      Fty = Fma(Fty, xs, Gty);
+      Ftz = Fma(Ftz, xs, Gtz);
+      Fux = Fma(Fux, xs, Gux);
+      Fuy = Fma(Fuy, xs, Guy);
+      Fuz = Fma(Fuz, xs, Guz);
     }
+    Fx = Fma(Fx, xs, Gx);
+    Fy = Fma(Fy, xs, Gy);
+    Fz = Fma(Fz, xs, Gz);
   }
-
+  if (NORMALS) {  // d/ds = 2·cells·d/dx; a common positive factor would not matter, these differ
+    const V ks = V::Set(2.0f * static_cast<float>(a.cells[0]));
+    const V kt = V::Set(2.0f * static_cast<float>(a.cells[1]));
+    const V ku = V::Set(2.0f * static_cast<float>(a.cells[2]));
+    Fsx = Fsx * ks;
+    Fsy = Fsy * ks;
+    Fsz = Fsz * ks;
+    Ftx = Ftx * kt;
+    Fty = Fty * kt;
+    Ftz = Ftz * kt;
+    Fux = Fux * ku;
+    Fuy = Fuy * ku;
+    Fuz = Fuz * ku;
+  }
   const bool contiguous =
       n == 8 && (a.order_out == nullptr || a.order_out[slot + 7] - a.order_out[slot] == 7u);
   Mask inside = AllTrue();
@@ -246,6 +299,8 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
 
 template <int ORD, bool NORMALS>
 void RunRange(const KernelArgs& a) {
+  alignas(32) float A[kMaxOrder * kMaxOrder * kMaxOrder * 3];
+  std::uint32_t prepared = 0xffffffffu;  // no packed cell has all bits set
   std::size_t i = a.begin;
   while (i < a.end) {
     std::size_t n = a.end - i < 8 ? a.end - i : 8;
@@ -257,7 +312,11 @@ void RunRange(const KernelArgs& a) {
         while (a.cell[i + n] == c) ++n;
       }
     }
-    Group<ORD, NORMALS>(a, i, n, c);
+    if (c != prepared) {
+      PrepareCell<ORD>(a, c, A);
+      prepared = c;
+    }
+    Group<ORD, NORMALS>(a, i, n, c, A);
     i += n;
   }
 }

@@ -128,8 +128,8 @@ struct FfdBinding {
   // Derived from the lattice at bind (not per vertex): the basis of each cell as polynomials in
   // x = 2r − 1, r ∈ [0, 1] the position in the cell (exact, from Cox–de Boor in polynomial
   // arithmetic); axis a, cell c, function q (N_{c+q}), power p: basis[a][(c·order + q)·order + p],
-  // order = degree + 1; dbasis[a] likewise for dN/ds (s the lattice parameter).
-  std::array<std::vector<float>, 3> basis, dbasis;
+  // order = degree + 1. Apply turns them and the control points into each cell's map in power form.
+  std::array<std::vector<double>, 3> basis;
   std::vector<std::uint32_t> scratch;  ///< bucket counts reused by re-binding
 
   std::size_t size() const { return s.size(); }
