@@ -85,6 +85,19 @@ std::vector<Vec3f> FfdLattice::RestControlPoints() const {
   return out;
 }
 
+std::vector<std::array<int, 2>> FfdLatticeEdges(const FfdLattice& L) {
+  std::vector<std::array<int, 2>> edges;
+  for (int i = 0; i <= L.divisions[0]; ++i)
+    for (int j = 0; j <= L.divisions[1]; ++j)
+      for (int k = 0; k <= L.divisions[2]; ++k) {
+        const int a = L.Index(i, j, k);
+        if (i < L.divisions[0]) edges.push_back({a, L.Index(i + 1, j, k)});
+        if (j < L.divisions[1]) edges.push_back({a, L.Index(i, j + 1, k)});
+        if (k < L.divisions[2]) edges.push_back({a, L.Index(i, j, k + 1)});
+      }
+  return edges;
+}
+
 Eigen::Vector3d FfdLattice::LocalFromWorld(const Eigen::Vector3d& p) const {
   const Eigen::Matrix3d A = axes.cast<double>();
   const Eigen::Vector3d S = A.col(0), T = A.col(1), U = A.col(2), d = p - origin.cast<double>();

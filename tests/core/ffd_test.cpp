@@ -125,6 +125,18 @@ TEST(Ffd, RestControlPoints) {
   EXPECT_EQ(B.Cells(), (std::array<int, 3>{2, 2, 2}));
 }
 
+TEST(Ffd, LatticeEdgesJoinNeighbours) {
+  const FfdLattice L = Skewed(FfdBasis::kBezier, {2, 3, 1});
+  const auto edges = FfdLatticeEdges(L);
+  EXPECT_EQ(edges.size(), static_cast<std::size_t>(2 * 4 * 2 + 3 * 3 * 2 + 3 * 4 * 1));
+  const std::vector<Vec3f> P = L.RestControlPoints();
+  const double lengths[] = {L.axes.col(0).norm() / 2, L.axes.col(1).norm() / 3, L.axes.col(2).norm() / 1};
+  for (const auto& e : edges) {
+    const double d = (P[static_cast<std::size_t>(e[0])] - P[static_cast<std::size_t>(e[1])]).norm();
+    EXPECT_TRUE(std::abs(d - lengths[0]) < 1e-5 || std::abs(d - lengths[1]) < 1e-5 || std::abs(d - lengths[2]) < 1e-5) << d;
+  }
+}
+
 TEST(Ffd, TrilinearHandChecked) {
   // Unit cube, divisions 1: move P_111 by d; the centre moves by d/8, (¼,½,1) by ¼·½·1·d.
   FfdLattice L;

@@ -92,6 +92,10 @@ struct FfdLattice {
   Eigen::Vector3d WorldFromLocal(const Eigen::Vector3d& stu) const;
 };
 
+/// The lattice's edges for drawing it: pairs of control point indices that are neighbours along
+/// S, T or U (l(m+1)(n+1) + (l+1)m(n+1) + (l+1)(m+1)n of them).
+std::vector<std::array<int, 2>> FfdLatticeEdges(const FfdLattice& lattice);
+
 /// The basis functions of one axis that are non-zero at a parameter: N_{first+q}(x) for q < order.
 struct FfdAxisWeights {
   int first = 0;
