@@ -1,7 +1,7 @@
 // Internal: the FFD apply kernel, written once over an 8-lane vector type V that the including
 // translation unit defines (ffd_kernel_avx2.cpp: __m256 with FMA; ffd_kernel_portable.cpp: float[8]).
 // Include it inside an anonymous namespace after defining V, Mask, Fma, Select, Sqrt, Min, Max,
-// LoadAoS8, StoreAoS8, AnyTrue and LaneTrue.
+// LoadAoS8, StoreAoS8, AllTrue, AnyFalse and LaneTrue.
 //
 // Per run of slots sharing a cell (BindFfd sorts by cell) the cell's map is brought to power form
 // once (PrepareCell, in double); per group of up to 8 slots, with r the position in the cell and
