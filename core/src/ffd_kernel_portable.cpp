@@ -1,112 +1,87 @@
-// The portable build of the FFD apply kernel (ffd_kernel_impl.h): 8-lane float arrays, compiled
-// for the base instruction set (the compiler vectorises the lane loops where it can). Runs on CPUs
-// without AVX2/FMA, and on request (FfdKernel::kPortable).
+// The portable build of the FFD apply kernel (ffd_kernel_impl.h): 8 lanes as two GCC/Clang generic
+// 4-float vectors, compiled for the base instruction set (SSE2 on x86-64). Runs on CPUs without
+// AVX2/FMA, and on request (FfdKernel::kPortable).
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 #include "ffd_kernel.h"
 
 namespace exo::core::ffd_detail {
 namespace {
 
+// Eight lanes as two 4-float GCC/Clang vectors (SSE2 registers on x86-64; plain code elsewhere).
+typedef float F4 __attribute__((vector_size(16)));
+typedef int I4 __attribute__((vector_size(16)));
+
 struct Mask {
-  bool b[8];
-  friend Mask operator&(Mask a, Mask c) {
-    Mask r;
-    for (int l = 0; l < 8; ++l) r.b[l] = a.b[l] && c.b[l];
-    return r;
-  }
+  I4 lo, hi;  // all bits set where true
+  friend Mask operator&(Mask a, Mask b) { return {a.lo & b.lo, a.hi & b.hi}; }
 };
 
 struct V {
-  float v[8];
+  F4 lo, hi;
   static V Set(float x) {
-    V r;
-    for (int l = 0; l < 8; ++l) r.v[l] = x;
-    return r;
+    const F4 v = F4{} + x;
+    return {v, v};
   }
   static V Load(const float* p) {
     V r;
-    for (int l = 0; l < 8; ++l) r.v[l] = p[l];
+    std::memcpy(&r.lo, p, sizeof(F4));
+    std::memcpy(&r.hi, p + 4, sizeof(F4));
     return r;
   }
   static V Bcast(const float* p) { return Set(*p); }
   void Store(float* p) const {
-    for (int l = 0; l < 8; ++l) p[l] = v[l];
+    std::memcpy(p, &lo, sizeof(F4));
+    std::memcpy(p + 4, &hi, sizeof(F4));
   }
-#define EXO_FFD_BINARY(op)                                   \
-  friend V operator op(V a, V b) {                           \
-    V r;                                                     \
-    for (int l = 0; l < 8; ++l) r.v[l] = a.v[l] op b.v[l];   \
-    return r;                                                \
-  }
-  EXO_FFD_BINARY(+)
-  EXO_FFD_BINARY(-)
-  EXO_FFD_BINARY(*)
-  EXO_FFD_BINARY(/)
-#undef EXO_FFD_BINARY
-  friend Mask operator==(V a, V b) {
-    Mask m;
-    for (int l = 0; l < 8; ++l) m.b[l] = a.v[l] == b.v[l];
-    return m;
-  }
-  friend Mask operator>(V a, V b) {
-    Mask m;
-    for (int l = 0; l < 8; ++l) m.b[l] = a.v[l] > b.v[l];
-    return m;
-  }
+  float Lane(int l) const { return l < 4 ? lo[l] : hi[l - 4]; }
+  friend V operator+(V a, V b) { return {a.lo + b.lo, a.hi + b.hi}; }
+  friend V operator-(V a, V b) { return {a.lo - b.lo, a.hi - b.hi}; }
+  friend V operator*(V a, V b) { return {a.lo * b.lo, a.hi * b.hi}; }
+  friend V operator/(V a, V b) { return {a.lo / b.lo, a.hi / b.hi}; }
+  friend Mask operator==(V a, V b) { return {a.lo == b.lo, a.hi == b.hi}; }
+  friend Mask operator>(V a, V b) { return {a.lo > b.lo, a.hi > b.hi}; }
 };
 
-inline V Fma(V a, V b, V c) {
-  V r;
-  for (int l = 0; l < 8; ++l) r.v[l] = a.v[l] * b.v[l] + c.v[l];
-  return r;
-}
-inline V Min(V a, V b) {
-  V r;
-  for (int l = 0; l < 8; ++l) r.v[l] = b.v[l] < a.v[l] ? b.v[l] : a.v[l];
-  return r;
-}
-inline V Max(V a, V b) {
-  V r;
-  for (int l = 0; l < 8; ++l) r.v[l] = a.v[l] < b.v[l] ? b.v[l] : a.v[l];
-  return r;
-}
+inline V Fma(V a, V b, V c) { return {a.lo * b.lo + c.lo, a.hi * b.hi + c.hi}; }
+inline V Min(V a, V b) { return {b.lo < a.lo ? b.lo : a.lo, b.hi < a.hi ? b.hi : a.hi}; }
+inline V Max(V a, V b) { return {a.lo < b.lo ? b.lo : a.lo, a.hi < b.hi ? b.hi : a.hi}; }
 inline V Sqrt(V a) {
-  V r;
-  for (int l = 0; l < 8; ++l) r.v[l] = std::sqrt(a.v[l]);
-  return r;
+  float r[8];
+  for (int l = 0; l < 8; ++l) r[l] = std::sqrt(a.Lane(l));
+  return V::Load(r);
 }
-inline V Select(Mask m, V a, V b) {
-  V r;
-  for (int l = 0; l < 8; ++l) r.v[l] = m.b[l] ? a.v[l] : b.v[l];
-  return r;
-}
+inline V Select(Mask m, V a, V b) { return {m.lo != 0 ? a.lo : b.lo, m.hi != 0 ? a.hi : b.hi}; }
 inline Mask AllTrue() {
-  Mask m;
-  for (int l = 0; l < 8; ++l) m.b[l] = true;
-  return m;
+  const I4 t = I4{} - 1;
+  return {t, t};
 }
+inline bool LaneTrue(Mask m, std::size_t l) { return (l < 4 ? m.lo[l] : m.hi[l - 4]) != 0; }
 inline bool AnyFalse(Mask m) {
-  for (int l = 0; l < 8; ++l)
-    if (!m.b[l]) return true;
+  for (std::size_t l = 0; l < 8; ++l)
+    if (!LaneTrue(m, l)) return true;
   return false;
 }
-inline bool LaneTrue(Mask m, std::size_t l) { return m.b[l]; }
 
 inline void LoadAoS8(const float* p, V& x, V& y, V& z) {
+  float lx[8], ly[8], lz[8];
   for (int l = 0; l < 8; ++l) {
-    x.v[l] = p[3 * l];
-    y.v[l] = p[3 * l + 1];
-    z.v[l] = p[3 * l + 2];
+    lx[l] = p[3 * l];
+    ly[l] = p[3 * l + 1];
+    lz[l] = p[3 * l + 2];
   }
+  x = V::Load(lx);
+  y = V::Load(ly);
+  z = V::Load(lz);
 }
 inline void StoreAoS8(float* p, V x, V y, V z) {
   for (int l = 0; l < 8; ++l) {
-    p[3 * l] = x.v[l];
-    p[3 * l + 1] = y.v[l];
-    p[3 * l + 2] = z.v[l];
+    p[3 * l] = x.Lane(l);
+    p[3 * l + 1] = y.Lane(l);
+    p[3 * l + 2] = z.Lane(l);
   }
 }
 
