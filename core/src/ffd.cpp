@@ -25,8 +25,11 @@ bool FfdLattice::IsValid(std::string* error) const {
   const double vol = std::abs(axes.cast<double>().determinant());
   const double len = axes.cast<double>().colwise().norm().prod();
   if (!(len > 0.0) || !(vol > 1e-6 * len)) return fail("axes S, T, U are degenerate (linearly dependent)");
-  for (int a = 0; a < 3; ++a) {
+  for (int a = 0; a < 3; ++a)
     if (divisions[a] < 1) return fail("divisions must be at least 1");
+  if (static_cast<long long>(divisions[0] + 1LL) * (divisions[1] + 1LL) * (divisions[2] + 1LL) > kFfdMaxControlPoints)
+    return fail("more than " + std::to_string(kFfdMaxControlPoints) + " control points");
+  for (int a = 0; a < 3; ++a) {
     if (basis == FfdBasis::kBezier && divisions[a] > kFfdMaxDegree)
       return fail("Bezier divisions must be at most " + std::to_string(kFfdMaxDegree) +
                   " (the polynomial degree); use a B-spline lattice for more");

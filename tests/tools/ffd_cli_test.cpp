@@ -126,6 +126,8 @@ TEST(FfdCli, BadSpecsExitTwoNamingThePath) {
        "deformers[0].constraints[0].w: unknown field"},
       {R"({"deformers": [{"type": "ffd", "divisions": [0, 1, 1]}]})", "deformers[0].divisions[0]: divisions must be"},
       {R"({"deformers": [{"type": "ffd", "divisions": [8, 1, 1]}]})", "deformers[0].divisions[0]: a Bezier lattice's divisions"},
+      {R"({"deformers": [{"type": "ffd", "basis": "bspline", "divisions": [4096, 4096, 4096]}]})",
+       "deformers[0].divisions: 68769820673 control points; at most"},
       {R"({"deformers": [{"type": "ffd", "control_points": [], "displacements": []}]})", "deformers[0].displacements: give"},
       {R"({"deformers": [{"type": "ffd", "normals": "flip"}]})", "deformers[0].normals: \"flip\" is not one of"},
   };

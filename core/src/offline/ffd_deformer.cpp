@@ -63,6 +63,9 @@ class FfdDeformer final : public Deformer {
         if (v < 1 || v > 4096) d->At(i).Fail("divisions must be between 1 and 4096");
         lattice_.divisions[i] = static_cast<int>(v);
       }
+      const long long count = (lattice_.divisions[0] + 1LL) * (lattice_.divisions[1] + 1LL) * (lattice_.divisions[2] + 1LL);
+      if (count > kFfdMaxControlPoints)
+        d->Fail(std::to_string(count) + " control points; at most " + std::to_string(kFfdMaxControlPoints));
     }
     lattice_.basis = entry.Choice("basis", {"bezier", "bspline"}, "bezier") == "bspline" ? FfdBasis::kBSpline
                                                                                         : FfdBasis::kBezier;

@@ -51,6 +51,8 @@ enum class FfdOutside {
 inline constexpr int kFfdMaxDegree = 7;
 /// Most cells per axis (B-spline divisions − degree + 1).
 inline constexpr int kFfdMaxCells = 1023;
+/// Most control points of a lattice.
+inline constexpr long long kFfdMaxControlPoints = 1LL << 24;
 
 /// The lattice's shape and basis (control points are separate: rest ones from RestControlPoints,
 /// deformed ones passed to apply).
@@ -64,7 +66,7 @@ struct FfdLattice {
   float falloff = 1.0f;                                   ///< d of kFalloff (world units, > 0)
 
   /// False (with a reason) for degenerate axes, divisions < 1, degree outside 1..divisions or above
-  /// kFfdMaxDegree, too many cells, a non-positive falloff or non-finite values.
+  /// kFfdMaxDegree, too many cells or control points, a non-positive falloff or non-finite values.
   bool IsValid(std::string* error) const;
 
   /// Polynomial degree per axis: divisions for Bezier, degree for B-splines.
