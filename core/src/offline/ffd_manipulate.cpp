@@ -33,6 +33,12 @@ FfdManipulationSummary ManipulateFfd(const FfdLattice& lattice, std::span<Vec3f>
   // ΔQ = targets − current images; B restricted to the free columns.
   const Eigen::Index m = static_cast<Eigen::Index>(constraints.size());
   const Eigen::MatrixXd Ball = FfdConstraintMatrix(lattice, constraints);
+  // Only free control points that some constraint sees: the minimum-norm solution leaves the others
+  // (zero columns of B) in place anyway, and B-spline lattices have local support.
+  std::vector<int> seen;
+  for (int i : free)
+    if (Ball.col(i).cwiseAbs().maxCoeff() > 0.0) seen.push_back(i);
+  free.swap(seen);
   Eigen::MatrixXd B(m, static_cast<Eigen::Index>(free.size()));
   for (std::size_t j = 0; j < free.size(); ++j) B.col(static_cast<Eigen::Index>(j)) = Ball.col(free[j]);
   Eigen::MatrixXd dQ(m, 3);
