@@ -137,8 +137,17 @@ double IntPow(double x, int e) {
 
 // Piegl & Tiller, The NURBS Book, A2.2: the p+1 degree-p functions non-zero on knot span k,
 // N_{k−p..k,p}(x); the span's polynomials, so x outside the span extrapolates.
+// The clamped uniform knot vector τ_i = clamp((i − d)/c, 0, 1) (same values as FfdLattice::Knots,
+// without allocating: apply uses the reference for falloff normals).
+struct UniformKnots {
+  int d, c;
+  double operator[](std::size_t i) const {
+    return std::clamp(static_cast<double>(static_cast<int>(i) - d) / c, 0.0, 1.0);
+  }
+};
+
 template <class T>
-void BasisFuns(const std::vector<double>& U, int k, int p, const T& x, T* N) {
+void BasisFuns(const UniformKnots& U, int k, int p, const T& x, T* N) {
   T left[ffd_detail::kMaxOrder + 1], right[ffd_detail::kMaxOrder + 1];
   N[0] = T(1.0);
   for (int j = 1; j <= p; ++j) {
@@ -189,7 +198,7 @@ struct Poly {
 // in the cell, s = (cell + r)/cells).
 void AxisTable(const FfdLattice& lattice, int axis, std::vector<double>& value) {
   const int d = lattice.Degrees()[axis], c = lattice.Cells()[axis], o = d + 1;
-  const std::vector<double> U = lattice.Knots(axis);
+  const UniformKnots U{d, c};
   value.assign(static_cast<std::size_t>(c * o * o), 0.0);
   for (int cell = 0; cell < c; ++cell) {
     Poly s;  // s(x) = (cell + (x + 1)/2) / c
@@ -222,7 +231,7 @@ FfdAxisWeights EvaluateFfdAxis(const FfdLattice& lattice, int axis, double x) {
   const int c = lattice.Cells()[axis];
   const int cell = CellOf(x, c);
   const int k = d + cell;  // knot span
-  const std::vector<double> U = lattice.Knots(axis);
+  const UniformKnots U{d, c};
   w.first = cell;
   BasisFuns(U, k, d, x, w.value);
   // N'_{i,d} = d (N_{i,d−1}/(τ_{i+d} − τ_i) − N_{i+1,d−1}/(τ_{i+d+1} − τ_{i+1})) (The NURBS Book, 2.7).

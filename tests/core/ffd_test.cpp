@@ -122,6 +122,7 @@ TEST(Ffd, RestControlPoints) {
   B.divisions = {4, 4, 4};
   const double greville[] = {0.0, 1.0 / 6.0, 0.5, 5.0 / 6.0, 1.0};
   for (int i = 0; i < 5; ++i) EXPECT_NEAR(B.RestParameter(0, i), greville[i], 1e-15) << i;
+  EXPECT_EQ(B.Knots(0), (std::vector<double>{0, 0, 0, 0, 0.5, 1, 1, 1, 1}));
   EXPECT_EQ(B.Cells(), (std::array<int, 3>{2, 2, 2}));
 }
 

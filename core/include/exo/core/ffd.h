@@ -154,7 +154,7 @@ FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positi
 /// Which implementation of the apply kernel runs.
 enum class FfdKernel {
   kAuto,      ///< AVX2/FMA when the CPU supports it, else portable
-  kPortable,  ///< plain C++ (8-wide arrays the compiler vectorises for the base ISA)
+  kPortable,  ///< generic 4-float vectors for the base ISA (SSE2 on x86-64)
   kAvx2,      ///< AVX2 + FMA; Validate() fails where the CPU lacks them
 };
 /// True when this CPU runs the AVX2/FMA kernel.
@@ -168,7 +168,7 @@ struct FfdJob {
   std::span<const Vec3f> control_points;  ///< ControlPointCount() deformed control points, world
   std::span<Vec3f> out_positions;         ///< #V by 3, world, in the order of the bound positions
   std::span<const Vec3f> in_normals;      ///< empty, or #V unit normals at the bound positions
-  std::span<Vec3f> out_normals;           ///< empty, or #V; may not alias in_normals
+  std::span<Vec3f> out_normals;           ///< empty, or #V; may be in_normals itself (in place)
   std::size_t begin = 0;                  ///< first evaluation slot
   std::size_t end = static_cast<std::size_t>(-1);  ///< one past the last (-1: binding->size())
   FfdKernel kernel = FfdKernel::kAuto;
