@@ -22,3 +22,7 @@ endif()
 # -frounding-math (this file uses no CGAL).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
   PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math")
+# The FFD apply kernel's AVX2/FMA build: this one file only, chosen at run time (ffd.cpp).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/ffd_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+endif()

@@ -34,6 +34,7 @@ void RunGrid2dBenchmarks(const BenchOptions& options, std::vector<nlohmann::json
 void RunPolylineBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_bound.cpp
 void RunCageBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunSkinningBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

@@ -19,6 +19,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"polyline", RunPolylineBenchmarks},
     {"cage", RunCageBenchmarks},
     {"skinning", RunSkinningBenchmarks},
+    {"ffd", RunFfdBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {

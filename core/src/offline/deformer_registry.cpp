@@ -11,6 +11,7 @@ std::unique_ptr<Deformer> MakeWarpDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakeGrid2dDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakePolylineDeformer(const SpecNode& entry);
 std::unique_ptr<Deformer> MakeCageDeformer(const SpecNode& entry);
+std::unique_ptr<Deformer> MakeFfdDeformer(const SpecNode& entry);
 
 namespace {
 struct Registration {
@@ -25,6 +26,7 @@ constexpr Registration kDeformers[] = {
     {"grid2d", MakeGrid2dDeformer},
     {"polyline", MakePolylineDeformer},
     {"cage", MakeCageDeformer},
+    {"ffd", MakeFfdDeformer},
 };
 }  // namespace
 
