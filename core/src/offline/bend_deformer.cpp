@@ -30,7 +30,7 @@ class BendDeformer final : public GlobalDeformer<BendParams> {
   }
   std::string_view type() const override { return "bend"; }
 
-  void Bind(const Mesh& rest) override {
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override {
     // Default range: the mesh's bounds along local z.
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
     if (!zmin_ || !zmax_)

@@ -130,7 +130,7 @@ class CageDeformer final : public Deformer {
   }
   std::string_view type() const override { return "cage"; }
 
-  void Bind(const Mesh& rest) override {
+  void Bind(const Mesh& rest, TaskRunner& runner) override {
     using Clock = std::chrono::steady_clock;
     const auto t0 = Clock::now();
     refined_ = RefineCage(cage_, level_);
@@ -147,8 +147,7 @@ class CageDeformer final : public Deformer {
       std::fprintf(stderr, "exo deform: cage bind %3.0f%% (%zu of %zu points)\n",
                    total ? 100.0 * static_cast<double>(done) / static_cast<double>(total) : 100.0, done, total);
     };
-    ThreadPool pool(0);
-    table_ = BindCage(refined_, AsSpan(rest.positions), options_, pool, &summary_);
+    table_ = BindCage(refined_, AsSpan(rest.positions), options_, runner, &summary_);
     options_.progress = nullptr;
     std::string why;
     if (!table_.IsValid(&why)) entry_.Fail("cage bind produced an invalid table: " + why);

@@ -76,7 +76,7 @@ Mesh DeformStack::Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* repo
   for (std::size_t i = 0; i < deformers.size(); ++i) {
     Deformer& d = *deformers[i];
     const auto t0 = Clock::now();
-    d.Bind(current);
+    d.Bind(current, runner);
     const auto t1 = Clock::now();
     d.Apply(AsSpan(current.positions), AsSpan(next_positions), runner);
     const auto t2 = Clock::now();

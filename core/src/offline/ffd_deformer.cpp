@@ -152,7 +152,7 @@ class FfdDeformer final : public Deformer {
 
   std::string_view type() const override { return "ffd"; }
 
-  void Bind(const Mesh& rest) override {
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override {
     // Defaults from the mesh's bounds: the lattice is the bounding box.
     const Bounds3f b = ComputeBounds(AsSpan(rest.positions));
     const bool has_bounds = rest.vertex_count() > 0;

@@ -39,7 +39,7 @@ class Grid2dDeformer final : public Deformer {
     if (!bad.empty()) entry["rest"].Fail(bad);
   }
   std::string_view type() const override { return "grid2d"; }
-  void Bind(const Mesh& rest) override { binding_ = BindGrid2d(AsSpan(rest.positions), plane_, rest_, nu_, nv_); }
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override { binding_ = BindGrid2d(AsSpan(rest.positions), plane_, rest_, nu_, nv_); }
   void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(Grid2dJob{&binding_, deformed_, in, out}, runner);
   }

@@ -30,7 +30,7 @@ class PolylineDeformer final : public Deformer {
     PolylineRotations(rest_, deformed_, rotations_);
   }
   std::string_view type() const override { return "polyline"; }
-  void Bind(const Mesh& rest) override { binding_ = BindPolyline(AsSpan(rest.positions), rest_); }
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override { binding_ = BindPolyline(AsSpan(rest.positions), rest_); }
   void Apply(std::span<const Vec3f>, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(PolylineJob{&binding_, deformed_, rotations_, out}, runner);
   }

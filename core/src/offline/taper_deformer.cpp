@@ -35,7 +35,7 @@ class TaperDeformer final : public GlobalDeformer<TaperParams> {
   }
   std::string_view type() const override { return "taper"; }
 
-  void Bind(const Mesh& rest) override {
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override {
     if (has_range_) {
       params_.z0 = static_cast<float>(range_[0]);
       params_.z1 = static_cast<float>(range_[1]);

@@ -19,7 +19,7 @@ class TwistDeformer final : public GlobalDeformer<TwistParams> {
     if (!params_.IsValid(&why)) entry.Fail(why);
   }
   std::string_view type() const override { return "twist"; }
-  void Bind(const Mesh&) override {}
+  void Bind(const Mesh&, TaskRunner&) override {}
   void Report(nlohmann::json& out) const override { out["rate"] = params_.rate; }
 
 };

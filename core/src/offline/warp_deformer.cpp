@@ -43,7 +43,7 @@ class WarpDeformer final : public Deformer {
   }
   std::string_view type() const override { return "warp"; }
 
-  void Bind(const Mesh& rest) override {
+  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override {
     for (std::size_t j = 0; j < seed_vertices_.size(); ++j)
       if (seed_vertices_[j] >= rest.vertex_count())
         vertex_nodes_[j].Fail("vertex " + std::to_string(seed_vertices_[j]) + " out of range (" +

@@ -27,9 +27,10 @@ class Deformer {
   virtual std::string_view type() const = 0;
 
   /// Binds to `rest`, whose positions are the output of the deformers before this one.
-  /// Slow, offline work goes here. @throws InputError for parameters the mesh makes invalid
+  /// Slow, offline work goes here, split over `runner` where it parallelises (the same runner
+  /// `exo deform --threads` sizes). @throws InputError for parameters the mesh makes invalid
   /// (a warp seed index out of range, say), naming the spec path.
-  virtual void Bind(const Mesh& rest) = 0;
+  virtual void Bind(const Mesh& rest, TaskRunner& runner) = 0;
 
   /// Deforms the bound rest positions: out[i] is the image of rest vertex i. `in` are those rest
   /// positions (deformers whose table stores all they need may ignore it).
