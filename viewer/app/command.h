@@ -1,0 +1,46 @@
+// viewer/app/command.h — edits as commands, so every edit can be undone and redone.
+//
+// A Command changes the document (Do) and can take the change back (Undo). Consecutive commands on
+// the same target may merge (a slider drag is one undo step, not a hundred).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <memory>
+#include <string>
+
+namespace exo::viewer {
+
+class Document;
+
+class Command {
+ public:
+  virtual ~Command() = default;
+  /// What the undo menu shows ("Edit deformers/0/scale").
+  virtual std::string label() const = 0;
+  /// Applies the edit; false (document unchanged, reason in *error) when the result is invalid.
+  virtual bool Do(Document& doc, std::string* error) = 0;
+  /// Takes the edit back; only called after a successful Do.
+  virtual void Undo(Document& doc) = 0;
+  /// Absorbs `next` (already done) into this command when both edit the same thing; true if merged.
+  virtual bool MergeWith(const Command& /*next*/) { return false; }
+};
+
+/// Replaces the value at a JSON pointer of the deformer spec (`/deformers/0/scale`), or inserts it
+/// when absent. Every deformer parameter edit, from a slider or a dragged control point, is one.
+class SetSpecValue final : public Command {
+ public:
+  SetSpecValue(nlohmann::json::json_pointer pointer, nlohmann::json value)
+      : pointer_(std::move(pointer)), after_(std::move(value)) {}
+  std::string label() const override { return "Edit " + pointer_.to_string(); }
+  bool Do(Document& doc, std::string* error) override;
+  void Undo(Document& doc) override;
+  bool MergeWith(const Command& next) override;
+
+ private:
+  nlohmann::json::json_pointer pointer_;
+  nlohmann::json before_, after_;
+  bool existed_ = false;
+};
+
+}  // namespace exo::viewer

@@ -1,0 +1,55 @@
+// viewer/app/script.h — scripted UI actions (`exo-viewer --script FILE`), so that every editing path
+// is tested end to end. The format is in docs/viewer.md: a JSON list of actions,
+//   [{"action": "set", "pointer": "/deformers/0/scale", "value": [1, 0.2]},
+//    {"action": "drag_point", "deformer": 0, "point": 5, "delta_px": [40, 0]},
+//    {"action": "undo"}, {"action": "save"}, {"action": "screenshot", "path": "a.png"}]
+// Any action may carry "expect_error": "text": it must then fail with a message containing text.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace exo::viewer {
+
+struct ScriptAction {
+  enum class Kind {
+    kOpen,            ///< path: a model (.obj/.gltf/.glb) or a spec (.json)
+    kSet,             ///< pointer, value: a spec edit (as a slider does)
+    kSelectDeformer,  ///< index
+    kSelectJoint,     ///< joint (name)
+    kSetRotation,     ///< joint, euler_degrees (XYZ, degrees; stored as a quaternion)
+    kResetPose,
+    kDragPoint,       ///< deformer, points, delta_px, constraint ("view", "x", "y", "z")
+    kUndo,
+    kRedo,
+    kSave,            ///< optional path (save as)
+    kScreenshot,      ///< path, optional ui (draw the panels too)
+    kCamera,          ///< view: front|side|top|three-quarter, and/or frame: true
+    kTime,            ///< seconds (animation time), optional animation
+    kSkinning,        ///< mode: lbs|dqs
+    kAutosave,        ///< writes the autosave now (as the one-minute timer would)
+  };
+  Kind kind = Kind::kUndo;
+  std::string where;  ///< "script.json: [3]" for messages
+  std::filesystem::path path;
+  std::string pointer, joint, view, constraint = "view", text;
+  nlohmann::json value;
+  int index = -1;
+  std::vector<int> points;
+  Eigen::Vector3f euler_degrees = Eigen::Vector3f::Zero();
+  Eigen::Vector2f delta_px = Eigen::Vector2f::Zero();
+  double seconds = 0.0;
+  bool ui = false, frame = false;
+  std::optional<std::string> expect_error;
+};
+
+/// Reads a script. @throws core::InputError naming the file and the JSON path.
+std::vector<ScriptAction> ReadScript(const std::filesystem::path& path);
+
+}  // namespace exo::viewer

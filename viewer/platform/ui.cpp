@@ -1,0 +1,257 @@
+// The ImGui panels of exo-viewer: menu bar, outliner with the deformer parameters, status bar,
+// help overlay, errors, the unsaved-changes prompt and the open/save-as path dialogs.
+#include <imgui.h>
+
+#include <cstring>
+
+#include "platform/viewer.h"
+
+namespace exo::viewer {
+
+namespace {
+using nlohmann::json;
+
+/// A parameter editor for one field of a spec entry: numbers and short number arrays as drag
+/// fields, booleans as check boxes. Returns true with the new value when the user changed it;
+/// *activated is true on the first frame of an interaction (a new undo step starts there).
+bool EditJsonField(const std::string& label, const json& value, json* out, bool* activated) {
+  bool changed = false;
+  if (value.is_number()) {
+    float f = value.get<float>();
+    changed = ImGui::DragFloat(label.c_str(), &f, 0.01f);
+    if (changed) *out = f;
+  } else if (value.is_boolean()) {
+    bool b = value.get<bool>();
+    changed = ImGui::Checkbox(label.c_str(), &b);
+    if (changed) *out = b;
+  } else if (value.is_array() && !value.empty() && value.size() <= 4 &&
+             std::all_of(value.begin(), value.end(), [](const json& v) { return v.is_number(); })) {
+    float f[4] = {};
+    for (std::size_t i = 0; i < value.size(); ++i) f[i] = value[i].get<float>();
+    changed = ImGui::DragScalarN(label.c_str(), ImGuiDataType_Float, f, static_cast<int>(value.size()), 0.01f);
+    if (changed) {
+      *out = json::array();
+      for (std::size_t i = 0; i < value.size(); ++i) out->push_back(f[i]);
+    }
+  } else if (value.is_string()) {
+    ImGui::LabelText(label.c_str(), "%s", value.get<std::string>().c_str());
+  } else {
+    ImGui::LabelText(label.c_str(), "%s", value.is_object() ? "{...}" : "[...]");
+  }
+  *activated = ImGui::IsItemActivated();
+  return changed;
+}
+}  // namespace
+
+void Viewer::DrawUi() {
+  DrawMenuBar();
+  DrawOutliner();
+  DrawStatusBar();
+  if (show_help_) DrawHelp();
+  DrawErrors();
+  DrawPrompts();
+}
+
+void Viewer::DrawMenuBar() {
+  if (!ImGui::BeginMainMenuBar()) return;
+  if (ImGui::BeginMenu("File")) {
+    if (ImGui::MenuItem("Open...", "Ctrl+O")) open_dialog_ = true;
+    if (ImGui::MenuItem("Save spec", "Ctrl+S")) SaveWithReport();
+    if (ImGui::MenuItem("Save spec as...")) save_as_dialog_ = true;
+    ImGui::Separator();
+    if (ImGui::MenuItem("Quit", "Ctrl+Q")) GuardUnsaved(Pending::kQuit);
+    ImGui::EndMenu();
+  }
+  if (ImGui::BeginMenu("Edit")) {
+    const std::string u = "Undo " + doc_.undo_label(), r = "Redo " + doc_.redo_label();
+    if (ImGui::MenuItem(u.c_str(), "Ctrl+Z", false, doc_.can_undo())) doc_.Undo();
+    if (ImGui::MenuItem(r.c_str(), "Ctrl+Shift+Z", false, doc_.can_redo())) doc_.Redo();
+    ImGui::EndMenu();
+  }
+  if (ImGui::BeginMenu("View")) {
+    ImGui::MenuItem("Wireframe", "W", &style_.wireframe);
+    ImGui::MenuItem("Shaded", nullptr, &style_.shaded);
+    ImGui::MenuItem("Ground grid", "G", &show_grid_);
+    ImGui::Separator();
+    if (ImGui::MenuItem("Front", "Numpad 1")) camera_.SetView(ViewPreset::kFront);
+    if (ImGui::MenuItem("Side", "Numpad 3")) camera_.SetView(ViewPreset::kSide);
+    if (ImGui::MenuItem("Top", "Numpad 7")) camera_.SetView(ViewPreset::kTop);
+    if (ImGui::MenuItem("Three-quarter", "Numpad 9")) camera_.SetView(ViewPreset::kThreeQuarter);
+    if (ImGui::MenuItem("Frame all", "Home / F")) FrameAll();
+    ImGui::Separator();
+    ImGui::MenuItem("Help", "F1", &show_help_);
+    ImGui::EndMenu();
+  }
+  ImGui::EndMainMenuBar();
+}
+
+void Viewer::DrawOutliner() {
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(8, 28), ImGuiCond_FirstUseEver);
+  ImGui::SetNextWindowSize(ImVec2(300, std::min(420.0f, io.DisplaySize.y - 70.0f)), ImGuiCond_FirstUseEver);
+  if (!ImGui::Begin("Outliner")) {
+    ImGui::End();
+    return;
+  }
+  if (doc_.has_model()) {
+    ImGui::Text("%s", doc_.model_path().filename().string().c_str());
+    ImGui::TextDisabled("%d vertices, %d faces", doc_.rest_mesh().vertex_count(), doc_.rest_mesh().face_count());
+  } else {
+    ImGui::TextDisabled("No model: File > Open or drop a file");
+  }
+  ImGui::Separator();
+  ImGui::Text("Deformers");
+  const json& list = doc_.spec()["deformers"];
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string name = std::to_string(i) + ": " + list[i].value("type", std::string("?"));
+    if (ImGui::Selectable(name.c_str(), doc_.selection.deformer == static_cast<int>(i)))
+      doc_.selection.deformer = static_cast<int>(i);
+  }
+  if (ImGui::Button("Add taper")) {
+    json updated = list;
+    updated.push_back({{"type", "taper"}, {"axis", "z"}, {"scale", {1.0, 0.5}}});
+    std::string error;
+    if (doc_.Execute(std::make_unique<SetSpecValue>(json::json_pointer("/deformers"), updated), false, &error))
+      doc_.selection.deformer = static_cast<int>(updated.size()) - 1;
+    else
+      ReportError(error);
+  }
+  const int sel = doc_.selection.deformer;
+  if (sel >= 0 && sel < static_cast<int>(list.size())) {
+    ImGui::SameLine();
+    if (ImGui::Button("Remove")) {
+      json updated = list;
+      updated.erase(static_cast<std::size_t>(sel));
+      std::string error;
+      if (doc_.Execute(std::make_unique<SetSpecValue>(json::json_pointer("/deformers"), updated), false, &error))
+        doc_.selection.deformer = -1;
+      else
+        ReportError(error);
+    }
+    ImGui::Separator();
+    ImGui::Text("Deformer %d", sel);
+    const json entry = list[static_cast<std::size_t>(sel)];  // a copy: edits replace the spec
+    for (auto it = entry.begin(); it != entry.end(); ++it) {
+      if (it.key() == "type") continue;
+      json value;
+      bool activated = false;
+      if (EditJsonField(it.key(), it.value(), &value, &activated)) {
+        const json::json_pointer ptr("/deformers/" + std::to_string(sel) + "/" + it.key());
+        std::string error;
+        if (!doc_.Execute(std::make_unique<SetSpecValue>(ptr, value), !activated, &error)) last_error_ = error;
+      }
+    }
+    if (!last_error_.empty()) ImGui::TextColored(ImVec4(1, 0.5f, 0.4f, 1), "%s", last_error_.c_str());
+  }
+  ImGui::End();
+}
+
+void Viewer::DrawStatusBar() {
+  const ImGuiIO& io = ImGui::GetIO();
+  const float h = ImGui::GetFrameHeight() + 4.0f;
+  ImGui::SetNextWindowPos(ImVec2(0, io.DisplaySize.y - h));
+  ImGui::SetNextWindowSize(ImVec2(io.DisplaySize.x, h));
+  const ImGuiWindowFlags flags = ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoMove |
+                                 ImGuiWindowFlags_NoSavedSettings | ImGuiWindowFlags_NoFocusOnAppearing |
+                                 ImGuiWindowFlags_NoBringToFrontOnFocus;
+  ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, ImVec2(8, 2));
+  if (ImGui::Begin("##status", nullptr, flags)) {
+    ImGui::Text("%.0f fps (%.1f ms)  |  deform %.2f ms  |  %d vertices  |  %s%s", io.Framerate,
+                1000.0f / std::max(io.Framerate, 1e-3f), doc_.deform_ms(), doc_.deformed_mesh().vertex_count(),
+                doc_.modified() ? "modified  |  " : "", status_.empty() ? "F1: help" : status_.c_str());
+  }
+  ImGui::End();
+  ImGui::PopStyleVar();
+}
+
+void Viewer::DrawHelp() {
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 12, 32), ImGuiCond_Always, ImVec2(1, 0));
+  ImGui::SetNextWindowBgAlpha(0.8f);
+  if (ImGui::Begin("Help", &show_help_, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings)) {
+    ImGui::Text("Camera: Blender conventions (turntable orbit)");
+    ImGui::BulletText("Middle drag: orbit   (Alt+left drag: the same)");
+    ImGui::BulletText("Shift+middle drag: pan");
+    ImGui::BulletText("Wheel or Ctrl+middle drag: dolly");
+    ImGui::BulletText("Numpad 1 / 3 / 7 / 9 (or 1 3 7 9): front / side / top / three-quarter");
+    ImGui::BulletText("Home, F or Numpad .: frame all");
+    ImGui::Text("Edit");
+    ImGui::BulletText("Ctrl+Z undo, Ctrl+Shift+Z or Ctrl+Y redo, Ctrl+S save spec");
+    ImGui::BulletText("W wireframe, G grid, F1 this help");
+    ImGui::BulletText("Drop a .obj or a spec .json on the window to open it");
+  }
+  ImGui::End();
+}
+
+void Viewer::DrawErrors() {
+  if (errors_.empty()) return;
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x * 0.5f, io.DisplaySize.y * 0.5f), ImGuiCond_Appearing, ImVec2(0.5f, 0.5f));
+  ImGui::SetNextWindowSizeConstraints(ImVec2(300, 0), ImVec2(io.DisplaySize.x * 0.8f, io.DisplaySize.y * 0.6f));
+  bool open = true;
+  ImGui::PushStyleColor(ImGuiCol_TitleBgActive, ImVec4(0.55f, 0.15f, 0.12f, 1.0f));
+  ImGui::PushStyleColor(ImGuiCol_TitleBg, ImVec4(0.45f, 0.12f, 0.10f, 1.0f));
+  if (ImGui::Begin("Errors", &open, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings)) {
+    for (const std::string& e : errors_) ImGui::TextWrapped("%s", e.c_str());
+    if (ImGui::Button("Dismiss")) open = false;
+  }
+  ImGui::End();
+  ImGui::PopStyleColor(2);
+  if (!open) errors_.clear();
+}
+
+void Viewer::DrawPrompts() {
+  if (open_prompt_) {
+    ImGui::OpenPopup("Unsaved changes");
+    open_prompt_ = false;
+  }
+  if (ImGui::BeginPopupModal("Unsaved changes", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::Text("The spec has unsaved changes. Save them first?");
+    const auto proceed = [&] {
+      if (pending_ == Pending::kQuit) quit_ = true;
+      if (pending_ == Pending::kOpen) Open(pending_path_);
+      pending_ = Pending::kNone;
+      ImGui::CloseCurrentPopup();
+    };
+    if (ImGui::Button("Save")) {
+      if (SaveWithReport()) proceed();
+      else ImGui::CloseCurrentPopup();
+    }
+    ImGui::SameLine();
+    if (ImGui::Button("Discard")) proceed();
+    ImGui::SameLine();
+    if (ImGui::Button("Cancel")) {
+      pending_ = Pending::kNone;
+      ImGui::CloseCurrentPopup();
+    }
+    ImGui::EndPopup();
+  }
+  const auto path_dialog = [&](bool* flag, const char* title, const char* button, auto&& action) {
+    if (*flag) {
+      ImGui::OpenPopup(title);
+      *flag = false;
+    }
+    if (ImGui::BeginPopupModal(title, nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+      ImGui::SetNextItemWidth(520);
+      const bool enter = ImGui::InputText("##path", path_buffer_, sizeof(path_buffer_), ImGuiInputTextFlags_EnterReturnsTrue);
+      if (ImGui::Button(button) || enter) {
+        action(std::filesystem::path(path_buffer_));
+        ImGui::CloseCurrentPopup();
+      }
+      ImGui::SameLine();
+      if (ImGui::Button("Cancel")) ImGui::CloseCurrentPopup();
+      ImGui::EndPopup();
+    }
+  };
+  path_dialog(&open_dialog_, "Open model or spec", "Open", [&](const std::filesystem::path& p) { GuardUnsaved(Pending::kOpen, p); });
+  path_dialog(&save_as_dialog_, "Save spec as", "Save", [&](const std::filesystem::path& p) {
+    try {
+      doc_.SaveAs(p);
+      status_ = "saved " + p.string();
+    } catch (const std::exception& e) {
+      ReportError(e.what());
+    }
+  });
+}
+
+}  // namespace exo::viewer

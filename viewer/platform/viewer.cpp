@@ -1,0 +1,331 @@
+#include "platform/viewer.h"
+
+#include <epoxy/gl.h>
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <backends/imgui_impl_opengl3.h>
+
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "exo/core/offline/atomic_file.h"
+#include "exo/core/offline/error.h"
+
+namespace exo::viewer {
+
+namespace fs = std::filesystem;
+
+Viewer::Viewer(ViewerOptions options) : options_(std::move(options)) {
+  show_grid_ = options_.grid;
+  camera_.SetView(options_.camera.value_or(ViewPreset::kThreeQuarter));
+}
+
+Viewer::~Viewer() {
+  // GL objects go before the context (the Window member is destroyed after these).
+  offscreen_.reset();
+  renderer_.reset();
+}
+
+bool Viewer::Init(std::string* error) {
+  if (!window_.Create(options_.width, options_.height, "exo-viewer", options_.visible, error)) return false;
+  renderer_ = std::make_unique<SceneRenderer>();
+  if (!renderer_->Init(error)) return false;
+  if (!options_.model.empty()) Open(options_.model);
+  if (!options_.spec.empty()) Open(options_.spec);
+  window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
+  return true;
+}
+
+void Viewer::ReportError(const std::string& message) {
+  std::cerr << "exo-viewer: error: " << message << "\n";
+  errors_.push_back(message);
+  last_error_ = message;
+}
+
+bool Viewer::Open(const fs::path& path) {
+  std::string ext = path.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  try {
+    if (ext == ".json") {
+      doc_.OpenSpec(path);
+    } else {
+      doc_.OpenModel(path);
+      FrameAll();
+    }
+  } catch (const std::exception& e) {
+    had_load_error_ = true;
+    ReportError(e.what());
+    return false;
+  }
+  return true;
+}
+
+void Viewer::FrameAll() {
+  const core::Mesh& m = doc_.deformed_mesh();
+  if (m.vertex_count() == 0) return;
+  const core::Bounds3f b = core::ComputeBounds(core::AsSpan(m.positions));
+  const Eigen::Vector3f center = 0.5f * (b.min + b.max);
+  const float radius = std::max(0.5f * (b.max - b.min).norm(), 1e-3f);
+  camera_.Frame(center, radius);
+  // A grid under the model, lines every power of ten that gives ten to twenty-odd lines.
+  grid_height_ = b.min.y();
+  grid_center_ = center;
+  grid_extent_ = 2.0f * radius;
+  grid_spacing_ = std::pow(10.0f, std::floor(std::log10(grid_extent_ / 2.0f)));
+  if (grid_extent_ / grid_spacing_ > 25.0f) grid_spacing_ *= 5.0f;
+}
+
+void Viewer::SyncMesh() {
+  const core::Mesh& m = doc_.deformed_mesh();
+  if (synced_topology_ != doc_.topology_revision()) {
+    renderer_->SetMeshTopology(m.vertex_count(), TriangulateForDrawing(m), {});
+    synced_topology_ = doc_.topology_revision();
+    synced_mesh_ = -1;
+  }
+  if (synced_mesh_ != doc_.mesh_revision()) {
+    renderer_->SetMeshPositions(core::AsSpan(m.positions), core::AsSpan(m.normals));
+    synced_mesh_ = doc_.mesh_revision();
+  }
+}
+
+ViewParams Viewer::MakeView(int width, int height) const {
+  ViewParams v;
+  v.width = std::max(width, 1);
+  v.height = std::max(height, 1);
+  v.clip_from_world = camera_.ClipFromWorld(static_cast<float>(v.width) / static_cast<float>(v.height));
+  v.eye = camera_.Eye();
+  return v;
+}
+
+void Viewer::RenderScene(const ViewParams& view) {
+  SyncMesh();
+  renderer_->BeginFrame(view);
+  if (show_grid_ && doc_.has_model()) {
+    const auto grid = GroundGrid(grid_height_, grid_extent_, grid_spacing_, grid_center_);
+    renderer_->DrawLines(view, grid, true);
+  }
+  if (doc_.has_model()) renderer_->DrawMesh(view, style_);
+}
+
+bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) {
+  const int w = options_.width, h = options_.height;
+  if (!offscreen_ || offscreen_->width() != w || offscreen_->height() != h) {
+    offscreen_ = std::make_unique<OffscreenTarget>();
+    if (!offscreen_->Create(w, h, 4, error)) return false;
+  }
+  if (with_ui) {
+    // Two frames, so that auto-sized ImGui windows have their size when captured.
+    for (int i = 0; i < 2; ++i) {
+      window_.BeginUiFrame(w, h);
+      DrawUi();
+      ImGui::Render();
+    }
+    offscreen_->Bind();
+    RenderScene(MakeView(w, h));
+    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+  } else {
+    offscreen_->Bind();
+    RenderScene(MakeView(w, h));
+  }
+  const auto rgba = offscreen_->ReadRgba();
+  return WritePng(path, w, h, rgba, error);
+}
+
+bool Viewer::SaveWithReport() {
+  try {
+    if (doc_.spec_path().empty()) {
+      save_as_dialog_ = true;
+      return false;
+    }
+    doc_.Save();
+    status_ = "saved " + doc_.spec_path().string();
+    return true;
+  } catch (const std::exception& e) {
+    ReportError(e.what());
+    return false;
+  }
+}
+
+void Viewer::GuardUnsaved(Pending what, const fs::path& path) {
+  if (!doc_.modified()) {
+    if (what == Pending::kQuit) quit_ = true;
+    if (what == Pending::kOpen) Open(path);
+    return;
+  }
+  pending_ = what;
+  pending_path_ = path;
+  open_prompt_ = true;
+}
+
+int Viewer::Run() {
+  while (!quit_) {
+    for (const std::string& f : window_.PollEvents()) GuardUnsaved(Pending::kOpen, f);
+    if (window_.close_requested()) {
+      window_.clear_close_request();
+      GuardUnsaved(Pending::kQuit);
+    }
+    std::string error;
+    if (doc_.AutosaveIfDue(Document::Clock::now(), &error)) status_ = "autosaved " + doc_.AutosavePath().string();
+    if (!error.empty()) ReportError("autosave: " + error);
+
+    window_.BeginUiFrame();
+    DrawUi();
+    HandleShortcuts();
+    HandleViewportInput();
+    int w = 0, h = 0;
+    window_.FramebufferSize(&w, &h);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    RenderScene(MakeView(w, h));
+    window_.RenderUi();
+    window_.SwapBuffers();
+    window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
+  }
+  return 0;
+}
+
+void Viewer::HandleShortcuts() {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantTextInput) return;
+  const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Z, false)) {
+    if (shift) doc_.Redo();
+    else doc_.Undo();
+  }
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Y, false)) doc_.Redo();
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_S, false)) SaveWithReport();
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_O, false)) open_dialog_ = true;
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Q, false)) GuardUnsaved(Pending::kQuit);
+  if (ctrl) return;
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_1, false) || ImGui::IsKeyPressed(GLFW_KEY_1, false)) camera_.SetView(ViewPreset::kFront);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_3, false) || ImGui::IsKeyPressed(GLFW_KEY_3, false)) camera_.SetView(ViewPreset::kSide);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_7, false) || ImGui::IsKeyPressed(GLFW_KEY_7, false)) camera_.SetView(ViewPreset::kTop);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_9, false) || ImGui::IsKeyPressed(GLFW_KEY_9, false)) camera_.SetView(ViewPreset::kThreeQuarter);
+  if (ImGui::IsKeyPressed(GLFW_KEY_HOME, false) || ImGui::IsKeyPressed(GLFW_KEY_KP_DECIMAL, false) ||
+      ImGui::IsKeyPressed(GLFW_KEY_F, false))
+    FrameAll();
+  if (ImGui::IsKeyPressed(GLFW_KEY_W, false)) style_.wireframe = !style_.wireframe;
+  if (ImGui::IsKeyPressed(GLFW_KEY_G, false)) show_grid_ = !show_grid_;
+  if (ImGui::IsKeyPressed(GLFW_KEY_F1, false) || ImGui::IsKeyPressed(GLFW_KEY_SLASH, false)) show_help_ = !show_help_;
+}
+
+void Viewer::HandleViewportInput() {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantCaptureMouse) return;
+  // Blender conventions: middle drag orbits, Shift+middle pans, Ctrl+middle or the wheel dollies;
+  // Alt+left emulates the middle button (Blender's "Emulate 3 Button Mouse").
+  const bool middle = ImGui::IsMouseDown(ImGuiMouseButton_Middle) || (io.KeyAlt && ImGui::IsMouseDown(ImGuiMouseButton_Left));
+  const ImVec2 d = io.MouseDelta;
+  if (middle && (d.x != 0.0f || d.y != 0.0f)) {
+    if (io.KeyShift) camera_.Pan(d.x, d.y, io.DisplaySize.y);
+    else if (io.KeyCtrl) camera_.Dolly(-d.y * 0.05f);
+    else camera_.Orbit(d.x, d.y);
+  }
+  if (io.MouseWheel != 0.0f) camera_.Dolly(io.MouseWheel);
+}
+
+bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
+  using K = ScriptAction::Kind;
+  switch (a.kind) {
+    case K::kOpen: {
+      const std::size_t before = errors_.size();
+      if (Open(a.path)) return true;
+      *error = errors_.size() > before ? errors_.back() : "open failed";
+      return false;
+    }
+    case K::kSet: {
+      nlohmann::json::json_pointer ptr;
+      try {
+        ptr = nlohmann::json::json_pointer(a.pointer);
+      } catch (const std::exception& e) {
+        *error = "pointer \"" + a.pointer + "\": " + e.what();
+        return false;
+      }
+      return doc_.Execute(std::make_unique<SetSpecValue>(ptr, a.value), false, error);
+    }
+    case K::kSelectDeformer: {
+      const auto& list = doc_.spec()["deformers"];
+      if (a.index < 0 || a.index >= static_cast<int>(list.size())) {
+        *error = "no deformer " + std::to_string(a.index) + " (the spec has " + std::to_string(list.size()) + ")";
+        return false;
+      }
+      doc_.selection.deformer = a.index;
+      return true;
+    }
+    case K::kSelectJoint:
+    case K::kSetRotation:
+    case K::kResetPose:
+    case K::kTime:
+    case K::kSkinning:
+      *error = "this model has no skeleton (glTF characters are not supported by this build yet)";
+      return false;
+    case K::kDragPoint:
+      *error = "deformer " + std::to_string(a.index) + " has no control points";
+      return false;
+    case K::kUndo:
+      if (!doc_.Undo()) {
+        *error = "nothing to undo";
+        return false;
+      }
+      return true;
+    case K::kRedo:
+      if (!doc_.Redo()) {
+        *error = "nothing to redo";
+        return false;
+      }
+      return true;
+    case K::kSave:
+      try {
+        if (a.path.empty()) doc_.Save();
+        else doc_.SaveAs(a.path);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+    case K::kScreenshot:
+      return Screenshot(a.path, a.ui, error);
+    case K::kCamera:
+      if (!a.view.empty()) camera_.SetView(*ParseViewPreset(a.view.c_str()));
+      if (a.frame) FrameAll();
+      return true;
+    case K::kAutosave:
+      try {
+        core::WriteFileAtomically(doc_.AutosavePath(), doc_.SpecText());
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+  }
+  return false;
+}
+
+int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
+  int failures = 0;
+  for (const ScriptAction& a : actions) {
+    std::string error;
+    const bool ok = RunAction(a, &error);
+    if (a.expect_error) {
+      if (ok) {
+        std::cerr << "exo-viewer: " << a.where << ": expected an error containing \"" << *a.expect_error
+                  << "\", but the action succeeded\n";
+        ++failures;
+      } else if (error.find(*a.expect_error) == std::string::npos) {
+        std::cerr << "exo-viewer: " << a.where << ": expected an error containing \"" << *a.expect_error
+                  << "\", got: " << error << "\n";
+        ++failures;
+      } else {
+        std::cerr << "exo-viewer: " << a.where << ": failed as expected: " << error << "\n";
+        if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+      }
+    } else if (!ok) {
+      std::cerr << "exo-viewer: " << a.where << ": " << error << "\n";
+      if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+      ++failures;
+    }
+  }
+  return failures == 0 ? 0 : 1;
+}
+
+}  // namespace exo::viewer

@@ -1,0 +1,90 @@
+// viewer/platform/viewer.h — the exo-viewer application: ties the document (app/), the renderer
+// (render/) and the window (platform/window.h) together. The frame is poll → UI frame → UI →
+// 3-D view input → scene → UI draw → swap; the 3-D view takes the mouse only when ImGui does not.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "app/document.h"
+#include "app/script.h"
+#include "render/camera.h"
+#include "render/capture.h"
+#include "render/scene_renderer.h"
+#include "platform/window.h"
+
+namespace exo::viewer {
+
+struct ViewerOptions {
+  std::filesystem::path model, spec;
+  int width = 1280, height = 720;  ///< window, screenshot and script frame size
+  std::optional<ViewPreset> camera;
+  bool visible = true;
+  bool grid = true;
+  double time = 0.0;      ///< animation time for --screenshot
+  std::string animation;  ///< animation name or index for --screenshot
+};
+
+class Viewer {
+ public:
+  explicit Viewer(ViewerOptions options);
+  ~Viewer();
+
+  /// Opens the window and the renderer, then the files of the options (errors are shown, not fatal).
+  bool Init(std::string* error);
+  /// The interactive loop; returns the exit code.
+  int Run();
+  /// Renders one frame offscreen to a PNG (scene only, or with the UI panels).
+  bool Screenshot(const std::filesystem::path& path, bool with_ui, std::string* error);
+  /// Replays scripted actions; returns 0 when every action did what was expected, 1 otherwise.
+  int RunScript(const std::vector<ScriptAction>& actions);
+
+  /// Opens a model or (.json) a spec; errors go to the error list and stderr. True on success.
+  bool Open(const std::filesystem::path& path);
+  bool had_load_error() const { return had_load_error_; }
+
+ private:
+  enum class Pending { kNone, kQuit, kOpen };
+  void ReportError(const std::string& message);
+  void FrameAll();
+  void SyncMesh();
+  ViewParams MakeView(int width, int height) const;
+  void RenderScene(const ViewParams& view);
+  void DrawUi();
+  void DrawMenuBar();
+  void DrawOutliner();
+  void DrawStatusBar();
+  void DrawHelp();
+  void DrawErrors();
+  void DrawPrompts();
+  void HandleViewportInput();
+  void HandleShortcuts();
+  bool SaveWithReport();
+  /// Asks before losing unsaved changes; runs `what` at once when there are none.
+  void GuardUnsaved(Pending what, const std::filesystem::path& path = {});
+  bool RunAction(const ScriptAction& a, std::string* error);
+
+  ViewerOptions options_;
+  Window window_;
+  std::unique_ptr<SceneRenderer> renderer_;
+  std::unique_ptr<OffscreenTarget> offscreen_;
+  Document doc_;
+  OrbitCamera camera_;
+  MeshStyle style_;
+  bool show_grid_ = true, show_help_ = false, quit_ = false;
+  int synced_mesh_ = -1, synced_topology_ = -1;
+  float grid_height_ = 0.0f, grid_extent_ = 1.0f, grid_spacing_ = 0.1f;
+  Eigen::Vector3f grid_center_ = Eigen::Vector3f::Zero();
+  std::vector<std::string> errors_;
+  std::string last_error_;
+  bool had_load_error_ = false;
+  Pending pending_ = Pending::kNone;
+  std::filesystem::path pending_path_;
+  bool open_prompt_ = false, open_dialog_ = false, save_as_dialog_ = false;
+  char path_buffer_[1024] = {};
+  std::string status_;  // last save/autosave message
+};
+
+}  // namespace exo::viewer
