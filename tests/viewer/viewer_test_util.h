@@ -1,0 +1,91 @@
+// tests/viewer/viewer_test_util.h — running exo-viewer under xvfb-run and reading its PNGs.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "test_util.h"
+
+namespace exo::test {
+
+/// True when xvfb-run is on the PATH (the viewer needs an X display with GL 3.3).
+inline bool HaveXvfb() { return Run("command -v xvfb-run").exit_code == 0; }
+
+/// First statement of a viewer test: skips without xvfb-run (fails under EXO_REQUIRE_SHARED=1).
+#define EXO_NEED_XVFB()                                                                        \
+  do {                                                                                         \
+    if (!::exo::test::HaveXvfb()) {                                                            \
+      if (::exo::test::RequireShared()) FAIL() << "xvfb-run is missing (EXO_REQUIRE_SHARED=1)"; \
+      GTEST_SKIP() << "xvfb-run not found; install xvfb to run the viewer tests";             \
+    }                                                                                          \
+  } while (0)
+
+/// The environment every viewer run gets: LeakSanitizer suppressions for Mesa/llvmpipe and X
+/// (.ci/lsan.supp; only read by sanitizer builds), no shader cache writes into $HOME.
+inline std::string ViewerEnv() {
+  std::string lsan = "suppressions=" + (SourceDir() / ".ci" / "lsan.supp").string() + ":print_suppressions=0";
+  if (const char* old = std::getenv("LSAN_OPTIONS")) lsan += std::string(":") + old;
+  return "env LSAN_OPTIONS='" + lsan + "' MESA_SHADER_CACHE_DISABLE=true ";
+}
+
+/// `exo-viewer ARGS` under `xvfb-run -a`. `prefix` runs inside the X session before the viewer
+/// (e.g. "ulimit -f 1;").
+inline RunResult Viewer(const std::string& args, const std::string& prefix = "") {
+  const std::string viewer = (BinDir() / "exo-viewer").string();
+  const std::string inner = prefix + " exec " + ViewerEnv() + viewer + " " + args;
+  std::string quoted;  // single-quote the inner command for sh -c
+  for (char c : inner) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return Run("xvfb-run -a -s '-screen 0 1600x1200x24' sh -c '" + quoted + "'");
+}
+
+struct Image {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> rgba;  ///< width by height by 4, rows top first
+  bool empty() const { return rgba.empty(); }
+  const std::uint8_t* at(int x, int y) const { return rgba.data() + 4 * (static_cast<std::size_t>(y) * width + x); }
+};
+
+/// Reads a PNG (stb_image); empty on failure.
+Image ReadPng(const std::filesystem::path& path);
+
+/// The viewer's documented flat background, sRGB 8-bit: #383B40 (docs/viewer.md).
+inline constexpr int kBackgroundRgb[3] = {56, 59, 64};
+
+/// Pixels that are not the background (any channel off by more than 6).
+inline bool IsForeground(const std::uint8_t* p) {
+  for (int c = 0; c < 3; ++c)
+    if (std::abs(static_cast<int>(p[c]) - kBackgroundRgb[c]) > 6) return true;
+  return false;
+}
+
+struct Coverage {
+  long total = 0;   ///< foreground pixels in the image
+  long inside = 0;  ///< of those, inside the box
+};
+/// Foreground pixels in the whole image and inside [x0, x1) by [y0, y1) given as fractions.
+inline Coverage Foreground(const Image& im, double x0, double y0, double x1, double y1) {
+  Coverage c;
+  for (int y = 0; y < im.height; ++y)
+    for (int x = 0; x < im.width; ++x) {
+      if (!IsForeground(im.at(x, y))) continue;
+      ++c.total;
+      if (x >= x0 * im.width && x < x1 * im.width && y >= y0 * im.height && y < y1 * im.height) ++c.inside;
+    }
+  return c;
+}
+
+/// Number of pixels whose colour differs at all.
+inline long DifferentPixels(const Image& a, const Image& b) {
+  if (a.width != b.width || a.height != b.height) return -1;
+  long n = 0;
+  for (std::size_t i = 0; i < a.rgba.size(); i += 4)
+    if (a.rgba[i] != b.rgba[i] || a.rgba[i + 1] != b.rgba[i + 1] || a.rgba[i + 2] != b.rgba[i + 2]) ++n;
+  return n;
+}
+
+}  // namespace exo::test
