@@ -12,7 +12,7 @@ target_link_libraries(exo_viewer_render PUBLIC exo_core_offline PkgConfig::EPOXY
 file(GLOB EXO_VIEWER_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/*.cpp)
 add_library(exo_viewer_app STATIC ${EXO_VIEWER_APP_SOURCES})
 target_include_directories(exo_viewer_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(exo_viewer_app PUBLIC exo_rig_offline exo_core_offline PRIVATE exo_warnings)
+target_link_libraries(exo_viewer_app PUBLIC exo_rig_offline exo_core_offline PRIVATE stb exo_warnings)
 
 file(GLOB EXO_VIEWER_PLATFORM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/platform/*.cpp)
 add_executable(exo-viewer main.cpp ${EXO_VIEWER_PLATFORM_SOURCES})

@@ -1,4 +1,4 @@
-// exo-viewer [FILE.obj] [--spec DEFORMERS.json] [--screenshot OUT.png [--time T] [--animation A]
+// exo-viewer [FILE.obj|.gltf|.glb] [--spec DEFORMERS.json] [--screenshot OUT.png [--time T] [--animation A]
 //            [--size WxH] [--camera front|side|top|three-quarter] [--ui] [--no-grid]] [--script FILE]
 // A thin main over platform/viewer.h. Exit codes: 0 ok, 1 a scripted action did not do what was
 // expected, 2 bad command line, script or (with --screenshot) input file, 3 no OpenGL 3.3 context.
@@ -15,9 +15,10 @@
 namespace {
 
 const char* kUsage =
-    "usage: exo-viewer [FILE.obj] [--spec DEFORMERS.json]\n"
+    "usage: exo-viewer [FILE.obj|FILE.gltf|FILE.glb] [--spec DEFORMERS.json]\n"
     "                  [--screenshot OUT.png] [--size WxH] [--camera front|side|top|three-quarter]\n"
-    "                  [--time T] [--animation A] [--ui] [--no-grid] [--script ACTIONS.json]\n"
+    "                  [--time T] [--animation A] [--ui] [--no-grid] [--no-overlays]\n"
+    "                  [--script ACTIONS.json]\n"
     "  --screenshot  render one frame offscreen to a PNG and exit (with --script: after the script)\n"
     "  --script      replay UI actions from a JSON list (docs/viewer.md) and exit\n"
     "  --ui          draw the panels in the screenshot too\n";
@@ -71,6 +72,8 @@ int main(int argc, char** argv) {
       with_ui = true;
     } else if (a == "--no-grid") {
       options.grid = false;
+    } else if (a == "--no-overlays") {
+      options.overlays = false;
     } else if (!a.empty() && a[0] == '-') {
       return Usage("unknown option " + a);
     } else if (options.model.empty()) {

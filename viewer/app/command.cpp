@@ -25,4 +25,39 @@ bool SetSpecValue::MergeWith(const Command& next) {
   return true;
 }
 
+bool SetJointRotation::Do(Document& doc, std::string* error) {
+  if (!doc.scene() || joint_ < 0 || joint_ >= doc.scene()->skeleton.joint_count()) {
+    if (error) *error = "no joint " + std::to_string(joint_);
+    return false;
+  }
+  if (!captured_) {
+    const auto& posed = doc.posed_joints();
+    if (const auto it = posed.find(joint_); it != posed.end()) before_ = it->second;
+    captured_ = true;
+  }
+  doc.ReplaceJointRotation(joint_, after_);
+  return true;
+}
+
+void SetJointRotation::Undo(Document& doc) { doc.ReplaceJointRotation(joint_, before_); }
+
+bool SetJointRotation::MergeWith(const Command& next) {
+  const auto* n = dynamic_cast<const SetJointRotation*>(&next);
+  if (!n || n->joint_ != joint_) return false;
+  after_ = n->after_;
+  return true;
+}
+
+bool ResetPose::Do(Document& doc, std::string* error) {
+  if (!doc.scene()) {
+    if (error) *error = "this model has no skeleton";
+    return false;
+  }
+  before_ = doc.posed_joints();
+  doc.ReplacePosedJoints({});
+  return true;
+}
+
+void ResetPose::Undo(Document& doc) { doc.ReplacePosedJoints(before_); }
+
 }  // namespace exo::viewer

@@ -4,9 +4,12 @@
 // the same target may merge (a slider drag is one undo step, not a hundred).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <map>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace exo::viewer {
@@ -41,6 +44,33 @@ class SetSpecValue final : public Command {
   nlohmann::json::json_pointer pointer_;
   nlohmann::json before_, after_;
   bool existed_ = false;
+};
+
+/// Poses a joint: its local rotation (a unit quaternion) replaces the animation's.
+class SetJointRotation final : public Command {
+ public:
+  SetJointRotation(int joint, const Eigen::Quaternionf& rotation) : joint_(joint), after_(rotation.normalized()) {}
+  std::string label() const override { return "Rotate joint " + std::to_string(joint_); }
+  bool Do(Document& doc, std::string* error) override;
+  void Undo(Document& doc) override;
+  bool MergeWith(const Command& next) override;
+
+ private:
+  int joint_;
+  Eigen::Quaternionf after_;
+  std::optional<Eigen::Quaternionf> before_;
+  bool captured_ = false;
+};
+
+/// Removes every joint rotation the user set (back to the animation or the rest pose).
+class ResetPose final : public Command {
+ public:
+  std::string label() const override { return "Reset pose"; }
+  bool Do(Document& doc, std::string* error) override;
+  void Undo(Document& doc) override;
+
+ private:
+  std::map<int, Eigen::Quaternionf> before_;
 };
 
 }  // namespace exo::viewer

@@ -1,10 +1,13 @@
 #include "app/document.h"
 
+#include <algorithm>
+#include <set>
+
 #include "exo/core/offline/atomic_file.h"
-#include "exo/core/offline/deformer.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
 #include "exo/core/offline/spec_node.h"
+#include "exo/rig/offline/gltf.h"
 
 namespace exo::viewer {
 
@@ -16,32 +19,201 @@ std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
+double MillisecondsSince(Document::Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
+}
 }  // namespace
 
-Document::Document() : spec_(json{{"deformers", json::array()}}), pool_(std::make_unique<core::ThreadPool>()) {}
+Document::Document()
+    : spec_(json{{"deformers", json::array()}}),
+      saved_spec_(spec_),
+      stack_(std::make_unique<core::DeformStack>()),
+      pool_(std::make_unique<core::ThreadPool>()) {}
 Document::~Document() = default;
 
-void Document::Evaluate(const json& spec, const core::Mesh& rest) {
-  const auto t0 = Clock::now();
+std::unique_ptr<core::DeformStack> Document::RunSpec(const json& spec, const core::Mesh& posed, core::Mesh* out) {
   const fs::path name = spec_path_.empty() ? fs::path("(unsaved spec)") : spec_path_;
-  core::DeformStack stack = core::ParseDeformStack(core::SpecNode(spec, name));
-  core::Mesh out = stack.Run(rest, *pool_);
-  if (!out.has_normals()) core::RecomputeNormals(out);
-  deform_ms_ = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-  deformed_ = std::move(out);
-  if (&spec != &spec_) spec_ = spec;
+  auto stack = std::make_unique<core::DeformStack>(core::ParseDeformStack(core::SpecNode(spec, name)));
+  if (stack->deformers.empty()) {
+    *out = posed;
+  } else {
+    *out = stack->Run(posed, *pool_);
+  }
+  if (!out->has_normals()) core::RecomputeNormals(*out);
+  return stack;
+}
+
+void Document::Redeform() {
+  const auto t0 = Clock::now();
+  if (stack_->deformers.empty()) {
+    deformed_.positions = posed_.positions;
+    deformed_.normals = posed_.normals;
+    if (!deformed_.has_normals()) core::RecomputeNormals(deformed_);
+  } else {
+    try {
+      core::Mesh out = stack_->Run(posed_, *pool_);
+      if (!out.has_normals()) core::RecomputeNormals(out);
+      deformed_.positions.swap(out.positions);
+      deformed_.normals.swap(out.normals);
+    } catch (const std::exception& e) {
+      // A spec bound to the rest pose may not bind to every pose (a flat range, say): show the pose.
+      warnings_.push_back(e.what());
+      deformed_.positions = posed_.positions;
+      deformed_.normals = posed_.normals;
+    }
+  }
+  deform_ms_ += MillisecondsSince(t0);
   ++mesh_revision_;
+}
+
+void Document::PoseInto(core::Mesh* out) {
+  // The primitives of every instance, in the scene's depth-first order, one after the other.
+  int offset = 0;
+  const bool normals = out->has_normals();
+  for (std::size_t i = 0; i < scene_->instances.size(); ++i) {
+    const rig::MeshInstance& inst = scene_->instances[i];
+    const rig::SceneMesh& mesh = scene_->meshes[static_cast<std::size_t>(inst.mesh)];
+    for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
+      const int n = mesh.primitives[p].vertex_count();
+      rig::DeformPrimitive(*scene_, pose_, static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), skinning_,
+                           primitive_positions_, normals ? &primitive_normals_ : nullptr, *pool_, &scratch_);
+      out->positions.middleRows(offset, n) = primitive_positions_;
+      if (normals && primitive_normals_.rows() == n) out->normals.middleRows(offset, n) = primitive_normals_;
+      offset += n;
+    }
+  }
+}
+
+void Document::Repose() {
+  if (!scene_) return;
+  const auto t0 = Clock::now();
+  const rig::Animation* anim =
+      animation_ >= 0 && animation_ < static_cast<int>(scene_->animations.size())
+          ? &scene_->animations[static_cast<std::size_t>(animation_)]
+          : nullptr;
+  rig::EvaluatePose(*scene_, anim, time_, pose_);
+  if (!posed_joints_.empty()) {
+    for (const auto& [j, q] : posed_joints_) pose_.locals[static_cast<std::size_t>(j)].rotation = q;
+    rig::UpdatePose(*scene_, pose_);
+  }
+  PoseInto(&posed_);
+  deform_ms_ = MillisecondsSince(t0);
+  Redeform();
 }
 
 void Document::OpenModel(const fs::path& path) {
   const std::string ext = Lower(path.extension().string());
-  if (ext != ".obj")
-    throw core::InputError(path.string() + ": unsupported model type \"" + ext + "\" (this build opens .obj)");
-  core::Mesh mesh = core::ReadObj(path);
-  if (mesh.vertex_count() == 0) throw core::InputError(path.string() + ": the mesh has no vertices");
-  Evaluate(spec_, mesh);  // throws before anything changes
-  rest_ = std::move(mesh);
+  core::Mesh mesh;
+  std::unique_ptr<rig::Scene> scene;
+  std::vector<Eigen::Vector2f> uvs;
+  BaseColor base;
+  std::vector<std::string> warnings;
+  if (ext == ".obj") {
+    mesh = core::ReadObj(path);
+  } else if (ext == ".gltf" || ext == ".glb") {
+    scene = std::make_unique<rig::Scene>(rig::LoadGltf(path));
+    warnings = scene->warnings;
+    // Topology of all primitives, one after the other; the colour of the first material.
+    int material = -1;
+    bool all_normals = true, any_uvs = false;
+    for (const rig::MeshInstance& inst : scene->instances)
+      for (const rig::Primitive& p : scene->meshes[static_cast<std::size_t>(inst.mesh)].primitives) {
+        all_normals = all_normals && p.normals.rows() == p.vertex_count();
+        any_uvs = any_uvs || p.texcoords.rows() == p.vertex_count();
+      }
+    int offset = 0;
+    for (const rig::MeshInstance& inst : scene->instances) {
+      const rig::SceneMesh& m = scene->meshes[static_cast<std::size_t>(inst.mesh)];
+      for (std::size_t k = 0; k < m.primitives.size(); ++k) {
+        const rig::Primitive& p = m.primitives[k];
+        mesh.groups.push_back({'o', inst.name + "_p" + std::to_string(k), mesh.face_count()});
+        for (std::size_t t = 0; t + 2 < p.triangles.size(); t += 3) {
+          const std::int32_t tri[3] = {offset + static_cast<std::int32_t>(p.triangles[t]),
+                                       offset + static_cast<std::int32_t>(p.triangles[t + 1]),
+                                       offset + static_cast<std::int32_t>(p.triangles[t + 2])};
+          mesh.AddFace(tri);
+        }
+        for (int v = 0; v < p.vertex_count(); ++v)
+          uvs.push_back(p.texcoords.rows() == p.vertex_count() ? Eigen::Vector2f(p.texcoords.row(v).transpose())
+                                                                : Eigen::Vector2f::Zero());
+        if (material < 0) material = p.material;
+        offset += p.vertex_count();
+      }
+    }
+    mesh.positions.resize(offset, 3);
+    if (all_normals) mesh.normals.resize(offset, 3);
+    if (!any_uvs) uvs.clear();
+    if (material >= 0) {
+      base = ReadBaseColor(path, material);
+      if (!base.warning.empty()) warnings.push_back(base.warning);
+    }
+  } else {
+    throw core::InputError(path.string() + ": unsupported model type \"" + ext + "\" (expected .obj, .gltf or .glb)");
+  }
+  if (mesh.face_count() == 0 && mesh.vertex_count() == 0 && !scene)
+    throw core::InputError(path.string() + ": the mesh has no vertices");
+
+  // Pose (glTF: animation 0 at t = 0, or the rest pose) and run the spec before committing.
+  std::unique_ptr<rig::Scene> old_scene = std::move(scene_);
+  rig::ScenePose old_pose = std::move(pose_);
+  scene_ = std::move(scene);
+  int animation = -1;
+  if (scene_) {
+    pose_ = {};
+    pose_.Resize(*scene_);
+    animation = scene_->animations.empty() ? -1 : 0;
+    const auto saved_anim = animation_;
+    const auto saved_time = time_;
+    const auto saved_posed = posed_joints_;
+    animation_ = animation;
+    time_ = 0.0f;
+    posed_joints_.clear();
+    const auto t0 = Clock::now();
+    rig::EvaluatePose(*scene_, animation >= 0 ? &scene_->animations[0] : nullptr, 0.0f, pose_);
+    PoseInto(&mesh);
+    deform_ms_ = MillisecondsSince(t0);
+    animation_ = saved_anim;
+    time_ = saved_time;
+    posed_joints_ = saved_posed;
+  }
+  core::Mesh deformed;
+  std::unique_ptr<core::DeformStack> stack;
+  try {
+    stack = RunSpec(spec_, mesh, &deformed);
+  } catch (...) {
+    scene_ = std::move(old_scene);
+    pose_ = std::move(old_pose);
+    throw;
+  }
+  // Commit.
+  stack_ = std::move(stack);
+  rest_ = mesh;
+  posed_ = std::move(mesh);
+  deformed_ = std::move(deformed);
+  uvs_ = std::move(uvs);
+  base_color_ = std::move(base);
+  warnings_ = std::move(warnings);
   model_path_ = path;
+  animation_ = animation;
+  time_ = 0.0f;
+  posed_joints_.clear();
+  selection.joint = -1;
+  selection.points.clear();
+  // Undo entries that pose joints refer to the old skeleton: drop the history of poses, keep specs'.
+  undo_.clear();
+  redo_.clear();
+  bone_joints_.clear();
+  bones_.clear();
+  if (scene_) {
+    std::set<int> in_skin;
+    for (const rig::Skin& s : scene_->skins) in_skin.insert(s.joints.begin(), s.joints.end());
+    bone_joints_.assign(in_skin.begin(), in_skin.end());
+    for (int j : bone_joints_) {
+      const int p = scene_->skeleton.parents[static_cast<std::size_t>(j)];
+      if (p >= 0 && in_skin.count(p)) bones_.emplace_back(p, j);
+    }
+  }
+  ++mesh_revision_;
   ++topology_revision_;
 }
 
@@ -49,18 +221,85 @@ void Document::OpenSpec(const fs::path& path) {
   const core::SpecNode root = core::ReadSpecFile(path);
   const fs::path old_path = spec_path_;
   spec_path_ = path;
+  core::Mesh out;
   try {
-    Evaluate(root.json(), rest_);
+    stack_ = RunSpec(root.json(), posed_, &out);
   } catch (...) {
     spec_path_ = old_path;
     throw;
   }
+  deformed_ = std::move(out);
+  spec_ = saved_spec_ = root.json();
+  ++mesh_revision_;
   undo_.clear();
   redo_.clear();
   state_ = saved_state_ = next_state_++;
   last_autosave_.reset();
-  selection = {};
+  selection.deformer = -1;
+  selection.points.clear();
 }
+
+// --- skeleton ----------------------------------------------------------------------------------
+
+Eigen::Vector3f Document::JointPosition(int j) const {
+  return pose_.world_from_joint[static_cast<std::size_t>(j)].topRightCorner<3, 1>();
+}
+
+std::string Document::JointName(int j) const {
+  if (!scene_ || j < 0 || j >= scene_->skeleton.joint_count()) return "";
+  const std::string& n = scene_->skeleton.names[static_cast<std::size_t>(j)];
+  return n.empty() ? "#" + std::to_string(j) : n;
+}
+
+int Document::FindJoint(const std::string& name) const {
+  if (!scene_) return -1;
+  if (!name.empty() && name[0] == '#') {
+    char* end = nullptr;
+    const long j = std::strtol(name.c_str() + 1, &end, 10);
+    return end && !*end && j >= 0 && j < scene_->skeleton.joint_count() ? static_cast<int>(j) : -1;
+  }
+  return scene_->skeleton.Find(name);
+}
+
+void Document::SetAnimation(int animation) {
+  if (!scene_) return;
+  animation_ = animation >= 0 && animation < static_cast<int>(scene_->animations.size()) ? animation : -1;
+  Repose();
+}
+
+void Document::SetTime(float seconds) {
+  if (!scene_) return;
+  time_ = seconds;
+  Repose();
+}
+
+float Document::duration() const {
+  if (!scene_ || animation_ < 0) return 0.0f;
+  return scene_->animations[static_cast<std::size_t>(animation_)].duration;
+}
+
+void Document::SetSkinning(rig::SkinningMethod method) {
+  skinning_ = method;
+  Repose();
+}
+
+Eigen::Quaternionf Document::JointRotation(int j) const {
+  if (const auto it = posed_joints_.find(j); it != posed_joints_.end()) return it->second;
+  return pose_.locals[static_cast<std::size_t>(j)].rotation;
+}
+
+void Document::ReplaceJointRotation(int j, const std::optional<Eigen::Quaternionf>& rotation) {
+  if (rotation) posed_joints_[j] = rotation->normalized();
+  else posed_joints_.erase(j);
+  Repose();
+}
+
+void Document::ReplacePosedJoints(std::map<int, Eigen::Quaternionf> posed) {
+  posed_joints_ = std::move(posed);
+  Repose();
+}
+
+// --- editing -----------------------------------------------------------------------------------
 
 bool Document::Execute(std::unique_ptr<Command> command, bool merge, std::string* error) {
   if (!command->Do(*this, error)) return false;
@@ -119,7 +358,14 @@ bool Document::ReplaceSpecValue(const json::json_pointer& pointer, const std::op
       if (parent.is_object()) parent.erase(pointer.back());
       else parent.erase(static_cast<std::size_t>(std::stoul(pointer.back())));
     }
-    Evaluate(candidate, rest_);
+    const auto t0 = Clock::now();
+    core::Mesh out;
+    auto stack = RunSpec(candidate, posed_, &out);
+    deform_ms_ = MillisecondsSince(t0);
+    stack_ = std::move(stack);
+    deformed_ = std::move(out);
+    spec_ = std::move(candidate);
+    ++mesh_revision_;
   } catch (const std::exception& e) {
     if (error) *error = e.what();
     return false;
@@ -127,12 +373,15 @@ bool Document::ReplaceSpecValue(const json::json_pointer& pointer, const std::op
   return true;
 }
 
+// --- saving ------------------------------------------------------------------------------------
+
 std::string Document::SpecText() const { return spec_.dump(2) + "\n"; }
 
 void Document::Save() {
   if (spec_path_.empty()) throw core::InputError("the spec has no file yet: use Save As");
   core::WriteFileAtomically(spec_path_, SpecText());
   saved_state_ = state_;
+  saved_spec_ = spec_;
   std::error_code ec;
   fs::remove(AutosavePath(), ec);  // the autosave is older than what was just saved
 }
@@ -143,6 +392,7 @@ void Document::SaveAs(const fs::path& path) {
   fs::remove(AutosavePath(), ec);
   spec_path_ = path;
   saved_state_ = state_;
+  saved_spec_ = spec_;
 }
 
 fs::path Document::AutosavePath() const {

@@ -1,29 +1,43 @@
-// viewer/app/document.h — what the viewer has open: the model, its deformer spec, the deformed
-// result, the selection, the undo/redo history, saving and autosave.
+// viewer/app/document.h — what the viewer has open: the model (an OBJ mesh or a glTF character
+// with its skeleton and animations), its deformer spec, the pose, the deformed result, the
+// selection, the undo/redo history, saving and autosave.
 //
-// The document uses the libraries' public API only (exo/core/offline/*: ReadObj, the deform spec
-// stack, WriteFileAtomically) and knows nothing of windows or OpenGL, so every editing path can be
-// driven from a script and checked without a display.
+// The document uses the libraries' public API only (exo/core/offline: ReadObj, the deform spec
+// stack, WriteFileAtomically; exo/rig: LoadGltf, EvaluatePose, DeformPrimitive) and knows nothing
+// of windows or OpenGL, so every editing path can be driven from a script.
+//
+// The pipeline of a frame: rest → pose (glTF: sample the animation at time(), replace the
+// rotations of the joints the user posed, skin with LBS or DQS) → the spec's deformers, in order
+// → deformed_mesh().
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "app/command.h"
+#include "app/gltf_texture.h"
 #include "exo/core/mesh.h"
+#include "exo/core/offline/deformer.h"
 #include "exo/core/parallel.h"
+#include "exo/rig/scene.h"
 
 namespace exo::viewer {
 
 /// What is selected in the outliner and the viewport.
 struct Selection {
-  int deformer = -1;  ///< index into the spec's "deformers", or -1
+  int deformer = -1;        ///< index into the spec's "deformers", or -1
+  int joint = -1;           ///< skeleton joint, or -1
+  std::vector<int> points;  ///< control points of the selected deformer
 };
 
 class Document {
@@ -35,8 +49,9 @@ class Document {
   Document();
   ~Document();
 
-  /// Opens a mesh (.obj). The current spec stays and is bound to the new mesh.
-  /// @throws core::InputError naming the file and the place; the document is then unchanged.
+  /// Opens a model: .obj, or .gltf/.glb (skeleton, skins, animations). The current spec stays and
+  /// is bound to the new model. @throws core::InputError naming the file and the place; the
+  /// document is then unchanged.
   void OpenModel(const std::filesystem::path& path);
   /// Opens a deformer spec (docs/deform-spec.md) and applies it to the model.
   /// @throws core::InputError; the document is then unchanged.
@@ -47,16 +62,54 @@ class Document {
   const std::filesystem::path& spec_path() const { return spec_path_; }
   /// The spec document as JSON (`{"deformers": [...]}`).
   const nlohmann::json& spec() const { return spec_; }
+  /// The model at rest (OBJ as read; glTF: every primitive of every instance, skinned at the rest pose).
   const core::Mesh& rest_mesh() const { return rest_; }
-  /// The rest mesh through the deformer stack; per-vertex normals always present.
+  /// The posed mesh (before the spec's deformers); = rest for OBJ.
+  const core::Mesh& posed_mesh() const { return posed_; }
+  /// The posed mesh through the deformer stack; per-vertex normals always present.
   const core::Mesh& deformed_mesh() const { return deformed_; }
+  /// #V texture coordinates (TEXCOORD_0) of deformed_mesh() vertices, or empty.
+  const std::vector<Eigen::Vector2f>& uvs() const { return uvs_; }
+  const BaseColor& base_color() const { return base_color_; }
   /// Changes whenever deformed_mesh() positions change / whenever its topology changes.
   int mesh_revision() const { return mesh_revision_; }
   int topology_revision() const { return topology_revision_; }
-  /// Wall time of the last deformation (parse + bind + apply), milliseconds.
+  /// Wall time of the last pose + deformation, milliseconds.
   double deform_ms() const { return deform_ms_; }
+  /// What the loader fixed or could not read (normalised weights, a missing texture).
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
   Selection selection;
+
+  // --- skeleton, pose and animation (glTF) ---------------------------------------------------
+  bool has_skeleton() const { return scene_ != nullptr && !bone_joints_.empty(); }
+  const rig::Scene* scene() const { return scene_.get(); }
+  const rig::ScenePose* pose() const { return scene_ ? &pose_ : nullptr; }
+  /// Joints drawn and pickable: those of the skins. Bones: (parent, child) pairs of them.
+  const std::vector<int>& bone_joints() const { return bone_joints_; }
+  const std::vector<std::pair<int, int>>& bones() const { return bones_; }
+  /// World position of joint j at the current pose.
+  Eigen::Vector3f JointPosition(int j) const;
+  std::string JointName(int j) const;
+  /// A joint by name, or "#N" for joint N; -1 if none.
+  int FindJoint(const std::string& name) const;
+
+  int animation() const { return animation_; }
+  /// -1: the rest pose (plus the user's rotations).
+  void SetAnimation(int animation);
+  float time() const { return time_; }
+  void SetTime(float seconds);
+  float duration() const;
+  rig::SkinningMethod skinning() const { return skinning_; }
+  void SetSkinning(rig::SkinningMethod method);
+
+  /// The joint's current local rotation (the user's where posed, else the animation's or rest).
+  Eigen::Quaternionf JointRotation(int j) const;
+  /// The rotations the user set, by joint (stored as unit quaternions).
+  const std::map<int, Eigen::Quaternionf>& posed_joints() const { return posed_joints_; }
+  /// For commands: sets (or with nullopt removes) the user's rotation of joint j / all of them.
+  void ReplaceJointRotation(int j, const std::optional<Eigen::Quaternionf>& rotation);
+  void ReplacePosedJoints(std::map<int, Eigen::Quaternionf> posed);
 
   // --- editing -----------------------------------------------------------------------------
   /// Does `command` and pushes it on the undo stack (clearing redo). With `merge`, a command that
@@ -69,9 +122,10 @@ class Document {
   std::string undo_label() const { return undo_.empty() ? "" : undo_.back().command->label(); }
   std::string redo_label() const { return redo_.empty() ? "" : redo_.back().command->label(); }
 
-  /// True when the spec differs from what was last opened or saved.
-  bool modified() const { return state_ != saved_state_; }
-  /// "arm.obj — spec.json*" (the * marks unsaved changes).
+  /// True when the spec differs from what was last opened or saved. (Poses are not saved: they
+  /// are views of the character, not part of the spec.)
+  bool modified() const { return spec_ != saved_spec_; }
+  /// "CesiumMan.glb — spec.json*" (the * marks unsaved changes).
   std::string Title() const;
 
   /// The value at `pointer` of the spec (null if absent).
@@ -80,6 +134,8 @@ class Document {
   /// (spec unchanged) when the new spec is invalid for the model, reason in *error.
   bool ReplaceSpecValue(const nlohmann::json::json_pointer& pointer, const std::optional<nlohmann::json>& value,
                         std::string* error);
+  /// The parsed deformer stack of the spec (bound to posed_mesh()).
+  const core::DeformStack& stack() const { return *stack_; }
 
   // --- saving ------------------------------------------------------------------------------
   /// Saves the spec over spec_path() atomically (temporary file + rename).
@@ -100,13 +156,33 @@ class Document {
     std::unique_ptr<Command> command;
     int before = 0, after = 0;  // document states around it
   };
-  /// Parses `spec` against `spec_path_`, runs it on rest_ and, on success, commits both.
-  void Evaluate(const nlohmann::json& spec, const core::Mesh& rest);
+  /// Parses `spec` against spec_path_ and runs it on `posed` into `out`. @throws core::InputError.
+  std::unique_ptr<core::DeformStack> RunSpec(const nlohmann::json& spec, const core::Mesh& posed, core::Mesh* out);
+  /// Recomputes posed_ (glTF) and deformed_ after a pose, time or skinning change.
+  void Repose();
+  void Redeform();
+  void PoseInto(core::Mesh* out);
 
   std::filesystem::path model_path_, spec_path_;
-  core::Mesh rest_, deformed_;
-  nlohmann::json spec_;
+  core::Mesh rest_, posed_, deformed_;
+  std::vector<Eigen::Vector2f> uvs_;
+  BaseColor base_color_;
+  nlohmann::json spec_, saved_spec_;
+  std::unique_ptr<core::DeformStack> stack_;
   std::unique_ptr<core::ThreadPool> pool_;
+  std::vector<std::string> warnings_;
+
+  std::unique_ptr<rig::Scene> scene_;
+  rig::ScenePose pose_;
+  rig::DeformScratch scratch_;
+  core::Points3f primitive_positions_, primitive_normals_;
+  std::vector<int> bone_joints_;
+  std::vector<std::pair<int, int>> bones_;
+  std::map<int, Eigen::Quaternionf> posed_joints_;
+  int animation_ = -1;
+  float time_ = 0.0f;
+  rig::SkinningMethod skinning_ = rig::SkinningMethod::kLinear;
+
   std::vector<Entry> undo_, redo_;
   int state_ = 0, saved_state_ = 0, next_state_ = 1;
   int mesh_revision_ = 0, topology_revision_ = 0;

@@ -4,6 +4,9 @@
 
 #include <cstring>
 
+#include <functional>
+
+#include "app/euler.h"
 #include "platform/viewer.h"
 
 namespace exo::viewer {
@@ -46,6 +49,10 @@ bool EditJsonField(const std::string& label, const json& value, json* out, bool*
 void Viewer::DrawUi() {
   DrawMenuBar();
   DrawOutliner();
+  if (doc_.scene()) {
+    DrawJointPanel();
+    DrawAnimationPanel();
+  }
   DrawStatusBar();
   if (show_help_) DrawHelp();
   DrawErrors();
@@ -99,6 +106,32 @@ void Viewer::DrawOutliner() {
   } else {
     ImGui::TextDisabled("No model: File > Open or drop a file");
   }
+  if (doc_.has_skeleton() && ImGui::TreeNodeEx("Skeleton", ImGuiTreeNodeFlags_DefaultOpen)) {
+    const rig::Scene& scene = *doc_.scene();
+    std::vector<char> in_skin(static_cast<std::size_t>(scene.skeleton.joint_count()), 0);
+    for (int j : doc_.bone_joints()) in_skin[static_cast<std::size_t>(j)] = 1;
+    std::function<void(int)> node = [&](int j) {
+      std::vector<int> children;
+      for (int c : doc_.bone_joints())
+        if (scene.skeleton.parents[static_cast<std::size_t>(c)] == j) children.push_back(c);
+      ImGuiTreeNodeFlags flags = ImGuiTreeNodeFlags_OpenOnArrow | ImGuiTreeNodeFlags_DefaultOpen |
+                                 ImGuiTreeNodeFlags_SpanAvailWidth;
+      if (children.empty()) flags |= ImGuiTreeNodeFlags_Leaf;
+      if (doc_.selection.joint == j) flags |= ImGuiTreeNodeFlags_Selected;
+      const bool open = ImGui::TreeNodeEx(reinterpret_cast<void*>(static_cast<std::intptr_t>(j)), flags, "%s",
+                                          doc_.JointName(j).c_str());
+      if (ImGui::IsItemClicked()) doc_.selection.joint = j;
+      if (open) {
+        for (int c : children) node(c);
+        ImGui::TreePop();
+      }
+    };
+    for (int j : doc_.bone_joints()) {
+      const int p = scene.skeleton.parents[static_cast<std::size_t>(j)];
+      if (p < 0 || !in_skin[static_cast<std::size_t>(p)]) node(j);
+    }
+    ImGui::TreePop();
+  }
   ImGui::Separator();
   ImGui::Text("Deformers");
   const json& list = doc_.spec()["deformers"];
@@ -146,6 +179,83 @@ void Viewer::DrawOutliner() {
   ImGui::End();
 }
 
+void Viewer::DrawJointPanel() {
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, 28), ImGuiCond_FirstUseEver, ImVec2(1, 0));
+  ImGui::SetNextWindowSize(ImVec2(320, 0), ImGuiCond_FirstUseEver);
+  if (!ImGui::Begin("Joint")) {
+    ImGui::End();
+    return;
+  }
+  const int j = doc_.selection.joint;
+  if (j < 0) {
+    ImGui::TextDisabled("Select a joint in the viewport or the outliner");
+  } else {
+    ImGui::Text("%s", doc_.JointName(j).c_str());
+    const Eigen::Quaternionf q = doc_.JointRotation(j);
+    Eigen::Vector3f e = EulerDegreesFromQuaternion(q);
+    const bool changed = ImGui::DragFloat3("Rotation XYZ (deg)", e.data(), 0.5f, -360.0f, 360.0f, "%.1f");
+    const bool activated = ImGui::IsItemActivated();
+    if (changed) {
+      std::string error;
+      doc_.Execute(std::make_unique<SetJointRotation>(j, QuaternionFromEulerDegrees(e)), !activated, &error);
+    }
+    ImGui::TextDisabled("stored: q = (%.3f, %.3f, %.3f, %.3f) xyzw", q.x(), q.y(), q.z(), q.w());
+    if (ImGui::Button("Rest rotation")) {
+      std::string error;
+      doc_.Execute(std::make_unique<SetJointRotation>(j, doc_.scene()->skeleton.rest[static_cast<std::size_t>(j)].rotation),
+                   false, &error);
+    }
+  }
+  ImGui::SameLine();
+  if (ImGui::Button("Reset pose")) {
+    std::string error;
+    doc_.Execute(std::make_unique<ResetPose>(), false, &error);
+  }
+  ImGui::End();
+}
+
+void Viewer::DrawAnimationPanel() {
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x * 0.5f, io.DisplaySize.y - 40), ImGuiCond_FirstUseEver, ImVec2(0.5f, 1));
+  ImGui::SetNextWindowSize(ImVec2(std::min(640.0f, io.DisplaySize.x - 20), 0), ImGuiCond_FirstUseEver);
+  if (!ImGui::Begin("Animation")) {
+    ImGui::End();
+    return;
+  }
+  const rig::Scene& scene = *doc_.scene();
+  const int current = doc_.animation();
+  const std::string preview = current < 0 ? "(rest pose)"
+                              : scene.animations[static_cast<std::size_t>(current)].name.empty()
+                                  ? "animation " + std::to_string(current)
+                                  : scene.animations[static_cast<std::size_t>(current)].name;
+  ImGui::SetNextItemWidth(180);
+  if (ImGui::BeginCombo("##animation", preview.c_str())) {
+    if (ImGui::Selectable("(rest pose)", current < 0)) doc_.SetAnimation(-1);
+    for (std::size_t a = 0; a < scene.animations.size(); ++a) {
+      const std::string name = scene.animations[a].name.empty() ? "animation " + std::to_string(a) : scene.animations[a].name;
+      if (ImGui::Selectable(name.c_str(), current == static_cast<int>(a))) doc_.SetAnimation(static_cast<int>(a));
+    }
+    ImGui::EndCombo();
+  }
+  ImGui::SameLine();
+  if (ImGui::Button(playing_ ? "Pause" : "Play")) playing_ = !playing_;
+  ImGui::SameLine();
+  ImGui::Checkbox("Loop", &loop_);
+  ImGui::SameLine();
+  ImGui::SetNextItemWidth(90);
+  ImGui::DragFloat("Speed", &speed_, 0.01f, -4.0f, 4.0f, "%.2fx");
+  ImGui::SameLine();
+  int method = doc_.skinning() == rig::SkinningMethod::kLinear ? 0 : 1;
+  if (ImGui::RadioButton("LBS", &method, 0)) doc_.SetSkinning(rig::SkinningMethod::kLinear);
+  ImGui::SameLine();
+  if (ImGui::RadioButton("DQS", &method, 1)) doc_.SetSkinning(rig::SkinningMethod::kDualQuaternion);
+  float t = doc_.time();
+  ImGui::SetNextItemWidth(-1);
+  if (ImGui::SliderFloat("##time", &t, 0.0f, std::max(doc_.duration(), 1e-3f), "%.3f s")) doc_.SetTime(t);
+  ImGui::End();
+}
+
 void Viewer::DrawStatusBar() {
   const ImGuiIO& io = ImGui::GetIO();
   const float h = ImGui::GetFrameHeight() + 4.0f;
@@ -178,7 +288,8 @@ void Viewer::DrawHelp() {
     ImGui::Text("Edit");
     ImGui::BulletText("Ctrl+Z undo, Ctrl+Shift+Z or Ctrl+Y redo, Ctrl+S save spec");
     ImGui::BulletText("W wireframe, G grid, F1 this help");
-    ImGui::BulletText("Drop a .obj or a spec .json on the window to open it");
+    ImGui::BulletText("Left click a joint: select it (hover: its name); Space: play / pause");
+    ImGui::BulletText("Drop a .obj, .gltf, .glb or a spec .json on the window to open it");
   }
   ImGui::End();
 }

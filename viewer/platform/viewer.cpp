@@ -9,7 +9,9 @@
 #include <cstdio>
 #include <iostream>
 
+#include "app/euler.h"
 #include "exo/core/offline/atomic_file.h"
+#include "render/picking.h"
 #include "exo/core/offline/error.h"
 
 namespace exo::viewer {
@@ -18,6 +20,7 @@ namespace fs = std::filesystem;
 
 Viewer::Viewer(ViewerOptions options) : options_(std::move(options)) {
   show_grid_ = options_.grid;
+  show_overlays_ = options_.overlays;
   camera_.SetView(options_.camera.value_or(ViewPreset::kThreeQuarter));
 }
 
@@ -33,6 +36,15 @@ bool Viewer::Init(std::string* error) {
   if (!renderer_->Init(error)) return false;
   if (!options_.model.empty()) Open(options_.model);
   if (!options_.spec.empty()) Open(options_.spec);
+  if (doc_.scene()) {
+    if (!options_.animation.empty()) {
+      const int a = doc_.scene()->FindAnimation(options_.animation);
+      if (a < 0) ReportError(doc_.model_path().string() + ": no animation \"" + options_.animation + "\"");
+      else doc_.SetAnimation(a);
+    }
+    if (options_.time != 0.0) doc_.SetTime(static_cast<float>(options_.time));
+    playing_ = options_.visible && doc_.animation() >= 0;
+  }
   window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
   return true;
 }
@@ -79,7 +91,11 @@ void Viewer::FrameAll() {
 void Viewer::SyncMesh() {
   const core::Mesh& m = doc_.deformed_mesh();
   if (synced_topology_ != doc_.topology_revision()) {
-    renderer_->SetMeshTopology(m.vertex_count(), TriangulateForDrawing(m), {});
+    renderer_->SetMeshTopology(m.vertex_count(), TriangulateForDrawing(m), doc_.uvs());
+    const BaseColor& bc = doc_.base_color();
+    renderer_->SetBaseColorTexture(bc.width, bc.height, bc.rgba.empty() ? nullptr : bc.rgba.data());
+    style_.textured = bc.width > 0;
+    style_.base_color = bc.width > 0 || doc_.scene() ? Eigen::Vector3f(bc.factor.head<3>()) : MeshStyle{}.base_color;
     synced_topology_ = doc_.topology_revision();
     synced_mesh_ = -1;
   }
@@ -106,6 +122,40 @@ void Viewer::RenderScene(const ViewParams& view) {
     renderer_->DrawLines(view, grid, true);
   }
   if (doc_.has_model()) renderer_->DrawMesh(view, style_);
+  if (show_overlays_) DrawOverlays(view);
+}
+
+void Viewer::DrawOverlays(const ViewParams& view) {
+  if (!doc_.has_skeleton()) return;
+  std::vector<OverlayVertex> lines, points;
+  const Eigen::Vector4f bone(0.55f, 0.80f, 1.0f, 0.9f), selected(1.0f, 0.62f, 0.15f, 1.0f);
+  for (const auto& [p, c] : doc_.bones()) {
+    const Eigen::Vector4f col = c == doc_.selection.joint ? selected : bone;
+    lines.emplace_back(doc_.JointPosition(p), col);
+    lines.emplace_back(doc_.JointPosition(c), col);
+  }
+  for (int j : doc_.bone_joints())
+    points.emplace_back(doc_.JointPosition(j), j == doc_.selection.joint ? selected
+                                               : j == hovered_joint_      ? Eigen::Vector4f(1, 1, 1, 1)
+                                                                          : bone);
+  renderer_->DrawLines(view, lines, false);
+  renderer_->DrawPoints(view, points, 6.0f, false);
+}
+
+void Viewer::Advance(float seconds) {
+  if (!playing_ || doc_.animation() < 0) return;
+  const float d = doc_.duration();
+  float t = doc_.time() + seconds * speed_;
+  if (d <= 0.0f) {
+    t = 0.0f;
+  } else if (loop_) {
+    t = std::fmod(t, d);
+    if (t < 0.0f) t += d;
+  } else if (t >= d) {
+    t = d;
+    playing_ = false;
+  }
+  doc_.SetTime(t);
 }
 
 bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) {
@@ -169,12 +219,16 @@ int Viewer::Run() {
     if (doc_.AutosaveIfDue(Document::Clock::now(), &error)) status_ = "autosaved " + doc_.AutosavePath().string();
     if (!error.empty()) ReportError("autosave: " + error);
 
+    Advance(ImGui::GetIO().DeltaTime);
     window_.BeginUiFrame();
     DrawUi();
+    window_.FramebufferSize(&viewport_width_, &viewport_height_);
     HandleShortcuts();
     HandleViewportInput();
     int w = 0, h = 0;
     window_.FramebufferSize(&w, &h);
+    viewport_width_ = w;
+    viewport_height_ = h;
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
     RenderScene(MakeView(w, h));
     window_.RenderUi();
@@ -205,6 +259,7 @@ void Viewer::HandleShortcuts() {
       ImGui::IsKeyPressed(GLFW_KEY_F, false))
     FrameAll();
   if (ImGui::IsKeyPressed(GLFW_KEY_W, false)) style_.wireframe = !style_.wireframe;
+  if (ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) playing_ = !playing_;
   if (ImGui::IsKeyPressed(GLFW_KEY_G, false)) show_grid_ = !show_grid_;
   if (ImGui::IsKeyPressed(GLFW_KEY_F1, false) || ImGui::IsKeyPressed(GLFW_KEY_SLASH, false)) show_help_ = !show_help_;
 }
@@ -222,6 +277,21 @@ void Viewer::HandleViewportInput() {
     else camera_.Orbit(d.x, d.y);
   }
   if (io.MouseWheel != 0.0f) camera_.Dolly(io.MouseWheel);
+  // Joints: hover shows the name, a left click selects (Blender: left click selects).
+  hovered_joint_ = -1;
+  if (show_overlays_ && doc_.has_skeleton()) {
+    const ViewParams view = MakeView(viewport_width_, viewport_height_);
+    std::vector<core::Vec3f> joints;
+    for (int j : doc_.bone_joints()) joints.push_back(doc_.JointPosition(j));
+    const float scale = io.DisplayFramebufferScale.x;
+    const Eigen::Vector2f mouse(io.MousePos.x * scale, io.MousePos.y * io.DisplayFramebufferScale.y);
+    const int k = PickNearestPoint(joints, view.clip_from_world, view.width, view.height, mouse, 8.0f * scale);
+    if (k >= 0) {
+      hovered_joint_ = doc_.bone_joints()[static_cast<std::size_t>(k)];
+      ImGui::SetTooltip("%s", doc_.JointName(hovered_joint_).c_str());
+    }
+    if (!io.KeyAlt && ImGui::IsMouseClicked(ImGuiMouseButton_Left)) doc_.selection.joint = hovered_joint_;
+  }
 }
 
 bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
@@ -253,12 +323,45 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       return true;
     }
     case K::kSelectJoint:
-    case K::kSetRotation:
+    case K::kSetRotation: {
+      if (!doc_.has_skeleton()) {
+        *error = "this model has no skeleton";
+        return false;
+      }
+      const int j = doc_.FindJoint(a.joint);
+      if (j < 0) {
+        *error = "no joint named \"" + a.joint + "\"";
+        return false;
+      }
+      doc_.selection.joint = j;
+      if (a.kind == K::kSelectJoint) return true;
+      return doc_.Execute(std::make_unique<SetJointRotation>(j, QuaternionFromEulerDegrees(a.euler_degrees)), false,
+                          error);
+    }
     case K::kResetPose:
+      return doc_.Execute(std::make_unique<ResetPose>(), false, error);
     case K::kTime:
+      if (!doc_.scene()) {
+        *error = "this model has no animations";
+        return false;
+      }
+      if (!a.text.empty()) {
+        const int an = doc_.scene()->FindAnimation(a.text);
+        if (an < 0) {
+          *error = "no animation \"" + a.text + "\"";
+          return false;
+        }
+        doc_.SetAnimation(an);
+      }
+      doc_.SetTime(static_cast<float>(a.seconds));
+      return true;
     case K::kSkinning:
-      *error = "this model has no skeleton (glTF characters are not supported by this build yet)";
-      return false;
+      if (!doc_.scene()) {
+        *error = "this model has no skeleton";
+        return false;
+      }
+      doc_.SetSkinning(a.text == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear);
+      return true;
     case K::kDragPoint:
       *error = "deformer " + std::to_string(a.index) + " has no control points";
       return false;

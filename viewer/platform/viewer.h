@@ -23,6 +23,7 @@ struct ViewerOptions {
   std::optional<ViewPreset> camera;
   bool visible = true;
   bool grid = true;
+  bool overlays = true;   ///< skeleton and lattice control grids
   double time = 0.0;      ///< animation time for --screenshot
   std::string animation;  ///< animation name or index for --screenshot
 };
@@ -55,6 +56,10 @@ class Viewer {
   void DrawUi();
   void DrawMenuBar();
   void DrawOutliner();
+  void DrawJointPanel();
+  void DrawAnimationPanel();
+  void DrawOverlays(const ViewParams& view);
+  void Advance(float seconds);
   void DrawStatusBar();
   void DrawHelp();
   void DrawErrors();
@@ -73,7 +78,11 @@ class Viewer {
   Document doc_;
   OrbitCamera camera_;
   MeshStyle style_;
-  bool show_grid_ = true, show_help_ = false, quit_ = false;
+  bool show_grid_ = true, show_help_ = false, quit_ = false, show_overlays_ = true;
+  bool playing_ = false, loop_ = true;
+  float speed_ = 1.0f;
+  int hovered_joint_ = -1;
+  int viewport_width_ = 1, viewport_height_ = 1;
   int synced_mesh_ = -1, synced_topology_ = -1;
   float grid_height_ = 0.0f, grid_extent_ = 1.0f, grid_spacing_ = 0.1f;
   Eigen::Vector3f grid_center_ = Eigen::Vector3f::Zero();
