@@ -15,7 +15,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     const std::string kind =
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
-                            "autosave"});
+                            "autosave", "frames"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -66,6 +66,11 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     } else if (kind == "skinning") {
       a.kind = K::kSkinning;
       a.text = n["mode"].Choice({"lbs", "dqs"});
+    } else if (kind == "frames") {
+      a.kind = K::kFrames;
+      a.index = static_cast<int>(n["count"].Integer());
+      if (a.index < 1) n["count"].Fail("expected at least 1");
+      a.seconds = n.Number("step", 1.0 / 60.0);
     } else {
       a.kind = K::kAutosave;
     }

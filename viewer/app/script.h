@@ -34,6 +34,7 @@ struct ScriptAction {
     kTime,            ///< seconds (animation time), optional animation
     kSkinning,        ///< mode: lbs|dqs
     kAutosave,        ///< writes the autosave now (as the one-minute timer would)
+    kFrames,          ///< index = count, seconds = animation step: renders frames, prints their time
   };
   Kind kind = Kind::kUndo;
   std::string where;  ///< "script.json: [3]" for messages

@@ -128,7 +128,7 @@ void Viewer::RenderScene(const ViewParams& view) {
 void Viewer::DrawOverlays(const ViewParams& view) {
   if (!doc_.has_skeleton()) return;
   std::vector<OverlayVertex> lines, points;
-  const Eigen::Vector4f bone(0.55f, 0.80f, 1.0f, 0.9f), selected(1.0f, 0.62f, 0.15f, 1.0f);
+  const Eigen::Vector4f bone(1.0f, 0.42f, 0.85f, 0.9f), selected(1.0f, 0.9f, 0.2f, 1.0f);
   for (const auto& [p, c] : doc_.bones()) {
     const Eigen::Vector4f col = c == doc_.selection.joint ? selected : bone;
     lines.emplace_back(doc_.JointPosition(p), col);
@@ -392,6 +392,32 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       if (!a.view.empty()) camera_.SetView(*ParseViewPreset(a.view.c_str()));
       if (a.frame) FrameAll();
       return true;
+    case K::kFrames: {
+      // Renders `count` frames offscreen, advancing the animation by `seconds` per frame, and
+      // prints the mean time of the pose + deformation and of the whole frame (GPU finished).
+      std::string e;
+      if (!offscreen_ || offscreen_->width() != options_.width || offscreen_->height() != options_.height) {
+        offscreen_ = std::make_unique<OffscreenTarget>();
+        if (!offscreen_->Create(options_.width, options_.height, 4, error)) return false;
+      }
+      const auto t0 = Document::Clock::now();
+      double deform = 0.0;
+      for (int i = 0; i < a.index; ++i) {
+        if (doc_.scene() && doc_.animation() >= 0 && doc_.duration() > 0.0f)
+          doc_.SetTime(std::fmod(doc_.time() + static_cast<float>(a.seconds), doc_.duration()));
+        deform += doc_.deform_ms();
+        offscreen_->Bind();
+        RenderScene(MakeView(options_.width, options_.height));
+        glFinish();
+      }
+      const double total = std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
+      const int n = std::max(a.index, 1);
+      std::printf("exo-viewer: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
+                  a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
+                  1000.0 * n / std::max(total, 1e-9));
+      std::fflush(stdout);
+      return true;
+    }
     case K::kAutosave:
       try {
         core::WriteFileAtomically(doc_.AutosavePath(), doc_.SpecText());
