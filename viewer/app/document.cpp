@@ -39,6 +39,7 @@ std::unique_ptr<core::DeformStack> Document::RunSpec(const json& spec, const cor
   } else {
     *out = stack->Run(posed, *pool_);
   }
+  output_normals_ = out->has_normals();
   if (!out->has_normals()) core::RecomputeNormals(*out);
   return stack;
 }
@@ -46,12 +47,14 @@ std::unique_ptr<core::DeformStack> Document::RunSpec(const json& spec, const cor
 void Document::Redeform() {
   const auto t0 = Clock::now();
   if (stack_->deformers.empty()) {
+    output_normals_ = posed_.has_normals();
     deformed_.positions = posed_.positions;
     deformed_.normals = posed_.normals;
     if (!deformed_.has_normals()) core::RecomputeNormals(deformed_);
   } else {
     try {
       core::Mesh out = stack_->Run(posed_, *pool_);
+      output_normals_ = out.has_normals();
       if (!out.has_normals()) core::RecomputeNormals(out);
       deformed_.positions.swap(out.positions);
       deformed_.normals.swap(out.normals);
@@ -63,7 +66,51 @@ void Document::Redeform() {
     }
   }
   deform_ms_ += MillisecondsSince(t0);
+  ComputeLattices();
   ++mesh_revision_;
+}
+
+void Document::ComputeLattices() {
+  lattices_.clear();
+  const json& list = spec_.at("deformers");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    if (list[i].value("type", std::string()) != "ffd") continue;
+    try {
+      const bool needs_mesh = !list[i].contains("origin") || !list[i].contains("axes");
+      const core::Points3f reaching = needs_mesh ? ReachingPositions(static_cast<int>(i)) : core::Points3f();
+      LatticeView v = LatticeOfEntry(list[i], core::AsSpan(reaching));
+      v.deformer = static_cast<int>(i);
+      lattices_.push_back(std::move(v));
+    } catch (const std::exception& e) {
+      warnings_.push_back(e.what());
+    }
+  }
+}
+
+const LatticeView* Document::FindLattice(int deformer) const {
+  for (const LatticeView& v : lattices_)
+    if (v.deformer == deformer) return &v;
+  return nullptr;
+}
+
+core::Points3f Document::ReachingPositions(int deformer) {
+  if (deformer <= 0) return posed_.positions;
+  json prefix = {{"deformers", json::array()}};
+  for (int i = 0; i < deformer; ++i) prefix["deformers"].push_back(spec_["deformers"][static_cast<std::size_t>(i)]);
+  const fs::path name = spec_path_.empty() ? fs::path("(unsaved spec)") : spec_path_;
+  core::DeformStack stack = core::ParseDeformStack(core::SpecNode(prefix, name));
+  return stack.Run(posed_, *pool_).positions;
+}
+
+void Document::ExportDeformedMesh(const fs::path& path) const {
+  core::Mesh out = deformed_;
+  if (!output_normals_) out.normals.resize(0, 3);  // as `exo deform` writes it: display normals stay here
+  if (!scene_) {  // keep the OBJ's own attributes (texture coordinates, groups)
+    out.texcoords = rest_.texcoords;
+    out.face_texcoords = rest_.face_texcoords;
+    out.groups = rest_.groups;
+  }
+  core::WriteObj(out, path);
 }
 
 void Document::PoseInto(core::Mesh* out) {
@@ -213,6 +260,7 @@ void Document::OpenModel(const fs::path& path) {
       if (p >= 0 && in_skin.count(p)) bones_.emplace_back(p, j);
     }
   }
+  ComputeLattices();
   ++mesh_revision_;
   ++topology_revision_;
 }
@@ -230,6 +278,7 @@ void Document::OpenSpec(const fs::path& path) {
   }
   deformed_ = std::move(out);
   spec_ = saved_spec_ = root.json();
+  ComputeLattices();
   ++mesh_revision_;
   undo_.clear();
   redo_.clear();
@@ -365,6 +414,7 @@ bool Document::ReplaceSpecValue(const json::json_pointer& pointer, const std::op
     stack_ = std::move(stack);
     deformed_ = std::move(out);
     spec_ = std::move(candidate);
+    ComputeLattices();
     ++mesh_revision_;
   } catch (const std::exception& e) {
     if (error) *error = e.what();

@@ -26,6 +26,7 @@
 
 #include "app/command.h"
 #include "app/gltf_texture.h"
+#include "app/lattice.h"
 #include "exo/core/mesh.h"
 #include "exo/core/offline/deformer.h"
 #include "exo/core/parallel.h"
@@ -136,6 +137,16 @@ class Document {
                         std::string* error);
   /// The parsed deformer stack of the spec (bound to posed_mesh()).
   const core::DeformStack& stack() const { return *stack_; }
+  /// The spec's ffd lattices at the current pose, in spec order.
+  const std::vector<LatticeView>& lattices() const { return lattices_; }
+  /// The lattice of spec entry `deformer`, or null.
+  const LatticeView* FindLattice(int deformer) const;
+  /// #V by 3 positions of the mesh as it reaches spec entry `deformer` (the posed mesh through the
+  /// entries before it).
+  core::Points3f ReachingPositions(int deformer);
+  /// Writes the deformed mesh as OBJ (atomically), with normals only when the stack produced them
+  /// (what `exo deform` writes for an OBJ). @throws core::InputError.
+  void ExportDeformedMesh(const std::filesystem::path& path) const;
 
   // --- saving ------------------------------------------------------------------------------
   /// Saves the spec over spec_path() atomically (temporary file + rename).
@@ -162,6 +173,7 @@ class Document {
   void Repose();
   void Redeform();
   void PoseInto(core::Mesh* out);
+  void ComputeLattices();
 
   std::filesystem::path model_path_, spec_path_;
   core::Mesh rest_, posed_, deformed_;
@@ -171,6 +183,8 @@ class Document {
   std::unique_ptr<core::DeformStack> stack_;
   std::unique_ptr<core::ThreadPool> pool_;
   std::vector<std::string> warnings_;
+  std::vector<LatticeView> lattices_;
+  bool output_normals_ = false;  // the stack's output had normals (else deformed_'s are for display)
 
   std::unique_ptr<rig::Scene> scene_;
   rig::ScenePose pose_;

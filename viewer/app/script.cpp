@@ -15,7 +15,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     const std::string kind =
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
-                            "autosave", "frames"});
+                            "autosave", "frames", "box_select", "drag_skin", "export_mesh"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -40,8 +40,8 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     } else if (kind == "drag_point") {
       a.kind = K::kDragPoint;
       a.index = static_cast<int>(n.Integer("deformer", 0));
-      const core::SpecNode p = n["points"];
-      for (std::size_t k = 0; k < p.ArraySize(); ++k) a.points.push_back(static_cast<int>(p.At(k).Integer()));
+      if (auto p = n.Find("points"))
+        for (std::size_t k = 0; k < p->ArraySize(); ++k) a.points.push_back(static_cast<int>(p->At(k).Integer()));
       a.delta_px = n["delta_px"].Vec2().cast<float>();
       a.constraint = n.Choice("constraint", {"view", "x", "y", "z"}, "view");
     } else if (kind == "undo") {
@@ -66,6 +66,20 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     } else if (kind == "skinning") {
       a.kind = K::kSkinning;
       a.text = n["mode"].Choice({"lbs", "dqs"});
+    } else if (kind == "box_select") {
+      a.kind = K::kBoxSelect;
+      a.index = static_cast<int>(n.Integer("deformer", 0));
+      a.from_px = n["from_px"].Vec2().cast<float>();
+      a.to_px = n["to_px"].Vec2().cast<float>();
+    } else if (kind == "drag_skin") {
+      a.kind = K::kDragSkin;
+      a.index = static_cast<int>(n.Integer("deformer", 0));
+      a.vertex = static_cast<int>(n["vertex"].Integer());
+      a.delta_px = n["delta_px"].Vec2().cast<float>();
+      a.constraint = n.Choice("constraint", {"view", "x", "y", "z"}, "view");
+    } else if (kind == "export_mesh") {
+      a.kind = K::kExportMesh;
+      a.path = n["path"].Path();
     } else if (kind == "frames") {
       a.kind = K::kFrames;
       a.index = static_cast<int>(n["count"].Integer());

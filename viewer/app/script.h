@@ -25,7 +25,7 @@ struct ScriptAction {
     kSelectJoint,     ///< joint (name)
     kSetRotation,     ///< joint, euler_degrees (XYZ, degrees; stored as a quaternion)
     kResetPose,
-    kDragPoint,       ///< deformer, points, delta_px, constraint ("view", "x", "y", "z")
+    kDragPoint,       ///< deformer, points (default: the selection), delta_px, constraint ("view", "x", "y", "z")
     kUndo,
     kRedo,
     kSave,            ///< optional path (save as)
@@ -34,6 +34,9 @@ struct ScriptAction {
     kTime,            ///< seconds (animation time), optional animation
     kSkinning,        ///< mode: lbs|dqs
     kAutosave,        ///< writes the autosave now (as the one-minute timer would)
+    kBoxSelect,       ///< deformer, from_px, to_px: selects the control points inside the box
+    kDragSkin,        ///< deformer, vertex, delta_px, constraint: direct manipulation
+    kExportMesh,      ///< path: the deformed mesh as OBJ
     kFrames,          ///< index = count, seconds = animation step: renders frames, prints their time
   };
   Kind kind = Kind::kUndo;
@@ -45,6 +48,8 @@ struct ScriptAction {
   std::vector<int> points;
   Eigen::Vector3f euler_degrees = Eigen::Vector3f::Zero();
   Eigen::Vector2f delta_px = Eigen::Vector2f::Zero();
+  Eigen::Vector2f from_px = Eigen::Vector2f::Zero(), to_px = Eigen::Vector2f::Zero();
+  int vertex = -1;
   double seconds = 0.0;
   bool ui = false, frame = false;
   std::optional<std::string> expect_error;

@@ -163,6 +163,7 @@ void Viewer::DrawOutliner() {
     }
     ImGui::Separator();
     ImGui::Text("Deformer %d", sel);
+    if (const LatticeView* l = doc_.FindLattice(sel)) DrawLatticePanel(*l);
     const json entry = list[static_cast<std::size_t>(sel)];  // a copy: edits replace the spec
     for (auto it = entry.begin(); it != entry.end(); ++it) {
       if (it.key() == "type") continue;
@@ -177,6 +178,31 @@ void Viewer::DrawOutliner() {
     if (!last_error_.empty()) ImGui::TextColored(ImVec4(1, 0.5f, 0.4f, 1), "%s", last_error_.c_str());
   }
   ImGui::End();
+}
+
+void Viewer::DrawLatticePanel(const LatticeView& l) {
+  const auto& d = l.lattice.divisions;
+  ImGui::TextDisabled("%s lattice %d x %d x %d, %zu control points", l.lattice.basis == core::FfdBasis::kBezier ? "Bezier" : "B-spline",
+                      d[0], d[1], d[2], l.control_points.size());
+  ImGui::Text("%zu selected", doc_.selection.points.size());
+  ImGui::SameLine();
+  if (ImGui::SmallButton("All")) {
+    doc_.selection.points.clear();
+    for (std::size_t i = 0; i < l.control_points.size(); ++i) doc_.selection.points.push_back(static_cast<int>(i));
+  }
+  ImGui::SameLine();
+  if (ImGui::SmallButton("None")) doc_.selection.points.clear();
+  const char* constraints[] = {"view plane", "X axis", "Y axis", "Z axis"};
+  int c = drag_axis_ + 1;
+  ImGui::SetNextItemWidth(120);
+  if (ImGui::Combo("Drag (X/Y/Z)", &c, constraints, 4)) drag_axis_ = c - 1;
+  ImGui::Checkbox("Direct manipulation (D): drag the skin", &direct_manipulation_);
+  if (ImGui::Button("Reset lattice")) {
+    std::string error;
+    const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(l.deformer) + "/" + l.Key());
+    if (!doc_.Execute(std::make_unique<SetSpecValue>(ptr, l.Value(l.absolute ? l.rest_points : l.rest_points)), false, &error))
+      ReportError(error);
+  }
 }
 
 void Viewer::DrawJointPanel() {
@@ -289,6 +315,8 @@ void Viewer::DrawHelp() {
     ImGui::BulletText("Ctrl+Z undo, Ctrl+Shift+Z or Ctrl+Y redo, Ctrl+S save spec");
     ImGui::BulletText("W wireframe, G grid, F1 this help");
     ImGui::BulletText("Left click a joint: select it (hover: its name); Space: play / pause");
+    ImGui::BulletText("Lattice: click a control point (Shift: add), drag it to move the selection;");
+    ImGui::BulletText("  drag on empty space: box select; X / Y / Z: axis constraint; D: direct manipulation");
     ImGui::BulletText("Drop a .obj, .gltf, .glb or a spec .json on the window to open it");
   }
   ImGui::End();

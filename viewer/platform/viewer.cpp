@@ -126,6 +126,35 @@ void Viewer::RenderScene(const ViewParams& view) {
 }
 
 void Viewer::DrawOverlays(const ViewParams& view) {
+  // Lattices: the control grid, points; the selected lattice brighter, selected points yellow.
+  for (const LatticeView& l : doc_.lattices()) {
+    const bool active = l.deformer == doc_.selection.deformer;
+    const Eigen::Vector4f line = active ? Eigen::Vector4f(0.35f, 0.95f, 0.45f, 0.9f) : Eigen::Vector4f(0.3f, 0.7f, 0.4f, 0.5f);
+    std::vector<OverlayVertex> lines, points;
+    for (const auto& [a, b] : l.Edges()) {
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(a)], line);
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(b)], line);
+    }
+    for (std::size_t i = 0; i < l.control_points.size(); ++i) {
+      const bool sel = active && std::find(doc_.selection.points.begin(), doc_.selection.points.end(),
+                                           static_cast<int>(i)) != doc_.selection.points.end();
+      points.emplace_back(l.control_points[i], sel ? Eigen::Vector4f(1.0f, 0.9f, 0.2f, 1.0f) : line);
+    }
+    renderer_->DrawLines(view, lines, false);
+    renderer_->DrawPoints(view, points, active ? 7.0f : 5.0f, false);
+  }
+  if (drag_ == Drag::kBox) {  // the selection box, on the near plane
+    const ImVec2 m = ImGui::GetIO().MousePos;
+    const float sx = ImGui::GetIO().DisplayFramebufferScale.x, sy = ImGui::GetIO().DisplayFramebufferScale.y;
+    const Eigen::Vector2f a = drag_start_, b(m.x * sx, m.y * sy);
+    const Eigen::Vector2f c[4] = {a, {b.x(), a.y()}, b, {a.x(), b.y()}};
+    std::vector<OverlayVertex> box;
+    for (int k = 0; k < 4; ++k) {
+      box.emplace_back(UnprojectFromScreen(view.clip_from_world, c[k], 0.01f, view.width, view.height), Eigen::Vector4f(1, 1, 1, 0.8f));
+      box.emplace_back(UnprojectFromScreen(view.clip_from_world, c[(k + 1) % 4], 0.01f, view.width, view.height), Eigen::Vector4f(1, 1, 1, 0.8f));
+    }
+    renderer_->DrawLines(view, box, false);
+  }
   if (!doc_.has_skeleton()) return;
   std::vector<OverlayVertex> lines, points;
   const Eigen::Vector4f bone(1.0f, 0.42f, 0.85f, 0.9f), selected(1.0f, 0.9f, 0.2f, 1.0f);
@@ -277,6 +306,99 @@ void Viewer::HandleViewportInput() {
     else camera_.Orbit(d.x, d.y);
   }
   if (io.MouseWheel != 0.0f) camera_.Dolly(io.MouseWheel);
+  // Lattices: click a control point to select it (Shift: add/remove), drag it to move the selection
+  // (view plane, or the X/Y/Z axis: keys X, Y, Z), drag on empty space for a box selection; with
+  // direct manipulation on (D), a drag on the skin moves the skin point and the lattice solves.
+  const ViewParams lview = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector2f mouse_px(io.MousePos.x * io.DisplayFramebufferScale.x, io.MousePos.y * io.DisplayFramebufferScale.y);
+  if (ImGui::IsKeyPressed(GLFW_KEY_X, false)) drag_axis_ = drag_axis_ == 0 ? -1 : 0;
+  if (ImGui::IsKeyPressed(GLFW_KEY_Y, false)) drag_axis_ = drag_axis_ == 1 ? -1 : 1;
+  if (ImGui::IsKeyPressed(GLFW_KEY_Z, false) && !io.KeyCtrl) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
+  if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
+  if (show_overlays_ && !doc_.lattices().empty() && !io.KeyAlt) {
+    if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+      drag_start_ = mouse_px;
+      drag_moved_ = false;
+      drag_ = Drag::kNone;
+      // A control point of any lattice (the selected one first).
+      int hit_deformer = -1, hit_point = -1;
+      std::vector<const LatticeView*> order;
+      if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer)) order.push_back(sel);
+      for (const LatticeView& l : doc_.lattices())
+        if (l.deformer != doc_.selection.deformer) order.push_back(&l);
+      for (const LatticeView* l : order) {
+        hit_point = PickNearestPoint(l->control_points, lview.clip_from_world, lview.width, lview.height, mouse_px,
+                                     8.0f * io.DisplayFramebufferScale.x);
+        if (hit_point >= 0) {
+          hit_deformer = l->deformer;
+          break;
+        }
+      }
+      if (hit_point >= 0) {
+        auto& pts = doc_.selection.points;
+        if (doc_.selection.deformer != hit_deformer) pts.clear();
+        doc_.selection.deformer = hit_deformer;
+        const auto it = std::find(pts.begin(), pts.end(), hit_point);
+        if (io.KeyShift) {
+          if (it == pts.end()) pts.push_back(hit_point);
+          else pts.erase(it);
+        } else if (it == pts.end()) {
+          pts = {hit_point};
+        }
+        drag_ = Drag::kPoints;
+        drag_lattice_ = *doc_.FindLattice(hit_deformer);
+      } else if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer); sel && direct_manipulation_) {
+        const core::Mesh& m = doc_.deformed_mesh();
+        const int v = PickFrontPoint(core::AsSpan(m.positions), lview.clip_from_world, lview.width, lview.height,
+                                     mouse_px, 6.0f * io.DisplayFramebufferScale.x);
+        if (v >= 0) {
+          try {
+            drag_embedded_ = doc_.ReachingPositions(sel->deformer).row(v).transpose().cast<double>();
+            drag_lattice_ = *sel;
+            drag_ = Drag::kSkin;
+          } catch (const std::exception& e) {
+            ReportError(e.what());
+          }
+        }
+      }
+      if (drag_ == Drag::kNone && hovered_joint_ < 0) drag_ = Drag::kBox;
+    }
+    if (ImGui::IsMouseDown(ImGuiMouseButton_Left) && drag_ != Drag::kNone) {
+      const Eigen::Vector2f delta = mouse_px - drag_start_;
+      if (delta.squaredNorm() > 4.0f || drag_moved_) {
+        std::string error;
+        if (drag_ == Drag::kPoints && drag_lattice_)
+          DragPoints(drag_lattice_->deformer, doc_.selection.points, drag_lattice_->control_points, delta, drag_axis_,
+                     drag_moved_, &error);
+        if (drag_ == Drag::kSkin && drag_lattice_)
+          DragSkin(*drag_lattice_, drag_embedded_, delta, drag_axis_, drag_moved_, &error);
+        if (!error.empty()) last_error_ = error;
+        drag_moved_ = true;
+      }
+    }
+    if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) {
+      if (drag_ == Drag::kBox) {
+        if (drag_moved_) {
+          const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
+          if (!l) l = &doc_.lattices().front();
+          doc_.selection.deformer = l->deformer;
+          std::vector<int> inside =
+              PointsInBox(l->control_points, lview.clip_from_world, lview.width, lview.height, drag_start_, mouse_px);
+          if (io.KeyShift)
+            for (int i : inside) {
+              if (std::find(doc_.selection.points.begin(), doc_.selection.points.end(), i) == doc_.selection.points.end())
+                doc_.selection.points.push_back(i);
+            }
+          else
+            doc_.selection.points = inside;
+        } else if (!io.KeyShift) {
+          doc_.selection.points.clear();
+        }
+      }
+      drag_ = Drag::kNone;
+      drag_lattice_.reset();
+    }
+  }
   // Joints: hover shows the name, a left click selects (Blender: left click selects).
   hovered_joint_ = -1;
   if (show_overlays_ && doc_.has_skeleton()) {
@@ -290,8 +412,47 @@ void Viewer::HandleViewportInput() {
       hovered_joint_ = doc_.bone_joints()[static_cast<std::size_t>(k)];
       ImGui::SetTooltip("%s", doc_.JointName(hovered_joint_).c_str());
     }
-    if (!io.KeyAlt && ImGui::IsMouseClicked(ImGuiMouseButton_Left)) doc_.selection.joint = hovered_joint_;
+    if (!io.KeyAlt && ImGui::IsMouseClicked(ImGuiMouseButton_Left) && drag_ != Drag::kPoints && drag_ != Drag::kSkin)
+      doc_.selection.joint = hovered_joint_;
   }
+}
+
+bool Viewer::DragPoints(int deformer, const std::vector<int>& points, const std::vector<core::Vec3f>& start,
+                        const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error) {
+  const LatticeView* l = doc_.FindLattice(deformer);
+  if (!l) {
+    *error = "deformer " + std::to_string(deformer) + " is not an ffd lattice";
+    return false;
+  }
+  if (points.empty()) {
+    *error = "no control points selected";
+    return false;
+  }
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+  for (int p : points) {
+    if (p < 0 || p >= static_cast<int>(start.size())) {
+      *error = "control point " + std::to_string(p) + " out of range (" + std::to_string(start.size()) + " control points)";
+      return false;
+    }
+    centroid += start[static_cast<std::size_t>(p)];
+  }
+  centroid /= static_cast<float>(points.size());
+  const ViewParams view = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, centroid, delta_px, axis);
+  std::vector<core::Vec3f> moved = start;
+  for (int p : points) moved[static_cast<std::size_t>(p)] += d;
+  const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(deformer) + "/" + l->Key());
+  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, l->Value(moved)), merge, error);
+}
+
+bool Viewer::DragSkin(const LatticeView& start, const Eigen::Vector3d& embedded, const Eigen::Vector2f& delta_px,
+                      int axis, bool merge, std::string* error) {
+  const Eigen::Vector3d image = core::EvaluateFfd(start.lattice, start.control_points, embedded);
+  const ViewParams view = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, image.cast<float>(), delta_px, axis);
+  const std::vector<core::Vec3f> moved = ManipulatedControlPoints(start, embedded, image + d.cast<double>());
+  const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(start.deformer) + "/" + start.Key());
+  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, start.Value(moved)), merge, error);
 }
 
 bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
@@ -363,8 +524,44 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       doc_.SetSkinning(a.text == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear);
       return true;
     case K::kDragPoint:
-      *error = "deformer " + std::to_string(a.index) + " has no control points";
-      return false;
+    case K::kBoxSelect:
+    case K::kDragSkin: {
+      const LatticeView* l = doc_.FindLattice(a.index);
+      if (!l) {
+        *error = "deformer " + std::to_string(a.index) + " is not an ffd lattice";
+        return false;
+      }
+      const int axis = a.constraint == "x" ? 0 : a.constraint == "y" ? 1 : a.constraint == "z" ? 2 : -1;
+      if (doc_.selection.deformer != a.index) doc_.selection.points.clear();
+      doc_.selection.deformer = a.index;
+      const ViewParams view = MakeView(viewport_width_, viewport_height_);
+      if (a.kind == K::kBoxSelect) {
+        doc_.selection.points = PointsInBox(l->control_points, view.clip_from_world, view.width, view.height, a.from_px, a.to_px);
+        std::printf("exo-viewer: selected %zu control points\n", doc_.selection.points.size());
+        return true;
+      }
+      if (a.kind == K::kDragPoint) {
+        const std::vector<int> pts = a.points.empty() ? doc_.selection.points : a.points;
+        if (!a.points.empty()) doc_.selection.points = a.points;
+        const std::vector<core::Vec3f> start = l->control_points;
+        return DragPoints(a.index, pts, start, a.delta_px, axis, false, error);
+      }
+      const core::Points3f reaching = doc_.ReachingPositions(a.index);
+      if (a.vertex < 0 || a.vertex >= reaching.rows()) {
+        *error = "vertex " + std::to_string(a.vertex) + " out of range (" + std::to_string(reaching.rows()) + " vertices)";
+        return false;
+      }
+      const LatticeView start = *l;
+      return DragSkin(start, reaching.row(a.vertex).transpose().cast<double>(), a.delta_px, axis, false, error);
+    }
+    case K::kExportMesh:
+      try {
+        doc_.ExportDeformedMesh(a.path);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
     case K::kUndo:
       if (!doc_.Undo()) {
         *error = "nothing to undo";
@@ -431,6 +628,8 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
 }
 
 int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
+  viewport_width_ = options_.width;  // scripted screen coordinates are those of the screenshots
+  viewport_height_ = options_.height;
   int failures = 0;
   for (const ScriptAction& a : actions) {
     std::string error;

@@ -70,6 +70,15 @@ class Viewer {
   /// Asks before losing unsaved changes; runs `what` at once when there are none.
   void GuardUnsaved(Pending what, const std::filesystem::path& path = {});
   bool RunAction(const ScriptAction& a, std::string* error);
+  /// Moves control points `points` of lattice `deformer` from `start` (all its control points at
+  /// the start of the drag) by the world image of the screen drag `delta_px` at their centroid.
+  bool DragPoints(int deformer, const std::vector<int>& points, const std::vector<core::Vec3f>& start,
+                  const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error);
+  /// Direct manipulation: drags the image of skin vertex `vertex` by `delta_px`; the lattice
+  /// `start` (as at the start of the drag) solves for the least-norm control point move.
+  bool DragSkin(const LatticeView& start, const Eigen::Vector3d& embedded, const Eigen::Vector2f& delta_px,
+                int axis, bool merge, std::string* error);
+  void DrawLatticePanel(const LatticeView& lattice);
 
   ViewerOptions options_;
   Window window_;
@@ -82,6 +91,15 @@ class Viewer {
   bool playing_ = false, loop_ = true;
   float speed_ = 1.0f;
   int hovered_joint_ = -1;
+  // Viewport drags with the left button.
+  enum class Drag { kNone, kPoints, kBox, kSkin };
+  Drag drag_ = Drag::kNone;
+  Eigen::Vector2f drag_start_ = Eigen::Vector2f::Zero();
+  std::optional<LatticeView> drag_lattice_;  // the lattice as at the start of the drag
+  Eigen::Vector3d drag_embedded_ = Eigen::Vector3d::Zero();
+  bool drag_moved_ = false;
+  int drag_axis_ = -1;  // -1 view plane, 0 1 2: world x y z
+  bool direct_manipulation_ = false;
   int viewport_width_ = 1, viewport_height_ = 1;
   int synced_mesh_ = -1, synced_topology_ = -1;
   float grid_height_ = 0.0f, grid_extent_ = 1.0f, grid_spacing_ = 0.1f;

@@ -57,4 +57,36 @@ int PickNearestSegment(std::span<const core::Vec3f> ends, const Eigen::Matrix4f&
   return best;
 }
 
+int PickFrontPoint(std::span<const core::Vec3f> points, const Eigen::Matrix4f& clip_from_world, int width,
+                   int height, const Eigen::Vector2f& pixel, float radius_px) {
+  int best = -1;
+  float best_depth = std::numeric_limits<float>::infinity();
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto s = ProjectToScreen(clip_from_world, points[i], width, height);
+    if (!s || s->depth < 0.0f || s->depth > 1.0f) continue;
+    if ((s->pixel - pixel).squaredNorm() <= radius_px * radius_px && s->depth < best_depth) {
+      best = static_cast<int>(i);
+      best_depth = s->depth;
+    }
+  }
+  return best;
+}
+
+Eigen::Vector3f WorldDragDelta(const Eigen::Matrix4f& clip_from_world, int width, int height,
+                               const Eigen::Vector3f& anchor, const Eigen::Vector2f& delta_px, int axis) {
+  const auto s = ProjectToScreen(clip_from_world, anchor, width, height);
+  if (!s) return Eigen::Vector3f::Zero();
+  if (axis < 0 || axis > 2)
+    return UnprojectFromScreen(clip_from_world, s->pixel + delta_px, s->depth, width, height) - anchor;
+  // Along an axis: L metres of it (as long as 100 pixels at the anchor) project to u pixels.
+  const float metres_per_100px =
+      (UnprojectFromScreen(clip_from_world, s->pixel + Eigen::Vector2f(100.0f, 0.0f), s->depth, width, height) - anchor).norm();
+  const Eigen::Vector3f e = Eigen::Vector3f::Unit(axis);
+  const auto s1 = ProjectToScreen(clip_from_world, anchor + metres_per_100px * e, width, height);
+  if (!s1) return Eigen::Vector3f::Zero();
+  const Eigen::Vector2f u = s1->pixel - s->pixel;
+  if (u.squaredNorm() < 1e-6f) return Eigen::Vector3f::Zero();  // the axis points at the eye
+  return e * (metres_per_100px * delta_px.dot(u) / u.squaredNorm());
+}
+
 }  // namespace exo::viewer

@@ -26,4 +26,15 @@ std::vector<int> PointsInBox(std::span<const core::Vec3f> points, const Eigen::M
 int PickNearestSegment(std::span<const core::Vec3f> segment_ends, const Eigen::Matrix4f& clip_from_world,
                        int width, int height, const Eigen::Vector2f& pixel, float radius_px);
 
+/// Index of the point nearest to the eye among those projecting within `radius_px` of `pixel`, or -1
+/// (a point on the visible side of the skin, roughly: the skin is not depth-tested here).
+int PickFrontPoint(std::span<const core::Vec3f> points, const Eigen::Matrix4f& clip_from_world, int width,
+                   int height, const Eigen::Vector2f& pixel, float radius_px);
+
+/// The world displacement of a drag by `delta_px` (x right, y down) of something at world point
+/// `anchor`: in the view plane through the anchor (axis = -1), or along world axis 0, 1, 2 (the
+/// component of the drag along the axis's projection on the screen).
+Eigen::Vector3f WorldDragDelta(const Eigen::Matrix4f& clip_from_world, int width, int height,
+                               const Eigen::Vector3f& anchor, const Eigen::Vector2f& delta_px, int axis);
+
 }  // namespace exo::viewer

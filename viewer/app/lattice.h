@@ -1,0 +1,46 @@
+// viewer/app/lattice.h — the FFD lattices of a spec, for drawing, picking and dragging.
+//
+// The `ffd` spec entry (docs/deform-spec.md) is a lattice (origin, axes, divisions, basis,
+// degree; origin and axes default to the bounding box of the mesh as it reaches the entry) with
+// control points given absolutely (`control_points`) or as `displacements` from the rest lattice,
+// then moved by the least-norm direct-manipulation solve of its `constraints`. The viewer rebuilds
+// that lattice with the runtime API (core::FfdLattice, RestControlPoints, ManipulateFfd) to draw its
+// control grid, and writes edits back as new `displacements` (or `control_points`).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "exo/core/ffd.h"
+#include "exo/core/mesh.h"
+
+namespace exo::viewer {
+
+struct LatticeView {
+  int deformer = -1;                          ///< index of the entry in the spec's "deformers"
+  core::FfdLattice lattice;                   ///< origin, axes, divisions, basis, degree (world)
+  std::vector<core::Vec3f> rest_points;       ///< ControlPointCount() rest control points, world
+  std::vector<core::Vec3f> control_points;    ///< ControlPointCount() control points as the deformer uses them
+  bool absolute = false;                      ///< the entry gives "control_points" (else "displacements")
+
+  /// Control grid edges: pairs of control point indices, neighbours along S, T and U.
+  std::vector<std::pair<int, int>> Edges() const;
+  /// The spec key and value that set the control points to `points` (displacements from the rest
+  /// points, or the absolute points when the entry gives them).
+  std::string Key() const { return absolute ? "control_points" : "displacements"; }
+  nlohmann::json Value(std::span<const core::Vec3f> points) const;
+};
+
+/// The lattice of ffd entry `entry` (already accepted by the spec parser), embedding `reaching`
+/// (#V by 3: the mesh as it reaches the entry, for the default origin and axes).
+LatticeView LatticeOfEntry(const nlohmann::json& entry, std::span<const core::Vec3f> reaching);
+
+/// Direct manipulation (Hsu, Hughes & Kaufman 1992): the control points after the least-norm
+/// move ΔP = B⁺ΔQ that takes `point` (embedded at rest) to `target`, through core::ManipulateFfd.
+std::vector<core::Vec3f> ManipulatedControlPoints(const LatticeView& view, const Eigen::Vector3d& point,
+                                                  const Eigen::Vector3d& target);
+
+}  // namespace exo::viewer
