@@ -2,6 +2,7 @@
 // help overlay, errors, the unsaved-changes prompt and the open/save-as path dialogs.
 #include <imgui.h>
 
+#include <cstdio>
 #include <cstring>
 
 #include <functional>
@@ -19,7 +20,20 @@ using nlohmann::json;
 /// *activated is true on the first frame of an interaction (a new undo step starts there).
 bool EditJsonField(const std::string& label, const json& value, json* out, bool* activated) {
   bool changed = false;
-  if (value.is_number()) {
+  if (value.is_number_integer()) {
+    int i = value.get<int>();
+    changed = ImGui::DragInt(label.c_str(), &i, 0.05f);
+    if (changed) *out = i;
+  } else if (value.is_array() && !value.empty() && value.size() <= 4 &&
+             std::all_of(value.begin(), value.end(), [](const json& v) { return v.is_number_integer(); })) {
+    int n[4] = {};
+    for (std::size_t i = 0; i < value.size(); ++i) n[i] = value[i].get<int>();
+    changed = ImGui::DragScalarN(label.c_str(), ImGuiDataType_S32, n, static_cast<int>(value.size()), 0.05f);
+    if (changed) {
+      *out = json::array();
+      for (std::size_t i = 0; i < value.size(); ++i) out->push_back(n[i]);
+    }
+  } else if (value.is_number()) {
     float f = value.get<float>();
     changed = ImGui::DragFloat(label.c_str(), &f, 0.01f);
     if (changed) *out = f;
@@ -95,7 +109,7 @@ void Viewer::DrawMenuBar() {
 void Viewer::DrawOutliner() {
   const ImGuiIO& io = ImGui::GetIO();
   ImGui::SetNextWindowPos(ImVec2(8, 28), ImGuiCond_FirstUseEver);
-  ImGui::SetNextWindowSize(ImVec2(300, std::min(420.0f, io.DisplaySize.y - 70.0f)), ImGuiCond_FirstUseEver);
+  ImGui::SetNextWindowSize(ImVec2(340, std::min(460.0f, io.DisplaySize.y - 70.0f)), ImGuiCond_FirstUseEver);
   if (!ImGui::Begin("Outliner")) {
     ImGui::End();
     return;
@@ -208,7 +222,7 @@ void Viewer::DrawLatticePanel(const LatticeView& l) {
 void Viewer::DrawJointPanel() {
   const ImGuiIO& io = ImGui::GetIO();
   ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, 28), ImGuiCond_FirstUseEver, ImVec2(1, 0));
-  ImGui::SetNextWindowSize(ImVec2(320, 0), ImGuiCond_FirstUseEver);
+  ImGui::SetNextWindowSize(ImVec2(380, 0), ImGuiCond_FirstUseEver);
   if (!ImGui::Begin("Joint")) {
     ImGui::End();
     return;
@@ -220,7 +234,7 @@ void Viewer::DrawJointPanel() {
     ImGui::Text("%s", doc_.JointName(j).c_str());
     const Eigen::Quaternionf q = doc_.JointRotation(j);
     Eigen::Vector3f e = EulerDegreesFromQuaternion(q);
-    const bool changed = ImGui::DragFloat3("Rotation XYZ (deg)", e.data(), 0.5f, -360.0f, 360.0f, "%.1f");
+    const bool changed = ImGui::DragFloat3("XYZ (deg)", e.data(), 0.5f, -360.0f, 360.0f, "%.1f");
     const bool activated = ImGui::IsItemActivated();
     if (changed) {
       std::string error;
@@ -292,9 +306,14 @@ void Viewer::DrawStatusBar() {
                                  ImGuiWindowFlags_NoBringToFrontOnFocus;
   ImGui::PushStyleVar(ImGuiStyleVar_WindowPadding, ImVec2(8, 2));
   if (ImGui::Begin("##status", nullptr, flags)) {
-    ImGui::Text("%.0f fps (%.1f ms)  |  deform %.2f ms  |  %d vertices  |  %s%s", io.Framerate,
-                1000.0f / std::max(io.Framerate, 1e-3f), doc_.deform_ms(), doc_.deformed_mesh().vertex_count(),
-                doc_.modified() ? "modified  |  " : "", status_.empty() ? "F1: help" : status_.c_str());
+    char fps[64];
+    if (options_.visible)
+      std::snprintf(fps, sizeof(fps), "%.0f fps (%.1f ms)", io.Framerate, 1000.0f / std::max(io.Framerate, 1e-3f));
+    else
+      std::snprintf(fps, sizeof(fps), "offscreen frame");
+    ImGui::Text("%s  |  deform %.2f ms  |  %d vertices  |  %s%s", fps, doc_.deform_ms(),
+                doc_.deformed_mesh().vertex_count(), doc_.modified() ? "modified  |  " : "",
+                status_.empty() ? "F1: help" : status_.c_str());
   }
   ImGui::End();
   ImGui::PopStyleVar();

@@ -11,6 +11,7 @@
 
 #include "app/euler.h"
 #include "exo/core/offline/atomic_file.h"
+#include "platform/sanitizer_support.h"
 #include "render/picking.h"
 #include "exo/core/offline/error.h"
 
@@ -34,6 +35,7 @@ bool Viewer::Init(std::string* error) {
   if (!window_.Create(options_.width, options_.height, "exo-viewer", options_.visible, error)) return false;
   renderer_ = std::make_unique<SceneRenderer>();
   if (!renderer_->Init(error)) return false;
+  KeepLoadedLibrariesForLeakReports();  // sanitizer builds only: see sanitizer_support.h
   if (!options_.model.empty()) Open(options_.model);
   if (!options_.spec.empty()) Open(options_.spec);
   if (doc_.scene()) {

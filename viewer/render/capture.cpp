@@ -92,6 +92,7 @@ bool WritePng(const std::filesystem::path& path, int width, int height, const st
   auto append = [](void* context, void* data, int size) {
     static_cast<std::string*>(context)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
   };
+  stbi_write_png_compression_level = 9;
   if (!stbi_write_png_to_func(append, &bytes, width, height, 4, opaque.data(), width * 4)) {
     if (error) *error = path.string() + ": PNG encoding failed";
     return false;
