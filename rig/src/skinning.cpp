@@ -3,8 +3,10 @@
 #include <Eigen/SVD>
 
 #include <algorithm>
+#include <cmath>
 
 #include "exo/core/job.h"
+#include "dqs_kernel.h"
 #include "skinning_kernels.h"
 
 namespace exo::rig {
@@ -79,9 +81,8 @@ Vec3f LinearBlendPoint(std::span<const Eigen::Matrix4f> m, std::span<const std::
   return a.leftCols<3>() * p + a.col(3);
 }
 
-namespace {
 
-bool HasAvx2Fma() {
+bool detail::HasAvx2Fma() {
 #if defined(__x86_64__) && defined(__GNUC__)
   static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return ok;
@@ -90,7 +91,8 @@ bool HasAvx2Fma() {
 #endif
 }
 
-void RunLbsPortable(const SkinningJob& job) {
+
+void detail::RunLbsPortable(const SkinningJob& job) {
   const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.world_from_bind.size() - 1);
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
@@ -111,68 +113,21 @@ void RunLbsPortable(const SkinningJob& job) {
   }
 }
 
-// Kavan et al. 2007, with the stretch of each joint blended linearly and applied first.
-void RunDqs(const SkinningJob& job) {
-  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
-  const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
-  const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
-  for (std::size_t v = 0; v < n; ++v) {
-    Eigen::Vector4f br = Eigen::Vector4f::Zero(), bd = Eigen::Vector4f::Zero();  // x y z w
-    Eigen::Matrix3f s = Eigen::Matrix3f::Zero();
-    bool rigid = true;
-    Eigen::Vector4f pivot = Eigen::Vector4f::Zero();
-    for (std::size_t i = 0; i < k; ++i) {
-      const float w = job.weights[v * k + i];
-      if (w == 0.0f) continue;
-      const DualQuatJoint& d = job.dual_quats[std::min<std::uint32_t>(job.joints[v * k + i], last)];
-      const Eigen::Vector4f r = d.real.coeffs(), du = d.dual.coeffs();
-      if (pivot.isZero(0.0f)) pivot = r;
-      const float sw = pivot.dot(r) < 0.0f ? -w : w;  // antipodality: stay in the pivot's hemisphere
-      br += sw * r;
-      bd += sw * du;
-      s += w * d.stretch;
-      rigid = rigid && d.rigid;
-    }
-    const float len = br.norm();
-    if (!(len > 0.0f)) {  // no influence: keep the bind position
-      job.out_positions[v] = job.in_positions[v];
-      if (normals) job.out_normals[v] = job.in_normals[v];
-      if (tangents) job.out_tangents[v] = job.in_tangents[v];
-      continue;
-    }
-    br /= len;
-    bd /= len;
-    const Eigen::Quaternionf qr(br.w(), br.x(), br.y(), br.z());
-    // translation t = 2 · vec(dual · conj(real))
-    const Eigen::Quaternionf qd(bd.w(), bd.x(), bd.y(), bd.z());
-    const Eigen::Vector3f t = 2.0f * (qd * qr.conjugate()).vec();
-    const Eigen::Matrix3f r = qr.toRotationMatrix();
-    const Vec3f p = rigid ? job.in_positions[v] : Vec3f(s * job.in_positions[v]);
-    job.out_positions[v] = r * p + t;
-    if (normals) {
-      const Vec3f nn = rigid ? job.in_normals[v] : Vec3f(core::Cofactor(s) * job.in_normals[v]);
-      job.out_normals[v] = core::SafeNormalized(r * nn);
-    }
-    if (tangents) {
-      const Vec4f& tg = job.in_tangents[v];
-      const Vec3f x = core::SafeNormalized(r * (rigid ? Vec3f(tg.head<3>()) : Vec3f(s * tg.head<3>())));
-      job.out_tangents[v] = Vec4f(x.x(), x.y(), x.z(), tg.w());
-    }
-  }
-}
+namespace {
 
 }  // namespace
 
-const char* LbsKernelName() { return HasAvx2Fma() ? "avx2-fma" : "portable"; }
+const char* LbsKernelName() { return detail::HasAvx2Fma() ? "avx2-fma" : "portable"; }
 
 bool SkinningJob::Run() const {
   if (!Validate()) return false;
   if (method == SkinningMethod::kDualQuaternion) {
-    RunDqs(*this);
-  } else if (HasAvx2Fma()) {
+    if (detail::HasAvx2Fma()) detail::RunDqsAvx2(*this);
+    else detail::DqsKernel<0>(*this);
+  } else if (detail::HasAvx2Fma()) {
     detail::RunLbsAvx2(*this);
   } else {
-    RunLbsPortable(*this);
+    detail::RunLbsPortable(*this);
   }
   return true;
 }

@@ -13,6 +13,7 @@ namespace exo::cli {
 static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"taper", RunTaperBenchmarks},
     {"ffd", RunFfdBenchmarks},
+    {"skinning", RunSkinningBenchmarks},
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {

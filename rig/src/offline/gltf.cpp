@@ -20,6 +20,12 @@ class Loader {
 
   Scene Load() {
     scene_.file = file_;
+    // Compressed geometry needs a decoder exoskin does not have: say so rather than fail later.
+    for (std::size_t i = 0; i < m_.extensionsRequired.size(); ++i) {
+      const std::string& e = m_.extensionsRequired[i];
+      if (e == "KHR_draco_mesh_compression" || e == "EXT_meshopt_compression" || e == "KHR_meshopt_compression")
+        Fail("extensionsRequired[" + std::to_string(i) + "]", e + " is not supported (decompress the file first)");
+    }
     BuildHierarchy();
     LoadMeshes();
     LoadSkins();
@@ -274,6 +280,8 @@ class Loader {
     p.target_count = static_cast<std::int32_t>(g.targets.size());
     if (!g.targets.empty()) {
       const std::size_t t = g.targets.size();
+      if (t * n > (std::size_t(1) << 26))
+        Fail(where + ".targets", std::to_string(t) + " morph targets of " + std::to_string(n) + " vertices are too many");
       p.morph_positions.setZero(static_cast<Eigen::Index>(t * n), 3);
       bool any_normals = false;
       for (const auto& tg : g.targets) any_normals = any_normals || tg.count("NORMAL") > 0;

@@ -7,6 +7,7 @@
 
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/spec_node.h"
 
 namespace exo::rig::gltf {
 namespace {
@@ -110,6 +111,30 @@ std::uint32_t ReadUint(const unsigned char* p, int type) {
   }
 }
 
+// Checks the JSON before tinygltf sees it, for errors that name the place: syntax errors with
+// line:column, and external buffers that are missing or shorter than their byteLength.
+void PrecheckJson(std::string_view text, const std::filesystem::path& file, const std::filesystem::path& shown) {
+  const core::SpecNode root = core::ParseSpecText(text, shown);
+  const nlohmann::json& doc = root.json();
+  if (!doc.is_object()) throw core::InputError(shown.string() + ": the glTF JSON must be an object");
+  const auto it = doc.find("buffers");
+  if (it == doc.end() || !it->is_array()) return;
+  for (std::size_t i = 0; i < it->size(); ++i) {
+    const nlohmann::json& b = (*it)[i];
+    if (!b.is_object() || !b.contains("uri") || !b["uri"].is_string()) continue;
+    const std::string uri = b["uri"].get<std::string>();
+    if (uri.rfind("data:", 0) == 0) continue;
+    const std::string where = shown.string() + ": buffers[" + std::to_string(i) + "]";
+    std::error_code ec;
+    const std::filesystem::path path = file.parent_path() / uri;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) throw core::InputError(where + ": cannot open \"" + uri + "\"");
+    if (b.contains("byteLength") && b["byteLength"].is_number_unsigned() && b["byteLength"].get<std::uint64_t>() > size)
+      throw core::InputError(where + ": \"" + uri + "\" has " + std::to_string(size) + " bytes, byteLength is " +
+                             std::to_string(b["byteLength"].get<std::uint64_t>()) + " (truncated)");
+  }
+}
+
 }  // namespace
 
 tinygltf::Model ReadModel(const std::filesystem::path& file, bool keep_image_bytes,
@@ -123,6 +148,24 @@ tinygltf::Model ReadModel(const std::filesystem::path& file, bool keep_image_byt
   std::string err, warn;
   const std::string base = file.parent_path().string();
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  if (binary) {
+    // Name what is cut short before tinygltf's generic "Invalid glTF binary".
+    auto u32 = [&](std::size_t at) {
+      std::uint32_t v = 0;
+      std::memcpy(&v, bytes.data() + at, 4);
+      return v;
+    };
+    const std::string f = file.string();
+    if (bytes.size() < 20) throw core::InputError(f + ": GLB header: truncated (" + std::to_string(bytes.size()) + " bytes)");
+    if (u32(8) > bytes.size())
+      throw core::InputError(f + ": GLB header: length " + std::to_string(u32(8)) + " but the file has " +
+                             std::to_string(bytes.size()) + " bytes (truncated)");
+    if (static_cast<std::uint64_t>(u32(12)) + 20 > bytes.size())
+      throw core::InputError(f + ": GLB chunk 0 (JSON): " + std::to_string(u32(12)) + " bytes do not fit in the file (truncated)");
+    PrecheckJson(std::string_view(bytes).substr(20, u32(12)), file, f + " (JSON chunk)");
+  } else {
+    PrecheckJson(bytes, file, file);
+  }
   bool ok;
   if (binary) {
     ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(bytes.data()),
@@ -163,7 +206,9 @@ void AccessorReader::ForEachElement(int index, const std::string& where, Fn&& fn
   const int csize = ComponentSize(a.componentType), ncomp = ComponentCount(a.type);
   if (csize == 0) Fail(self, "componentType " + std::to_string(a.componentType) + " is not valid");
   if (ncomp == 0) Fail(self, "type is not valid");
-  if (a.count > (1u << 28)) Fail(self, "count " + std::to_string(a.count) + " is too large");
+  // 2^24 elements (16 M vertices or keys) is far beyond any character; larger counts are treated as
+  // corrupt rather than risk allocating gigabytes of zeros for an accessor without a bufferView.
+  if (a.count > (1u << 24)) Fail(self, "count " + std::to_string(a.count) + " is too large");
   const std::uint64_t elem = static_cast<std::uint64_t>(csize) * static_cast<std::uint64_t>(ncomp);
   auto view_bytes = [&](int view, std::uint64_t offset, std::uint64_t stride, std::uint64_t esize, std::uint64_t count,
                         const std::string& who) -> const unsigned char* {
