@@ -25,8 +25,11 @@ bool FfdLattice::IsValid(std::string* error) const {
   const double vol = std::abs(axes.cast<double>().determinant());
   const double len = axes.cast<double>().colwise().norm().prod();
   if (!(len > 0.0) || !(vol > 1e-6 * len)) return fail("axes S, T, U are degenerate (linearly dependent)");
-  for (int a = 0; a < 3; ++a) {
+  for (int a = 0; a < 3; ++a)
     if (divisions[a] < 1) return fail("divisions must be at least 1");
+  if (static_cast<long long>(divisions[0] + 1LL) * (divisions[1] + 1LL) * (divisions[2] + 1LL) > kFfdMaxControlPoints)
+    return fail("more than " + std::to_string(kFfdMaxControlPoints) + " control points");
+  for (int a = 0; a < 3; ++a) {
     if (basis == FfdBasis::kBezier && divisions[a] > kFfdMaxDegree)
       return fail("Bezier divisions must be at most " + std::to_string(kFfdMaxDegree) +
                   " (the polynomial degree); use a B-spline lattice for more");
@@ -85,6 +88,19 @@ std::vector<Vec3f> FfdLattice::RestControlPoints() const {
   return out;
 }
 
+std::vector<std::array<int, 2>> FfdLatticeEdges(const FfdLattice& L) {
+  std::vector<std::array<int, 2>> edges;
+  for (int i = 0; i <= L.divisions[0]; ++i)
+    for (int j = 0; j <= L.divisions[1]; ++j)
+      for (int k = 0; k <= L.divisions[2]; ++k) {
+        const int a = L.Index(i, j, k);
+        if (i < L.divisions[0]) edges.push_back({a, L.Index(i + 1, j, k)});
+        if (j < L.divisions[1]) edges.push_back({a, L.Index(i, j + 1, k)});
+        if (k < L.divisions[2]) edges.push_back({a, L.Index(i, j, k + 1)});
+      }
+  return edges;
+}
+
 Eigen::Vector3d FfdLattice::LocalFromWorld(const Eigen::Vector3d& p) const {
   const Eigen::Matrix3d A = axes.cast<double>();
   const Eigen::Vector3d S = A.col(0), T = A.col(1), U = A.col(2), d = p - origin.cast<double>();
@@ -102,7 +118,8 @@ Eigen::Vector3d FfdLattice::WorldFromLocal(const Eigen::Vector3d& stu) const {
 namespace {
 
 int CellOf(double x, int cells) {
-  const double c = std::clamp(x, 0.0, 1.0) * cells;
+  if (!(x > 0.0)) return 0;  // also NaN
+  const double c = std::min(x, 1.0) * cells;
   return std::clamp(static_cast<int>(std::floor(c)), 0, cells - 1);
 }
 
@@ -168,13 +185,12 @@ struct Poly {
   }
 };
 
-// The per-cell tables of one axis for the kernel: N_q as a polynomial in x = 2r − 1 (r the position
-// in the cell, s = (cell + r)/cells), and dN_q/ds.
-void AxisTables(const FfdLattice& lattice, int axis, std::vector<float>& value, std::vector<float>& deriv) {
+// The per-cell table of one axis for the kernel: N_q as a polynomial in x = 2r − 1 (r the position
+// in the cell, s = (cell + r)/cells).
+void AxisTable(const FfdLattice& lattice, int axis, std::vector<double>& value) {
   const int d = lattice.Degrees()[axis], c = lattice.Cells()[axis], o = d + 1;
   const std::vector<double> U = lattice.Knots(axis);
-  value.assign(static_cast<std::size_t>(c * o * o), 0.0f);
-  deriv.assign(static_cast<std::size_t>(c * o * o), 0.0f);
+  value.assign(static_cast<std::size_t>(c * o * o), 0.0);
   for (int cell = 0; cell < c; ++cell) {
     Poly s;  // s(x) = (cell + (x + 1)/2) / c
     s.c[0] = (cell + 0.5) / c;
@@ -182,12 +198,7 @@ void AxisTables(const FfdLattice& lattice, int axis, std::vector<float>& value, 
     Poly N[ffd_detail::kMaxOrder];
     BasisFuns(U, d + cell, d, s, N);
     for (int q = 0; q < o; ++q)
-      for (int p = 0; p < o; ++p) {
-        const std::size_t at = static_cast<std::size_t>((cell * o + q) * o + p);
-        value[at] = static_cast<float>(N[q].c[p]);
-        // dN/ds = dN/dx · dx/ds = 2c · dN/dx.
-        if (p + 1 < o) deriv[at] = static_cast<float>((p + 1) * N[q].c[p + 1] * 2.0 * c);
-      }
+      for (int p = 0; p < o; ++p) value[static_cast<std::size_t>((cell * o + q) * o + p)] = N[q].c[p];
   }
 }
 
@@ -321,10 +332,19 @@ Eigen::Vector3d FfdControlWeights(const FfdLattice& lattice, const Eigen::Vector
 // ---------------------------------------------------------------------------------------------
 // Bind.
 
-void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding* binding) {
+bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding* binding) {
   FfdBinding& b = *binding;
   b.lattice = lattice;
-  for (int a = 0; a < 3; ++a) AxisTables(lattice, a, b.basis[a], b.dbasis[a]);
+  if (!lattice.IsValid(nullptr)) {
+    b.s.clear();
+    b.t.clear();
+    b.u.clear();
+    b.cell.clear();
+    b.order.clear();
+    for (auto& v : b.basis) v.clear();
+    return false;
+  }
+  for (int a = 0; a < 3; ++a) AxisTable(lattice, a, b.basis[a]);
   const std::size_t n = rest.size();
   b.s.resize(n);
   b.t.resize(n);
@@ -341,7 +361,7 @@ void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding*
       b.t[v] = static_cast<float>(l[1]);
       b.u[v] = static_cast<float>(l[2]);
     }
-    return;
+    return true;
   }
   // Stable counting sort by cell, so that runs of vertices share their control points.
   b.cell.resize(n);
@@ -364,6 +384,7 @@ void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding*
     b.t[at] = static_cast<float>(l[1]);
     b.u[at] = static_cast<float>(l[2]);
   }
+  return true;
 }
 
 FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest) {
@@ -399,15 +420,14 @@ FfdJob FfdJob::Slice(std::size_t b, std::size_t e) const {
 bool FfdJob::Validate() const {
   if (!binding) return false;
   const FfdBinding& b = *binding;
+  if (!b.lattice.IsValid(nullptr)) return false;
   const std::size_t n = b.size();
   if (b.t.size() != n || b.u.size() != n) return false;
   if (!b.cell.empty() && (b.cell.size() != n || b.order.size() != n)) return false;
   if (control_points.size() != static_cast<std::size_t>(b.lattice.ControlPointCount())) return false;
   for (int a = 0; a < 3; ++a) {
     const std::size_t o = static_cast<std::size_t>(b.lattice.Degrees()[a] + 1);
-    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a]) ||
-        b.dbasis[a].size() != b.basis[a].size())
-      return false;
+    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a])) return false;
   }
   if (out_positions.size() != n) return false;
   if (!in_normals.empty() || !out_normals.empty())
@@ -445,7 +465,6 @@ bool FfdJob::Run() const {
     a.order[i] = deg[i] + 1;
     a.cells[i] = cells[i];
     a.basis[i] = b.basis[i].data();
-    a.dbasis[i] = b.dbasis[i].data();
     a.origin[i] = L.origin[i];
     for (int c = 0; c < 3; ++c) a.axes[3 * i + c] = L.axes(c, i);
   }

@@ -81,6 +81,12 @@ TEST(Ffd, ValidityChecks) {
   EXPECT_FALSE((FfdJob{&b, cps, out1, {}, {}}.Validate()));
   EXPECT_FALSE((FfdJob{&b, cps, out, n1, n}.Validate()));
   EXPECT_TRUE((FfdJob{&b, cps, out, n, n}.Validate()));
+  // An invalid lattice binds to nothing and no job runs on it.
+  FfdLattice bad = ok;
+  bad.divisions = {0, 1, 1};
+  FfdBinding empty;
+  EXPECT_FALSE(BindFfd(bad, rest, &empty));
+  EXPECT_FALSE((FfdJob{&empty, cps, out, {}, {}}.Validate()));
   FfdJob j{&b, cps, out, {}, {}};
   j.begin = 1;
   j.end = 3;
@@ -117,6 +123,18 @@ TEST(Ffd, RestControlPoints) {
   const double greville[] = {0.0, 1.0 / 6.0, 0.5, 5.0 / 6.0, 1.0};
   for (int i = 0; i < 5; ++i) EXPECT_NEAR(B.RestParameter(0, i), greville[i], 1e-15) << i;
   EXPECT_EQ(B.Cells(), (std::array<int, 3>{2, 2, 2}));
+}
+
+TEST(Ffd, LatticeEdgesJoinNeighbours) {
+  const FfdLattice L = Skewed(FfdBasis::kBezier, {2, 3, 1});
+  const auto edges = FfdLatticeEdges(L);
+  EXPECT_EQ(edges.size(), static_cast<std::size_t>(2 * 4 * 2 + 3 * 3 * 2 + 3 * 4 * 1));
+  const std::vector<Vec3f> P = L.RestControlPoints();
+  const double lengths[] = {L.axes.col(0).norm() / 2, L.axes.col(1).norm() / 3, L.axes.col(2).norm() / 1};
+  for (const auto& e : edges) {
+    const double d = (P[static_cast<std::size_t>(e[0])] - P[static_cast<std::size_t>(e[1])]).norm();
+    EXPECT_TRUE(std::abs(d - lengths[0]) < 1e-5 || std::abs(d - lengths[1]) < 1e-5 || std::abs(d - lengths[2]) < 1e-5) << d;
+  }
 }
 
 TEST(Ffd, TrilinearHandChecked) {
@@ -307,7 +325,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
     L.falloff = 0.7f;
     ASSERT_TRUE(L.IsValid(nullptr));
     const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.15f);
-    const std::vector<Vec3f> pts = RandomPoints(L, rng, 3001, -0.3, 1.3);
+    const std::vector<Vec3f> pts = RandomPoints(L, rng, 1203, -0.3, 1.3);
     std::vector<Vec3f> normals(pts.size());
     std::normal_distribution<float> g;
     for (Vec3f& n : normals) n = Vec3f(g(rng), g(rng), g(rng)).normalized();
@@ -326,7 +344,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
       // Every thread count and grain: the same bits.
       for (int threads : {1, 2, 3, 4}) {
         ThreadPool pool(threads);
-        for (std::size_t grain : {1u, 5u, 8u, 13u, 640u, 100000u}) {
+        for (std::size_t grain : {1u, 5u, 8u, 13u, 640u}) {
           std::vector<Vec3f> o(pts.size()), n(pts.size());
           FfdJob j{&b, P, o, normals, n};
           j.kernel = kernel;

@@ -51,6 +51,8 @@ enum class FfdOutside {
 inline constexpr int kFfdMaxDegree = 7;
 /// Most cells per axis (B-spline divisions − degree + 1).
 inline constexpr int kFfdMaxCells = 1023;
+/// Most control points of a lattice.
+inline constexpr long long kFfdMaxControlPoints = 1LL << 24;
 
 /// The lattice's shape and basis (control points are separate: rest ones from RestControlPoints,
 /// deformed ones passed to apply).
@@ -64,7 +66,7 @@ struct FfdLattice {
   float falloff = 1.0f;                                   ///< d of kFalloff (world units, > 0)
 
   /// False (with a reason) for degenerate axes, divisions < 1, degree outside 1..divisions or above
-  /// kFfdMaxDegree, too many cells, a non-positive falloff or non-finite values.
+  /// kFfdMaxDegree, too many cells or control points, a non-positive falloff or non-finite values.
   bool IsValid(std::string* error) const;
 
   /// Polynomial degree per axis: divisions for Bezier, degree for B-splines.
@@ -91,6 +93,10 @@ struct FfdLattice {
   /// X(s, t, u) = P0 + sS + tT + uU.
   Eigen::Vector3d WorldFromLocal(const Eigen::Vector3d& stu) const;
 };
+
+/// The lattice's edges for drawing it: pairs of control point indices that are neighbours along
+/// S, T or U (l(m+1)(n+1) + (l+1)m(n+1) + (l+1)(m+1)n of them).
+std::vector<std::array<int, 2>> FfdLatticeEdges(const FfdLattice& lattice);
 
 /// The basis functions of one axis that are non-zero at a parameter: N_{first+q}(x) for q < order.
 struct FfdAxisWeights {
@@ -126,20 +132,23 @@ struct FfdBinding {
   std::vector<std::uint32_t> order;  ///< #V output index of evaluation slot i; empty = identity
 
   // Derived from the lattice at bind (not per vertex): the basis of each cell as polynomials in
-  // x = 2r − 1, r the position in the cell; axis a, cell c, function q: coefficient p at
-  // basis_[a][(c·order + q)·order + p] (value) and dbasis_[a] (d/ds of the global parameter).
-  std::array<std::vector<float>, 3> basis, dbasis;
+  // x = 2r − 1, r ∈ [0, 1] the position in the cell (exact, from Cox–de Boor in polynomial
+  // arithmetic); axis a, cell c, function q (N_{c+q}), power p: basis[a][(c·order + q)·order + p],
+  // order = degree + 1. Apply turns them and the control points into each cell's map in power form.
+  std::array<std::vector<double>, 3> basis;
   std::vector<std::uint32_t> scratch;  ///< bucket counts reused by re-binding
 
   std::size_t size() const { return s.size(); }
   std::size_t vertex_count() const { return s.size(); }
 };
 
-/// Embeds rest positions in `lattice` (which must be valid). Re-binding the same number of points
-/// into an existing binding allocates nothing (moving objects and moving lattices re-bind every
-/// frame; static ones once).
+/// Embeds rest positions in `lattice`. Re-binding the same number of points into an existing
+/// binding allocates nothing (moving objects and moving lattices re-bind every frame; static ones
+/// once). Returns false, leaving an empty binding that no job validates against, when the lattice
+/// is invalid.
 /// @param[in] rest_positions #V by 3, world
-void BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions, FfdBinding* binding);
+bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions, FfdBinding* binding);
+/// The same into a new binding (empty for an invalid lattice).
 FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positions);
 
 /// Which implementation of the apply kernel runs.
