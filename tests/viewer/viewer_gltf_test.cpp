@@ -88,6 +88,7 @@ TEST(ViewerGltf, AScriptedJointRotationMovesTheMeshAndUndoRestoresThePictureExac
     {"action": "camera", "view": "side"},
     {"action": "screenshot", "path": "a.png"},
     {"action": "select_joint", "joint": "b_Neck_04"},
+    {"action": "check", "selected_joint": "b_Neck_04", "modified": false},
     {"action": "set_rotation", "joint": "b_Neck_04", "euler_degrees": [0, 0, 70]},
     {"action": "screenshot", "path": "b.png"},
     {"action": "undo"},

@@ -34,6 +34,7 @@ TEST(ViewerLattice, AScriptedDragChangesTheSavedSpecAndTheMeshExactlyAsExoDeform
     {"action": "camera", "view": "side"},
     {"action": "screenshot", "path": "before.png"},
     {"action": "box_select", "deformer": 0, "from_px": [0, 0], "to_px": [220, 360]},
+    {"action": "check", "selected_points": 4},
     {"action": "screenshot", "path": "selected.png"},
     {"action": "drag_point", "deformer": 0, "delta_px": [0, -60]},
     {"action": "screenshot", "path": "dragged.png"},

@@ -110,6 +110,27 @@ TEST(ViewerObj, AFailingSaveLeavesTheOldFileIntact) {
   EXPECT_EQ(saved["deformers"].size(), 8u);
 }
 
+TEST(ViewerObj, TheTitleMarksUnsavedChangesUntilSavedOrUndone) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_modified");
+  WriteText(dir / "spec.json", R"({"deformers": [{"type": "taper"}]})");
+  WriteText(dir / "script.json", R"([
+    {"action": "check", "modified": false, "title_contains": "arm.obj \u2014 spec.json"},
+    {"action": "set", "pointer": "/deformers/0/scale", "value": [1, 0.5]},
+    {"action": "check", "modified": true, "title_contains": "spec.json*"},
+    {"action": "undo"},
+    {"action": "check", "modified": false},
+    {"action": "redo"},
+    {"action": "save"},
+    {"action": "check", "modified": false},
+    {"action": "undo"},
+    {"action": "check", "modified": true},
+    {"action": "check", "modified": false, "expect_error": "check failed: modified is true"}
+  ])");
+  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --script " + Q(dir / "script.json"));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+}
+
 TEST(ViewerObj, AutosaveWritesBesideTheSpecAndSaveRemovesIt) {
   EXO_NEED_XVFB();
   const auto dir = TempDir("viewer_autosave");

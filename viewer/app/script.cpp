@@ -15,7 +15,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     const std::string kind =
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
-                            "autosave", "frames", "box_select", "drag_skin", "export_mesh"});
+                            "autosave", "frames", "box_select", "drag_skin", "export_mesh", "check"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -80,6 +80,12 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
     } else if (kind == "export_mesh") {
       a.kind = K::kExportMesh;
       a.path = n["path"].Path();
+    } else if (kind == "check") {
+      a.kind = K::kCheck;
+      if (auto m = n.Find("modified")) a.check_modified = m->Bool();
+      if (auto t = n.Find("title_contains")) a.check_title = t->String();
+      if (auto p = n.Find("selected_points")) a.check_selected_points = static_cast<int>(p->Integer());
+      if (auto j = n.Find("selected_joint")) a.check_joint = j->String();
     } else if (kind == "frames") {
       a.kind = K::kFrames;
       a.index = static_cast<int>(n["count"].Integer());

@@ -37,6 +37,7 @@ struct ScriptAction {
     kBoxSelect,       ///< deformer, from_px, to_px: selects the control points inside the box
     kDragSkin,        ///< deformer, vertex, delta_px, constraint: direct manipulation
     kExportMesh,      ///< path: the deformed mesh as OBJ
+    kCheck,           ///< optional modified, title_contains, selected_points, selected_joint: fails on a mismatch
     kFrames,          ///< index = count, seconds = animation step: renders frames, prints their time
   };
   Kind kind = Kind::kUndo;
@@ -53,6 +54,9 @@ struct ScriptAction {
   double seconds = 0.0;
   bool ui = false, frame = false;
   std::optional<std::string> expect_error;
+  std::optional<bool> check_modified;
+  std::optional<int> check_selected_points;
+  std::optional<std::string> check_title, check_joint;
 };
 
 /// Reads a script. @throws core::InputError naming the file and the JSON path.

@@ -556,6 +556,22 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       const LatticeView start = *l;
       return DragSkin(start, reaching.row(a.vertex).transpose().cast<double>(), a.delta_px, axis, false, error);
     }
+    case K::kCheck: {
+      std::string why;
+      if (a.check_modified && doc_.modified() != *a.check_modified)
+        why += std::string(" modified is ") + (doc_.modified() ? "true" : "false") + ";";
+      const std::string title = "exo-viewer \xe2\x80\x94 " + doc_.Title();
+      if (a.check_title && title.find(*a.check_title) == std::string::npos) why += " title is \"" + title + "\";";
+      if (a.check_selected_points && static_cast<int>(doc_.selection.points.size()) != *a.check_selected_points)
+        why += " " + std::to_string(doc_.selection.points.size()) + " control points selected;";
+      if (a.check_joint && doc_.JointName(doc_.selection.joint) != *a.check_joint)
+        why += " selected joint is \"" + doc_.JointName(doc_.selection.joint) + "\";";
+      if (!why.empty()) {
+        *error = "check failed:" + why;
+        return false;
+      }
+      return true;
+    }
     case K::kExportMesh:
       try {
         doc_.ExportDeformedMesh(a.path);
