@@ -59,6 +59,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
       a.kind = K::kCamera;
       if (auto v = n.Find("view")) a.view = v->Choice({"front", "side", "top", "three-quarter"});
       a.frame = n.Bool("frame", false);
+      a.frame_selected = n.Bool("frame_selected", false);
     } else if (kind == "time") {
       a.kind = K::kTime;
       a.seconds = n["seconds"].Number();

@@ -30,7 +30,7 @@ struct ScriptAction {
     kRedo,
     kSave,            ///< optional path (save as)
     kScreenshot,      ///< path, optional ui (draw the panels too)
-    kCamera,          ///< view: front|side|top|three-quarter, and/or frame: true
+    kCamera,          ///< view: front|side|top|three-quarter, and/or frame / frame_selected: true
     kTime,            ///< seconds (animation time), optional animation
     kSkinning,        ///< mode: lbs|dqs
     kAutosave,        ///< writes the autosave now (as the one-minute timer would)
@@ -52,7 +52,7 @@ struct ScriptAction {
   Eigen::Vector2f from_px = Eigen::Vector2f::Zero(), to_px = Eigen::Vector2f::Zero();
   int vertex = -1;
   double seconds = 0.0;
-  bool ui = false, frame = false;
+  bool ui = false, frame = false, frame_selected = false;
   std::optional<std::string> expect_error;
   std::optional<bool> check_modified;
   std::optional<int> check_selected_points;

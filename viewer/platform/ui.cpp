@@ -98,7 +98,8 @@ void Viewer::DrawMenuBar() {
     if (ImGui::MenuItem("Side", "Numpad 3")) camera_.SetView(ViewPreset::kSide);
     if (ImGui::MenuItem("Top", "Numpad 7")) camera_.SetView(ViewPreset::kTop);
     if (ImGui::MenuItem("Three-quarter", "Numpad 9")) camera_.SetView(ViewPreset::kThreeQuarter);
-    if (ImGui::MenuItem("Frame all", "Home / F")) FrameAll();
+    if (ImGui::MenuItem("Frame all", "Home")) FrameAll();
+    if (ImGui::MenuItem("Frame selected", "Numpad . / F")) FrameSelected();
     ImGui::Separator();
     ImGui::MenuItem("Help", "F1", &show_help_);
     ImGui::EndMenu();
@@ -329,7 +330,7 @@ void Viewer::DrawHelp() {
     ImGui::BulletText("Shift+middle drag: pan");
     ImGui::BulletText("Wheel or Ctrl+middle drag: dolly");
     ImGui::BulletText("Numpad 1 / 3 / 7 / 9 (or 1 3 7 9): front / side / top / three-quarter");
-    ImGui::BulletText("Home, F or Numpad .: frame all");
+    ImGui::BulletText("Home: frame all; Numpad . or F: frame selected (points, joint)");
     ImGui::Text("Edit");
     ImGui::BulletText("Ctrl+Z undo, Ctrl+Shift+Z or Ctrl+Y redo, Ctrl+S save spec");
     ImGui::BulletText("W wireframe, G grid, F1 this help");

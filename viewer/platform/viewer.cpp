@@ -90,6 +90,26 @@ void Viewer::FrameAll() {
   if (grid_extent_ / grid_spacing_ > 25.0f) grid_spacing_ *= 5.0f;
 }
 
+void Viewer::FrameSelected() {
+  const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
+  if (l && !doc_.selection.points.empty()) {
+    std::vector<core::Vec3f> pts;
+    for (int p : doc_.selection.points) pts.push_back(l->control_points[static_cast<std::size_t>(p)]);
+    const core::Bounds3f b = core::ComputeBounds(pts);
+    const float keep = camera_.scene_radius;
+    camera_.Frame(0.5f * (b.min + b.max), std::max(0.5f * (b.max - b.min).norm(), 0.05f * keep));
+    camera_.scene_radius = keep;  // near/far planes still cover the whole model
+    return;
+  }
+  if (doc_.has_skeleton() && doc_.selection.joint >= 0) {
+    const float keep = camera_.scene_radius;
+    camera_.Frame(doc_.JointPosition(doc_.selection.joint), 0.3f * keep);
+    camera_.scene_radius = keep;
+    return;
+  }
+  FrameAll();
+}
+
 void Viewer::SyncMesh() {
   const core::Mesh& m = doc_.deformed_mesh();
   if (synced_topology_ != doc_.topology_revision()) {
@@ -286,9 +306,8 @@ void Viewer::HandleShortcuts() {
   if (ImGui::IsKeyPressed(GLFW_KEY_KP_3, false) || ImGui::IsKeyPressed(GLFW_KEY_3, false)) camera_.SetView(ViewPreset::kSide);
   if (ImGui::IsKeyPressed(GLFW_KEY_KP_7, false) || ImGui::IsKeyPressed(GLFW_KEY_7, false)) camera_.SetView(ViewPreset::kTop);
   if (ImGui::IsKeyPressed(GLFW_KEY_KP_9, false) || ImGui::IsKeyPressed(GLFW_KEY_9, false)) camera_.SetView(ViewPreset::kThreeQuarter);
-  if (ImGui::IsKeyPressed(GLFW_KEY_HOME, false) || ImGui::IsKeyPressed(GLFW_KEY_KP_DECIMAL, false) ||
-      ImGui::IsKeyPressed(GLFW_KEY_F, false))
-    FrameAll();
+  if (ImGui::IsKeyPressed(GLFW_KEY_HOME, false)) FrameAll();
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_DECIMAL, false) || ImGui::IsKeyPressed(GLFW_KEY_F, false)) FrameSelected();
   if (ImGui::IsKeyPressed(GLFW_KEY_W, false)) style_.wireframe = !style_.wireframe;
   if (ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) playing_ = !playing_;
   if (ImGui::IsKeyPressed(GLFW_KEY_G, false)) show_grid_ = !show_grid_;
@@ -606,6 +625,7 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
     case K::kCamera:
       if (!a.view.empty()) camera_.SetView(*ParseViewPreset(a.view.c_str()));
       if (a.frame) FrameAll();
+      if (a.frame_selected) FrameSelected();
       return true;
     case K::kFrames: {
       // Renders `count` frames offscreen, advancing the animation by `seconds` per frame, and

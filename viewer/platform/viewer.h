@@ -50,6 +50,8 @@ class Viewer {
   enum class Pending { kNone, kQuit, kOpen };
   void ReportError(const std::string& message);
   void FrameAll();
+  /// Frames the selected control points, else the selected joint, else everything.
+  void FrameSelected();
   void SyncMesh();
   ViewParams MakeView(int width, int height) const;
   void RenderScene(const ViewParams& view);
