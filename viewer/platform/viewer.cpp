@@ -647,8 +647,8 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       }
       const double total = std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
       const int n = std::max(a.index, 1);
-      std::printf("exo-viewer: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
-                  a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
+      std::printf("exo-viewer: %s: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
+                  reinterpret_cast<const char*>(glGetString(GL_RENDERER)), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
                   1000.0 * n / std::max(total, 1e-9));
       std::fflush(stdout);
       return true;
