@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 #include "test_util.h"
 
 namespace exo::test {
@@ -40,7 +42,15 @@ inline RunResult Viewer(const std::string& args, const std::string& prefix = "")
   const std::string inner = prefix + " exec " + ViewerEnv() + viewer + " " + args;
   std::string quoted;  // single-quote the inner command for sh -c
   for (char c : inner) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return Run("xvfb-run -a -s '-screen 0 1600x1200x24' sh -c '" + quoted + "'");
+  // ctest runs tests in parallel: start the search for a free display at a number of this
+  // process's own (xvfb-run -a then takes the next free one), and retry if Xvfb lost a race.
+  const std::string server = std::to_string(100 + static_cast<int>(getpid() % 800));
+  RunResult r;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    r = Run("xvfb-run -a -n " + server + " -s '-screen 0 1600x1200x24' sh -c '" + quoted + "'");
+    if (r.output.find("Xvfb failed to start") == std::string::npos) break;
+  }
+  return r;
 }
 
 struct Image {
