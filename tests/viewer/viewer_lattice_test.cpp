@@ -79,8 +79,12 @@ TEST(ViewerLattice, AScriptedDragChangesTheSavedSpecAndTheMeshExactlyAsExoDeform
   // The z = 1 end rose by the displacement (Bernstein weights there: only the k = 3 points); z = 0
   // stayed (to float rounding of the lattice's identity).
   for (Eigen::Index v = 0; v < rest.rows(); ++v) {
-    if (rest(v, 2) == 1.0f) EXPECT_NEAR(viewer(v, 1) - rest(v, 1), static_cast<double>(d[3][1]), 1e-5) << v;
-    if (rest(v, 2) == 0.0f) EXPECT_NEAR(viewer(v, 1), rest(v, 1), 1e-6) << v;
+    if (rest(v, 2) == 1.0f) {
+      EXPECT_NEAR(viewer(v, 1) - rest(v, 1), static_cast<double>(d[3][1]), 1e-5) << v;
+    }
+    if (rest(v, 2) == 0.0f) {
+      EXPECT_NEAR(viewer(v, 1), rest(v, 1), 1e-6) << v;
+    }
   }
 
   const Image before = ReadPng(dir / "before.png"), selected = ReadPng(dir / "selected.png"),
@@ -134,8 +138,11 @@ TEST(ViewerLattice, DirectManipulationMovesTheSkinPointAndMatchesExoDeform) {
   EXPECT_LT(moved.y(), -0.02f);
   EXPECT_NEAR(moved.x(), 0.0f, 1e-4f);
   // Least norm: the point moved most; the arm's ends (far from it in the lattice) moved less.
-  for (Eigen::Index i = 0; i < rest.rows(); ++i)
-    if (rest(i, 2) == 0.0f || rest(i, 2) == 1.0f) EXPECT_LT((viewer.row(i) - rest.row(i)).norm(), moved.norm()) << i;
+  for (Eigen::Index i = 0; i < rest.rows(); ++i) {
+    if (rest(i, 2) == 0.0f || rest(i, 2) == 1.0f) {
+      EXPECT_LT((viewer.row(i) - rest.row(i)).norm(), moved.norm()) << i;
+    }
+  }
 }
 
 }  // namespace
