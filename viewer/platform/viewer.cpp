@@ -332,10 +332,12 @@ void Viewer::HandleViewportInput() {
   // direct manipulation on (D), a drag on the skin moves the skin point and the lattice solves.
   const ViewParams lview = MakeView(viewport_width_, viewport_height_);
   const Eigen::Vector2f mouse_px(io.MousePos.x * io.DisplayFramebufferScale.x, io.MousePos.y * io.DisplayFramebufferScale.y);
-  if (ImGui::IsKeyPressed(GLFW_KEY_X, false)) drag_axis_ = drag_axis_ == 0 ? -1 : 0;
-  if (ImGui::IsKeyPressed(GLFW_KEY_Y, false)) drag_axis_ = drag_axis_ == 1 ? -1 : 1;
-  if (ImGui::IsKeyPressed(GLFW_KEY_Z, false) && !io.KeyCtrl) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
-  if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
+  if (!io.WantTextInput && !io.KeyCtrl) {
+    if (ImGui::IsKeyPressed(GLFW_KEY_X, false)) drag_axis_ = drag_axis_ == 0 ? -1 : 0;
+    if (ImGui::IsKeyPressed(GLFW_KEY_Y, false)) drag_axis_ = drag_axis_ == 1 ? -1 : 1;
+    if (ImGui::IsKeyPressed(GLFW_KEY_Z, false)) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
+    if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
+  }
   if (show_overlays_ && !doc_.lattices().empty() && !io.KeyAlt) {
     if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
       drag_start_ = mouse_px;
