@@ -28,7 +28,7 @@ TEST_P(ViewerCharacter, ScreenshotsAtTwoTimesDifferAndShowTheCharacter) {
   EXO_NEED_SHARED();
   EXO_NEED_XVFB();
   const Character c = GetParam();
-  const auto dir = TempDir(std::string("viewer_character_") + c.model);
+  const auto dir = TempDir(std::string("viewer_character_") + c.model + "_" + c.variant);  // unique: ctest -j
   Image shots[2];
   for (int k = 0; k < 2; ++k) {
     const fs::path png = dir / ("t" + std::to_string(k) + ".png");
