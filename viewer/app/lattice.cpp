@@ -12,20 +12,6 @@ namespace {
 Eigen::Vector3d Vec3(const json& v) { return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()}; }
 }  // namespace
 
-std::vector<std::pair<int, int>> LatticeView::Edges() const {
-  std::vector<std::pair<int, int>> out;
-  const auto& d = lattice.divisions;
-  for (int i = 0; i <= d[0]; ++i)
-    for (int j = 0; j <= d[1]; ++j)
-      for (int k = 0; k <= d[2]; ++k) {
-        const int p = lattice.Index(i, j, k);
-        if (i < d[0]) out.emplace_back(p, lattice.Index(i + 1, j, k));
-        if (j < d[1]) out.emplace_back(p, lattice.Index(i, j + 1, k));
-        if (k < d[2]) out.emplace_back(p, lattice.Index(i, j, k + 1));
-      }
-  return out;
-}
-
 json LatticeView::Value(std::span<const core::Vec3f> points) const {
   json out = json::array();
   for (std::size_t i = 0; i < points.size(); ++i) {

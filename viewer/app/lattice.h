@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <span>
 #include <string>
 #include <vector>
@@ -26,8 +27,9 @@ struct LatticeView {
   std::vector<core::Vec3f> control_points;    ///< ControlPointCount() control points as the deformer uses them
   bool absolute = false;                      ///< the entry gives "control_points" (else "displacements")
 
-  /// Control grid edges: pairs of control point indices, neighbours along S, T and U.
-  std::vector<std::pair<int, int>> Edges() const;
+  /// Control grid edges: pairs of control point indices, neighbours along S, T and U
+  /// (core::FfdLatticeEdges).
+  std::vector<std::array<int, 2>> Edges() const { return core::FfdLatticeEdges(lattice); }
   /// The spec key and value that set the control points to `points` (displacements from the rest
   /// points, or the absolute points when the entry gives them).
   std::string Key() const { return absolute ? "control_points" : "displacements"; }

@@ -153,9 +153,9 @@ void Viewer::DrawOverlays(const ViewParams& view) {
     const bool active = l.deformer == doc_.selection.deformer;
     const Eigen::Vector4f line = active ? Eigen::Vector4f(0.35f, 0.95f, 0.45f, 0.9f) : Eigen::Vector4f(0.3f, 0.7f, 0.4f, 0.5f);
     std::vector<OverlayVertex> lines, points;
-    for (const auto& [a, b] : l.Edges()) {
-      lines.emplace_back(l.control_points[static_cast<std::size_t>(a)], line);
-      lines.emplace_back(l.control_points[static_cast<std::size_t>(b)], line);
+    for (const auto& e : l.Edges()) {
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[0])], line);
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[1])], line);
     }
     for (std::size_t i = 0; i < l.control_points.size(); ++i) {
       const bool sel = active && std::find(doc_.selection.points.begin(), doc_.selection.points.end(),
