@@ -1,0 +1,699 @@
+#include "platform/viewer.h"
+
+#include <epoxy/gl.h>
+#include <GLFW/glfw3.h>
+#include <imgui.h>
+#include <backends/imgui_impl_opengl3.h>
+
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "app/euler.h"
+#include "exo/core/offline/atomic_file.h"
+#include "platform/sanitizer_support.h"
+#include "render/picking.h"
+#include "exo/core/offline/error.h"
+
+namespace exo::viewer {
+
+namespace fs = std::filesystem;
+
+Viewer::Viewer(ViewerOptions options) : options_(std::move(options)) {
+  show_grid_ = options_.grid;
+  show_overlays_ = options_.overlays;
+  camera_.SetView(options_.camera.value_or(ViewPreset::kThreeQuarter));
+}
+
+Viewer::~Viewer() {
+  // GL objects go before the context (the Window member is destroyed after these).
+  offscreen_.reset();
+  renderer_.reset();
+}
+
+bool Viewer::Init(std::string* error) {
+  if (!window_.Create(options_.width, options_.height, "exo-viewer", options_.visible, error)) return false;
+  renderer_ = std::make_unique<SceneRenderer>();
+  if (!renderer_->Init(error)) return false;
+  KeepLoadedLibrariesForLeakReports();  // sanitizer builds only: see sanitizer_support.h
+  if (!options_.model.empty()) Open(options_.model);
+  if (!options_.spec.empty()) Open(options_.spec);
+  if (doc_.scene()) {
+    if (!options_.animation.empty()) {
+      const int a = doc_.scene()->FindAnimation(options_.animation);
+      if (a < 0) ReportError(doc_.model_path().string() + ": no animation \"" + options_.animation + "\"");
+      else doc_.SetAnimation(a);
+    }
+    if (options_.time != 0.0) doc_.SetTime(static_cast<float>(options_.time));
+    playing_ = options_.visible && doc_.animation() >= 0;
+  }
+  window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
+  return true;
+}
+
+void Viewer::ReportError(const std::string& message) {
+  std::cerr << "exo-viewer: error: " << message << "\n";
+  errors_.push_back(message);
+  last_error_ = message;
+}
+
+bool Viewer::Open(const fs::path& path) {
+  std::string ext = path.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  try {
+    if (ext == ".json") {
+      doc_.OpenSpec(path);
+    } else {
+      doc_.OpenModel(path);
+      FrameAll();
+    }
+  } catch (const std::exception& e) {
+    had_load_error_ = true;
+    ReportError(e.what());
+    return false;
+  }
+  return true;
+}
+
+void Viewer::FrameAll() {
+  const core::Mesh& m = doc_.deformed_mesh();
+  if (m.vertex_count() == 0) return;
+  const core::Bounds3f b = core::ComputeBounds(core::AsSpan(m.positions));
+  const Eigen::Vector3f center = 0.5f * (b.min + b.max);
+  const float radius = std::max(0.5f * (b.max - b.min).norm(), 1e-3f);
+  camera_.Frame(center, radius);
+  // A grid under the model, lines every power of ten that gives ten to twenty-odd lines.
+  grid_height_ = b.min.y();
+  grid_center_ = center;
+  grid_extent_ = 2.0f * radius;
+  grid_spacing_ = std::pow(10.0f, std::floor(std::log10(grid_extent_ / 2.0f)));
+  if (grid_extent_ / grid_spacing_ > 25.0f) grid_spacing_ *= 5.0f;
+}
+
+void Viewer::FrameSelected() {
+  const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
+  if (l && !doc_.selection.points.empty()) {
+    std::vector<core::Vec3f> pts;
+    for (int p : doc_.selection.points) pts.push_back(l->control_points[static_cast<std::size_t>(p)]);
+    const core::Bounds3f b = core::ComputeBounds(pts);
+    const float keep = camera_.scene_radius;
+    camera_.Frame(0.5f * (b.min + b.max), std::max(0.5f * (b.max - b.min).norm(), 0.05f * keep));
+    camera_.scene_radius = keep;  // near/far planes still cover the whole model
+    return;
+  }
+  if (doc_.has_skeleton() && doc_.selection.joint >= 0) {
+    const float keep = camera_.scene_radius;
+    camera_.Frame(doc_.JointPosition(doc_.selection.joint), 0.3f * keep);
+    camera_.scene_radius = keep;
+    return;
+  }
+  FrameAll();
+}
+
+void Viewer::SyncMesh() {
+  const core::Mesh& m = doc_.deformed_mesh();
+  if (synced_topology_ != doc_.topology_revision()) {
+    renderer_->SetMeshTopology(m.vertex_count(), TriangulateForDrawing(m), doc_.uvs());
+    const BaseColor& bc = doc_.base_color();
+    renderer_->SetBaseColorTexture(bc.width, bc.height, bc.rgba.empty() ? nullptr : bc.rgba.data());
+    style_.textured = bc.width > 0;
+    style_.base_color = bc.width > 0 || doc_.scene() ? Eigen::Vector3f(bc.factor.head<3>()) : MeshStyle{}.base_color;
+    synced_topology_ = doc_.topology_revision();
+    synced_mesh_ = -1;
+  }
+  if (synced_mesh_ != doc_.mesh_revision()) {
+    renderer_->SetMeshPositions(core::AsSpan(m.positions), core::AsSpan(m.normals));
+    synced_mesh_ = doc_.mesh_revision();
+  }
+}
+
+ViewParams Viewer::MakeView(int width, int height) const {
+  ViewParams v;
+  v.width = std::max(width, 1);
+  v.height = std::max(height, 1);
+  v.clip_from_world = camera_.ClipFromWorld(static_cast<float>(v.width) / static_cast<float>(v.height));
+  v.eye = camera_.Eye();
+  return v;
+}
+
+void Viewer::RenderScene(const ViewParams& view) {
+  SyncMesh();
+  renderer_->BeginFrame(view);
+  if (show_grid_ && doc_.has_model()) {
+    const auto grid = GroundGrid(grid_height_, grid_extent_, grid_spacing_, grid_center_);
+    renderer_->DrawLines(view, grid, true);
+  }
+  if (doc_.has_model()) renderer_->DrawMesh(view, style_);
+  if (show_overlays_) DrawOverlays(view);
+}
+
+void Viewer::DrawOverlays(const ViewParams& view) {
+  // Lattices: the control grid, points; the selected lattice brighter, selected points yellow.
+  for (const LatticeView& l : doc_.lattices()) {
+    const bool active = l.deformer == doc_.selection.deformer;
+    const Eigen::Vector4f line = active ? Eigen::Vector4f(0.35f, 0.95f, 0.45f, 0.9f) : Eigen::Vector4f(0.3f, 0.7f, 0.4f, 0.5f);
+    std::vector<OverlayVertex> lines, points;
+    for (const auto& e : l.Edges()) {
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[0])], line);
+      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[1])], line);
+    }
+    for (std::size_t i = 0; i < l.control_points.size(); ++i) {
+      const bool sel = active && std::find(doc_.selection.points.begin(), doc_.selection.points.end(),
+                                           static_cast<int>(i)) != doc_.selection.points.end();
+      points.emplace_back(l.control_points[i], sel ? Eigen::Vector4f(1.0f, 0.9f, 0.2f, 1.0f) : line);
+    }
+    renderer_->DrawLines(view, lines, false);
+    renderer_->DrawPoints(view, points, active ? 7.0f : 5.0f, false);
+  }
+  if (drag_ == Drag::kBox) {  // the selection box, on the near plane
+    const ImVec2 m = ImGui::GetIO().MousePos;
+    const float sx = ImGui::GetIO().DisplayFramebufferScale.x, sy = ImGui::GetIO().DisplayFramebufferScale.y;
+    const Eigen::Vector2f a = drag_start_, b(m.x * sx, m.y * sy);
+    const Eigen::Vector2f c[4] = {a, {b.x(), a.y()}, b, {a.x(), b.y()}};
+    std::vector<OverlayVertex> box;
+    for (int k = 0; k < 4; ++k) {
+      box.emplace_back(UnprojectFromScreen(view.clip_from_world, c[k], 0.01f, view.width, view.height), Eigen::Vector4f(1, 1, 1, 0.8f));
+      box.emplace_back(UnprojectFromScreen(view.clip_from_world, c[(k + 1) % 4], 0.01f, view.width, view.height), Eigen::Vector4f(1, 1, 1, 0.8f));
+    }
+    renderer_->DrawLines(view, box, false);
+  }
+  if (!doc_.has_skeleton()) return;
+  std::vector<OverlayVertex> lines, points;
+  const Eigen::Vector4f bone(1.0f, 0.42f, 0.85f, 0.9f), selected(1.0f, 0.9f, 0.2f, 1.0f);
+  for (const auto& [p, c] : doc_.bones()) {
+    const Eigen::Vector4f col = c == doc_.selection.joint ? selected : bone;
+    lines.emplace_back(doc_.JointPosition(p), col);
+    lines.emplace_back(doc_.JointPosition(c), col);
+  }
+  for (int j : doc_.bone_joints())
+    points.emplace_back(doc_.JointPosition(j), j == doc_.selection.joint ? selected
+                                               : j == hovered_joint_      ? Eigen::Vector4f(1, 1, 1, 1)
+                                                                          : bone);
+  renderer_->DrawLines(view, lines, false);
+  renderer_->DrawPoints(view, points, 6.0f, false);
+}
+
+void Viewer::Advance(float seconds) {
+  if (!playing_ || doc_.animation() < 0) return;
+  const float d = doc_.duration();
+  float t = doc_.time() + seconds * speed_;
+  if (d <= 0.0f) {
+    t = 0.0f;
+  } else if (loop_) {
+    t = std::fmod(t, d);
+    if (t < 0.0f) t += d;
+  } else if (t >= d) {
+    t = d;
+    playing_ = false;
+  }
+  doc_.SetTime(t);
+}
+
+bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) {
+  const int w = options_.width, h = options_.height;
+  if (!offscreen_ || offscreen_->width() != w || offscreen_->height() != h) {
+    offscreen_ = std::make_unique<OffscreenTarget>();
+    if (!offscreen_->Create(w, h, 4, error)) return false;
+  }
+  if (with_ui) {
+    // Two frames, so that auto-sized ImGui windows have their size when captured.
+    for (int i = 0; i < 2; ++i) {
+      window_.BeginUiFrame(w, h);
+      DrawUi();
+      ImGui::Render();
+    }
+    offscreen_->Bind();
+    RenderScene(MakeView(w, h));
+    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+  } else {
+    offscreen_->Bind();
+    RenderScene(MakeView(w, h));
+  }
+  const auto rgba = offscreen_->ReadRgba();
+  return WritePng(path, w, h, rgba, error);
+}
+
+bool Viewer::SaveWithReport() {
+  try {
+    if (doc_.spec_path().empty()) {
+      save_as_dialog_ = true;
+      return false;
+    }
+    doc_.Save();
+    status_ = "saved " + doc_.spec_path().string();
+    return true;
+  } catch (const std::exception& e) {
+    ReportError(e.what());
+    return false;
+  }
+}
+
+void Viewer::GuardUnsaved(Pending what, const fs::path& path) {
+  if (!doc_.modified()) {
+    if (what == Pending::kQuit) quit_ = true;
+    if (what == Pending::kOpen) Open(path);
+    return;
+  }
+  pending_ = what;
+  pending_path_ = path;
+  open_prompt_ = true;
+}
+
+int Viewer::Run() {
+  while (!quit_) {
+    for (const std::string& f : window_.PollEvents()) GuardUnsaved(Pending::kOpen, f);
+    if (window_.close_requested()) {
+      window_.clear_close_request();
+      GuardUnsaved(Pending::kQuit);
+    }
+    std::string error;
+    if (doc_.AutosaveIfDue(Document::Clock::now(), &error)) status_ = "autosaved " + doc_.AutosavePath().string();
+    if (!error.empty()) ReportError("autosave: " + error);
+
+    Advance(ImGui::GetIO().DeltaTime);
+    window_.BeginUiFrame();
+    DrawUi();
+    window_.FramebufferSize(&viewport_width_, &viewport_height_);
+    HandleShortcuts();
+    HandleViewportInput();
+    int w = 0, h = 0;
+    window_.FramebufferSize(&w, &h);
+    viewport_width_ = w;
+    viewport_height_ = h;
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    RenderScene(MakeView(w, h));
+    window_.RenderUi();
+    window_.SwapBuffers();
+    window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
+  }
+  return 0;
+}
+
+void Viewer::HandleShortcuts() {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantTextInput) return;
+  const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Z, false)) {
+    if (shift) doc_.Redo();
+    else doc_.Undo();
+  }
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Y, false)) doc_.Redo();
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_S, false)) SaveWithReport();
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_O, false)) open_dialog_ = true;
+  if (ctrl && ImGui::IsKeyPressed(GLFW_KEY_Q, false)) GuardUnsaved(Pending::kQuit);
+  if (ctrl) return;
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_1, false) || ImGui::IsKeyPressed(GLFW_KEY_1, false)) camera_.SetView(ViewPreset::kFront);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_3, false) || ImGui::IsKeyPressed(GLFW_KEY_3, false)) camera_.SetView(ViewPreset::kSide);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_7, false) || ImGui::IsKeyPressed(GLFW_KEY_7, false)) camera_.SetView(ViewPreset::kTop);
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_9, false) || ImGui::IsKeyPressed(GLFW_KEY_9, false)) camera_.SetView(ViewPreset::kThreeQuarter);
+  if (ImGui::IsKeyPressed(GLFW_KEY_HOME, false)) FrameAll();
+  if (ImGui::IsKeyPressed(GLFW_KEY_KP_DECIMAL, false) || ImGui::IsKeyPressed(GLFW_KEY_F, false)) FrameSelected();
+  if (ImGui::IsKeyPressed(GLFW_KEY_W, false)) style_.wireframe = !style_.wireframe;
+  if (ImGui::IsKeyPressed(GLFW_KEY_SPACE, false)) playing_ = !playing_;
+  if (ImGui::IsKeyPressed(GLFW_KEY_G, false)) show_grid_ = !show_grid_;
+  if (ImGui::IsKeyPressed(GLFW_KEY_F1, false) || ImGui::IsKeyPressed(GLFW_KEY_SLASH, false)) show_help_ = !show_help_;
+}
+
+void Viewer::HandleViewportInput() {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantCaptureMouse) return;
+  // Blender conventions: middle drag orbits, Shift+middle pans, Ctrl+middle or the wheel dollies;
+  // Alt+left emulates the middle button (Blender's "Emulate 3 Button Mouse").
+  const bool middle = ImGui::IsMouseDown(ImGuiMouseButton_Middle) || (io.KeyAlt && ImGui::IsMouseDown(ImGuiMouseButton_Left));
+  const ImVec2 d = io.MouseDelta;
+  if (middle && (d.x != 0.0f || d.y != 0.0f)) {
+    if (io.KeyShift) camera_.Pan(d.x, d.y, io.DisplaySize.y);
+    else if (io.KeyCtrl) camera_.Dolly(-d.y * 0.05f);
+    else camera_.Orbit(d.x, d.y);
+  }
+  if (io.MouseWheel != 0.0f) camera_.Dolly(io.MouseWheel);
+  // Lattices: click a control point to select it (Shift: add/remove), drag it to move the selection
+  // (view plane, or the X/Y/Z axis: keys X, Y, Z), drag on empty space for a box selection; with
+  // direct manipulation on (D), a drag on the skin moves the skin point and the lattice solves.
+  const ViewParams lview = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector2f mouse_px(io.MousePos.x * io.DisplayFramebufferScale.x, io.MousePos.y * io.DisplayFramebufferScale.y);
+  if (!io.WantTextInput && !io.KeyCtrl) {
+    if (ImGui::IsKeyPressed(GLFW_KEY_X, false)) drag_axis_ = drag_axis_ == 0 ? -1 : 0;
+    if (ImGui::IsKeyPressed(GLFW_KEY_Y, false)) drag_axis_ = drag_axis_ == 1 ? -1 : 1;
+    if (ImGui::IsKeyPressed(GLFW_KEY_Z, false)) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
+    if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
+  }
+  if (show_overlays_ && !doc_.lattices().empty() && !io.KeyAlt) {
+    if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+      drag_start_ = mouse_px;
+      drag_moved_ = false;
+      drag_ = Drag::kNone;
+      // A control point of any lattice (the selected one first).
+      int hit_deformer = -1, hit_point = -1;
+      std::vector<const LatticeView*> order;
+      if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer)) order.push_back(sel);
+      for (const LatticeView& l : doc_.lattices())
+        if (l.deformer != doc_.selection.deformer) order.push_back(&l);
+      for (const LatticeView* l : order) {
+        hit_point = PickNearestPoint(l->control_points, lview.clip_from_world, lview.width, lview.height, mouse_px,
+                                     8.0f * io.DisplayFramebufferScale.x);
+        if (hit_point >= 0) {
+          hit_deformer = l->deformer;
+          break;
+        }
+      }
+      if (hit_point >= 0) {
+        auto& pts = doc_.selection.points;
+        if (doc_.selection.deformer != hit_deformer) pts.clear();
+        doc_.selection.deformer = hit_deformer;
+        const auto it = std::find(pts.begin(), pts.end(), hit_point);
+        if (io.KeyShift) {
+          if (it == pts.end()) pts.push_back(hit_point);
+          else pts.erase(it);
+        } else if (it == pts.end()) {
+          pts = {hit_point};
+        }
+        drag_ = Drag::kPoints;
+        drag_lattice_ = *doc_.FindLattice(hit_deformer);
+      } else if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer); sel && direct_manipulation_) {
+        const core::Mesh& m = doc_.deformed_mesh();
+        const int v = PickFrontPoint(core::AsSpan(m.positions), lview.clip_from_world, lview.width, lview.height,
+                                     mouse_px, 6.0f * io.DisplayFramebufferScale.x);
+        if (v >= 0) {
+          try {
+            drag_embedded_ = doc_.ReachingPositions(sel->deformer).row(v).transpose().cast<double>();
+            drag_lattice_ = *sel;
+            drag_ = Drag::kSkin;
+          } catch (const std::exception& e) {
+            ReportError(e.what());
+          }
+        }
+      }
+      if (drag_ == Drag::kNone && hovered_joint_ < 0) drag_ = Drag::kBox;
+    }
+    if (ImGui::IsMouseDown(ImGuiMouseButton_Left) && drag_ != Drag::kNone) {
+      const Eigen::Vector2f delta = mouse_px - drag_start_;
+      if (delta.squaredNorm() > 4.0f || drag_moved_) {
+        std::string error;
+        if (drag_ == Drag::kPoints && drag_lattice_)
+          DragPoints(drag_lattice_->deformer, doc_.selection.points, drag_lattice_->control_points, delta, drag_axis_,
+                     drag_moved_, &error);
+        if (drag_ == Drag::kSkin && drag_lattice_)
+          DragSkin(*drag_lattice_, drag_embedded_, delta, drag_axis_, drag_moved_, &error);
+        if (!error.empty()) last_error_ = error;
+        drag_moved_ = true;
+      }
+    }
+    if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) {
+      if (drag_ == Drag::kBox) {
+        if (drag_moved_) {
+          const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
+          if (!l) l = &doc_.lattices().front();
+          doc_.selection.deformer = l->deformer;
+          std::vector<int> inside =
+              PointsInBox(l->control_points, lview.clip_from_world, lview.width, lview.height, drag_start_, mouse_px);
+          if (io.KeyShift)
+            for (int i : inside) {
+              if (std::find(doc_.selection.points.begin(), doc_.selection.points.end(), i) == doc_.selection.points.end())
+                doc_.selection.points.push_back(i);
+            }
+          else
+            doc_.selection.points = inside;
+        } else if (!io.KeyShift) {
+          doc_.selection.points.clear();
+        }
+      }
+      drag_ = Drag::kNone;
+      drag_lattice_.reset();
+    }
+  }
+  // Joints: hover shows the name, a left click selects (Blender: left click selects).
+  hovered_joint_ = -1;
+  if (show_overlays_ && doc_.has_skeleton()) {
+    const ViewParams view = MakeView(viewport_width_, viewport_height_);
+    std::vector<core::Vec3f> joints;
+    for (int j : doc_.bone_joints()) joints.push_back(doc_.JointPosition(j));
+    const float scale = io.DisplayFramebufferScale.x;
+    const Eigen::Vector2f mouse(io.MousePos.x * scale, io.MousePos.y * io.DisplayFramebufferScale.y);
+    const int k = PickNearestPoint(joints, view.clip_from_world, view.width, view.height, mouse, 8.0f * scale);
+    if (k >= 0) {
+      hovered_joint_ = doc_.bone_joints()[static_cast<std::size_t>(k)];
+      ImGui::SetTooltip("%s", doc_.JointName(hovered_joint_).c_str());
+    }
+    if (!io.KeyAlt && ImGui::IsMouseClicked(ImGuiMouseButton_Left) && drag_ != Drag::kPoints && drag_ != Drag::kSkin)
+      doc_.selection.joint = hovered_joint_;
+  }
+}
+
+bool Viewer::DragPoints(int deformer, const std::vector<int>& points, const std::vector<core::Vec3f>& start,
+                        const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error) {
+  const LatticeView* l = doc_.FindLattice(deformer);
+  if (!l) {
+    *error = "deformer " + std::to_string(deformer) + " is not an ffd lattice";
+    return false;
+  }
+  if (points.empty()) {
+    *error = "no control points selected";
+    return false;
+  }
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+  for (int p : points) {
+    if (p < 0 || p >= static_cast<int>(start.size())) {
+      *error = "control point " + std::to_string(p) + " out of range (" + std::to_string(start.size()) + " control points)";
+      return false;
+    }
+    centroid += start[static_cast<std::size_t>(p)];
+  }
+  centroid /= static_cast<float>(points.size());
+  const ViewParams view = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, centroid, delta_px, axis);
+  std::vector<core::Vec3f> moved = start;
+  for (int p : points) moved[static_cast<std::size_t>(p)] += d;
+  const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(deformer) + "/" + l->Key());
+  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, l->Value(moved)), merge, error);
+}
+
+bool Viewer::DragSkin(const LatticeView& start, const Eigen::Vector3d& embedded, const Eigen::Vector2f& delta_px,
+                      int axis, bool merge, std::string* error) {
+  const Eigen::Vector3d image = core::EvaluateFfd(start.lattice, start.control_points, embedded);
+  const ViewParams view = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, image.cast<float>(), delta_px, axis);
+  const std::vector<core::Vec3f> moved = ManipulatedControlPoints(start, embedded, image + d.cast<double>());
+  const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(start.deformer) + "/" + start.Key());
+  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, start.Value(moved)), merge, error);
+}
+
+bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
+  using K = ScriptAction::Kind;
+  switch (a.kind) {
+    case K::kOpen: {
+      const std::size_t before = errors_.size();
+      if (Open(a.path)) return true;
+      *error = errors_.size() > before ? errors_.back() : "open failed";
+      return false;
+    }
+    case K::kSet: {
+      nlohmann::json::json_pointer ptr;
+      try {
+        ptr = nlohmann::json::json_pointer(a.pointer);
+      } catch (const std::exception& e) {
+        *error = "pointer \"" + a.pointer + "\": " + e.what();
+        return false;
+      }
+      return doc_.Execute(std::make_unique<SetSpecValue>(ptr, a.value), false, error);
+    }
+    case K::kSelectDeformer: {
+      const auto& list = doc_.spec()["deformers"];
+      if (a.index < 0 || a.index >= static_cast<int>(list.size())) {
+        *error = "no deformer " + std::to_string(a.index) + " (the spec has " + std::to_string(list.size()) + ")";
+        return false;
+      }
+      doc_.selection.deformer = a.index;
+      return true;
+    }
+    case K::kSelectJoint:
+    case K::kSetRotation: {
+      if (!doc_.has_skeleton()) {
+        *error = "this model has no skeleton";
+        return false;
+      }
+      const int j = doc_.FindJoint(a.joint);
+      if (j < 0) {
+        *error = "no joint named \"" + a.joint + "\"";
+        return false;
+      }
+      doc_.selection.joint = j;
+      if (a.kind == K::kSelectJoint) return true;
+      return doc_.Execute(std::make_unique<SetJointRotation>(j, QuaternionFromEulerDegrees(a.euler_degrees)), false,
+                          error);
+    }
+    case K::kResetPose:
+      return doc_.Execute(std::make_unique<ResetPose>(), false, error);
+    case K::kTime:
+      if (!doc_.scene()) {
+        *error = "this model has no animations";
+        return false;
+      }
+      if (!a.text.empty()) {
+        const int an = doc_.scene()->FindAnimation(a.text);
+        if (an < 0) {
+          *error = "no animation \"" + a.text + "\"";
+          return false;
+        }
+        doc_.SetAnimation(an);
+      }
+      doc_.SetTime(static_cast<float>(a.seconds));
+      return true;
+    case K::kSkinning:
+      if (!doc_.scene()) {
+        *error = "this model has no skeleton";
+        return false;
+      }
+      doc_.SetSkinning(a.text == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear);
+      return true;
+    case K::kDragPoint:
+    case K::kBoxSelect:
+    case K::kDragSkin: {
+      const LatticeView* l = doc_.FindLattice(a.index);
+      if (!l) {
+        *error = "deformer " + std::to_string(a.index) + " is not an ffd lattice";
+        return false;
+      }
+      const int axis = a.constraint == "x" ? 0 : a.constraint == "y" ? 1 : a.constraint == "z" ? 2 : -1;
+      if (doc_.selection.deformer != a.index) doc_.selection.points.clear();
+      doc_.selection.deformer = a.index;
+      const ViewParams view = MakeView(viewport_width_, viewport_height_);
+      if (a.kind == K::kBoxSelect) {
+        doc_.selection.points = PointsInBox(l->control_points, view.clip_from_world, view.width, view.height, a.from_px, a.to_px);
+        std::printf("exo-viewer: selected %zu control points\n", doc_.selection.points.size());
+        return true;
+      }
+      if (a.kind == K::kDragPoint) {
+        const std::vector<int> pts = a.points.empty() ? doc_.selection.points : a.points;
+        if (!a.points.empty()) doc_.selection.points = a.points;
+        const std::vector<core::Vec3f> start = l->control_points;
+        return DragPoints(a.index, pts, start, a.delta_px, axis, false, error);
+      }
+      const core::Points3f reaching = doc_.ReachingPositions(a.index);
+      if (a.vertex < 0 || a.vertex >= reaching.rows()) {
+        *error = "vertex " + std::to_string(a.vertex) + " out of range (" + std::to_string(reaching.rows()) + " vertices)";
+        return false;
+      }
+      const LatticeView start = *l;
+      return DragSkin(start, reaching.row(a.vertex).transpose().cast<double>(), a.delta_px, axis, false, error);
+    }
+    case K::kCheck: {
+      std::string why;
+      if (a.check_modified && doc_.modified() != *a.check_modified)
+        why += std::string(" modified is ") + (doc_.modified() ? "true" : "false") + ";";
+      const std::string title = "exo-viewer \xe2\x80\x94 " + doc_.Title();
+      if (a.check_title && title.find(*a.check_title) == std::string::npos) why += " title is \"" + title + "\";";
+      if (a.check_selected_points && static_cast<int>(doc_.selection.points.size()) != *a.check_selected_points)
+        why += " " + std::to_string(doc_.selection.points.size()) + " control points selected;";
+      if (a.check_joint && doc_.JointName(doc_.selection.joint) != *a.check_joint)
+        why += " selected joint is \"" + doc_.JointName(doc_.selection.joint) + "\";";
+      if (!why.empty()) {
+        *error = "check failed:" + why;
+        return false;
+      }
+      return true;
+    }
+    case K::kExportMesh:
+      try {
+        doc_.ExportDeformedMesh(a.path);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+    case K::kUndo:
+      if (!doc_.Undo()) {
+        *error = "nothing to undo";
+        return false;
+      }
+      return true;
+    case K::kRedo:
+      if (!doc_.Redo()) {
+        *error = "nothing to redo";
+        return false;
+      }
+      return true;
+    case K::kSave:
+      try {
+        if (a.path.empty()) doc_.Save();
+        else doc_.SaveAs(a.path);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+    case K::kScreenshot:
+      return Screenshot(a.path, a.ui, error);
+    case K::kCamera:
+      if (!a.view.empty()) camera_.SetView(*ParseViewPreset(a.view.c_str()));
+      if (a.frame) FrameAll();
+      if (a.frame_selected) FrameSelected();
+      return true;
+    case K::kFrames: {
+      // Renders `count` frames offscreen, advancing the animation by `seconds` per frame, and
+      // prints the mean time of the pose + deformation and of the whole frame (GPU finished).
+      std::string e;
+      if (!offscreen_ || offscreen_->width() != options_.width || offscreen_->height() != options_.height) {
+        offscreen_ = std::make_unique<OffscreenTarget>();
+        if (!offscreen_->Create(options_.width, options_.height, 4, error)) return false;
+      }
+      const auto t0 = Document::Clock::now();
+      double deform = 0.0;
+      for (int i = 0; i < a.index; ++i) {
+        if (doc_.scene() && doc_.animation() >= 0 && doc_.duration() > 0.0f)
+          doc_.SetTime(std::fmod(doc_.time() + static_cast<float>(a.seconds), doc_.duration()));
+        deform += doc_.deform_ms();
+        offscreen_->Bind();
+        RenderScene(MakeView(options_.width, options_.height));
+        glFinish();
+      }
+      const double total = std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
+      const int n = std::max(a.index, 1);
+      std::printf("exo-viewer: %s: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
+                  reinterpret_cast<const char*>(glGetString(GL_RENDERER)), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
+                  1000.0 * n / std::max(total, 1e-9));
+      std::fflush(stdout);
+      return true;
+    }
+    case K::kAutosave:
+      try {
+        core::WriteFileAtomically(doc_.AutosavePath(), doc_.SpecText());
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+  }
+  return false;
+}
+
+int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
+  viewport_width_ = options_.width;  // scripted screen coordinates are those of the screenshots
+  viewport_height_ = options_.height;
+  int failures = 0;
+  for (const ScriptAction& a : actions) {
+    std::string error;
+    const bool ok = RunAction(a, &error);
+    if (a.expect_error) {
+      if (ok) {
+        std::cerr << "exo-viewer: " << a.where << ": expected an error containing \"" << *a.expect_error
+                  << "\", but the action succeeded\n";
+        ++failures;
+      } else if (error.find(*a.expect_error) == std::string::npos) {
+        std::cerr << "exo-viewer: " << a.where << ": expected an error containing \"" << *a.expect_error
+                  << "\", got: " << error << "\n";
+        ++failures;
+      } else {
+        std::cerr << "exo-viewer: " << a.where << ": failed as expected: " << error << "\n";
+        if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+      }
+    } else if (!ok) {
+      std::cerr << "exo-viewer: " << a.where << ": " << error << "\n";
+      if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+      ++failures;
+    }
+  }
+  return failures == 0 ? 0 : 1;
+}
+
+}  // namespace exo::viewer
