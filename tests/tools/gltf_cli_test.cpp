@@ -16,13 +16,12 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path Asset(const std::string& rel) { return SharedDir() / "assets" / rel; }
-std::string Q(const fs::path& p) { return ShellQuote(p); }
 
 // Runs the validator on `file`; skips (or fails under EXO_REQUIRE_SHARED=1) when Node.js or the
 // gltf-validator package is missing.
 #define EXO_VALIDATE_GLTF(file)                                                                    \
   do {                                                                                             \
-    const auto v_ = ::exo::test::Run("node " + Q(SourceDir() / "tools/validate_gltf.js") + " " + Q(file));     \
+    const auto v_ = ::exo::test::Run("node " + ShellQuote(SourceDir() / "tools/validate_gltf.js") + " " + ShellQuote(file));     \
     if (v_.exit_code == 3 || v_.exit_code == 127 || v_.exit_code == -1) {                          \
       if (RequireShared()) FAIL() << "gltf-validator missing (EXO_REQUIRE_SHARED=1): " << v_.output; \
       GTEST_SKIP() << "node or gltf-validator missing (npm install --prefix .ci/node gltf-validator)"; \
@@ -43,7 +42,7 @@ TEST(InfoCli, JsonCountsMatchTheManifest) {
           (file.empty() && f["path"].get<std::string>().find(".gltf") != std::string::npos))
         file = f["path"];
     SCOPED_TRACE(file);
-    const auto r = Exo("info --json " + Q(Asset(file)));
+    const auto r = Exo("info --json " + ShellQuote(Asset(file)));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const auto j = nlohmann::json::parse(r.output.substr(r.output.find('{')));
     ASSERT_EQ(j["meshes"].size(), st["meshes"].get<std::size_t>());
@@ -66,7 +65,7 @@ TEST(InfoCli, JsonCountsMatchTheManifest) {
       EXPECT_GT(j["animations"][a]["channels"].get<int>(), 0);
     }
     // The human-readable form works too.
-    const auto h = Exo("info " + Q(Asset(file)));
+    const auto h = Exo("info " + ShellQuote(Asset(file)));
     EXPECT_EQ(h.exit_code, 0) << h.output;
     EXPECT_NE(h.output.find("animations: " + std::to_string(st["animations"].get<int>())), std::string::npos);
   }
@@ -86,8 +85,8 @@ TEST(PoseCli, SimpleSkinMatchesHandComputedPositions) {
   } cases[] = {{"1.0", M_PI / 2}, {"0.25", half}, {"0", 0.0}, {"0.5", 2 * half}, {"-4", 0.0}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.time);
-    const auto r = Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time " + c.time + " -o " +
-                       Q(dir / "out.obj"));
+    const auto r = Exo("pose " + ShellQuote(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time " + c.time + " -o " +
+                       ShellQuote(dir / "out.obj"));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const core::Mesh m = core::ReadObj(dir / "out.obj");
     ASSERT_EQ(m.vertex_count(), 10);
@@ -106,16 +105,16 @@ TEST(PoseCli, SimpleSkinMatchesHandComputedPositions) {
     }
   }
   // No --time and no --animation: the rest pose, the bind positions themselves here.
-  ASSERT_EQ(Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " -o " + Q(dir / "rest.obj")).exit_code, 0);
+  ASSERT_EQ(Exo("pose " + ShellQuote(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " -o " + ShellQuote(dir / "rest.obj")).exit_code, 0);
   const core::Mesh rest = core::ReadObj(dir / "rest.obj");
   for (int v = 0; v < 10; ++v) {
     EXPECT_NEAR(rest.positions(v, 0), v % 2 ? 0.5 : -0.5, 1e-6);
     EXPECT_NEAR(rest.positions(v, 1), 0.5 * (v / 2), 1e-6);
   }
   // DQS agrees with LBS on the vertices bound to one joint (rows 0 and 4).
-  ASSERT_EQ(Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time 1.3 --skinning dqs -o " +
-                Q(dir / "dqs.obj")).exit_code, 0);
-  ASSERT_EQ(Exo("pose " + Q(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time 1.3 -o " + Q(dir / "lbs.obj")).exit_code, 0);
+  ASSERT_EQ(Exo("pose " + ShellQuote(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time 1.3 --skinning dqs -o " +
+                ShellQuote(dir / "dqs.obj")).exit_code, 0);
+  ASSERT_EQ(Exo("pose " + ShellQuote(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time 1.3 -o " + ShellQuote(dir / "lbs.obj")).exit_code, 0);
   const core::Mesh d = core::ReadObj(dir / "dqs.obj"), l = core::ReadObj(dir / "lbs.obj");
   for (int v : {0, 1, 8, 9}) EXPECT_LT((d.positions.row(v) - l.positions.row(v)).norm(), 1e-5) << v;
   double differ = 0;
@@ -126,18 +125,18 @@ TEST(PoseCli, SimpleSkinMatchesHandComputedPositions) {
 TEST(PoseCli, AnimationSelectionAndErrors) {
   EXO_NEED_SHARED();
   const auto dir = TempDir("pose_fox");
-  auto r = Exo("pose " + Q(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation Walk --time 0.3 -o " + Q(dir / "a.obj"));
+  auto r = Exo("pose " + ShellQuote(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation Walk --time 0.3 -o " + ShellQuote(dir / "a.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  r = Exo("pose " + Q(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation 1 --time 0.3 -o " + Q(dir / "b.obj"));
+  r = Exo("pose " + ShellQuote(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation 1 --time 0.3 -o " + ShellQuote(dir / "b.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_EQ(ReadText(dir / "a.obj"), ReadText(dir / "b.obj"));
-  r = Exo("pose " + Q(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation Dance -o " + Q(dir / "c.obj"));
+  r = Exo("pose " + ShellQuote(Asset("Fox/glTF-Binary/Fox.glb")) + " --animation Dance -o " + ShellQuote(dir / "c.obj"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("no animation \"Dance\" (animations: 0 \"Survey\", 1 \"Walk\", 2 \"Run\")"), std::string::npos)
       << r.output;
   EXPECT_FALSE(fs::exists(dir / "c.obj"));
   // InterpolationTest: ten unskinned nodes, each its own `o` group, in depth-first scene order.
-  r = Exo("pose " + Q(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) + " -o " + Q(dir / "i.obj"));
+  r = Exo("pose " + ShellQuote(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) + " -o " + ShellQuote(dir / "i.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const core::Mesh rest = core::ReadObj(dir / "i.obj");
   ASSERT_EQ(rest.groups.size(), 10u);
@@ -147,8 +146,8 @@ TEST(PoseCli, AnimationSelectionAndErrors) {
   // Unskinned meshes take their node's world transform: "Linear Translation" moves Cube.009 from
   // y = 6.8 (its rest translation) to 8.8 at t = 0.25, x stays −3.4; the cube's own vertices are
   // centred on its origin (24 vertices per cube, group 8 starts at vertex 8·24).
-  r = Exo("pose " + Q(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) +
-          " --animation \"Linear Translation\" --time 0.25 -o " + Q(dir / "t.obj"));
+  r = Exo("pose " + ShellQuote(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) +
+          " --animation \"Linear Translation\" --time 0.25 -o " + ShellQuote(dir / "t.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const core::Mesh moved = core::ReadObj(dir / "t.obj");
   const Eigen::RowVector3f c_rest = rest.positions.middleRows(8 * 24, 24).colwise().mean();
@@ -178,15 +177,15 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
                {"Fox/glTF-Binary/Fox.glb", "--animation Walk --skinning dqs --fps 24", "fox.gltf", 9}};
   for (const auto& c : cases) {
     SCOPED_TRACE(c.file);
-    const auto r = Exo("bake " + Q(Asset(c.file)) + " " + c.args + " -o " + Q(dir / c.out));
+    const auto r = Exo("bake " + ShellQuote(Asset(c.file)) + " " + c.args + " -o " + ShellQuote(dir / c.out));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const double fps = std::string(c.args).find("--fps 24") != std::string::npos ? 24.0 : 30.0;
     char t[32];
     std::snprintf(t, sizeof t, "%.9g", static_cast<double>(static_cast<float>(c.frame / fps)));
     const std::string skin = std::string(c.args).find("dqs") != std::string::npos ? " --skinning dqs" : "";
     const std::string anim = std::string(c.args).find("Walk") != std::string::npos ? " --animation Walk" : "";
-    ASSERT_EQ(Exo("pose " + Q(Asset(c.file)) + anim + skin + " --time " + t + " -o " + Q(dir / "src.obj")).exit_code, 0);
-    ASSERT_EQ(Exo("pose " + Q(dir / c.out) + " --time " + t + " -o " + Q(dir / "baked.obj")).exit_code, 0);
+    ASSERT_EQ(Exo("pose " + ShellQuote(Asset(c.file)) + anim + skin + " --time " + t + " -o " + ShellQuote(dir / "src.obj")).exit_code, 0);
+    ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time " + t + " -o " + ShellQuote(dir / "baked.obj")).exit_code, 0);
     const core::Mesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
     EXPECT_LT(MaxDifference(src, baked), 1e-4);
     ASSERT_EQ(src.groups.size(), baked.groups.size());
@@ -198,7 +197,7 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
     }
     EXPECT_EQ(src.face_vertices, baked.face_vertices);
     // And a different frame is a different shape (the bake animates).
-    ASSERT_EQ(Exo("pose " + Q(dir / c.out) + " --time 0 -o " + Q(dir / "first.obj")).exit_code, 0);
+    ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time 0 -o " + ShellQuote(dir / "first.obj")).exit_code, 0);
     EXPECT_GT(MaxDifference(core::ReadObj(dir / "first.obj"), baked), 1e-3);
   }
   // Last, as it may skip: the Khronos glTF-Validator finds no errors.
@@ -226,8 +225,8 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
     c.edit(d);
     WriteText(dir / "bad.gltf", d.dump(1));
     for (const char* cmd : {"info", "pose", "bake"}) {
-      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + Q(dir / (std::string(cmd) + ".out"));
-      const auto r = Exo(std::string(cmd) + " " + Q(dir / "bad.gltf") + out);
+      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / (std::string(cmd) + ".out"));
+      const auto r = Exo(std::string(cmd) + " " + ShellQuote(dir / "bad.gltf") + out);
       EXPECT_EQ(r.exit_code, 2) << cmd << ": " << r.output;
       EXPECT_NE(r.output.find(c.expected), std::string::npos) << cmd << ": " << r.output;
       EXPECT_FALSE(fs::exists(dir / (std::string(cmd) + ".out")));
@@ -235,12 +234,12 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
   }
   // Bad JSON and a truncated .glb.
   WriteText(dir / "bad.gltf", ReadText(dir / "SimpleSkin.gltf").substr(0, 700));
-  auto r = Exo("info " + Q(dir / "bad.gltf"));
+  auto r = Exo("info " + ShellQuote(dir / "bad.gltf"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("bad.gltf:43:13: invalid JSON"), std::string::npos) << r.output;
   const std::string glb = ReadText(Asset("Fox/glTF-Binary/Fox.glb"));
   WriteText(dir / "cut.glb", glb.substr(0, glb.size() / 3));
-  r = Exo("pose " + Q(dir / "cut.glb") + " -o " + Q(dir / "cut.obj"));
+  r = Exo("pose " + ShellQuote(dir / "cut.glb") + " -o " + ShellQuote(dir / "cut.obj"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("cut.glb: GLB header: length 162852 but the file has 54284 bytes (truncated)"), std::string::npos)
       << r.output;

@@ -9,7 +9,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
 fs::path Asset(const std::string& model, const std::string& variant) {
   const std::string ext = variant == "glTF-Binary" ? ".glb" : ".gltf";
   return SharedDir() / "assets" / model / variant / (model + ext);
@@ -31,10 +30,10 @@ TEST_P(ViewerCharacter, ScreenshotsAtTwoTimesDifferAndShowTheCharacter) {
   const auto dir = TempDir(std::string("viewer_character_") + c.model + "_" + c.variant);  // unique: ctest -j
   Image shots[2];
   for (int k = 0; k < 2; ++k) {
-    const fs::path png = dir / ("t" + std::to_string(k) + ".png");
-    const auto r = Viewer(Q(Asset(c.model, c.variant)) + " --animation " + c.animation + " --time " +
+    const fs::path png = dir / std::string("t").append(std::to_string(k)).append(".png");
+    const auto r = Viewer(ShellQuote(Asset(c.model, c.variant)) + " --animation " + c.animation + " --time " +
                           std::to_string(k == 0 ? c.t0 : c.t1) +
-                          " --camera three-quarter --no-grid --no-overlays --size 320x240 --screenshot " + Q(png));
+                          " --camera three-quarter --no-grid --no-overlays --size 320x240 --screenshot " + ShellQuote(png));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     shots[k] = ReadPng(png);
     ASSERT_EQ(shots[k].width, 320);
@@ -61,8 +60,8 @@ TEST(ViewerGltf, TheFoxWearsItsTexture) {
   EXO_NEED_SHARED();
   EXO_NEED_XVFB();
   const auto dir = TempDir("viewer_fox_texture");
-  const auto r = Viewer(Q(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --screenshot " +
-                        Q(dir / "fox.png"));
+  const auto r = Viewer(ShellQuote(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --screenshot " +
+                        ShellQuote(dir / "fox.png"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const Image im = ReadPng(dir / "fox.png");
   ASSERT_FALSE(im.empty());
@@ -101,8 +100,8 @@ TEST(ViewerGltf, AScriptedJointRotationMovesTheMeshAndUndoRestoresThePictureExac
     {"action": "screenshot", "path": "f.png"},
     {"action": "set_rotation", "joint": "no_such_joint", "euler_degrees": [0, 0, 0], "expect_error": "no joint named \"no_such_joint\""}
   ])");
-  const auto r = Viewer(Q(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --script " +
-                        Q(dir / "script.json"));
+  const auto r = Viewer(ShellQuote(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --script " +
+                        ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   Image im[6];
   for (int k = 0; k < 6; ++k) {
@@ -130,8 +129,8 @@ TEST(ViewerGltf, SkinningSwitchesBetweenLbsAndDqsLive) {
     {"action": "skinning", "mode": "lbs"},
     {"action": "screenshot", "path": "lbs2.png"}
   ])");
-  const auto r = Viewer(Q(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --script " +
-                        Q(dir / "script.json"));
+  const auto r = Viewer(ShellQuote(Asset("Fox", "glTF-Binary")) + " --no-grid --no-overlays --size 320x240 --script " +
+                        ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const Image lbs = ReadPng(dir / "lbs.png"), dqs = ReadPng(dir / "dqs.png"), lbs2 = ReadPng(dir / "lbs2.png");
   EXPECT_GT(DifferentPixels(lbs, dqs), 50);
@@ -148,7 +147,7 @@ TEST(ViewerGltf, AMalformedGltfShowsAnErrorAndTheViewerKeepsRunning) {
     {"action": "open", "path": ")" + Asset("CesiumMan", "glTF-Embedded").string() + R"("},
     {"action": "screenshot", "path": "after.png"}
   ])");
-  const auto r = Viewer("--no-grid --no-overlays --size 200x150 --script " + Q(dir / "script.json"));
+  const auto r = Viewer("--no-grid --no-overlays --size 200x150 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_GT(Foreground(ReadPng(dir / "after.png"), 0, 0, 1, 1).total, 200 * 150 / 40);
 }

@@ -15,7 +15,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 const std::string kArm = (SourceDir() / "assets" / "arm.obj").string();
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 // The arm (z from 0 to 1, radius 0.1) in a 1 x 1 x 3 Bezier lattice with explicit box: 2·2·4 = 16
 // control points, index (i·2 + j)·4 + k; the z = 1 end is k = 3: indices 3, 7, 11, 15.
@@ -45,7 +44,7 @@ TEST(ViewerLattice, AScriptedDragChangesTheSavedSpecAndTheMeshExactlyAsExoDeform
     {"action": "drag_point", "deformer": 0, "points": [99], "delta_px": [1, 1], "expect_error": "control point 99 out of range (16 control points)"},
     {"action": "drag_point", "deformer": 5, "points": [0], "delta_px": [1, 1], "expect_error": "deformer 5 is not an ffd lattice"}
   ])js");
-  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --size 640x360 --script " + Q(dir / "script.json"));
+  const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 640x360 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("selected 4 control points"), std::string::npos) << r.output;
 
@@ -69,7 +68,7 @@ TEST(ViewerLattice, AScriptedDragChangesTheSavedSpecAndTheMeshExactlyAsExoDeform
   EXPECT_EQ(saved["deformers"][0]["divisions"], json::array({1, 1, 3}));
 
   // `exo deform` with the saved spec gives exactly the mesh the viewer showed.
-  const auto e = Exo("deform --spec " + Q(dir / "saved.json") + " " + kArm + " " + Q(dir / "cli.obj"));
+  const auto e = Exo("deform --spec " + ShellQuote(dir / "saved.json") + " " + kArm + " " + ShellQuote(dir / "cli.obj"));
   ASSERT_EQ(e.exit_code, 0) << e.output;
   const core::Points3f viewer = Positions(dir / "viewer.obj"), cli = Positions(dir / "cli.obj"),
                        rest = Positions(kArm);
@@ -103,7 +102,7 @@ TEST(ViewerLattice, AnAxisConstrainedDragMovesAlongTheAxisOnly) {
     {"action": "drag_point", "deformer": 0, "points": [15], "delta_px": [-40, -25], "constraint": "z"},
     {"action": "save"}
   ])");
-  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --size 640x360 --script " + Q(dir / "script.json"));
+  const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 640x360 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const json d = json::parse(ReadText(dir / "spec.json"))["deformers"][0]["displacements"];
   EXPECT_EQ(d[15][0], 0.0);
@@ -127,9 +126,9 @@ TEST(ViewerLattice, DirectManipulationMovesTheSkinPointAndMatchesExoDeform) {
     {"action": "export_mesh", "path": "viewer.obj"},
     {"action": "save"}
   ])");
-  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --size 640x360 --script " + Q(dir / "script.json"));
+  const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 640x360 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto e = Exo("deform --spec " + Q(dir / "spec.json") + " " + kArm + " " + Q(dir / "cli.obj"));
+  const auto e = Exo("deform --spec " + ShellQuote(dir / "spec.json") + " " + kArm + " " + ShellQuote(dir / "cli.obj"));
   ASSERT_EQ(e.exit_code, 0) << e.output;
   const core::Points3f viewer = Positions(dir / "viewer.obj"), cli = Positions(dir / "cli.obj");
   EXPECT_TRUE(viewer == cli);

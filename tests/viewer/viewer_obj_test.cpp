@@ -14,7 +14,6 @@ using nlohmann::json;
 
 const std::string kArm = (SourceDir() / "assets" / "arm.obj").string();
 
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 TEST(ViewerObj, ScreenshotsShowTheModelInEveryView) {
   EXO_NEED_XVFB();
@@ -23,8 +22,8 @@ TEST(ViewerObj, ScreenshotsShowTheModelInEveryView) {
   std::vector<Image> images;
   for (const char* view : {"front", "side", "top", "three-quarter"}) {
     const fs::path png = dir / (std::string(view) + ".png");
-    const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --no-grid --size 320x200 --camera " + view +
-                          " --screenshot " + Q(png));
+    const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --no-grid --size 320x200 --camera " + view +
+                          " --screenshot " + ShellQuote(png));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const Image im = ReadPng(png);
     ASSERT_EQ(im.width, 320) << view;
@@ -62,7 +61,7 @@ TEST(ViewerObj, ScriptedEditChangesThePictureAndUndoRestoresItExactly) {
     {"action": "undo", "expect_error": "nothing to undo"},
     {"action": "set", "pointer": "/deformers/0/range", "value": [0.5, 0.5], "expect_error": "range has zero length"}
   ])");
-  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --size 320x200 --script " + Q(dir / "script.json"));
+  const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 320x200 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const Image a = ReadPng(dir / "a.png"), b = ReadPng(dir / "b.png"), c = ReadPng(dir / "c.png"), d = ReadPng(dir / "d.png");
   ASSERT_FALSE(a.empty() || b.empty() || c.empty() || d.empty());
@@ -76,7 +75,7 @@ TEST(ViewerObj, ScriptedEditChangesThePictureAndUndoRestoresItExactly) {
   EXPECT_EQ(saved["deformers"][0]["range"], json::array({0, 1}));
   EXPECT_EQ(saved["deformers"][0]["type"], "taper");
   // And it is a spec `exo deform` reads.
-  const auto e = Exo("deform --spec " + Q(dir / "spec.json") + " " + kArm + " " + Q(dir / "out.obj"));
+  const auto e = Exo("deform --spec " + ShellQuote(dir / "spec.json") + " " + kArm + " " + ShellQuote(dir / "out.obj"));
   EXPECT_EQ(e.exit_code, 0) << e.output;
 }
 
@@ -96,14 +95,14 @@ TEST(ViewerObj, AFailingSaveLeavesTheOldFileIntact) {
     {"action": "save", "expect_error": "spec.json"}
   ])");
   // ulimit -f: writes past 512 bytes fail (EFBIG) inside the viewer only; as root too.
-  auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --script " + Q(dir / "script.json"), "ulimit -f 1;");
+  auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --script " + ShellQuote(dir / "script.json"), "ulimit -f 1;");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("write failed"), std::string::npos) << r.output;
   EXPECT_EQ(ReadText(dir / "spec.json"), original);
   for (const auto& entry : fs::directory_iterator(dir))  // no temporary left behind
     EXPECT_TRUE(entry.path().filename() == "spec.json" || entry.path().filename() == "script.json") << entry.path();
   // Without the limit the same save replaces the file.
-  r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --script " + Q(dir / "script.json"));
+  r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --script " + ShellQuote(dir / "script.json"));
   EXPECT_EQ(r.exit_code, 1) << r.output;  // the save now succeeds, which the script did not expect
   const json saved = json::parse(ReadText(dir / "spec.json"));
   EXPECT_EQ(saved["deformers"][0]["scale"], json::array({1, 0.5}));
@@ -127,7 +126,7 @@ TEST(ViewerObj, TheTitleMarksUnsavedChangesUntilSavedOrUndone) {
     {"action": "check", "modified": true},
     {"action": "check", "modified": false, "expect_error": "check failed: modified is true"}
   ])");
-  const auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --script " + Q(dir / "script.json"));
+  const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --script " + ShellQuote(dir / "script.json"));
   EXPECT_EQ(r.exit_code, 0) << r.output;
 }
 
@@ -140,7 +139,7 @@ TEST(ViewerObj, AutosaveWritesBesideTheSpecAndSaveRemovesIt) {
     {"action": "autosave"},
     {"action": "screenshot", "path": "unused.png"}
   ])");
-  auto r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --size 64x64 --script " + Q(dir / "script.json"));
+  auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 64x64 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   ASSERT_TRUE(fs::exists(dir / "spec.json.autosave"));
   EXPECT_EQ(json::parse(ReadText(dir / "spec.json.autosave"))["deformers"][0]["scale"], json::array({1, 0.5}));
@@ -149,7 +148,7 @@ TEST(ViewerObj, AutosaveWritesBesideTheSpecAndSaveRemovesIt) {
     {"action": "set", "pointer": "/deformers/0/scale", "value": [1, 0.5]},
     {"action": "save"}
   ])");
-  r = Viewer(kArm + " --spec " + Q(dir / "spec.json") + " --script " + Q(dir / "script2.json"));
+  r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --script " + ShellQuote(dir / "script2.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_FALSE(fs::exists(dir / "spec.json.autosave"));
 }
@@ -166,7 +165,7 @@ TEST(ViewerObj, AMalformedFileShowsAnErrorAndTheViewerKeepsRunning) {
     {"action": "open", "path": "bad.json", "expect_error": "bad.json:1:"},
     {"action": "screenshot", "path": "after.png"}
   ])js");
-  const auto r = Viewer("--size 480x320 --no-grid --script " + Q(dir / "script.json"));
+  const auto r = Viewer("--size 480x320 --no-grid --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   // The error is in the window: its red title bar (0.55, 0.15, 0.12) is in the picture.
   const Image err = ReadPng(dir / "error.png");
@@ -182,7 +181,7 @@ TEST(ViewerObj, AMalformedFileShowsAnErrorAndTheViewerKeepsRunning) {
   const Coverage c = Foreground(ReadPng(dir / "after.png"), 0.05, 0.05, 0.95, 0.95);
   EXPECT_GT(c.total, 480 * 320 / 100);
   // From the command line: the screenshot is still written, the exit code says bad input.
-  const auto s = Viewer(Q(dir / "bad.obj") + " --size 200x100 --screenshot " + Q(dir / "cli.png"));
+  const auto s = Viewer(ShellQuote(dir / "bad.obj") + " --size 200x100 --screenshot " + ShellQuote(dir / "cli.png"));
   EXPECT_EQ(s.exit_code, 2) << s.output;
   EXPECT_NE(s.output.find("bad.obj:4: face index 40"), std::string::npos) << s.output;
   EXPECT_TRUE(fs::exists(dir / "cli.png"));
@@ -198,9 +197,9 @@ TEST(ViewerObj, BadCommandLinesAndScriptsExitTwoNamingThePlace) {
     std::string args, expected;
   };
   const Case cases[] = {
-      {"--script " + Q(dir / "s1.json"), "s1.json: [0].action: \"jump\" is not one of"},
-      {"--script " + Q(dir / "s2.json"), "s2.json: [0].extra: unknown field"},
-      {"--script " + Q(dir / "s3.json"), "s3.json: (root): expected an array"},
+      {"--script " + ShellQuote(dir / "s1.json"), "s1.json: [0].action: \"jump\" is not one of"},
+      {"--script " + ShellQuote(dir / "s2.json"), "s2.json: [0].extra: unknown field"},
+      {"--script " + ShellQuote(dir / "s3.json"), "s3.json: (root): expected an array"},
       {"--size 12 --screenshot x.png", "--size: expected WxH"},
       {"--camera back --screenshot x.png", "--camera: expected front, side, top or three-quarter"},
       {"--bogus", "unknown option --bogus"},
