@@ -36,7 +36,11 @@ demo: build
 	@mkdir -p out
 	$(BUILD)/bin/exo deform --spec assets/demo/arm-compound.json assets/arm.obj out/arm-deformed.obj --report out/arm-deformed.report.json
 	$(BUILD)/bin/exo deform --spec assets/demo/arm-cage.json assets/arm.obj out/arm-cage.obj --report out/arm-cage.report.json
-	@echo "demo: wrote out/arm-deformed.obj (taper + twist + bend) and out/arm-cage.obj (Catmull-Clark cage); reports beside them"
+	$(BUILD)/bin/exo deform --spec assets/demo/arm-ffd.json assets/arm.obj out/arm-ffd.obj --report out/arm-ffd.report.json
+	@if command -v xvfb-run >/dev/null && [ -x $(BUILD)/bin/exo-viewer ]; then \
+	  xvfb-run -a $(BUILD)/bin/exo-viewer assets/arm.obj --spec assets/demo/arm-ffd.json --size 960x540 --screenshot out/arm-ffd.png && \
+	  echo "demo: out/arm-ffd.png is exo-viewer's picture of the lattice and the arm it bends"; fi
+	@echo "demo: wrote out/arm-deformed.obj (taper + twist + bend), out/arm-cage.obj (Catmull-Clark cage) and out/arm-ffd.obj (FFD lattice); a report beside each"
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
