@@ -5,6 +5,7 @@
 
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/ffd_deformer.h"
 #include "exo/core/offline/obj.h"
 #include "exo/core/offline/spec_node.h"
 #include "exo/rig/offline/gltf.h"
@@ -71,19 +72,19 @@ void Document::Redeform() {
 }
 
 void Document::ComputeLattices() {
+  // The lattices as the bound stack deforms with them (defaults and constraints resolved by the
+  // ffd entry itself); stack_ always holds the bound stack of spec_.
   lattices_.clear();
-  const json& list = spec_.at("deformers");
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    if (list[i].value("type", std::string()) != "ffd") continue;
-    try {
-      const bool needs_mesh = !list[i].contains("origin") || !list[i].contains("axes");
-      const core::Points3f reaching = needs_mesh ? ReachingPositions(static_cast<int>(i)) : core::Points3f();
-      LatticeView v = LatticeOfEntry(list[i], core::AsSpan(reaching));
-      v.deformer = static_cast<int>(i);
-      lattices_.push_back(std::move(v));
-    } catch (const std::exception& e) {
-      warnings_.push_back(e.what());
-    }
+  for (std::size_t i = 0; i < stack_->deformers.size(); ++i) {
+    std::optional<core::BoundFfdLattice> bound = core::BoundLatticeOf(*stack_->deformers[i]);
+    if (!bound) continue;
+    LatticeView v;
+    v.deformer = static_cast<int>(i);
+    v.lattice = bound->lattice;
+    v.rest_points = std::move(bound->rest_control_points);
+    v.control_points = std::move(bound->control_points);
+    v.absolute = bound->absolute;
+    lattices_.push_back(std::move(v));
   }
 }
 

@@ -3,9 +3,9 @@
 // The `ffd` spec entry (docs/deform-spec.md) is a lattice (origin, axes, divisions, basis,
 // degree; origin and axes default to the bounding box of the mesh as it reaches the entry) with
 // control points given absolutely (`control_points`) or as `displacements` from the rest lattice,
-// then moved by the least-norm direct-manipulation solve of its `constraints`. The viewer rebuilds
-// that lattice with the runtime API (core::FfdLattice, RestControlPoints, ManipulateFfd) to draw its
-// control grid, and writes edits back as new `displacements` (or `control_points`).
+// then moved by the least-norm direct-manipulation solve of its `constraints`. The viewer takes that
+// lattice from the bound deformer (core::BoundLatticeOf) to draw its control grid, and writes edits
+// back as new `displacements` (or `control_points`).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -35,10 +35,6 @@ struct LatticeView {
   std::string Key() const { return absolute ? "control_points" : "displacements"; }
   nlohmann::json Value(std::span<const core::Vec3f> points) const;
 };
-
-/// The lattice of ffd entry `entry` (already accepted by the spec parser), embedding `reaching`
-/// (#V by 3: the mesh as it reaches the entry, for the default origin and axes).
-LatticeView LatticeOfEntry(const nlohmann::json& entry, std::span<const core::Vec3f> reaching);
 
 /// Direct manipulation (Hsu, Hughes & Kaufman 1992): the control points after the least-norm
 /// move ΔP = B⁺ΔQ that takes `point` (embedded at rest) to `target`, through core::ManipulateFfd.

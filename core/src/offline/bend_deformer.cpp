@@ -45,7 +45,7 @@ class BendDeformer final : public GlobalDeformer<BendParams> {
     if (!params_.IsValid(&why))
       entry_.Fail(zmin_ && zmax_ ? why : why + " (with the default range from the mesh's bounds; give \"zmin\" and \"zmax\")");
   }
-  void Report(nlohmann::json& out) const override {
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override {
     out["zmin"] = params_.zmin;
     out["zmax"] = params_.zmax;
     out["y0"] = params_.y0;

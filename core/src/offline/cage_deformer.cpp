@@ -157,7 +157,7 @@ class CageDeformer final : public Deformer {
     RunParallel(CageJob{&table_, deformed_, out, 0}, runner);
   }
 
-  void Report(nlohmann::json& out) const override {
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override {
     const auto& s = summary_;
     out["cage"] = cage_.name;
     out["level"] = level_;

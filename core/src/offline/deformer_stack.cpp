@@ -90,15 +90,15 @@ Mesh DeformStack::Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* repo
       }
     }
     const auto t3 = Clock::now();
-    current.positions.swap(next_positions);
     if (report) {
       nlohmann::json r = {{"type", d.type()},
                           {"bind_seconds", seconds(t0, t1)},
                           {"apply_seconds", seconds(t1, t2)},
                           {"normals_seconds", seconds(t2, t3)}};
-      d.Report(r);
+      d.Report(r, current, AsSpan(next_positions));
       (*report)["deformers"].push_back(r);
     }
+    current.positions.swap(next_positions);
   }
   if (normals == NormalsMode::kNone) {
     current.normals.resize(0, 3);

@@ -10,6 +10,7 @@
 #include "exo/core/ffd.h"
 #include "exo/core/job.h"
 #include "exo/core/offline/deformer.h"
+#include "exo/core/offline/ffd_deformer.h"
 #include "exo/core/offline/ffd_manipulate.h"
 
 namespace exo::core {
@@ -177,15 +178,11 @@ class FfdDeformer final : public Deformer {
     }
     if (!constraints_.empty()) summary_ = ManipulateFfd(lattice_, control_points_, constraints_, fixed_);
     binding_ = BindFfd(lattice_, AsSpan(rest.positions));
-    face_offsets_ = rest.face_offsets;
-    face_vertices_ = rest.face_vertices;
   }
 
   void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
+    (void)in;  // the binding holds everything
     RunParallel(FfdJob{&binding_, control_points_, out, {}, {}}, runner);
-    // Kept for Report(), which computes its statistics only when a report is asked for.
-    rest_.assign(in.begin(), in.end());
-    deformed_.assign(out.begin(), out.end());
   }
 
   bool HasJacobian() const override { return normals_transform_; }
@@ -197,12 +194,12 @@ class FfdDeformer final : public Deformer {
   }
 
   // det J over the vertices (double reference), vertices inside, volumes of closed meshes.
-  Stats ComputeStats() const {
+  Stats ComputeStats(const Mesh& rest, std::span<const Vec3f> deformed) const {
     Stats st;
     st.det_j_min = std::numeric_limits<double>::infinity();
     st.det_j_max = -st.det_j_min;
     Eigen::Matrix3d J;
-    for (const Vec3f& v : rest_) {
+    for (const Vec3f& v : AsSpan(rest.positions)) {
       const Eigen::Vector3d p = v.cast<double>();
       EvaluateFfd(lattice_, control_points_, p, &J);
       const double d = J.determinant();
@@ -211,13 +208,18 @@ class FfdDeformer final : public Deformer {
       const Eigen::Vector3d stu = lattice_.LocalFromWorld(p);
       st.inside += (stu.array() >= 0.0).all() && (stu.array() <= 1.0).all();
     }
-    st.volume_before = ClosedVolume(face_offsets_, face_vertices_, rest_);
-    if (st.volume_before) st.volume_after = ClosedVolume(face_offsets_, face_vertices_, deformed_);
+    st.volume_before = ClosedVolume(rest.face_offsets, rest.face_vertices, AsSpan(rest.positions));
+    if (st.volume_before) st.volume_after = ClosedVolume(rest.face_offsets, rest.face_vertices, deformed);
     return st;
   }
 
-  void Report(nlohmann::json& out) const override {
-    const Stats stats = ComputeStats();
+  std::optional<BoundFfdLattice> Bound() const {
+    if (control_points_.empty()) return std::nullopt;  // not bound yet
+    return BoundFfdLattice{lattice_, lattice_.RestControlPoints(), control_points_, absolute_.has_value()};
+  }
+
+  void Report(nlohmann::json& out, const Mesh& rest, std::span<const Vec3f> deformed) const override {
+    const Stats stats = ComputeStats(rest, deformed);
     out["basis"] = lattice_.basis == FfdBasis::kBezier ? "bezier" : "bspline";
     out["divisions"] = lattice_.divisions;
     out["degree"] = lattice_.Degrees();
@@ -254,12 +256,15 @@ class FfdDeformer final : public Deformer {
   std::vector<Vec3f> control_points_;
   FfdBinding binding_;
   FfdManipulationSummary summary_;
-  std::vector<std::int32_t> face_offsets_, face_vertices_;
-  mutable std::vector<Vec3f> rest_, deformed_;  // of the last Apply
 };
 
 }  // namespace
 
 std::unique_ptr<Deformer> MakeFfdDeformer(const SpecNode& entry) { return std::make_unique<FfdDeformer>(entry); }
+
+std::optional<BoundFfdLattice> BoundLatticeOf(const Deformer& d) {
+  const auto* ffd = dynamic_cast<const FfdDeformer*>(&d);
+  return ffd ? ffd->Bound() : std::nullopt;
+}
 
 }  // namespace exo::core

@@ -43,7 +43,7 @@ class Grid2dDeformer final : public Deformer {
   void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(Grid2dJob{&binding_, deformed_, in, out}, runner);
   }
-  void Report(nlohmann::json& out) const override {
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override {
     out["cells"] = (nu_ - 1) * (nv_ - 1);
     out["inside_vertices"] = binding_.inside_count();
   }

@@ -34,7 +34,7 @@ class PolylineDeformer final : public Deformer {
   void Apply(std::span<const Vec3f>, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(PolylineJob{&binding_, deformed_, rotations_, out}, runner);
   }
-  void Report(nlohmann::json& out) const override {
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override {
     out["segments"] = rest_.size() - 1;
     out["wedge_vertices"] = binding_.wedge_count();
   }

@@ -55,7 +55,7 @@ class TaperDeformer final : public GlobalDeformer<TaperParams> {
       entry_.Fail(has_range_ ? why : why + " (the mesh is flat along the taper axis; give \"range\")");
   }
 
-  void Report(nlohmann::json& out) const override { out["range"] = {params_.z0, params_.z1}; }
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override { out["range"] = {params_.z0, params_.z1}; }
 
  private:
   SpecNode entry_;

@@ -20,7 +20,7 @@ class TwistDeformer final : public GlobalDeformer<TwistParams> {
   }
   std::string_view type() const override { return "twist"; }
   void Bind(const Mesh&, TaskRunner&) override {}
-  void Report(nlohmann::json& out) const override { out["rate"] = params_.rate; }
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override { out["rate"] = params_.rate; }
 
 };
 

@@ -57,7 +57,7 @@ class WarpDeformer final : public Deformer {
   void Apply(std::span<const Vec3f> in, std::span<Vec3f> out, TaskRunner& runner) const override {
     RunParallel(WarpJob{&table_, displacements_, in, out}, runner);
   }
-  void Report(nlohmann::json& out) const override {
+  void Report(nlohmann::json& out, const Mesh&, std::span<const Vec3f>) const override {
     out["seeds"] = table_.seed_count;
     out["affected_vertices"] = table_.affected_count();
     out["table_entries"] = table_.seeds.size();

@@ -45,8 +45,11 @@ class Deformer {
   virtual void TransformNormals(std::span<const Vec3f> in, std::span<Vec3f> normals,
                                 TaskRunner& runner) const;
 
-  /// Adds facts for `exo deform --report` (bind statistics, volume, ...). Optional.
-  virtual void Report(nlohmann::json& /*out*/) const {}
+  /// Adds facts for `exo deform --report` (bind statistics, volume, ...). Optional; called after
+  /// Apply with the mesh as it reached this deformer and the positions Apply wrote.
+  /// @param[in] rest      the bound mesh (#V by 3 positions, faces)
+  /// @param[in] deformed  #V by 3 positions after Apply
+  virtual void Report(nlohmann::json& /*out*/, const Mesh& /*rest*/, std::span<const Vec3f> /*deformed*/) const {}
 };
 
 /// How a stack produces output normals.
