@@ -4,6 +4,7 @@
 #include <set>
 
 #include "exo/core/offline/atomic_file.h"
+#include "exo/core/offline/cage_deformer.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/ffd_deformer.h"
 #include "exo/core/offline/obj.h"
@@ -75,12 +76,19 @@ void Document::ComputeLattices() {
   // The lattices as the bound stack deforms with them (defaults and constraints resolved by the
   // ffd entry itself); stack_ always holds the bound stack of spec_.
   lattices_.clear();
+  cages_.clear();
   for (std::size_t i = 0; i < stack_->deformers.size(); ++i) {
+    if (std::optional<core::BoundCage> cage = core::BoundCageOf(*stack_->deformers[i])) {
+      cages_.push_back(MakeCageView(static_cast<int>(i), std::move(*cage)));
+      continue;
+    }
     std::optional<core::BoundFfdLattice> bound = core::BoundLatticeOf(*stack_->deformers[i]);
     if (!bound) continue;
     LatticeView v;
-    v.deformer = static_cast<int>(i);
+    v.kind = ControlPointSet::Kind::kLattice;
     v.lattice = bound->lattice;
+    v.edges = core::FfdLatticeEdges(bound->lattice);
+    v.deformer = static_cast<int>(i);
     v.rest_points = std::move(bound->rest_control_points);
     v.control_points = std::move(bound->control_points);
     v.absolute = bound->absolute;
@@ -92,6 +100,21 @@ const LatticeView* Document::FindLattice(int deformer) const {
   for (const LatticeView& v : lattices_)
     if (v.deformer == deformer) return &v;
   return nullptr;
+}
+
+const ControlPointSet* Document::FindControlPoints(int deformer) const {
+  if (const LatticeView* l = FindLattice(deformer)) return l;
+  for (const CageView& c : cages_)
+    if (c.deformer == deformer) return &c;
+  return nullptr;
+}
+
+std::vector<const ControlPointSet*> Document::ControlPointSets() const {
+  std::vector<const ControlPointSet*> out;
+  for (const LatticeView& l : lattices_) out.push_back(&l);
+  for (const CageView& c : cages_) out.push_back(&c);
+  std::sort(out.begin(), out.end(), [](const auto* a, const auto* b) { return a->deformer < b->deformer; });
+  return out;
 }
 
 core::Points3f Document::ReachingPositions(int deformer) {

@@ -26,6 +26,7 @@
 
 #include "app/command.h"
 #include "app/gltf_texture.h"
+#include "app/cage.h"
 #include "app/lattice.h"
 #include "exo/core/mesh.h"
 #include "exo/core/offline/deformer.h"
@@ -141,6 +142,12 @@ class Document {
   const std::vector<LatticeView>& lattices() const { return lattices_; }
   /// The lattice of spec entry `deformer`, or null.
   const LatticeView* FindLattice(int deformer) const;
+  /// The spec's cages (coarse control mesh, refined deformed surface), in spec order.
+  const std::vector<CageView>& cages() const { return cages_; }
+  /// The control points of spec entry `deformer` (a lattice or a cage), or null.
+  const ControlPointSet* FindControlPoints(int deformer) const;
+  /// Every lattice and cage, in spec order.
+  std::vector<const ControlPointSet*> ControlPointSets() const;
   /// #V by 3 positions of the mesh as it reaches spec entry `deformer` (the posed mesh through the
   /// entries before it).
   core::Points3f ReachingPositions(int deformer);
@@ -173,7 +180,7 @@ class Document {
   void Repose();
   void Redeform();
   void PoseInto(core::Mesh* out);
-  void ComputeLattices();
+  void ComputeLattices();  // lattices_ and cages_
 
   std::filesystem::path model_path_, spec_path_;
   core::Mesh rest_, posed_, deformed_;
@@ -184,6 +191,7 @@ class Document {
   std::unique_ptr<core::ThreadPool> pool_;
   std::vector<std::string> warnings_;
   std::vector<LatticeView> lattices_;
+  std::vector<CageView> cages_;
   bool output_normals_ = false;  // the stack's output had normals (else deformed_'s are for display)
 
   std::unique_ptr<rig::Scene> scene_;

@@ -15,25 +15,17 @@
 #include <string>
 #include <vector>
 
+#include "app/control_points.h"
 #include "exo/core/ffd.h"
 #include "exo/core/mesh.h"
 
 namespace exo::viewer {
 
-struct LatticeView {
-  int deformer = -1;                          ///< index of the entry in the spec's "deformers"
-  core::FfdLattice lattice;                   ///< origin, axes, divisions, basis, degree (world)
-  std::vector<core::Vec3f> rest_points;       ///< ControlPointCount() rest control points, world
-  std::vector<core::Vec3f> control_points;    ///< ControlPointCount() control points as the deformer uses them
-  bool absolute = false;                      ///< the entry gives "control_points" (else "displacements")
+struct LatticeView : ControlPointSet {
+  core::FfdLattice lattice;  ///< origin, axes, divisions, basis, degree (world)
 
-  /// Control grid edges: pairs of control point indices, neighbours along S, T and U
-  /// (core::FfdLatticeEdges).
-  std::vector<std::array<int, 2>> Edges() const { return core::FfdLatticeEdges(lattice); }
-  /// The spec key and value that set the control points to `points` (displacements from the rest
-  /// points, or the absolute points when the entry gives them).
+  /// The spec key that sets the control points (ControlPointSet::Value of them).
   std::string Key() const { return absolute ? "control_points" : "displacements"; }
-  nlohmann::json Value(std::span<const core::Vec3f> points) const;
 };
 
 /// Direct manipulation (Hsu, Hughes & Kaufman 1992): the control points after the least-norm

@@ -179,6 +179,8 @@ void Viewer::DrawOutliner() {
     ImGui::Separator();
     ImGui::Text("Deformer %d", sel);
     if (const LatticeView* l = doc_.FindLattice(sel)) DrawLatticePanel(*l);
+    for (const CageView& c : doc_.cages())
+      if (c.deformer == sel) DrawCagePanel(c);
     const json entry = list[static_cast<std::size_t>(sel)];  // a copy: edits replace the spec
     for (auto it = entry.begin(); it != entry.end(); ++it) {
       if (it.key() == "type") continue;
@@ -199,6 +201,16 @@ void Viewer::DrawLatticePanel(const LatticeView& l) {
   const auto& d = l.lattice.divisions;
   ImGui::TextDisabled("%s lattice %d x %d x %d, %zu control points", l.lattice.basis == core::FfdBasis::kBezier ? "Bezier" : "B-spline",
                       d[0], d[1], d[2], l.control_points.size());
+  DrawControlPointTools(l);
+  ImGui::Checkbox("Direct manipulation (D): drag the skin", &direct_manipulation_);
+  if (ImGui::Button("Reset lattice")) {
+    std::string error;
+    auto [ptr, value] = l.Edit(doc_.spec(), l.rest_points);
+    if (!doc_.Execute(std::make_unique<SetSpecValue>(ptr, std::move(value)), false, &error)) ReportError(error);
+  }
+}
+
+void Viewer::DrawControlPointTools(const ControlPointSet& l) {
   ImGui::Text("%zu selected", doc_.selection.points.size());
   ImGui::SameLine();
   if (ImGui::SmallButton("All")) {
@@ -211,12 +223,17 @@ void Viewer::DrawLatticePanel(const LatticeView& l) {
   int c = drag_axis_ + 1;
   ImGui::SetNextItemWidth(120);
   if (ImGui::Combo("Drag (X/Y/Z)", &c, constraints, 4)) drag_axis_ = c - 1;
-  ImGui::Checkbox("Direct manipulation (D): drag the skin", &direct_manipulation_);
-  if (ImGui::Button("Reset lattice")) {
+}
+
+void Viewer::DrawCagePanel(const CageView& c) {
+  ImGui::TextDisabled("Catmull-Clark cage, %zu control points, level %d (%zu refined triangles)", c.control_points.size(),
+                      c.level, c.refined_triangles.size());
+  DrawControlPointTools(c);
+  ImGui::TextDisabled("Drags write \"displacements\" (replacing a \"deformed\" file)");
+  if (ImGui::Button("Reset cage")) {
     std::string error;
-    const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(l.deformer) + "/" + l.Key());
-    if (!doc_.Execute(std::make_unique<SetSpecValue>(ptr, l.Value(l.absolute ? l.rest_points : l.rest_points)), false, &error))
-      ReportError(error);
+    auto [ptr, value] = c.Edit(doc_.spec(), c.rest_points);
+    if (!doc_.Execute(std::make_unique<SetSpecValue>(ptr, std::move(value)), false, &error)) ReportError(error);
   }
 }
 
@@ -335,7 +352,7 @@ void Viewer::DrawHelp() {
     ImGui::BulletText("Ctrl+Z undo, Ctrl+Shift+Z or Ctrl+Y redo, Ctrl+S save spec");
     ImGui::BulletText("W wireframe, G grid, F1 this help");
     ImGui::BulletText("Left click a joint: select it (hover: its name); Space: play / pause");
-    ImGui::BulletText("Lattice: click a control point (Shift: add), drag it to move the selection;");
+    ImGui::BulletText("Lattice or cage: click a control point (Shift: add), drag it to move the selection;");
     ImGui::BulletText("  drag on empty space: box select; X / Y / Z: axis constraint; D: direct manipulation");
     ImGui::BulletText("Drop a .obj, .gltf, .glb or a spec .json on the window to open it");
   }

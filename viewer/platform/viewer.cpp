@@ -19,6 +19,12 @@ namespace exo::viewer {
 
 namespace fs = std::filesystem;
 
+namespace {
+// Overlay colours (RGBA, blended): lattices green, cages blue; the selected deformer's brighter.
+const Eigen::Vector4f kLatticeActive(0.35f, 0.95f, 0.45f, 0.9f), kLatticeIdle(0.3f, 0.7f, 0.4f, 0.5f);
+const Eigen::Vector4f kCageActive(0.35f, 0.70f, 1.0f, 0.95f), kCageIdle(0.25f, 0.55f, 1.0f, 0.75f);
+}  // namespace
+
 Viewer::Viewer(ViewerOptions options) : options_(std::move(options)) {
   show_grid_ = options_.grid;
   show_overlays_ = options_.overlays;
@@ -91,7 +97,7 @@ void Viewer::FrameAll() {
 }
 
 void Viewer::FrameSelected() {
-  const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
+  const ControlPointSet* l = doc_.FindControlPoints(doc_.selection.deformer);
   if (l && !doc_.selection.points.empty()) {
     std::vector<core::Vec3f> pts;
     for (int p : doc_.selection.points) pts.push_back(l->control_points[static_cast<std::size_t>(p)]);
@@ -148,19 +154,30 @@ void Viewer::RenderScene(const ViewParams& view) {
 }
 
 void Viewer::DrawOverlays(const ViewParams& view) {
-  // Lattices: the control grid, points; the selected lattice brighter, selected points yellow.
-  for (const LatticeView& l : doc_.lattices()) {
-    const bool active = l.deformer == doc_.selection.deformer;
-    const Eigen::Vector4f line = active ? Eigen::Vector4f(0.35f, 0.95f, 0.45f, 0.9f) : Eigen::Vector4f(0.3f, 0.7f, 0.4f, 0.5f);
-    std::vector<OverlayVertex> lines, points;
-    for (const auto& e : l.Edges()) {
-      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[0])], line);
-      lines.emplace_back(l.control_points[static_cast<std::size_t>(e[1])], line);
+  // Lattices (green) and cages (blue): the control net and points, the selected one brighter,
+  // selected points yellow; a cage also shows its refined deformed surface, translucent.
+  for (const ControlPointSet* l : doc_.ControlPointSets()) {
+    const bool active = l->deformer == doc_.selection.deformer;
+    const bool cage = l->kind == ControlPointSet::Kind::kCage;
+    const Eigen::Vector4f line = cage ? (active ? kCageActive : kCageIdle) : (active ? kLatticeActive : kLatticeIdle);
+    if (cage) {
+      const auto& c = static_cast<const CageView&>(*l);
+      std::vector<OverlayVertex> surface;
+      surface.reserve(3 * c.refined_triangles.size());
+      const Eigen::Vector4f fill(line.x(), line.y(), line.z(), active ? 0.16f : 0.10f);
+      for (const Eigen::Vector3i& t : c.refined_triangles)
+        for (int k = 0; k < 3; ++k) surface.emplace_back(c.refined_points.row(t[k]).transpose(), fill);
+      renderer_->DrawTriangles(view, surface, true);
     }
-    for (std::size_t i = 0; i < l.control_points.size(); ++i) {
+    std::vector<OverlayVertex> lines, points;
+    for (const auto& e : l->edges) {
+      lines.emplace_back(l->control_points[static_cast<std::size_t>(e[0])], line);
+      lines.emplace_back(l->control_points[static_cast<std::size_t>(e[1])], line);
+    }
+    for (std::size_t i = 0; i < l->control_points.size(); ++i) {
       const bool sel = active && std::find(doc_.selection.points.begin(), doc_.selection.points.end(),
                                            static_cast<int>(i)) != doc_.selection.points.end();
-      points.emplace_back(l.control_points[i], sel ? Eigen::Vector4f(1.0f, 0.9f, 0.2f, 1.0f) : line);
+      points.emplace_back(l->control_points[i], sel ? Eigen::Vector4f(1.0f, 0.9f, 0.2f, 1.0f) : line);
     }
     renderer_->DrawLines(view, lines, false);
     renderer_->DrawPoints(view, points, active ? 7.0f : 5.0f, false);
@@ -338,18 +355,19 @@ void Viewer::HandleViewportInput() {
     if (ImGui::IsKeyPressed(GLFW_KEY_Z, false)) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
     if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
   }
-  if (show_overlays_ && !doc_.lattices().empty() && !io.KeyAlt) {
+  const std::vector<const ControlPointSet*> sets = doc_.ControlPointSets();
+  if (show_overlays_ && !sets.empty() && !io.KeyAlt) {
     if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
       drag_start_ = mouse_px;
       drag_moved_ = false;
       drag_ = Drag::kNone;
-      // A control point of any lattice (the selected one first).
+      // A control point of any lattice or cage (the selected one first).
       int hit_deformer = -1, hit_point = -1;
-      std::vector<const LatticeView*> order;
-      if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer)) order.push_back(sel);
-      for (const LatticeView& l : doc_.lattices())
-        if (l.deformer != doc_.selection.deformer) order.push_back(&l);
-      for (const LatticeView* l : order) {
+      std::vector<const ControlPointSet*> order;
+      if (const ControlPointSet* sel = doc_.FindControlPoints(doc_.selection.deformer)) order.push_back(sel);
+      for (const ControlPointSet* l : sets)
+        if (l->deformer != doc_.selection.deformer) order.push_back(l);
+      for (const ControlPointSet* l : order) {
         hit_point = PickNearestPoint(l->control_points, lview.clip_from_world, lview.width, lview.height, mouse_px,
                                      8.0f * io.DisplayFramebufferScale.x);
         if (hit_point >= 0) {
@@ -369,7 +387,8 @@ void Viewer::HandleViewportInput() {
           pts = {hit_point};
         }
         drag_ = Drag::kPoints;
-        drag_lattice_ = *doc_.FindLattice(hit_deformer);
+        drag_deformer_ = hit_deformer;
+        drag_points_start_ = doc_.FindControlPoints(hit_deformer)->control_points;
       } else if (const LatticeView* sel = doc_.FindLattice(doc_.selection.deformer); sel && direct_manipulation_) {
         const core::Mesh& m = doc_.deformed_mesh();
         const int v = PickFrontPoint(core::AsSpan(m.positions), lview.clip_from_world, lview.width, lview.height,
@@ -390,9 +409,8 @@ void Viewer::HandleViewportInput() {
       const Eigen::Vector2f delta = mouse_px - drag_start_;
       if (delta.squaredNorm() > 4.0f || drag_moved_) {
         std::string error;
-        if (drag_ == Drag::kPoints && drag_lattice_)
-          DragPoints(drag_lattice_->deformer, doc_.selection.points, drag_lattice_->control_points, delta, drag_axis_,
-                     drag_moved_, &error);
+        if (drag_ == Drag::kPoints)
+          DragPoints(drag_deformer_, doc_.selection.points, drag_points_start_, delta, drag_axis_, drag_moved_, &error);
         if (drag_ == Drag::kSkin && drag_lattice_)
           DragSkin(*drag_lattice_, drag_embedded_, delta, drag_axis_, drag_moved_, &error);
         if (!error.empty()) last_error_ = error;
@@ -402,8 +420,8 @@ void Viewer::HandleViewportInput() {
     if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) {
       if (drag_ == Drag::kBox) {
         if (drag_moved_) {
-          const LatticeView* l = doc_.FindLattice(doc_.selection.deformer);
-          if (!l) l = &doc_.lattices().front();
+          const ControlPointSet* l = doc_.FindControlPoints(doc_.selection.deformer);
+          if (!l) l = sets.front();
           doc_.selection.deformer = l->deformer;
           std::vector<int> inside =
               PointsInBox(l->control_points, lview.clip_from_world, lview.width, lview.height, drag_start_, mouse_px);
@@ -420,6 +438,7 @@ void Viewer::HandleViewportInput() {
       }
       drag_ = Drag::kNone;
       drag_lattice_.reset();
+      drag_points_start_.clear();
     }
   }
   // Joints: hover shows the name, a left click selects (Blender: left click selects).
@@ -442,9 +461,9 @@ void Viewer::HandleViewportInput() {
 
 bool Viewer::DragPoints(int deformer, const std::vector<int>& points, const std::vector<core::Vec3f>& start,
                         const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error) {
-  const LatticeView* l = doc_.FindLattice(deformer);
+  const ControlPointSet* l = doc_.FindControlPoints(deformer);
   if (!l) {
-    *error = "deformer " + std::to_string(deformer) + " is not an ffd lattice";
+    *error = "deformer " + std::to_string(deformer) + " has no control points (not an ffd lattice or a cage)";
     return false;
   }
   if (points.empty()) {
@@ -464,8 +483,8 @@ bool Viewer::DragPoints(int deformer, const std::vector<int>& points, const std:
   const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, centroid, delta_px, axis);
   std::vector<core::Vec3f> moved = start;
   for (int p : points) moved[static_cast<std::size_t>(p)] += d;
-  const nlohmann::json::json_pointer ptr("/deformers/" + std::to_string(deformer) + "/" + l->Key());
-  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, l->Value(moved)), merge, error);
+  auto [ptr, value] = l->Edit(doc_.spec(), moved);
+  return doc_.Execute(std::make_unique<SetSpecValue>(ptr, std::move(value)), merge, error);
 }
 
 bool Viewer::DragSkin(const LatticeView& start, const Eigen::Vector3d& embedded, const Eigen::Vector2f& delta_px,
@@ -549,9 +568,14 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
     case K::kDragPoint:
     case K::kBoxSelect:
     case K::kDragSkin: {
+      const ControlPointSet* cp = doc_.FindControlPoints(a.index);
       const LatticeView* l = doc_.FindLattice(a.index);
-      if (!l) {
-        *error = "deformer " + std::to_string(a.index) + " is not an ffd lattice";
+      if (!cp) {
+        *error = "deformer " + std::to_string(a.index) + " has no control points (not an ffd lattice or a cage)";
+        return false;
+      }
+      if (a.kind == K::kDragSkin && !l) {
+        *error = "deformer " + std::to_string(a.index) + " is not an ffd lattice (direct manipulation solves lattices only)";
         return false;
       }
       const int axis = a.constraint == "x" ? 0 : a.constraint == "y" ? 1 : a.constraint == "z" ? 2 : -1;
@@ -559,14 +583,14 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       doc_.selection.deformer = a.index;
       const ViewParams view = MakeView(viewport_width_, viewport_height_);
       if (a.kind == K::kBoxSelect) {
-        doc_.selection.points = PointsInBox(l->control_points, view.clip_from_world, view.width, view.height, a.from_px, a.to_px);
+        doc_.selection.points = PointsInBox(cp->control_points, view.clip_from_world, view.width, view.height, a.from_px, a.to_px);
         std::printf("exo-viewer: selected %zu control points\n", doc_.selection.points.size());
         return true;
       }
       if (a.kind == K::kDragPoint) {
         const std::vector<int> pts = a.points.empty() ? doc_.selection.points : a.points;
         if (!a.points.empty()) doc_.selection.points = a.points;
-        const std::vector<core::Vec3f> start = l->control_points;
+        const std::vector<core::Vec3f> start = cp->control_points;
         return DragPoints(a.index, pts, start, a.delta_px, axis, false, error);
       }
       const core::Points3f reaching = doc_.ReachingPositions(a.index);

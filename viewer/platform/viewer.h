@@ -23,7 +23,7 @@ struct ViewerOptions {
   std::optional<ViewPreset> camera;
   bool visible = true;
   bool grid = true;
-  bool overlays = true;   ///< skeleton and lattice control grids
+  bool overlays = true;   ///< skeleton, lattice control grids and cages
   double time = 0.0;      ///< animation time for --screenshot
   std::string animation;  ///< animation name or index for --screenshot
 };
@@ -72,7 +72,7 @@ class Viewer {
   /// Asks before losing unsaved changes; runs `what` at once when there are none.
   void GuardUnsaved(Pending what, const std::filesystem::path& path = {});
   bool RunAction(const ScriptAction& a, std::string* error);
-  /// Moves control points `points` of lattice `deformer` from `start` (all its control points at
+  /// Moves control points `points` of lattice or cage `deformer` from `start` (all its control points at
   /// the start of the drag) by the world image of the screen drag `delta_px` at their centroid.
   bool DragPoints(int deformer, const std::vector<int>& points, const std::vector<core::Vec3f>& start,
                   const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error);
@@ -81,6 +81,9 @@ class Viewer {
   bool DragSkin(const LatticeView& start, const Eigen::Vector3d& embedded, const Eigen::Vector2f& delta_px,
                 int axis, bool merge, std::string* error);
   void DrawLatticePanel(const LatticeView& lattice);
+  void DrawCagePanel(const CageView& cage);
+  /// Selection (All / None) and the drag constraint, for any control point set.
+  void DrawControlPointTools(const ControlPointSet& set);
 
   ViewerOptions options_;
   Window window_;
@@ -97,7 +100,9 @@ class Viewer {
   enum class Drag { kNone, kPoints, kBox, kSkin };
   Drag drag_ = Drag::kNone;
   Eigen::Vector2f drag_start_ = Eigen::Vector2f::Zero();
-  std::optional<LatticeView> drag_lattice_;  // the lattice as at the start of the drag
+  std::optional<LatticeView> drag_lattice_;  // direct manipulation: the lattice as at the start of the drag
+  int drag_deformer_ = -1;                    // point drags: the lattice or cage dragged
+  std::vector<core::Vec3f> drag_points_start_;  // its control points at the start of the drag
   Eigen::Vector3d drag_embedded_ = Eigen::Vector3d::Zero();
   bool drag_moved_ = false;
   int drag_axis_ = -1;  // -1 view plane, 0 1 2: world x y z

@@ -288,3 +288,14 @@ void SceneRenderer::DrawPoints(const ViewParams& view, std::span<const OverlayVe
 }
 
 }  // namespace exo::viewer
+
+namespace exo::viewer {
+
+void SceneRenderer::DrawTriangles(const ViewParams& view, std::span<const OverlayVertex> corners, bool depth_test) {
+  glDepthMask(GL_FALSE);
+  glDisable(GL_CULL_FACE);
+  DrawOverlay(view, corners, GL_TRIANGLES, depth_test);
+  glDepthMask(GL_TRUE);
+}
+
+}  // namespace exo::viewer

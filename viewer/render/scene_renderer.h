@@ -1,5 +1,5 @@
 // viewer/render/scene_renderer.h — draws the 3-D view: the shaded skin, its wireframe, the ground
-// grid and overlays (skeleton bones, lattice control grids) as lines and points. OpenGL 3.3 core
+// grid and overlays (skeleton bones, lattice control grids, cages) as lines and points. OpenGL 3.3 core
 // only; knows nothing of windows, input or the document: it takes spans of positions.
 #pragma once
 
@@ -73,6 +73,8 @@ class SceneRenderer {
   /// Line pairs (#L by 2 vertices). Without depth test the lines draw over the skin.
   void DrawLines(const ViewParams& view, std::span<const OverlayVertex> line_ends, bool depth_test);
   void DrawPoints(const ViewParams& view, std::span<const OverlayVertex> points, float size_px, bool depth_test);
+  /// Triangles (#T by 3 vertices), blended, unlit; they do not write depth (translucent surfaces).
+  void DrawTriangles(const ViewParams& view, std::span<const OverlayVertex> corners, bool depth_test);
 
  private:
   void DrawOverlay(const ViewParams& view, std::span<const OverlayVertex> v, GLenum mode, bool depth_test);

@@ -8,6 +8,7 @@
 #include "exo/core/cage.h"
 #include "exo/core/job.h"
 #include "exo/core/offline/cage_bind.h"
+#include "exo/core/offline/cage_deformer.h"
 #include "exo/core/offline/deformer.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
@@ -107,6 +108,7 @@ class CageDeformer final : public Deformer {
     if (has_deformed && has_disp) has_disp->Fail("give either \"deformed\" or \"displacements\", not both");
     if (has_deformed) {
       const std::filesystem::path dpath = has_deformed->Path();
+      deformed_file_ = dpath;
       const Mesh posed = ReadObj(dpath);
       std::string why;
       if (posed.vertex_count() != C)
@@ -118,6 +120,7 @@ class CageDeformer final : public Deformer {
       if (!posed.positions.allFinite()) throw InputError(dpath.string() + ": positions must be finite");
       for (std::int32_t k = 0; k < C; ++k) deformed_[static_cast<std::size_t>(k)] = posed.positions.row(k).transpose();
     } else if (has_disp) {
+      has_displacements_ = true;
       if (has_disp->ArraySize() != static_cast<std::size_t>(C))
         has_disp->Fail("expected " + std::to_string(C) + " displacements (one per vertex of " + cage_.name +
                        "), got " + std::to_string(has_disp->ArraySize()));
@@ -177,6 +180,23 @@ class CageDeformer final : public Deformer {
     out["bind_scratch_bytes"] = s.scratch_bytes;
   }
 
+  std::optional<BoundCage> Bound() const {
+    if (refined_.point_count() == 0) return std::nullopt;  // not bound yet
+    BoundCage b;
+    b.rest_cage = cage_.mesh;
+    b.deformed_points = deformed_;
+    b.level = level_;
+    b.refined_rest = refined_.points.cast<float>();
+    Points3d coarse(static_cast<Eigen::Index>(deformed_.size()), 3);
+    for (std::size_t k = 0; k < deformed_.size(); ++k)
+      coarse.row(static_cast<Eigen::Index>(k)) = deformed_[k].cast<double>().transpose();
+    b.refined_deformed = refined_.Refine(coarse).cast<float>();  // Q' = S·P'
+    b.refined_triangles = refined_.triangles;
+    b.has_displacements = has_displacements_;
+    b.deformed_file = deformed_file_;
+    return b;
+  }
+
  private:
   SpecNode entry_;
   Cage cage_;
@@ -187,12 +207,19 @@ class CageDeformer final : public Deformer {
   CageTable table_;
   CageBindSummary summary_;
   double refine_seconds_ = 0.0;
+  bool has_displacements_ = false;
+  std::filesystem::path deformed_file_;
 };
 
 }  // namespace
 
 std::unique_ptr<Deformer> MakeCageDeformer(const SpecNode& entry) {
   return std::make_unique<CageDeformer>(entry);
+}
+
+std::optional<BoundCage> BoundCageOf(const Deformer& d) {
+  const auto* cage = dynamic_cast<const CageDeformer*>(&d);
+  return cage ? cage->Bound() : std::nullopt;
 }
 
 }  // namespace exo::core

@@ -1,0 +1,34 @@
+// exo/core/offline/cage_deformer.h — what a bound "cage" spec entry deforms with.
+//
+// A cage entry (docs/deform-spec.md, "cage") is a coarse closed polygon cage (rest positions from
+// its "cage" OBJ), deformed coarse points (from its "deformed" OBJ, or the rest points plus its
+// "displacements"), refined by Catmull-Clark to "level" (RefineCage: Q = S·P). Tools that draw or
+// edit the cage (exo-viewer) read them here instead of re-reading the files and re-refining.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+#include "exo/core/mesh.h"
+#include "exo/core/offline/deformer.h"
+
+namespace exo::core {
+
+struct BoundCage {
+  Mesh rest_cage;                          ///< the coarse cage: #C by 3 rest positions (world), its polygon faces
+  std::vector<Vec3f> deformed_points;      ///< #C coarse points the deformer applies, P' (world)
+  int level = 0;                           ///< Catmull-Clark refinement level
+  Points3f refined_rest;                   ///< #R by 3: Q = S·P, the refined rest cage (world)
+  Points3f refined_deformed;               ///< #R by 3: Q' = S·P', the refined deformed cage (world)
+  std::vector<Eigen::Vector3i> refined_triangles;  ///< #T triangles of the refined cage (indices into #R)
+  bool has_displacements = false;          ///< the entry gives "displacements" (relative to the rest cage)
+  std::filesystem::path deformed_file;     ///< the entry's "deformed" OBJ (absolute positions), when it has one
+};
+
+/// The cage of `d` when it is a bound cage entry; std::nullopt for other deformers or before Bind.
+std::optional<BoundCage> BoundCageOf(const Deformer& d);
+
+}  // namespace exo::core
