@@ -42,7 +42,7 @@ TEST(ViewerLattice, AScriptedDragChangesTheSavedSpecAndTheMeshExactlyAsExoDeform
     {"action": "undo"},
     {"action": "screenshot", "path": "undone.png"},
     {"action": "drag_point", "deformer": 0, "points": [99], "delta_px": [1, 1], "expect_error": "control point 99 out of range (16 control points)"},
-    {"action": "drag_point", "deformer": 5, "points": [0], "delta_px": [1, 1], "expect_error": "deformer 5 is not an ffd lattice"}
+    {"action": "drag_point", "deformer": 5, "points": [0], "delta_px": [1, 1], "expect_error": "deformer 5 has no control points"}
   ])js");
   const auto r = Viewer(kArm + " --spec " + ShellQuote(dir / "spec.json") + " --size 640x360 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
