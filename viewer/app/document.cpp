@@ -432,16 +432,66 @@ bool Document::ReplaceSpecValue(const json::json_pointer& pointer, const std::op
       else parent.erase(static_cast<std::size_t>(std::stoul(pointer.back())));
     }
     const auto t0 = Clock::now();
-    core::Mesh out;
-    auto stack = RunSpec(candidate, posed_, &out);
+    if (!ApplyCageEdit(candidate)) {
+      core::Mesh out;
+      auto stack = RunSpec(candidate, posed_, &out);
+      stack_ = std::move(stack);
+      deformed_ = std::move(out);
+    }
     deform_ms_ = MillisecondsSince(t0);
-    stack_ = std::move(stack);
-    deformed_ = std::move(out);
     spec_ = std::move(candidate);
     ComputeLattices();
     ++mesh_revision_;
   } catch (const std::exception& e) {
     if (error) *error = e.what();
+    return false;
+  }
+  return true;
+}
+
+bool Document::ApplyCageEdit(const json& candidate) {
+  // Only entry i changed, it is a bound cage, and only its "deformed" / "displacements" changed,
+  // to displacements: the binding (which depends on the rest cage, level, tags and the mesh
+  // reaching the entry) stays; the entries after i are bound again to the new output.
+  const json& old_list = spec_["deformers"];
+  const json& new_list = candidate["deformers"];
+  if (!old_list.is_array() || !new_list.is_array() || old_list.size() != new_list.size() ||
+      old_list.size() != stack_->deformers.size())
+    return false;
+  json old_rest = spec_, new_rest = candidate;
+  int changed = -1;
+  for (std::size_t i = 0; i < old_list.size(); ++i) {
+    if (old_list[i] == new_list[i]) continue;
+    if (changed >= 0) return false;
+    changed = static_cast<int>(i);
+  }
+  if (changed < 0) return false;
+  const std::size_t i = static_cast<std::size_t>(changed);
+  json a = old_list[i], b = new_list[i];
+  if (!a.is_object() || !b.is_object()) return false;
+  a.erase("deformed");
+  a.erase("displacements");
+  const json d = b.value("displacements", json());
+  b.erase("displacements");
+  if (a != b || b.contains("deformed") || !d.is_array()) return false;
+  old_rest["deformers"][i] = a;
+  new_rest["deformers"][i] = a;
+  if (old_rest != new_rest) return false;  // the stack's own options ("normals") changed
+  std::vector<Eigen::Vector3d> disp;
+  for (const json& v : d) {
+    if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) return false;
+    disp.emplace_back(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
+  }
+  if (!core::SetCageDeformedPoints(*stack_->deformers[i], disp)) return false;  // not a bound cage: unchanged
+  try {
+    core::Mesh out = stack_->Run(posed_, *pool_, nullptr, i + 1);
+    output_normals_ = out.has_normals();
+    if (!out.has_normals()) core::RecomputeNormals(out);
+    deformed_ = std::move(out);
+  } catch (...) {
+    // An entry after the cage does not bind to its new output: bind the old spec again (it was
+    // valid) and let the full path report the candidate's error.
+    stack_ = RunSpec(spec_, posed_, &deformed_);
     return false;
   }
   return true;

@@ -181,6 +181,10 @@ class Document {
   void Redeform();
   void PoseInto(core::Mesh* out);
   void ComputeLattices();  // lattices_ and cages_
+  /// An edit that only sets a bound cage's displacements: moves its points without binding it
+  /// again (core::SetCageDeformedPoints) and runs the stack from it. False when `candidate`
+  /// differs otherwise (the caller then parses and binds the whole spec).
+  bool ApplyCageEdit(const nlohmann::json& candidate);
 
   std::filesystem::path model_path_, spec_path_;
   core::Mesh rest_, posed_, deformed_;

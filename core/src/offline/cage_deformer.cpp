@@ -180,6 +180,17 @@ class CageDeformer final : public Deformer {
     out["bind_scratch_bytes"] = s.scratch_bytes;
   }
 
+  bool SetDisplacements(std::span<const Eigen::Vector3d> displacements) {
+    if (refined_.point_count() == 0 || displacements.size() != deformed_.size()) return false;
+    for (const Eigen::Vector3d& v : displacements)
+      if (!v.allFinite()) return false;
+    for (std::size_t k = 0; k < deformed_.size(); ++k)  // as the constructor reads "displacements"
+      deformed_[k] = cage_.mesh.positions.row(static_cast<Eigen::Index>(k)).transpose() + displacements[k].cast<float>();
+    has_displacements_ = true;
+    deformed_file_.clear();
+    return true;
+  }
+
   std::optional<BoundCage> Bound() const {
     if (refined_.point_count() == 0) return std::nullopt;  // not bound yet
     BoundCage b;
@@ -220,6 +231,15 @@ std::unique_ptr<Deformer> MakeCageDeformer(const SpecNode& entry) {
 std::optional<BoundCage> BoundCageOf(const Deformer& d) {
   const auto* cage = dynamic_cast<const CageDeformer*>(&d);
   return cage ? cage->Bound() : std::nullopt;
+}
+
+}  // namespace exo::core
+
+namespace exo::core {
+
+bool SetCageDeformedPoints(Deformer& d, std::span<const Eigen::Vector3d> displacements) {
+  auto* cage = dynamic_cast<CageDeformer*>(&d);
+  return cage && cage->SetDisplacements(displacements);
 }
 
 }  // namespace exo::core

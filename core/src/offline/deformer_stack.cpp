@@ -60,7 +60,7 @@ std::unique_ptr<Deformer> MakeDeformer(const SpecNode& entry) {
   return d;
 }
 
-Mesh DeformStack::Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* report) {
+Mesh DeformStack::Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* report, std::size_t bind_from) {
   using Clock = std::chrono::steady_clock;
   auto seconds = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
@@ -76,7 +76,7 @@ Mesh DeformStack::Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* repo
   for (std::size_t i = 0; i < deformers.size(); ++i) {
     Deformer& d = *deformers[i];
     const auto t0 = Clock::now();
-    d.Bind(current, runner);
+    if (i >= bind_from) d.Bind(current, runner);
     const auto t1 = Clock::now();
     d.Apply(AsSpan(current.positions), AsSpan(next_positions), runner);
     const auto t2 = Clock::now();

@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "exo/core/mesh.h"
@@ -30,5 +31,13 @@ struct BoundCage {
 
 /// The cage of `d` when it is a bound cage entry; std::nullopt for other deformers or before Bind.
 std::optional<BoundCage> BoundCageOf(const Deformer& d);
+
+/// The coarse points a bound cage entry applies, P' = rest + displacement (float, the same sum as
+/// the entry's own "displacements" reading), without binding again (the binding depends on the
+/// rest cage only). False (nothing changed) for other deformers, before Bind, or when the count
+/// is not #C or a value is not finite. Then DeformStack::Run(rest, runner, nullptr, i + 1) for an
+/// entry i applies it.
+/// @param displacements #C displacements from the rest cage, world
+bool SetCageDeformedPoints(Deformer& d, std::span<const Eigen::Vector3d> displacements);
 
 }  // namespace exo::core

@@ -67,8 +67,11 @@ struct DeformStack {
   std::filesystem::path spec_file;
 
   /// Binds every deformer in order to the rest mesh and the outputs before it, and applies them.
-  /// Times per deformer go into `report` when it is not null.
-  Mesh Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* report = nullptr);
+  /// Times per deformer go into `report` when it is not null. With `bind_from` > 0 the deformers
+  /// before it are applied without binding again: they must already be bound, by an earlier Run,
+  /// to this same `rest` (an editor that changed only what a bound deformer applies, such as a
+  /// cage's deformed points, SetCageDeformedPoints).
+  Mesh Run(const Mesh& rest, TaskRunner& runner, nlohmann::json* report = nullptr, std::size_t bind_from = 0);
 };
 
 /// Parses a spec document (`{"deformers": [...], "normals": ...}`).
