@@ -229,7 +229,7 @@ void Viewer::DrawCagePanel(const CageView& c) {
   ImGui::TextDisabled("Catmull-Clark cage, %zu control points, level %d (%zu refined triangles)", c.control_points.size(),
                       c.level, c.refined_triangles.size());
   DrawControlPointTools(c);
-  ImGui::TextDisabled("Drags write \"displacements\" (replacing a \"deformed\" file)");
+  ImGui::TextDisabled("Drags write displacements");
   if (ImGui::Button("Reset cage")) {
     std::string error;
     auto [ptr, value] = c.Edit(doc_.spec(), c.rest_points);

@@ -421,7 +421,7 @@ void Viewer::HandleViewportInput() {
       if (drag_ == Drag::kBox) {
         if (drag_moved_) {
           const ControlPointSet* l = doc_.FindControlPoints(doc_.selection.deformer);
-          if (!l) l = sets.front();
+          if (!l) l = doc_.ControlPointSets().front();  // (not `sets`: an edit this frame may have replaced them)
           doc_.selection.deformer = l->deformer;
           std::vector<int> inside =
               PointsInBox(l->control_points, lview.clip_from_world, lview.width, lview.height, drag_start_, mouse_px);
