@@ -29,10 +29,20 @@ inline bool HaveXvfb() { return Run("command -v xvfb-run").exit_code == 0; }
 
 /// The environment every viewer run gets: LeakSanitizer suppressions for Mesa/llvmpipe and X
 /// (.ci/lsan.supp; only read by sanitizer builds), no shader cache writes into $HOME.
+///
+/// Leak checking of the viewer process is off unless EXO_VIEWER_LSAN=1: with the other core busy
+/// (ctest -j2), LeakSanitizer's stop-the-world tracer itself crashes at exit while llvmpipe's
+/// threads wind down ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error"),
+/// failing a run whose code had no error. AddressSanitizer and UBSan stay on for every viewer run,
+/// and the test executables keep leak checking.
 inline std::string ViewerEnv() {
   std::string lsan = "suppressions=" + (SourceDir() / ".ci" / "lsan.supp").string() + ":print_suppressions=0";
   if (const char* old = std::getenv("LSAN_OPTIONS")) lsan += std::string(":") + old;
-  return "env LSAN_OPTIONS='" + lsan + "' MESA_SHADER_CACHE_DISABLE=true ";
+  const char* want_lsan = std::getenv("EXO_VIEWER_LSAN");
+  const bool leaks = want_lsan && std::string(want_lsan) == "1";
+  std::string asan = leaks ? "detect_leaks=1" : "detect_leaks=0";
+  if (const char* old = std::getenv("ASAN_OPTIONS")) asan = std::string(old) + ":" + asan;
+  return "env LSAN_OPTIONS='" + lsan + "' ASAN_OPTIONS='" + asan + "' MESA_SHADER_CACHE_DISABLE=true ";
 }
 
 /// `exo-viewer ARGS` under `xvfb-run -a`. `prefix` runs inside the X session before the viewer
