@@ -6,6 +6,7 @@
 #include <numbers>
 #include <random>
 
+#include "core/global_deformation_checks.h"
 #include "exo/core/job.h"
 
 namespace exo::core {
@@ -123,20 +124,7 @@ TEST(Bend, JacobianMatchesFiniteDifferences) {
   }
 }
 
-TEST(Bend, AnySplitGivesTheSameBits) {
-  const BendParams p = QuarterTurn();
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 2);
-  const std::size_t n = 10007;
-  std::vector<Vec3f> in(n), nin(n), a(n), b(n), na(n), nb(n);
-  for (auto& v : in) v = {u(rng), u(rng), u(rng)};
-  for (auto& v : nin) v = Vec3f(u(rng), u(rng), u(rng)).normalized();
-  ASSERT_TRUE((BendJob{&p, in, a, nin, na}.Run()));
-  ThreadPool pool(4);
-  ASSERT_TRUE(RunParallel(BendJob{&p, in, b, nin, nb}, pool, 333));
-  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), n * sizeof(Vec3f)));
-  EXPECT_EQ(0, std::memcmp(na.data(), nb.data(), n * sizeof(Vec3f)));
-}
+TEST(Bend, AnySplitGivesTheSameBits) { test::ExpectAnySplitGivesTheSameBits(QuarterTurn()); }
 
 }  // namespace
 }  // namespace exo::core

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <random>
 
+#include "core/global_deformation_checks.h"
 #include "exo/core/job.h"
 
 namespace exo::core {
@@ -66,16 +67,7 @@ TEST(Taper, IdentityWhenScaleIsOne) {
   p.z0 = -1;
   p.z1 = 1;
   p.s0 = p.s1 = 1;
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<float> u(-2, 2);
-  std::vector<Vec3f> in(100), out(100), n(100), nout(100);
-  for (auto& v : in) v = {u(rng), u(rng), u(rng)};
-  for (auto& v : n) v = Vec3f(u(rng), u(rng), u(rng)).normalized();
-  ASSERT_TRUE((TaperJob{&p, in, out, n, nout}.Run()));
-  for (int i = 0; i < 100; ++i) {
-    EXPECT_EQ(out[i], in[i]);
-    EXPECT_LT((nout[i] - n[i]).norm(), 1e-6f);
-  }
+  test::ExpectIdentity(p);
 }
 
 TEST(Taper, NormalsFollowTheCofactorOfAFiniteDifferenceJacobian) {
@@ -109,15 +101,7 @@ TEST(Taper, AnySplitGivesTheSameBits) {
   TaperParams p;
   p.z0 = 0;
   p.z1 = 1;
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 2);
-  std::vector<Vec3f> in(10007), a(10007), b(10007);
-  for (auto& v : in) v = {u(rng), u(rng), u(rng)};
-  const TaperJob whole{&p, in, a, {}, {}};
-  ASSERT_TRUE(whole.Run());
-  ThreadPool pool(4);
-  ASSERT_TRUE(RunParallel(TaperJob{&p, in, b, {}, {}}, pool, 333));
-  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size() * sizeof(Vec3f)));
+  test::ExpectAnySplitGivesTheSameBits(p);
 }
 
 }  // namespace

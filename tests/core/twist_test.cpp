@@ -6,6 +6,7 @@
 #include <numbers>
 #include <random>
 
+#include "core/global_deformation_checks.h"
 #include "exo/core/job.h"
 
 namespace exo::core {
@@ -73,16 +74,7 @@ TEST(Twist, LocalFrame) {
 TEST(Twist, RateZeroIsTheIdentity) {
   TwistParams p;
   p.rate = 0;
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<float> u(-2, 2);
-  std::vector<Vec3f> in(100), out(100), n(100), nout(100);
-  for (auto& v : in) v = {u(rng), u(rng), u(rng)};
-  for (auto& v : n) v = Vec3f(u(rng), u(rng), u(rng)).normalized();
-  ASSERT_TRUE((TwistJob{&p, in, out, n, nout}.Run()));
-  for (int i = 0; i < 100; ++i) {
-    EXPECT_EQ(out[i], in[i]);
-    EXPECT_LT((nout[i] - n[i]).norm(), 1e-6f);
-  }
+  test::ExpectIdentity(p);
 }
 
 TEST(Twist, JacobianMatchesFiniteDifferencesAndPreservesVolume) {
@@ -130,17 +122,7 @@ TEST(Twist, AnySplitGivesTheSameBits) {
   TwistParams p;
   p.rate = 0.9f;
   p.axis = 1;
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-1, 2);
-  const std::size_t n = 10007;
-  std::vector<Vec3f> in(n), nin(n), a(n), b(n), na(n), nb(n);
-  for (auto& v : in) v = {u(rng), u(rng), u(rng)};
-  for (auto& v : nin) v = Vec3f(u(rng), u(rng), u(rng)).normalized();
-  ASSERT_TRUE((TwistJob{&p, in, a, nin, na}.Run()));
-  ThreadPool pool(4);
-  ASSERT_TRUE(RunParallel(TwistJob{&p, in, b, nin, nb}, pool, 333));
-  EXPECT_EQ(0, std::memcmp(a.data(), b.data(), n * sizeof(Vec3f)));
-  EXPECT_EQ(0, std::memcmp(na.data(), nb.data(), n * sizeof(Vec3f)));
+  test::ExpectAnySplitGivesTheSameBits(p);
 }
 
 }  // namespace
