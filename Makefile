@@ -9,7 +9,7 @@ JOBS     ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
 DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
-  libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libtinygltf-dev libceres-dev \
+  libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libdraco-dev libmeshoptimizer-dev libceres-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
   libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
 

@@ -17,7 +17,10 @@ if(NOT TARGET exo::opensubdiv)
     INTERFACE_INCLUDE_DIRECTORIES ${EXO_OSD_INCLUDE_DIR})
 endif()
 
-find_package(TinyGLTF REQUIRED)   # TinyGLTF::TinyGLTF, shared; never define TINYGLTF_IMPLEMENTATION
+# glTF: parsed with nlohmann-json (exo_rig_offline); compressed geometry decoded with Draco
+# (KHR_draco_mesh_compression) and meshoptimizer (EXT_meshopt_compression).
+find_package(draco REQUIRED)
+find_package(meshoptimizer REQUIRED)
 
 if(EXO_BUILD_TOOLS)
   find_package(CLI11 REQUIRED)

@@ -21,9 +21,10 @@ function(exo_add_test_folder folder)
 endfunction()
 
 exo_add_test_folder(core exo_core_offline exo_core)
-exo_add_test_folder(rig exo_rig_offline exo_rig)
+# The glTF tests write Draco- and meshopt-compressed files (tests/gltf_builder.h).
+exo_add_test_folder(rig exo_rig_offline exo_rig draco::draco meshoptimizer::meshoptimizer)
 if(EXO_BUILD_TOOLS)
-  exo_add_test_folder(tools exo_core_offline)
+  exo_add_test_folder(tools exo_core_offline draco::draco meshoptimizer::meshoptimizer)
   if(TARGET exo_tools_tests)
     add_dependencies(exo_tools_tests exo)
   endif()

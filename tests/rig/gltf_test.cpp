@@ -10,6 +10,7 @@
 #include "exo/rig/morph.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/scene.h"
+#include "gltf_builder.h"
 #include "test_util.h"
 
 namespace exo::rig {
@@ -30,7 +31,7 @@ TEST(Gltf, EveryCharacterLoadsWithTheManifestCounts) {
       if (path.size() < 5 || (path.substr(path.size() - 5) != ".gltf" && path.substr(path.size() - 4) != ".glb")) continue;
       SCOPED_TRACE(path);
       ++files;
-      const Scene s = LoadGltf(SharedDir() / "assets" / path);
+      const Scene s = LoadGltf(SharedDir() / "assets" / path).scene;
       EXPECT_EQ(s.meshes.size(), st["meshes"].get<std::size_t>());
       std::size_t prims = 0, verts = 0, tris = 0;
       bool morph = false;
@@ -80,9 +81,10 @@ TEST(Gltf, EveryCharacterLoadsWithTheManifestCounts) {
 
 TEST(Gltf, CesiumManWeightsAreNormalisedWithOneWarning) {
   EXO_NEED_SHARED();
-  const Scene s = LoadGltf(SharedDir() / "assets/CesiumMan/glTF-Binary/CesiumMan.glb");
-  ASSERT_EQ(s.warnings.size(), 1u);
-  EXPECT_NE(s.warnings[0].find("210 of 3273 vertices"), std::string::npos) << s.warnings[0];
+  const LoadedCharacter c = LoadGltf(SharedDir() / "assets/CesiumMan/glTF-Binary/CesiumMan.glb");
+  const Scene& s = c.scene;
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("210 of 3273 vertices"), std::string::npos) << c.warnings[0];
   const Primitive& p = s.meshes[0].primitives[0];
   for (int v = 0; v < p.vertex_count(); ++v) {
     float sum = 0;
@@ -93,7 +95,7 @@ TEST(Gltf, CesiumManWeightsAreNormalisedWithOneWarning) {
 
 TEST(Gltf, RecursiveSkeletonsShareOneMeshAcrossNestedSkins) {
   EXO_NEED_SHARED();
-  const Scene s = LoadGltf(SharedDir() / "assets/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb");
+  const Scene s = LoadGltf(SharedDir() / "assets/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb").scene;
   ASSERT_EQ(s.instances.size(), 84u);
   std::set<std::int32_t> skins;
   for (const auto& i : s.instances) {
@@ -129,7 +131,7 @@ TEST(Gltf, SkinnedMeshIgnoresItsNodeTransform) {
   // CesiumMan's mesh node has a parent with a matrix (Z-up to Y-up); the skinned vertices must not
   // take it: at rest the skin reproduces world_from_joint · joint_from_bind · v.
   EXO_NEED_SHARED();
-  const Scene s = LoadGltf(SharedDir() / "assets/CesiumMan/glTF/CesiumMan.gltf");
+  const Scene s = LoadGltf(SharedDir() / "assets/CesiumMan/glTF/CesiumMan.gltf").scene;
   ScenePose pose;
   pose.Resize(s);
   EvaluatePose(s, nullptr, 0.0f, pose);
@@ -191,7 +193,7 @@ TEST(Morph, JobMatchesTheFormula) {
 
 TEST(Morph, AnimatedMorphCubeWeightsAnimate) {
   EXO_NEED_SHARED();
-  const Scene s = LoadGltf(SharedDir() / "assets/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf");
+  const Scene s = LoadGltf(SharedDir() / "assets/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf").scene;
   ASSERT_EQ(s.instances.size(), 1u);
   ASSERT_EQ(s.instances[0].weight_count, 2);
   const Animation& a = s.animations[0];
@@ -230,6 +232,81 @@ TEST(Morph, AnimatedMorphCubeWeightsAnimate) {
   EXPECT_GT(max_motion, 0.1);
 }
 
+// A generated character: per-primitive materials (factors, alpha, double-sidedness, the base
+// colour texture with KHR_texture_transform), COLOR_0 from normalised bytes and from floats.
+TEST(Gltf, MaterialsColorsAndTextureTransformsOfAGeneratedCharacter) {
+  const auto dir = ::exo::test::TempDir("gltf_materials");
+  ::exo::test::TubeOptions o;
+  ::exo::test::TubeCharacter(o).Write(dir / "tube.gltf");
+  const LoadedCharacter c = LoadGltf(dir / "tube.gltf");
+  const SceneMesh& m = c.scene.meshes.at(0);
+  ASSERT_EQ(m.primitives.size(), 2u);
+  EXPECT_EQ(m.primitives[0].material, 0);
+  EXPECT_EQ(m.primitives[1].material, 1);
+  // COLOR_0: unsigned bytes /255 below (vertex v of the tube is ring-major), floats with alpha 1 above.
+  const Primitive& lo = m.primitives[0];
+  ASSERT_EQ(lo.colors.rows(), lo.vertex_count());
+  for (int v = 0; v < lo.vertex_count(); ++v) {
+    EXPECT_FLOAT_EQ(lo.colors(v, 0), static_cast<float>(v % 2));
+    EXPECT_FLOAT_EQ(lo.colors(v, 1), 128.0f / 255.0f);
+    EXPECT_FLOAT_EQ(lo.colors(v, 2), static_cast<float>(v % 256) / 255.0f);
+    EXPECT_FLOAT_EQ(lo.colors(v, 3), 1.0f);
+  }
+  const Primitive& hi = m.primitives[1];
+  ASSERT_EQ(hi.colors.rows(), hi.vertex_count());
+  for (int v = 0; v < hi.vertex_count(); ++v) {
+    EXPECT_FLOAT_EQ(hi.colors(v, 0), 0.25f);
+    EXPECT_FLOAT_EQ(hi.colors(v, 2), hi.positions(v, 1) / 2.0f);
+    EXPECT_FLOAT_EQ(hi.colors(v, 3), 1.0f);
+  }
+  ASSERT_EQ(c.materials.size(), 2u);
+  const GltfMaterial& red = c.materials[0];
+  EXPECT_EQ(red.name, "red");
+  EXPECT_TRUE(red.base_color_factor.isApprox(Eigen::Vector4f(0.8f, 0.1f, 0.1f, 1.0f)));
+  EXPECT_EQ(red.base_color_texture.texture, 0);
+  EXPECT_EQ(red.base_color_texture.texcoord, 0);
+  EXPECT_TRUE(red.base_color_texture.has_transform);
+  EXPECT_TRUE(red.base_color_texture.offset.isApprox(Eigen::Vector2f(0.5f, 0.25f)));
+  EXPECT_FLOAT_EQ(red.base_color_texture.rotation, 0.5f);
+  EXPECT_TRUE(red.base_color_texture.scale.isApprox(Eigen::Vector2f(2.0f, 3.0f)));
+  EXPECT_FLOAT_EQ(red.metallic_factor, 0.0f);
+  EXPECT_TRUE(red.emissive_factor.isApprox(Eigen::Vector3f(1.0f, 0.2f, 0.0f)));
+  EXPECT_EQ(red.alpha_mode, AlphaMode::kOpaque);
+  EXPECT_FALSE(red.double_sided);
+  EXPECT_EQ(red.normal_texture.texture, -1);
+  const GltfMaterial& blue = c.materials[1];
+  EXPECT_EQ(blue.alpha_mode, AlphaMode::kMask);
+  EXPECT_FLOAT_EQ(blue.alpha_cutoff, 0.25f);
+  EXPECT_TRUE(blue.double_sided);
+  EXPECT_FLOAT_EQ(blue.base_color_factor[3], 0.5f);
+  EXPECT_FLOAT_EQ(blue.roughness_factor, 0.3f);
+  EXPECT_EQ(blue.base_color_texture.texture, -1);
+  ASSERT_EQ(c.textures.size(), 1u);
+  EXPECT_EQ(c.textures[0].image, 0);
+  EXPECT_EQ(c.textures[0].mag_filter, 9728);
+  EXPECT_EQ(c.textures[0].min_filter, -1);
+  EXPECT_EQ(c.textures[0].wrap_s, 33071);
+  EXPECT_EQ(c.textures[0].wrap_t, 10497);
+  ASSERT_EQ(c.images.size(), 1u);
+  EXPECT_EQ(c.images[0].mime_type, "image/png");
+  EXPECT_TRUE(c.images[0].bytes.empty());  // not asked for
+  GltfLoadOptions with_images;
+  with_images.load_images = true;
+  EXPECT_EQ(LoadGltf(dir / "tube.gltf", with_images).images[0].bytes, ::exo::test::TinyPng());
+  // A material's texture that does not exist is an error naming it.
+  auto w = ::exo::test::TubeCharacter(o);
+  w.doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["index"] = 3;
+  w.Write(dir / "bad.gltf");
+  try {
+    LoadGltf(dir / "bad.gltf");
+    ADD_FAILURE() << "no error";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.gltf: materials[0].pbrMetallicRoughness.baseColorTexture.index: texture 3 does not exist"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 // Malformed files derived from a real asset: each error names the glTF element.
 class Malformed : public ::testing::Test {
  protected:
@@ -262,10 +339,12 @@ TEST_F(Malformed, EightInfluencesNormalisedToTheFourInfluencePose) {
   d["meshes"][0]["primitives"][0]["attributes"]["JOINTS_1"] = 2;
   d["meshes"][0]["primitives"][0]["attributes"]["WEIGHTS_1"] = 3;
   ::exo::test::WriteText(dir / "eight.gltf", d.dump());
-  const Scene s8 = LoadGltf(dir / "eight.gltf"), s4 = LoadGltf(dir / "SimpleSkin.gltf");
+  const LoadedCharacter c8 = LoadGltf(dir / "eight.gltf");
+  const Scene& s8 = c8.scene;
+  const Scene s4 = LoadGltf(dir / "SimpleSkin.gltf").scene;
   ASSERT_EQ(s8.meshes[0].primitives[0].influences, 8);
-  ASSERT_EQ(s8.warnings.size(), 1u);
-  EXPECT_NE(s8.warnings[0].find("10 of 10 vertices have weights that do not sum to 1"), std::string::npos);
+  ASSERT_EQ(c8.warnings.size(), 1u);
+  EXPECT_NE(c8.warnings[0].find("10 of 10 vertices have weights that do not sum to 1"), std::string::npos);
   ScenePose p8, p4;
   p8.Resize(s8);
   p4.Resize(s4);
@@ -307,17 +386,18 @@ TEST_F(Malformed, BadIndicesNameTheElement) {
       {[](auto& d) { d["skins"][0]["joints"] = {1}; }, "does not exist in skins[0] (1 joints"},
       {[](auto& d) { d["scenes"][0]["nodes"] = {0, 2}; }, "scenes[0].nodes[1]: node 2 is not a root"},
       {[](auto& d) {
-         d["extensionsUsed"] = {"KHR_draco_mesh_compression"};
-         d["extensionsRequired"] = {"KHR_draco_mesh_compression"};
+         d["extensionsUsed"] = {"KHR_materials_clearcoat", "EXT_mesh_gpu_instancing"};
+         d["extensionsRequired"] = {"KHR_materials_clearcoat", "EXT_mesh_gpu_instancing"};
+         d["accessors"][0]["count"] = 1000;  // the extension is named before any accessor is read
        },
-       "extensionsRequired[0]: KHR_draco_mesh_compression is not supported"},
+       "bad.gltf: extensionsRequired[1]: EXT_mesh_gpu_instancing is not supported"},
       {[](auto& d) { d["skins"][0]["inverseBindMatrices"] = 3; }, "skins[0].inverseBindMatrices: accessor 3 is VEC4, expected MAT4"},
   };
   for (const auto& c : cases) {
     nlohmann::json d = doc;
     c.edit(d);
     const std::string err = LoadError(d);
-    EXPECT_NE(err.find(c.expected), std::string::npos) << err;
+    EXPECT_NE(err.find(c.expected), std::string::npos) << c.expected << " | " << err;
   }
 }
 

@@ -107,7 +107,7 @@ class InterpolationTest : public ::testing::Test {
  protected:
   void SetUp() override {
     if (::exo::test::SharedDir().empty()) return;
-    scene = LoadGltf(::exo::test::SharedDir() / "assets/InterpolationTest/glTF-Binary/InterpolationTest.glb");
+    scene = LoadGltf(::exo::test::SharedDir() / "assets/InterpolationTest/glTF-Binary/InterpolationTest.glb").scene;
     pose.Resize(scene);
   }
   Transform Sample(const std::string& animation, float t, int node) {

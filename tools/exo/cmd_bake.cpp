@@ -10,7 +10,7 @@
 
 namespace exo::cli {
 
-std::int32_t ResolveAnimation(const rig::Scene& scene, const std::string& key, bool given);
+std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::string& key, bool given);
 rig::SkinningMethod ParseSkinning(const std::string& s);
 
 void AddBakeCommand(CLI::App& app, int* exit_code) {
@@ -32,10 +32,10 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
   cmd->callback([opt, anim, exit_code] {
     *exit_code = RunGuarded([&] {
-      const rig::Scene scene = rig::LoadGltf(opt->file);
-      for (const auto& w : scene.warnings) std::cerr << "exo: warning: " << w << "\n";
+      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
       rig::BakeOptions bake;
-      bake.animation = ResolveAnimation(scene, opt->animation, anim->count() > 0);
+      bake.animation = ResolveAnimation(character, opt->animation, anim->count() > 0);
       bake.fps = opt->fps;
       bake.skinning = ParseSkinning(opt->skinning);
       const bool tty = !opt->quiet && isatty(fileno(stderr));
@@ -48,7 +48,7 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
           std::fflush(stderr);
         };
       core::ThreadPool pool(opt->threads);
-      const rig::BakeSummary s = rig::BakeGltf(scene, bake, opt->out, pool);
+      const rig::BakeSummary s = rig::BakeGltf(character, bake, opt->out, pool);
       std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
                 << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes)\n";
       return 0;

@@ -18,8 +18,9 @@ void AddInfoCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {
-      const rig::Scene scene = rig::LoadGltf(opt->file);
-      const nlohmann::json info = rig::SceneInfoJson(scene);
+      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+      const rig::Scene& scene = character.scene;
+      const nlohmann::json info = rig::SceneInfoJson(character);
       if (opt->json) {
         std::cout << info.dump(2) << "\n";
         return 0;
@@ -49,7 +50,7 @@ void AddInfoCommand(CLI::App& app, int* exit_code) {
                   << " s, " << scene.animations[a].channels.size() << " channels, "
                   << j["interpolations"].dump() << " " << j["paths"].dump() << "\n";
       }
-      for (const auto& w : scene.warnings) std::cerr << "exo: warning: " << w << "\n";
+      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
       return 0;
     });
   });

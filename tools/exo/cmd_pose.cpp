@@ -9,14 +9,15 @@
 
 namespace exo::cli {
 
-std::int32_t ResolveAnimation(const rig::Scene& scene, const std::string& key, bool given) {
+std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::string& key, bool given) {
+  const rig::Scene& scene = character.scene;
   if (!given) return scene.animations.empty() ? -1 : 0;
   const std::int32_t a = scene.FindAnimation(key);
   if (a < 0) {
     std::string names;
     for (std::size_t i = 0; i < scene.animations.size(); ++i)
       names += (i ? ", " : "") + std::to_string(i) + (scene.animations[i].name.empty() ? "" : " \"" + scene.animations[i].name + "\"");
-    throw core::InputError(scene.file.string() + ": no animation \"" + key + "\" (animations: " +
+    throw core::InputError(character.file.string() + ": no animation \"" + key + "\" (animations: " +
                            (names.empty() ? "none" : names) + ")");
   }
   return a;
@@ -43,11 +44,12 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([opt, anim, time, exit_code] {
     *exit_code = RunGuarded([&] {
-      const rig::Scene scene = rig::LoadGltf(opt->file);
-      for (const auto& w : scene.warnings) std::cerr << "exo: warning: " << w << "\n";
+      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+      const rig::Scene& scene = character.scene;
+      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
       // No --animation and no --time: the rest pose. --time alone: the first animation.
       const bool animated = anim->count() > 0 || time->count() > 0;
-      const std::int32_t a = animated ? ResolveAnimation(scene, opt->animation, anim->count() > 0) : -1;
+      const std::int32_t a = animated ? ResolveAnimation(character, opt->animation, anim->count() > 0) : -1;
       rig::ScenePose pose;
       pose.Resize(scene);
       rig::EvaluatePose(scene, a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr,

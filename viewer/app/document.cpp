@@ -182,8 +182,9 @@ void Document::OpenModel(const fs::path& path) {
   if (ext == ".obj") {
     mesh = core::ReadObj(path);
   } else if (ext == ".gltf" || ext == ".glb") {
-    scene = std::make_unique<rig::Scene>(rig::LoadGltf(path));
-    warnings = scene->warnings;
+    rig::LoadedCharacter character = rig::LoadGltf(path);
+    scene = std::make_unique<rig::Scene>(std::move(character.scene));
+    warnings = std::move(character.warnings);
     // Topology of all primitives, one after the other; the colour of the first material.
     int material = -1;
     bool all_normals = true, any_uvs = false;

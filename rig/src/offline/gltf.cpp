@@ -2,10 +2,12 @@
 #include "exo/rig/offline/gltf.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <functional>
 
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/spec_node.h"
 #include "gltf_model.h"
 
 namespace exo::rig {
@@ -15,32 +17,27 @@ std::string Idx(const char* array, std::size_t i) { return std::string(array) + 
 
 class Loader {
  public:
-  Loader(const std::filesystem::path& file, const tinygltf::Model& model)
-      : file_(file.string()), m_(model), r_(model, file.string()) {}
+  Loader(const std::filesystem::path& file, const gltf::Document& doc)
+      : file_(file.string()), m_(doc), r_(doc, file.string()) {}
 
-  Scene Load() {
-    scene_.file = file_;
-    // Compressed geometry needs a decoder exoskin does not have: say so rather than fail later.
-    for (std::size_t i = 0; i < m_.extensionsRequired.size(); ++i) {
-      const std::string& e = m_.extensionsRequired[i];
-      if (e == "KHR_draco_mesh_compression" || e == "EXT_meshopt_compression" || e == "KHR_meshopt_compression")
-        Fail("extensionsRequired[" + std::to_string(i) + "]", e + " is not supported (decompress the file first)");
-    }
+  LoadedCharacter Load() {
+    out_.file = file_;
     BuildHierarchy();
     LoadMeshes();
     LoadSkins();
     BuildInstances();
     LoadAnimations();
-    return std::move(scene_);
+    LoadMaterials();
+    out_.scene = std::move(scene_);
+    return std::move(out_);
   }
-  std::vector<std::string>& warnings() { return scene_.warnings; }
 
  private:
   [[noreturn]] void Fail(const std::string& where, const std::string& message) const { r_.Fail(where, message); }
   int NodeCount() const { return static_cast<int>(m_.nodes.size()); }
 
   Transform NodeTransform(std::size_t n) {
-    const tinygltf::Node& node = m_.nodes[n];
+    const gltf::Node& node = m_.nodes[n];
     const std::string where = Idx("nodes", n);
     Transform t;
     if (!node.matrix.empty()) {
@@ -49,7 +46,7 @@ class Loader {
       for (int i = 0; i < 16; ++i) mat(i % 4, i / 4) = static_cast<float>(node.matrix[static_cast<std::size_t>(i)]);
       if (!mat.allFinite()) Fail(where + ".matrix", "numbers must be finite");
       if (!DecomposeTrs(mat, &t))
-        scene_.warnings.push_back(where + ".matrix: has shear or zero scale; approximated by translation, rotation, scale");
+        out_.warnings.push_back(where + ".matrix: has shear or zero scale; approximated by translation, rotation, scale");
       return t;
     }
     auto vec = [&](const std::vector<double>& v, std::size_t size, const char* field) {
@@ -107,9 +104,9 @@ class Loader {
       }
       scene_.scenes.push_back(std::move(info));
     }
-    if (m_.defaultScene >= static_cast<int>(m_.scenes.size()))
-      Fail("scene", "scene " + std::to_string(m_.defaultScene) + " does not exist");
-    scene_.default_scene = m_.defaultScene >= 0 ? m_.defaultScene : (m_.scenes.empty() ? -1 : 0);
+    if (m_.scene >= static_cast<int>(m_.scenes.size()))
+      Fail("scene", "scene " + std::to_string(m_.scene) + " does not exist");
+    scene_.default_scene = m_.scene >= 0 ? m_.scene : (m_.scenes.empty() ? -1 : 0);
 
     std::vector<int> roots;
     if (scene_.default_scene >= 0) roots = scene_.scenes[static_cast<std::size_t>(scene_.default_scene)].roots;
@@ -146,7 +143,7 @@ class Loader {
     scene_.node_mesh.assign(static_cast<std::size_t>(n), -1);
     scene_.node_skin.assign(static_cast<std::size_t>(n), -1);
     for (int i = 0; i < n; ++i) {
-      const tinygltf::Node& node = m_.nodes[static_cast<std::size_t>(i)];
+      const gltf::Node& node = m_.nodes[static_cast<std::size_t>(i)];
       const std::string where = Idx("nodes", static_cast<std::size_t>(i));
       if (node.mesh >= static_cast<int>(m_.meshes.size()) || node.mesh < -1)
         Fail(where + ".mesh", "mesh " + std::to_string(node.mesh) + " does not exist");
@@ -158,7 +155,7 @@ class Loader {
   }
 
   void ReadVec3(int accessor, const std::string& where, std::size_t count, core::Points3f& out) {
-    const gltf::Floats f = r_.ReadFloats(accessor, where, {TINYGLTF_TYPE_VEC3});
+    const gltf::Floats f = r_.ReadFloats(accessor, where, {gltf::Type::kVec3});
     if (f.count != count)
       Fail(where, "accessor " + std::to_string(accessor) + " has " + std::to_string(f.count) + " elements, POSITION has " +
                       std::to_string(count));
@@ -169,7 +166,7 @@ class Loader {
   }
 
   void LoadPrimitive(std::size_t mi, std::size_t pi, Primitive& p) {
-    const tinygltf::Primitive& g = m_.meshes[mi].primitives[pi];
+    const gltf::Primitive& g = m_.meshes[mi].primitives[pi];
     const std::string where = Idx("meshes", mi) + ".primitives[" + std::to_string(pi) + "]";
     auto attr = [&](const char* name) {
       const auto it = g.attributes.find(name);
@@ -187,24 +184,44 @@ class Loader {
       }
     }
     if (const int a = attr("TANGENT"); a >= 0) {
-      const gltf::Floats f = r_.ReadFloats(a, where + ".attributes.TANGENT", {TINYGLTF_TYPE_VEC4});
+      const gltf::Floats f = r_.ReadFloats(a, where + ".attributes.TANGENT", {gltf::Type::kVec4});
       if (f.count != n) Fail(where + ".attributes.TANGENT", "count differs from POSITION's");
       p.tangents.resize(static_cast<Eigen::Index>(n), 4);
       std::copy(f.values.begin(), f.values.end(), p.tangents.data());
     }
-    if (const int a = attr("TEXCOORD_0"); a >= 0) {
-      const gltf::Floats f = r_.ReadFloats(a, where + ".attributes.TEXCOORD_0", {TINYGLTF_TYPE_VEC2});
-      if (f.count != n) Fail(where + ".attributes.TEXCOORD_0", "count differs from POSITION's");
-      p.texcoords.resize(static_cast<Eigen::Index>(n), 2);
-      std::copy(f.values.begin(), f.values.end(), p.texcoords.data());
+    auto texcoords = [&](const char* name, Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor>& out) {
+      const int a = attr(name);
+      if (a < 0) return;
+      const std::string aw = where + ".attributes." + name;
+      const gltf::Floats f = r_.ReadFloats(a, aw, {gltf::Type::kVec2});
+      if (f.count != n) Fail(aw, "count differs from POSITION's");
+      out.resize(static_cast<Eigen::Index>(n), 2);
+      std::copy(f.values.begin(), f.values.end(), out.data());
+    };
+    texcoords("TEXCOORD_0", p.texcoords);
+    texcoords("TEXCOORD_1", p.texcoords1);
+    if (const int a = attr("COLOR_0"); a >= 0) {
+      const std::string aw = where + ".attributes.COLOR_0";
+      const gltf::Floats f = r_.ReadFloats(a, aw, {gltf::Type::kVec3, gltf::Type::kVec4});
+      if (f.count != n) Fail(aw, "count differs from POSITION's");
+      p.colors.setOnes(static_cast<Eigen::Index>(n), 4);
+      const std::size_t nc = static_cast<std::size_t>(f.components);
+      for (std::size_t v = 0; v < n; ++v)
+        for (std::size_t c = 0; c < nc; ++c) {
+          const float x = f.values[v * nc + c];
+          if (!std::isfinite(x)) Fail(aw, "vertex " + std::to_string(v) + ": a value is not finite");
+          p.colors(static_cast<Eigen::Index>(v), static_cast<Eigen::Index>(c)) = std::clamp(x, 0.0f, 1.0f);
+        }
     }
     p.material = g.material;
-    if (g.material >= static_cast<int>(m_.materials.size()) || g.material < -1)
+    const auto it_materials = m_.json.find("materials");
+    const int materials = it_materials != m_.json.end() && it_materials->is_array() ? static_cast<int>(it_materials->size()) : 0;
+    if (g.material >= materials || g.material < -1)
       Fail(where + ".material", "material " + std::to_string(g.material) + " does not exist");
     // Indices and mode.
     std::vector<std::uint32_t> idx;
     if (g.indices >= 0) {
-      idx = r_.ReadUints(g.indices, where + ".indices", {TINYGLTF_TYPE_SCALAR});
+      idx = r_.ReadUints(g.indices, where + ".indices", {gltf::Type::kScalar});
       for (std::size_t k = 0; k < idx.size(); ++k)
         if (idx[k] >= n)
           Fail(where + ".indices", "index " + std::to_string(idx[k]) + " (element " + std::to_string(k) +
@@ -241,8 +258,8 @@ class Loader {
       for (int s = 0; s < sets; ++s) {
         const std::string jn = where + ".attributes.JOINTS_" + std::to_string(s);
         const std::string wn = where + ".attributes.WEIGHTS_" + std::to_string(s);
-        const auto joints = r_.ReadUints(s == 0 ? j0 : j1, jn, {TINYGLTF_TYPE_VEC4});
-        const gltf::Floats weights = r_.ReadFloats(s == 0 ? w0 : w1, wn, {TINYGLTF_TYPE_VEC4});
+        const auto joints = r_.ReadUints(s == 0 ? j0 : j1, jn, {gltf::Type::kVec4});
+        const gltf::Floats weights = r_.ReadFloats(s == 0 ? w0 : w1, wn, {gltf::Type::kVec4});
         if (joints.size() != 4 * n) Fail(jn, "count differs from POSITION's");
         if (weights.count != n) Fail(wn, "count differs from POSITION's");
         for (std::size_t v = 0; v < n; ++v)
@@ -270,10 +287,10 @@ class Loader {
         for (std::size_t c = 0; c < k; ++c) p.weights[v * k + c] = static_cast<float>(p.weights[v * k + c] / sum);
       }
       if (fixed > 0)
-        scene_.warnings.push_back(where + ": " + std::to_string(fixed) + " of " + std::to_string(n) +
+        out_.warnings.push_back(where + ": " + std::to_string(fixed) + " of " + std::to_string(n) +
                                   " vertices have weights that do not sum to 1; normalised");
       if (zero > 0)
-        scene_.warnings.push_back(where + ": " + std::to_string(zero) + " of " + std::to_string(n) +
+        out_.warnings.push_back(where + ": " + std::to_string(zero) + " of " + std::to_string(n) +
                                   " vertices have all-zero weights; bound to their first joint");
     }
     // Morph targets.
@@ -303,7 +320,7 @@ class Loader {
 
   void LoadMeshes() {
     for (std::size_t mi = 0; mi < m_.meshes.size(); ++mi) {
-      const tinygltf::Mesh& gm = m_.meshes[mi];
+      const gltf::Mesh& gm = m_.meshes[mi];
       SceneMesh mesh;
       mesh.name = gm.name;
       if (gm.primitives.empty()) Fail(Idx("meshes", mi) + ".primitives", "a mesh needs at least one primitive");
@@ -325,7 +342,7 @@ class Loader {
   void LoadSkins() {
     std::int32_t offset = 0;
     for (std::size_t si = 0; si < m_.skins.size(); ++si) {
-      const tinygltf::Skin& gs = m_.skins[si];
+      const gltf::Skin& gs = m_.skins[si];
       const std::string where = Idx("skins", si);
       Skin skin;
       skin.name = gs.name;
@@ -341,7 +358,7 @@ class Loader {
       skin.skeleton = gs.skeleton >= 0 ? scene_.joint_of_node[static_cast<std::size_t>(gs.skeleton)] : -1;
       skin.joint_from_bind.assign(gs.joints.size(), Eigen::Matrix4f::Identity());
       if (gs.inverseBindMatrices >= 0) {
-        const gltf::Floats f = r_.ReadFloats(gs.inverseBindMatrices, where + ".inverseBindMatrices", {TINYGLTF_TYPE_MAT4});
+        const gltf::Floats f = r_.ReadFloats(gs.inverseBindMatrices, where + ".inverseBindMatrices", {gltf::Type::kMat4});
         if (f.count < gs.joints.size())
           Fail(where + ".inverseBindMatrices",
                std::to_string(f.count) + " matrices for " + std::to_string(gs.joints.size()) + " joints");
@@ -364,7 +381,7 @@ class Loader {
       const int nd = scene_.node_of_joint[static_cast<std::size_t>(j)];
       const int mi = scene_.node_mesh[static_cast<std::size_t>(nd)];
       if (mi < 0) continue;
-      const tinygltf::Node& node = m_.nodes[static_cast<std::size_t>(nd)];
+      const gltf::Node& node = m_.nodes[static_cast<std::size_t>(nd)];
       MeshInstance inst;
       inst.name = node.name.empty() ? "node_" + std::to_string(nd) : node.name;
       inst.joint = j;
@@ -404,19 +421,19 @@ class Loader {
 
   void LoadAnimations() {
     for (std::size_t ai = 0; ai < m_.animations.size(); ++ai) {
-      const tinygltf::Animation& ga = m_.animations[ai];
+      const gltf::Animation& ga = m_.animations[ai];
       const std::string where = Idx("animations", ai);
       Animation anim;
       anim.name = ga.name;
       for (std::size_t si = 0; si < ga.samplers.size(); ++si) {
-        const tinygltf::AnimationSampler& gs = ga.samplers[si];
+        const gltf::AnimationSampler& gs = ga.samplers[si];
         const std::string sw = where + ".samplers[" + std::to_string(si) + "]";
         AnimationSampler s;
         if (gs.interpolation == "STEP") s.interpolation = Interpolation::kStep;
         else if (gs.interpolation == "LINEAR" || gs.interpolation.empty()) s.interpolation = Interpolation::kLinear;
         else if (gs.interpolation == "CUBICSPLINE") s.interpolation = Interpolation::kCubicSpline;
         else Fail(sw + ".interpolation", "\"" + gs.interpolation + "\" is not STEP, LINEAR or CUBICSPLINE");
-        const gltf::Floats in = r_.ReadFloats(gs.input, sw + ".input", {TINYGLTF_TYPE_SCALAR});
+        const gltf::Floats in = r_.ReadFloats(gs.input, sw + ".input", {gltf::Type::kScalar});
         if (in.count == 0) Fail(sw + ".input", "no keys");
         for (std::size_t k = 0; k < in.count; ++k) {
           if (!std::isfinite(in.values[k])) Fail(sw + ".input", "key " + std::to_string(k) + " is not finite");
@@ -438,7 +455,7 @@ class Loader {
         anim.samplers.push_back(std::move(s));
       }
       for (std::size_t ci = 0; ci < ga.channels.size(); ++ci) {
-        const tinygltf::AnimationChannel& gc = ga.channels[ci];
+        const gltf::AnimationChannel& gc = ga.channels[ci];
         const std::string cw = where + ".channels[" + std::to_string(ci) + "]";
         if (gc.sampler < 0 || static_cast<std::size_t>(gc.sampler) >= anim.samplers.size())
           Fail(cw + ".sampler", "sampler " + std::to_string(gc.sampler) + " does not exist");
@@ -476,9 +493,108 @@ class Loader {
     }
   }
 
+  // A textureInfo (index, texCoord) and its KHR_texture_transform (offset, rotation, scale, texCoord).
+  GltfTextureRef TextureRef(const core::SpecNode& info) {
+    GltfTextureRef ref;
+    info.ExpectObject();
+    ref.texture = static_cast<std::int32_t>(info["index"].Integer());
+    if (ref.texture < 0 || ref.texture >= static_cast<int>(out_.textures.size()))
+      info["index"].Fail("texture " + std::to_string(ref.texture) + " does not exist");
+    ref.texcoord = static_cast<std::int32_t>(std::clamp(info.Integer("texCoord", 0), 0ll, 1ll << 20));
+    auto ext = info.Find("extensions");
+    auto t = ext ? ext->Find("KHR_texture_transform") : std::nullopt;
+    if (!t) return ref;
+    t->ExpectObject();
+    ref.has_transform = true;
+    if (auto o = t->Find("offset")) ref.offset = o->Vec2().cast<float>();
+    if (auto o = t->Find("scale")) ref.scale = o->Vec2().cast<float>();
+    ref.rotation = static_cast<float>(t->Number("rotation", 0.0));
+    ref.texcoord = static_cast<std::int32_t>(std::clamp(t->Integer("texCoord", ref.texcoord), 0ll, 1ll << 20));
+    return ref;
+  }
+
+  // Materials, textures, samplers and images, for drawing (the rig does not need them).
+  void LoadMaterials() {
+    const core::SpecNode root(m_.json, file_);
+    for (std::size_t i = 0; i < m_.images.size(); ++i) {
+      const gltf::Image& im = m_.images[i];
+      GltfImage out;
+      out.name = im.name;
+      out.mime_type = im.mimeType;
+      auto ends = [&](const char* e) {
+        const std::string s(e);
+        return im.uri.size() >= s.size() &&
+               std::equal(s.rbegin(), s.rend(), im.uri.rbegin(), [](char a, char b) { return a == std::tolower(b); });
+      };
+      if (out.mime_type.empty())
+        out.mime_type = ends(".png")                       ? "image/png"
+                        : (ends(".jpg") || ends(".jpeg")) ? "image/jpeg"
+                        : ends(".webp")                    ? "image/webp"
+                        : ends(".ktx2")                    ? "image/ktx2"
+                                                           : "";
+      out.bytes = im.bytes;
+      out_.images.push_back(std::move(out));
+    }
+    std::vector<GltfTexture> samplers;
+    if (auto arr = root.Find("samplers"))
+      for (std::size_t i = 0; i < arr->ArraySize(); ++i) {
+        const core::SpecNode e = arr->At(i);
+        GltfTexture t;
+        t.mag_filter = static_cast<std::int32_t>(e.Integer("magFilter", -1));
+        t.min_filter = static_cast<std::int32_t>(e.Integer("minFilter", -1));
+        t.wrap_s = static_cast<std::int32_t>(e.Integer("wrapS", 10497));
+        t.wrap_t = static_cast<std::int32_t>(e.Integer("wrapT", 10497));
+        samplers.push_back(t);
+      }
+    if (auto arr = root.Find("textures"))
+      for (std::size_t i = 0; i < arr->ArraySize(); ++i) {
+        const core::SpecNode e = arr->At(i);
+        e.ExpectObject();
+        GltfTexture t;
+        if (auto smp = e.Find("sampler")) {
+          const long long k = smp->Integer();
+          if (k < 0 || k >= static_cast<long long>(samplers.size())) smp->Fail("sampler " + std::to_string(k) + " does not exist");
+          t = samplers[static_cast<std::size_t>(k)];
+        }
+        t.image = static_cast<std::int32_t>(e.Integer("source", -1));
+        if (t.image < -1 || t.image >= static_cast<int>(out_.images.size()))
+          e["source"].Fail("image " + std::to_string(t.image) + " does not exist");
+        out_.textures.push_back(t);
+      }
+    if (auto arr = root.Find("materials"))
+      for (std::size_t i = 0; i < arr->ArraySize(); ++i) {
+        const core::SpecNode e = arr->At(i);
+        e.ExpectObject();
+        GltfMaterial mat;
+        if (auto n = e.Find("name")) mat.name = n->String();
+        if (auto pbr = e.Find("pbrMetallicRoughness")) {
+          pbr->ExpectObject();
+          if (auto f = pbr->Find("baseColorFactor")) {
+            const std::vector<double> v = f->Numbers(4);
+            mat.base_color_factor = Eigen::Vector4d(v[0], v[1], v[2], v[3]).cast<float>();
+          }
+          if (auto t = pbr->Find("baseColorTexture")) mat.base_color_texture = TextureRef(*t);
+          mat.metallic_factor = static_cast<float>(pbr->Number("metallicFactor", 1.0));
+          mat.roughness_factor = static_cast<float>(pbr->Number("roughnessFactor", 1.0));
+        }
+        if (auto t = e.Find("normalTexture")) {
+          mat.normal_texture = TextureRef(*t);
+          mat.normal_scale = static_cast<float>(t->Number("scale", 1.0));
+        }
+        if (auto f = e.Find("emissiveFactor")) mat.emissive_factor = f->Vec3().cast<float>();
+        const std::string alpha = e.Choice("alphaMode", {"OPAQUE", "MASK", "BLEND"}, "OPAQUE");
+        mat.alpha_mode = alpha == "MASK" ? AlphaMode::kMask : alpha == "BLEND" ? AlphaMode::kBlend : AlphaMode::kOpaque;
+        mat.alpha_cutoff = static_cast<float>(e.Number("alphaCutoff", 0.5));
+        mat.double_sided = e.Bool("doubleSided", false);
+        if (auto ext = e.Find("extensions")) mat.unlit = ext->Has("KHR_materials_unlit");
+        out_.materials.push_back(std::move(mat));
+      }
+  }
+
   std::string file_;
-  const tinygltf::Model& m_;
+  const gltf::Document& m_;
   gltf::AccessorReader r_;
+  LoadedCharacter out_;
   Scene scene_;
   std::int32_t scene_joints_ = 0;
   std::vector<std::int32_t> node_weights_;
@@ -486,19 +602,30 @@ class Loader {
 
 }  // namespace
 
-Scene LoadGltf(const std::filesystem::path& file, const GltfLoadOptions& options) {
+LoadedCharacter LoadGltf(const std::filesystem::path& file, const GltfLoadOptions& options) {
   std::vector<std::string> warnings;
-  const tinygltf::Model model = gltf::ReadModel(file, options.load_images, &warnings);
-  Loader loader(file, model);
-  Scene scene = loader.Load();
-  (void)warnings;  // tinygltf's own warnings (unloadable images) do not concern the rig
-  return scene;
+  gltf::Document doc = gltf::ReadDocument(file, options.load_images, &warnings);
+  // Before any accessor is read: a required extension exoskin cannot honour is named, not
+  // mistaken for a broken accessor.
+  gltf::CheckRequiredExtensions(doc, file.string());
+  gltf::Decompress(doc, file.string());
+  if (options.load_images) gltf::LoadImageBytes(doc, &warnings);
+  LoadedCharacter out;
+  try {
+    out = Loader(file, doc).Load();
+  } catch (const core::InputError& e) {
+    throw core::InputError(gltf::Printable(e.what()));
+  }
+  out.warnings.insert(out.warnings.end(), warnings.begin(), warnings.end());
+  for (std::string& w : out.warnings) w = gltf::Printable(w);
+  return out;
 }
 
-nlohmann::json SceneInfoJson(const Scene& scene) {
+nlohmann::json SceneInfoJson(const LoadedCharacter& character) {
   using nlohmann::json;
+  const Scene& scene = character.scene;
   json out;
-  out["file"] = scene.file.string();
+  out["file"] = character.file.string();
   json scenes = json::array();
   for (const SceneInfo& s : scene.scenes) scenes.push_back({{"name", s.name}, {"roots", s.roots}});
   out["scenes"] = scenes;
@@ -512,7 +639,10 @@ nlohmann::json SceneInfoJson(const Scene& scene) {
                        {"triangles", p.triangle_count()},
                        {"morph_targets", p.target_count},
                        {"influences", p.influences},
-                       {"normals", p.normals.rows() > 0}});
+                       {"normals", p.normals.rows() > 0},
+                       {"colors", p.colors.rows() > 0},
+                       {"texcoord_sets", p.texcoords1.rows() > 0 ? 2 : p.texcoords.rows() > 0 ? 1 : 0},
+                       {"material", p.material}});
     meshes.push_back({{"name", m.name}, {"primitives", prims}});
   }
   out["meshes"] = meshes;
@@ -556,7 +686,17 @@ nlohmann::json SceneInfoJson(const Scene& scene) {
     instances.push_back({{"name", i.name}, {"node", scene.node_of_joint[static_cast<std::size_t>(i.joint)]},
                          {"mesh", i.mesh}, {"skin", i.skin >= 0 ? json(i.skin) : json(nullptr)}});
   out["instances"] = instances;
-  out["warnings"] = scene.warnings;
+  json materials = json::array();
+  for (const GltfMaterial& m : character.materials) {
+    static const char* kAlpha[] = {"OPAQUE", "MASK", "BLEND"};
+    materials.push_back({{"name", m.name},
+                         {"base_color_factor", {m.base_color_factor[0], m.base_color_factor[1], m.base_color_factor[2], m.base_color_factor[3]}},
+                         {"base_color_texture", m.base_color_texture.texture},
+                         {"alpha_mode", kAlpha[static_cast<int>(m.alpha_mode)]},
+                         {"double_sided", m.double_sided}});
+  }
+  out["materials"] = materials;
+  out["warnings"] = character.warnings;
   return out;
 }
 

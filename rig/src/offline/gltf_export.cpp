@@ -131,21 +131,13 @@ struct CopiedMaterials {
 CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter& bin) {
   CopiedMaterials out;
   try {
-    const std::string bytes = core::ReadFile(source);
-    json doc;
-    if (bytes.size() >= 20 && std::memcmp(bytes.data(), "glTF", 4) == 0) {
-      std::uint32_t len = 0;
-      std::memcpy(&len, bytes.data() + 12, 4);
-      if (len > bytes.size() - 20) return out;
-      doc = json::parse(bytes.begin() + 20, bytes.begin() + 20 + len);
-    } else {
-      doc = json::parse(bytes);
-    }
-    if (!doc.contains("materials")) return out;
     std::vector<std::string> warnings;
-    const tinygltf::Model model = gltf::ReadModel(source, true, &warnings);
+    gltf::Document doc = gltf::ReadDocument(source, true, &warnings);
+    if (!doc.json.contains("materials")) return out;
+    gltf::Decompress(doc, source.string());
+    gltf::LoadImageBytes(doc, &warnings);
     json images = json::array();
-    for (const tinygltf::Image& im : model.images) {
+    for (const gltf::Image& im : doc.images) {
       std::string mime = im.mimeType;
       const std::string uri = im.uri;
       auto ends = [&](const char* e) {
@@ -156,14 +148,14 @@ CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter&
       if (mime.empty()) mime = ends(".png") ? "image/png" : (ends(".jpg") || ends(".jpeg")) ? "image/jpeg" : "";
       if (mime.rfind("image/png", 0) == 0) mime = "image/png";
       if (mime.rfind("image/jpeg", 0) == 0) mime = "image/jpeg";
-      if (im.image.empty() || (mime != "image/png" && mime != "image/jpeg")) return out;
-      json j = {{"bufferView", bin.View(im.image.data(), im.image.size(), 0)}, {"mimeType", mime}};
+      if (im.bytes.empty() || (mime != "image/png" && mime != "image/jpeg")) return out;
+      json j = {{"bufferView", bin.View(im.bytes.data(), im.bytes.size(), 0)}, {"mimeType", mime}};
       if (!im.name.empty()) j["name"] = im.name;
       images.push_back(std::move(j));
     }
-    out.materials = doc["materials"];
-    out.textures = doc.value("textures", json::array());
-    out.samplers = doc.value("samplers", json::array());
+    out.materials = doc.json["materials"];
+    out.textures = doc.json.value("textures", json::array());
+    out.samplers = doc.json.value("samplers", json::array());
     out.images = std::move(images);
     out.ok = true;
   } catch (const std::exception&) {
@@ -174,12 +166,13 @@ CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter&
 
 }  // namespace
 
-BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::filesystem::path& out,
+BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
                      core::TaskRunner& runner) {
+  const Scene& scene = character.scene;
   std::string why;
   if (!options.IsValid(&why)) throw core::InputError(out.string() + ": " + why);
   if (options.animation >= static_cast<std::int32_t>(scene.animations.size()))
-    throw core::InputError(scene.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
+    throw core::InputError(character.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
   const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
   const double duration = anim ? anim->duration : 0.0;
   const int frames = anim ? BakeFrameCount(duration, options.fps) : 1;
@@ -188,7 +181,7 @@ BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::
     for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives)
       vertices += static_cast<std::size_t>(p.vertex_count());
   if (frames > 100000 || static_cast<double>(frames) * static_cast<double>(vertices) > 5e7)
-    throw core::InputError(scene.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
+    throw core::InputError(character.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
                            " fps is " + std::to_string(frames) + " frames of " + std::to_string(vertices) +
                            " vertices: too much to bake (at most 100000 frames and 5e7 vertex-frames)");
 
@@ -220,7 +213,7 @@ BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::
   }
 
   BinaryWriter bin;
-  const CopiedMaterials mats = CopyMaterials(scene.file, bin);
+  const CopiedMaterials mats = CopyMaterials(character.file, bin);
   json meshes = json::array(), nodes = json::array();
   // Times and the STEP weights (row k = e_k), shared by every channel.
   int times_acc = -1, weights_acc = -1;

@@ -17,7 +17,6 @@
 #include <Eigen/Core>
 
 #include <cstdint>
-#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -34,7 +33,11 @@ struct Primitive {
   core::Points3f positions;  ///< #V by 3 bind positions (the mesh's frame)
   core::Points3f normals;    ///< #V by 3 unit normals, or 0 rows
   Eigen::Matrix<float, Eigen::Dynamic, 4, Eigen::RowMajor> tangents;   ///< #V by 4, or 0 rows
-  Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> texcoords;  ///< #V by 2 TEXCOORD_0, or 0 rows
+  Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> texcoords;   ///< #V by 2 TEXCOORD_0, or 0 rows
+  Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> texcoords1;  ///< #V by 2 TEXCOORD_1, or 0 rows
+  /// #V by 4 COLOR_0 as linear RGBA in [0, 1] (VEC3 colours get alpha 1, normalised integers are
+  /// converted), or 0 rows.
+  Eigen::Matrix<float, Eigen::Dynamic, 4, Eigen::RowMajor> colors;
   std::vector<std::uint32_t> triangles;  ///< #F·3 vertex indices (strips and fans converted)
   std::int32_t mode = 4;                 ///< the glTF mode read (4 triangles, 5 strip, 6 fan; others: no triangles)
   std::int32_t influences = 0;           ///< K: 0 unskinned, 4 or 8
@@ -84,7 +87,6 @@ struct SceneInfo {
 };
 
 struct Scene {
-  std::filesystem::path file;   ///< where it was loaded from
   Skeleton skeleton;            ///< every glTF node, parents first (default scene's nodes first)
   std::vector<std::int32_t> joint_of_node;  ///< #nodes: glTF node index → joint
   std::vector<std::int32_t> node_of_joint;  ///< #J: joint → glTF node index
@@ -99,7 +101,6 @@ struct Scene {
   /// Morph weights of all instances at rest, in glTF's precedence: node.weights, else
   /// mesh.weights, else 0 (animations override them per frame).
   std::vector<float> rest_weights;
-  std::vector<std::string> warnings;        ///< what the loader fixed (normalised weights, ...)
 
   std::int32_t skin_matrix_count() const;
   /// Index of the animation named `name_or_index` (a name, or a decimal index); -1 if none.

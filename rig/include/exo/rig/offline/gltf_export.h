@@ -13,7 +13,7 @@
 #include <functional>
 
 #include "exo/core/parallel.h"
-#include "exo/rig/scene.h"
+#include "exo/rig/offline/gltf.h"
 
 namespace exo::rig {
 
@@ -34,10 +34,10 @@ struct BakeSummary {
   std::size_t bytes = 0;             ///< size of the written file
 };
 
-/// Bakes `options.animation` of `scene` into `out` (.glb: binary; .gltf: JSON with an embedded
-/// buffer), written atomically. Materials, textures and images are copied from scene.file when
-/// it can be read again. @throws core::InputError.
-BakeSummary BakeGltf(const Scene& scene, const BakeOptions& options, const std::filesystem::path& out,
+/// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an
+/// embedded buffer), written atomically. Materials, textures and images are copied from
+/// character.file when it can be read again. @throws core::InputError.
+BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
                      core::TaskRunner& runner);
 
 /// The time of frame k of a bake: min(k / fps, duration), and the number of frames:
