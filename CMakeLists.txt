@@ -1,8 +1,10 @@
 cmake_minimum_required(VERSION 3.20)
 project(exoskin VERSION 0.1.0 LANGUAGES CXX)
 
-option(EXO_BUILD_VIEWER "Build exo-viewer (GLFW, OpenGL, Dear ImGui)" ON)
-option(EXO_BUILD_TOOLS "Build the exo command line and benchmarks" ON)
+include(CMakeDependentOption)
+option(EXO_BUILD_OFFLINE "Build exo_core_offline and exo_rig_offline (CGAL, OpenSubdiv, nlohmann-json, Draco, meshoptimizer); OFF builds the runtime libraries alone, with Eigen" ON)
+cmake_dependent_option(EXO_BUILD_VIEWER "Build exo-viewer (GLFW, OpenGL, Dear ImGui)" ON "EXO_BUILD_OFFLINE" OFF)
+cmake_dependent_option(EXO_BUILD_TOOLS "Build the exo command line and benchmarks" ON "EXO_BUILD_OFFLINE" OFF)
 option(EXO_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(EXO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
@@ -14,6 +16,9 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+include(GNUInstallDirs)
+# Installed executables find the installed shared libraries (BUILD_SHARED_LIBS=ON).
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -25,9 +30,14 @@ if(EXO_CCACHE)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${EXO_CCACHE})
 endif()
 
-# Warnings for our own code only (third-party headers are included as SYSTEM).
+# Warnings for our own code only (third-party headers are included as SYSTEM). Programs and tests
+# link exo_warnings; the installed libraries take its options with exo_use_warnings(), which keeps
+# it out of their exported link interface.
 add_library(exo_warnings INTERFACE)
 target_compile_options(exo_warnings INTERFACE -Wall -Wextra)
+function(exo_use_warnings target)
+  target_compile_options(${target} PRIVATE $<TARGET_PROPERTY:exo_warnings,INTERFACE_COMPILE_OPTIONS>)
+endfunction()
 
 if(EXO_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
@@ -35,6 +45,11 @@ if(EXO_SANITIZE)
 endif()
 
 include(cmake/Dependencies.cmake)
+
+# The version, from project(VERSION) above only: exo/core/version.h for both libraries, the CMake
+# package, the pkg-config file and `exo --version`.
+set(EXO_GENERATED_INCLUDE_DIR ${CMAKE_BINARY_DIR}/generated/include)
+configure_file(cmake/version.h.in ${EXO_GENERATED_INCLUDE_DIR}/exo/core/version.h @ONLY)
 
 add_subdirectory(core)
 add_subdirectory(rig)
@@ -48,3 +63,5 @@ if(EXO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+include(cmake/exoskinInstall.cmake)

@@ -1,15 +1,32 @@
 # exo_core: the runtime (Eigen and the standard library only).
 file(GLOB EXO_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(exo_core STATIC ${EXO_CORE_SOURCES})
-target_include_directories(exo_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(exo_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE exo_warnings)
+add_library(exo_core ${EXO_CORE_SOURCES})
+target_include_directories(exo_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${EXO_GENERATED_INCLUDE_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(exo_core PUBLIC cxx_std_20)
+target_link_libraries(exo_core PUBLIC Eigen3::Eigen Threads::Threads)
+exo_use_warnings(exo_core)
+set_target_properties(exo_core PROPERTIES EXPORT_NAME core)
+
+# The FFD apply kernel's AVX2/FMA build: this one file only, chosen at run time (ffd.cpp).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/ffd_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+endif()
+
+if(NOT EXO_BUILD_OFFLINE)
+  return()
+endif()
 
 # exo_core_offline: readers, spec parsing and binders; may use CGAL and OpenSubdiv in its .cpp files.
 file(GLOB EXO_CORE_OFFLINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/*.cpp)
-add_library(exo_core_offline STATIC ${EXO_CORE_OFFLINE_SOURCES})
+add_library(exo_core_offline ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
-  PRIVATE exo_warnings CGAL::CGAL exo::opensubdiv)
+  PRIVATE CGAL::CGAL exo::opensubdiv)
+exo_use_warnings(exo_core_offline)
+set_target_properties(exo_core_offline PROPERTIES EXPORT_NAME core_offline)
 
 # CGAL 5.5's Eigen_sparse_matrix default constructor leaves its `m_is_symmetric` bool
 # uninitialised and Heat_method_3 swaps such a matrix (update_kronecker_delta), which UBSan's
@@ -22,7 +39,3 @@ endif()
 # -frounding-math (this file uses no CGAL).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
   PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math")
-# The FFD apply kernel's AVX2/FMA build: this one file only, chosen at run time (ffd.cpp).
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/ffd_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-endif()

@@ -1,17 +1,17 @@
-# GoogleTest through ctest; one test executable per folder, mirroring the source folders.
+# GoogleTest through ctest; test executables mirror the source folders. The core and rig folders
+# give two executables each: exo_<folder>_tests holds the files that use the runtime library alone
+# (they build with -DEXO_BUILD_OFFLINE=OFF too) and exo_<folder>_offline_tests those that include an
+# offline header (exo/*/offline/, directly or through a test header of this folder).
 include(GoogleTest)
 
 set(EXO_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "The shared conformance data (assets, pygem)")
 
-function(exo_add_test_folder folder)
-  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
-  if(NOT sources)
-    return()
-  endif()
-  set(target exo_${folder}_tests)
-  add_executable(${target} ${sources})
+# exo_add_test_executable(target SOURCES file... LIBS library...)
+function(exo_add_test_executable target)
+  cmake_parse_arguments(PARSE_ARGV 1 arg "" "" "SOURCES;LIBS")
+  add_executable(${target} ${arg_SOURCES})
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main exo_warnings)
+  target_link_libraries(${target} PRIVATE ${arg_LIBS} GTest::gtest GTest::gtest_main exo_warnings)
   target_compile_definitions(${target} PRIVATE
     EXO_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     EXO_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
@@ -20,9 +20,73 @@ function(exo_add_test_folder folder)
   gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
-exo_add_test_folder(core exo_core_offline exo_core)
+# True in `out` when `file` includes an offline header (exoskin's or a dependency's of the offline
+# libraries), itself or through the test folder's own headers ("core/x.h", "test_util.h", ...),
+# followed recursively.
+function(exo_uses_offline file out)
+  set(${out} FALSE PARENT_SCOPE)
+  set(pending ${file})
+  set(seen "")
+  while(pending)
+    list(POP_FRONT pending f)
+    if(f IN_LIST seen)
+      continue()
+    endif()
+    list(APPEND seen ${f})
+    file(STRINGS ${f} includes REGEX "^[ \t]*#[ \t]*include[ \t]*[\"<]")
+    foreach(line IN LISTS includes)
+      if(line MATCHES "[\"<](exo/(core|rig)/offline/|nlohmann/|CGAL/|opensubdiv/|draco/|meshoptimizer)")
+        set(${out} TRUE PARENT_SCOPE)
+        return()
+      endif()
+      if(line MATCHES "\"([^\"]+)\"")
+        get_filename_component(dir ${f} DIRECTORY)
+        foreach(candidate ${dir}/${CMAKE_MATCH_1} ${CMAKE_CURRENT_SOURCE_DIR}/${CMAKE_MATCH_1})
+          if(EXISTS ${candidate})
+            get_filename_component(candidate ${candidate} REALPATH)
+            string(FIND ${candidate} ${CMAKE_CURRENT_SOURCE_DIR}/ in_tests)
+            if(in_tests EQUAL 0)
+              list(APPEND pending ${candidate})
+            endif()
+          endif()
+        endforeach()
+      endif()
+    endforeach()
+  endwhile()
+endfunction()
+
+# exo_<folder>_tests from the runtime sources (linked with `runtime_lib`) and, when the offline
+# libraries are built, exo_<folder>_offline_tests from the others (linked with `offline_lib`).
+function(exo_add_split_test_folder folder runtime_lib offline_lib)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
+  set(runtime_sources "")
+  set(offline_sources "")
+  foreach(f IN LISTS sources)
+    exo_uses_offline(${f} offline)
+    if(offline)
+      list(APPEND offline_sources ${f})
+    else()
+      list(APPEND runtime_sources ${f})
+    endif()
+  endforeach()
+  if(runtime_sources)
+    exo_add_test_executable(exo_${folder}_tests SOURCES ${runtime_sources} LIBS ${runtime_lib})
+  endif()
+  if(offline_sources AND EXO_BUILD_OFFLINE)
+    exo_add_test_executable(exo_${folder}_offline_tests SOURCES ${offline_sources} LIBS ${offline_lib})
+  endif()
+endfunction()
+
+function(exo_add_test_folder folder)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cpp)
+  if(sources)
+    exo_add_test_executable(exo_${folder}_tests SOURCES ${sources} LIBS ${ARGN})
+  endif()
+endfunction()
+
+exo_add_split_test_folder(core exo_core exo_core_offline)
 # The glTF tests write Draco- and meshopt-compressed files (tests/gltf_builder.h).
-exo_add_test_folder(rig exo_rig_offline exo_rig draco::draco meshoptimizer::meshoptimizer)
+exo_add_split_test_folder(rig exo_rig "exo_rig_offline;draco::draco;meshoptimizer::meshoptimizer")
 if(EXO_BUILD_TOOLS)
   exo_add_test_folder(tools exo_core_offline draco::draco meshoptimizer::meshoptimizer)
   if(TARGET exo_tools_tests)
@@ -35,3 +99,6 @@ if(TARGET exo-viewer)
     add_dependencies(exo_viewer_tests exo-viewer)
   endif()
 endif()
+
+add_subdirectory(build)
+add_subdirectory(package)

@@ -4,7 +4,7 @@
 
 #include "commands.h"
 #include "exo/core/offline/error.h"
-#include "exo/rig/version.h"
+#include "exo/core/version.h"
 
 namespace exo::cli {
 
