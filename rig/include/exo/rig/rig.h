@@ -1,0 +1,309 @@
+// exo/rig/rig.h — the exo-muscular rig at run time: skeleton → lattices → skin (Chadwick, Haumann
+// and Parent 1989, "Layered construction for deformable animated characters").
+//
+// A Rig is bound once, to the rest pose, by the offline builder (exo/rig/offline/rig_build.h) and
+// is immutable afterwards: any number of RigInstances on any number of threads read it. An
+// instance owns only its pose, its simulation state and its buffers; evaluating a frame allocates
+// nothing.
+//
+// The frame, stage by stage (each stage a job over spans, see exo/core/job.h):
+//
+//  1. Pose. locals → world_from_joint (LocalToModelJob) → per joint the skinning matrix
+//     world_from_bind = world_from_joint · joint_from_bind (the character's own skin) and the rest
+//     delta D_j = world_from_joint · rest_joint_from_world, the rigid-or-not motion of joint j's
+//     bone from the rest pose (identity at rest). Drivers: per driver the joint angle it measures
+//     (bend, swing or twist of the joint's rotation relative to its rest rotation) through its
+//     curve, d = f(angle).
+//  2. Control points (RigControlPointJob, per point k of every layer):
+//       T_k = blend of the rigid parts of D_j over the point's attachments (j, a_kj), as dual
+//             quaternions (ScLERP for two bones), so each point turns rigidly;
+//       q_k = T_k P̄_k;
+//       q_k ← C_k(q_k): the chain correction. With strength c_k, the point is moved so that its
+//             distance to the posed segments of the bones it is attached to equals its rest distance
+//             ρ̄_k (for each bone segment s the point at rest distance on the ray from its closest
+//             point, blended smoothly between segments by their distances). A blend of rotations
+//             alone pulls points on the inner side of a bend towards the bones (collapse) and
+//             pushes points on the outer side away (bulge); keeping each control point's distance
+//             to the bones removes both. It is the identity at rest and commutes with any rigid
+//             motion of the whole skeleton;
+//       P_k = q_k + R(T_k) (μ_k + γ_k) + e_k, with μ_k = Σ_m value_m · d_m · basis_mk the muscles
+//             (offsets in the rest frame, carried by the point's rotation), γ_k the pose-space
+//             corrective and e_k the secondary-motion offset (spring–damper state of the instance).
+//  3. Layers: each layer's bound table maps its control points to the skin vertices it reaches
+//     (FFD: core::FfdJob; Catmull-Clark cage: core::CageJob, W = B·S; polyline: core::PolylineJob),
+//     writing either straight into the output (vertices only this layer reaches, with weight 1) or
+//     into the instance's layer buffer (vertices shared with other layers or with the skin).
+//  4. Skin: LBS or DQS with the character's own weights for the vertices not fully covered.
+//  5. Blend: x_v = Σ_l β_lv x_lv + (1 − Σ_l β_lv) x_skin,v — a partition of unity over the layers
+//     reaching v (β smooth, C¹, falling to 0 at each layer's border) and the skin.
+//  6. Normals: the cofactor of the lattice Jacobian for FFD layers, the polyline's rotation for
+//     polylines, area-weighted normals of the deformed one-ring for cages; blended with the same β
+//     and renormalised.
+//
+// Frames: positions are world space (glTF's: right-handed, +Y up, metres). "Rest" quantities are
+// the world-space rest pose of the character.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "exo/core/cage.h"
+#include "exo/core/ffd.h"
+#include "exo/core/job.h"
+#include "exo/core/mesh.h"
+#include "exo/core/parallel.h"
+#include "exo/core/polyline.h"
+#include "exo/rig/animation.h"
+#include "exo/rig/skeleton.h"
+#include "exo/rig/skinning.h"
+
+namespace exo::rig {
+
+// -------------------------------------------------------------------------------------------------
+// Drivers
+
+/// A monotone piecewise cubic y = f(x) through keys (Fritsch–Carlson slopes, so it never
+/// overshoots between keys), constant beyond the first and last keys.
+struct DriverCurve {
+  std::vector<float> x;      ///< #K ≥ 1 strictly increasing key positions (radians)
+  std::vector<float> y;      ///< #K values
+  std::vector<float> slope;  ///< #K slopes dy/dx (computed by ComputeSlopes)
+
+  /// Fritsch–Carlson monotone slopes from x and y.
+  void ComputeSlopes();
+  float Evaluate(float v) const;
+  bool IsValid(std::string* error) const;
+};
+
+/// What a driver measures of its joint's rotation relative to the rest rotation, q = q̄⁻¹ q_local,
+/// split as swing · twist about the joint's bone axis a (joint-local).
+enum class DriverMeasure : std::uint8_t {
+  kBend,   ///< the swing angle, in [0, π]: how far the bone turned off its rest direction
+  kSwing,  ///< the signed swing angle about `axis` (the component of log(swing) along it)
+  kTwist,  ///< the signed twist angle about the bone axis
+};
+const char* ToString(DriverMeasure m);  ///< "bend", "swing", "twist"
+
+struct Driver {
+  std::int32_t joint = 0;                       ///< skeleton joint whose rotation is measured
+  DriverMeasure measure = DriverMeasure::kBend;
+  Eigen::Vector3f bone_axis = Eigen::Vector3f::UnitY();  ///< joint-local unit bone direction (twist axis)
+  Eigen::Vector3f axis = Eigen::Vector3f::UnitX();       ///< joint-local unit axis of kSwing
+  DriverCurve curve;                            ///< angle (radians) → drive
+};
+
+/// The angle a driver measures for a joint-local rotation relative to rest (q̄⁻¹ q).
+float DriverAngle(const Driver& driver, const Eigen::Quaternionf& rotation_from_rest);
+
+// -------------------------------------------------------------------------------------------------
+// The rig
+
+enum class LayerKind : std::uint8_t {
+  kLattice,      ///< an FFD lattice (bone lattice or joint lattice), bound once
+  kCage,         ///< a Catmull-Clark cage bound with mean value coordinates, W = B·S
+  kPolyline,     ///< a chain of bones as a polyline (tails, spines, tentacles)
+  kTravelling,   ///< an FFD lattice moving through the skin, re-bound every frame
+};
+const char* ToString(LayerKind k);
+
+/// A bone as the rig sees it: a joint and the rest segment its skin hangs from.
+struct RigBone {
+  std::int32_t joint = 0;                               ///< skeleton joint (its rest delta moves the bone)
+  Eigen::Vector3f rest_head = Eigen::Vector3f::Zero();  ///< segment start, rest world
+  Eigen::Vector3f rest_tail = Eigen::Vector3f::Zero();  ///< segment end, rest world
+};
+
+/// One muscle channel of a layer: value · drive · basis, the basis one offset per control point of
+/// the layer (rest frame, carried by the point's rotation).
+struct RigMuscle {
+  std::string name;              ///< "bicep", "creasing", ... (docs/rig.md)
+  float value = 0.0f;
+  std::int32_t driver = -1;      ///< index into Rig::drivers, or -1 for a constant drive of 1
+  std::uint32_t basis_offset = 0;  ///< first of the layer's #points offsets in Rig::muscle_basis
+};
+
+/// A layer's spring–damper secondary motion (off when frequency is 0).
+struct RigSecondary {
+  float frequency = 0.0f;      ///< natural frequency f in Hz (ω = 2πf); 0: off
+  float damping_ratio = 1.0f;  ///< ζ (1: critically damped)
+};
+
+struct RigLayer {
+  std::string name;
+  LayerKind kind = LayerKind::kLattice;
+  std::uint32_t point_begin = 0, point_end = 0;    ///< control points [begin, end) of Rig's point arrays
+  std::uint32_t muscle_begin = 0, muscle_end = 0;  ///< channels in Rig::muscles
+  RigSecondary secondary;
+  /// The layer's bound table (one of them, by kind). Shared so that a rig rebuilt after a
+  /// parameter edit reuses the bindings it did not change.
+  std::shared_ptr<const core::FfdBinding> ffd;        ///< kLattice (and kTravelling's rest lattice)
+  std::shared_ptr<const core::CageTable> cage;        ///< kCage
+  std::shared_ptr<const core::PolylineBinding> polyline;  ///< kPolyline
+  /// kTravelling: the joint whose motion carries the lattice.
+  std::int32_t carrier = -1;
+  /// kTravelling: the lattice in the carrier joint's frame at rest (world = world_from_joint ·
+  /// carrier_from_lattice applied to the rest lattice's origin and axes).
+  Eigen::Matrix4f carrier_from_lattice = Eigen::Matrix4f::Identity();
+  /// Where the table writes. FFD tables carry it in their `order`: evaluation slot i writes entry
+  /// order[i] of the instance's combined buffer (a vertex < #V directly, or #V + a layer slot).
+  /// Cage and polyline tables write their rows to combined entries [output_offset, + rows).
+  std::uint32_t output_offset = 0;
+};
+
+/// Which vertices of the rig belong to which glTF primitive (for writing meshes back out).
+struct RigPrimitive {
+  std::string name;                  ///< "<instance>_p<k>", as exo pose names OBJ groups
+  std::int32_t instance = 0, primitive = 0;
+  std::uint32_t first_vertex = 0, vertex_count = 0;
+  std::uint32_t first_triangle = 0, triangle_count = 0;
+};
+
+/// Per vertex blend entries (CSR over the vertices no single layer writes directly):
+/// x_v = Σ β · layer[slot] + (1 − Σβ) · skin[skin_slot].
+struct RigBlendTable {
+  std::vector<std::uint32_t> vertices;  ///< #B vertices blended (the others are written directly)
+  std::vector<std::uint32_t> offsets;   ///< #B+1 into slots/weights
+  std::vector<std::uint32_t> slots;     ///< layer buffer slots (0-based within the layer buffer)
+  std::vector<float> weights;           ///< β, Σ ≤ 1 per vertex
+  std::vector<std::int32_t> skin_slot;  ///< #B: entry of the skin buffer, or -1 when Σβ = 1
+};
+
+/// The immutable, shareable rig. Build it with exo/rig/offline/rig_build.h (or load a compiled one).
+struct Rig {
+  Skeleton skeleton;                                 ///< the character's joints (parents first)
+  std::vector<Eigen::Matrix4f> rest_world_from_joint;  ///< #J at the rest pose
+  std::vector<Eigen::Matrix4f> rest_joint_from_world;  ///< #J inverses
+
+  // The skin: every deformed vertex of the character, in one array (primitives concatenated).
+  std::size_t vertex_count = 0;                      ///< #V
+  std::vector<core::Vec3f> rest_positions;           ///< #V rest world positions (the bound mesh)
+  std::vector<core::Vec3f> rest_normals;             ///< #V, or empty
+  std::vector<std::uint32_t> triangles;              ///< #F·3 vertex indices
+  std::vector<RigPrimitive> primitives;              ///< the primitives the vertices came from
+  // The character's own skinning, for the vertices the layers do not fully cover (#S of them, in
+  // the order of skin_vertices; the matrices are world_from_bind of `skin_joints`).
+  std::int32_t influences = 4;                       ///< K, 1..8
+  std::vector<std::int32_t> skin_joints;             ///< #M skinning matrix → skeleton joint
+  std::vector<Eigen::Matrix4f> joint_from_bind;      ///< #M inverse bind matrices
+  std::vector<std::uint32_t> skin_vertices;          ///< #S vertices skinned
+  std::vector<core::Vec3f> skin_bind_positions;      ///< #S bind positions (the mesh's own frame)
+  std::vector<core::Vec3f> skin_bind_normals;        ///< #S, or empty
+  std::vector<std::uint16_t> skin_indices;           ///< #S·K indices into skinning matrices
+  std::vector<float> skin_weights;                   ///< #S·K
+  SkinningMethod skinning = SkinningMethod::kLinear;
+
+  // Drivers and bones.
+  std::vector<Driver> drivers;
+  std::vector<RigBone> bones;
+
+  // Control points of all layers (structure of arrays, #K in all).
+  std::vector<core::Vec3f> point_rest;               ///< #K P̄_k, rest world
+  std::vector<std::uint32_t> attach_offsets;         ///< #K+1 into attach_bone / attach_weight
+  std::vector<std::uint16_t> attach_bone;            ///< bones (Rig::bones) of each point
+  std::vector<float> attach_weight;                  ///< a_kj, Σ = 1 per point
+  std::vector<float> point_correction;               ///< #K chain correction strength c_k in [0, 1]
+  std::vector<float> point_rest_distance;            ///< #K ρ̄_k, rest distance to the attached bones
+  std::vector<RigMuscle> muscles;
+  std::vector<core::Vec3f> muscle_basis;             ///< Σ_m #points of the muscle's layer
+
+  std::vector<RigLayer> layers;
+  std::size_t layer_buffer_size = 0;                 ///< slots of RigInstance's layer buffer
+  RigBlendTable blend;
+
+  std::size_t point_count() const { return point_rest.size(); }
+  /// Full consistency check (sizes, indices in range, finite values): after building or loading,
+  /// not per frame.
+  bool IsValid(std::string* error) const;
+  /// Bytes held by every table (the memory an engine pays per character, shared by instances).
+  std::size_t bytes() const;
+};
+
+// -------------------------------------------------------------------------------------------------
+// Per-instance state and the frame
+
+/// What one character instance owns: its pose, its simulation state, its buffers. Allocate once
+/// with Resize(rig); evaluation then allocates nothing.
+struct RigInstance {
+  std::vector<Transform> locals;                    ///< #J parent_from_joint (the caller poses these)
+  std::vector<Eigen::Matrix4f> world_from_joint;    ///< #J
+  std::vector<Eigen::Matrix4f> skin_matrices;       ///< #M world_from_bind
+  std::vector<DualQuatJoint> skin_dual_quats;       ///< #M (DQS skinning)
+  std::vector<Eigen::Matrix4f> deltas;              ///< #bones D_j of each rig bone
+  std::vector<DualQuatJoint> delta_dual_quats;      ///< #bones
+  std::vector<float> drives;                        ///< #drivers d = f(angle)
+  std::vector<core::Vec3f> points;                  ///< #K posed control points
+  std::vector<core::Vec3f> driven_points;           ///< #K points before secondary motion
+  std::vector<core::Vec3f> velocity;                ///< #K secondary-motion offset velocities
+  std::vector<core::Vec3f> offset;                  ///< #K secondary-motion offsets e_k
+  std::vector<core::Vec3f> previous_driven;         ///< #K driven points of the last step
+  std::vector<core::Vec3f> previous_velocity;       ///< #K driven velocities of the last step
+  double time_carry = 0.0;                          ///< simulated time not yet stepped
+  bool has_history = false;
+  /// The combined output buffer: #V vertex positions (the result) then layer_buffer_size slots
+  /// of layer results to blend.
+  std::vector<core::Vec3f> buffer;
+  std::vector<core::Vec3f> normal_buffer;           ///< the same for normals (empty: normals off)
+  std::vector<core::Vec3f> skin_positions;          ///< #S
+  std::vector<core::Vec3f> skin_normals;            ///< #S (empty: normals off)
+
+  /// The result: #V world positions and unit normals.
+  std::span<const core::Vec3f> positions() const { return {buffer.data(), vertex_count_}; }
+  std::span<const core::Vec3f> normals() const {
+    return normal_buffer.empty() ? std::span<const core::Vec3f>() : std::span<const core::Vec3f>(normal_buffer.data(), vertex_count_);
+  }
+  std::size_t vertex_count_ = 0;
+  std::vector<core::FfdBinding> travelling;         ///< per travelling layer, re-bound per frame
+  std::vector<core::Vec3f> travelling_points;       ///< scratch
+
+  void Resize(const Rig& rig, bool with_normals = true);
+  /// Sets locals to the rest pose.
+  void SetRest(const Rig& rig);
+  /// Drops the secondary-motion state: the next frame starts at the driven shape, at rest.
+  void ResetSimulation();
+};
+
+/// Evaluates one frame of an instance: pose → control points → layers → skin → blend → normals.
+/// `dt` is the time since the previous frame (secondary motion steps a fixed internal time step;
+/// dt < 0 or a first frame starts at the driven shape). Returns false (nothing written) when the
+/// instance was not sized for this rig.
+bool EvaluateRig(const Rig& rig, RigInstance& instance, double dt, core::TaskRunner& runner);
+
+/// The control point stage alone (per point, sliceable), for engines that schedule stages
+/// themselves; EvaluateRig runs it.
+struct RigControlPointJob {
+  const Rig* rig = nullptr;
+  std::span<const Eigen::Matrix4f> deltas;          ///< #bones
+  std::span<const DualQuatJoint> delta_dual_quats;  ///< #bones
+  std::span<const float> drives;                    ///< #drivers
+  std::span<core::Vec3f> out_points;                ///< #K driven control points
+  std::size_t begin = 0, end = core::kJobEnd;
+
+  bool Validate(const char** reason = nullptr) const;
+  bool Run() const;
+  std::size_t size() const { return rig ? rig->point_count() : 0; }
+  RigControlPointJob Slice(std::size_t b, std::size_t e) const { return core::SliceOf(*this, b, e); }
+};
+
+/// The blend stage (per blended vertex, sliceable).
+struct RigBlendJob {
+  const Rig* rig = nullptr;
+  std::span<core::Vec3f> buffer;                 ///< #V + layer_buffer_size (the instance's)
+  std::span<const core::Vec3f> skin_positions;   ///< #S
+  std::span<core::Vec3f> normal_buffer;          ///< empty, or #V + layer_buffer_size
+  std::span<const core::Vec3f> skin_normals;     ///< empty, or #S
+  std::size_t begin = 0, end = core::kJobEnd;
+
+  bool Validate(const char** reason = nullptr) const;
+  bool Run() const;
+  std::size_t size() const { return rig ? rig->blend.vertices.size() : 0; }
+  RigBlendJob Slice(std::size_t b, std::size_t e) const { return core::SliceOf(*this, b, e); }
+};
+
+}  // namespace exo::rig
