@@ -344,6 +344,7 @@ Eigen::Vector3d FfdControlWeights(const FfdLattice& lattice, const Eigen::Vector
 bool BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest, FfdBinding* binding) {
   FfdBinding& b = *binding;
   b.lattice = lattice;
+  b.output_count = 0;
   if (!lattice.IsValid(nullptr)) {
     b.s.clear();
     b.t.clear();
@@ -438,9 +439,10 @@ bool FfdJob::Validate() const {
     const std::size_t o = static_cast<std::size_t>(b.lattice.Degrees()[a] + 1);
     if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a])) return false;
   }
-  if (out_positions.size() != n) return false;
+  const std::size_t outputs = b.output_size();
+  if (out_positions.size() != outputs) return false;
   if (!in_normals.empty() || !out_normals.empty())
-    if (in_normals.size() != n || out_normals.size() != n) return false;
+    if (in_normals.size() != outputs || out_normals.size() != outputs) return false;
   const std::size_t e = end == static_cast<std::size_t>(-1) ? n : end;
   if (begin > e || e > n) return false;
   if (kernel == FfdKernel::kAvx2 && !FfdHasAvx2()) return false;

@@ -137,8 +137,13 @@ struct FfdBinding {
   // order = degree + 1. Apply turns them and the control points into each cell's map in power form.
   std::array<std::vector<double>, 3> basis;
   std::vector<std::uint32_t> scratch;  ///< bucket counts reused by re-binding
+  /// Entries of the buffers a job writes (and reads normals from): 0 means size(). A caller that
+  /// scatters the bound points into a larger buffer rewrites `order` (every value < output_count)
+  /// and sets this (the rig writes several lattices into one buffer).
+  std::size_t output_count = 0;
 
   std::size_t size() const { return s.size(); }
+  std::size_t output_size() const { return output_count ? output_count : s.size(); }
   std::size_t vertex_count() const { return s.size(); }
 };
 

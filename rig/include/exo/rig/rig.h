@@ -129,11 +129,26 @@ struct RigMuscle {
   std::uint32_t basis_offset = 0;  ///< first of the layer's #points offsets in Rig::muscle_basis
 };
 
-/// A layer's spring–damper secondary motion (off when frequency is 0).
+/// The fixed internal time step of secondary motion, seconds. Frames advance by whole steps and
+/// carry the remainder, so 30 and 60 fps visit the same simulation states.
+inline constexpr double kRigSecondaryStep = 1.0 / 240.0;
+
+/// A layer's spring–damper secondary motion (off when frequency is 0): per control point, the
+/// offset e = P − P_driven obeys ë = −ω² e − 2ζω ė − a_driven, stepped exactly over kRigSecondaryStep
+/// (the damped oscillator's closed-form solution with the driven acceleration held constant over
+/// the step), so it is stable for any stiffness.
 struct RigSecondary {
   float frequency = 0.0f;      ///< natural frequency f in Hz (ω = 2πf); 0: off
   float damping_ratio = 1.0f;  ///< ζ (1: critically damped)
+  /// The step's transition [e; ė](h) = Φ [e; ė](0) of the free oscillator, row-major (set by
+  /// SetSecondary), and 1/ω².
+  float phi[4] = {1, 0, 0, 1};
+  float inv_omega2 = 0.0f;
+  bool enabled() const { return frequency > 0.0f; }
 };
+/// Fills `phi` and `inv_omega2` of a secondary-motion setting from its frequency and damping ratio
+/// (underdamped, critically damped and overdamped closed forms).
+RigSecondary MakeSecondary(float frequency, float damping_ratio);
 
 struct RigLayer {
   std::string name;
@@ -216,6 +231,14 @@ struct Rig {
   std::vector<RigLayer> layers;
   std::size_t layer_buffer_size = 0;                 ///< slots of RigInstance's layer buffer
   RigBlendTable blend;
+  /// #V + layer_buffer_size rest normals at each entry of the combined buffer (what FFD layers
+  /// transform by their Jacobian's cofactor), or empty when the skin has no normals.
+  std::vector<core::Vec3f> rest_normal_buffer;
+  /// Vertices whose normals are recomputed from the deformed one-ring (those cages or polylines
+  /// reach), and for each of them its triangles (CSR).
+  std::vector<std::uint32_t> recompute_vertices;
+  std::vector<std::uint32_t> recompute_offsets;     ///< #R+1
+  std::vector<std::uint32_t> recompute_triangles;   ///< triangle indices
 
   std::size_t point_count() const { return point_rest.size(); }
   /// Full consistency check (sizes, indices in range, finite values): after building or loading,
@@ -244,6 +267,8 @@ struct RigInstance {
   std::vector<core::Vec3f> offset;                  ///< #K secondary-motion offsets e_k
   std::vector<core::Vec3f> previous_driven;         ///< #K driven points of the last step
   std::vector<core::Vec3f> previous_velocity;       ///< #K driven velocities of the last step
+  std::vector<core::Vec3f> frame_points;            ///< #K scratch: this frame's driven points
+  std::vector<core::Vec3f> frame_start;             ///< #K scratch: the last step's driven points
   double time_carry = 0.0;                          ///< simulated time not yet stepped
   bool has_history = false;
   /// The combined output buffer: #V vertex positions (the result) then layer_buffer_size slots
@@ -259,8 +284,11 @@ struct RigInstance {
     return normal_buffer.empty() ? std::span<const core::Vec3f>() : std::span<const core::Vec3f>(normal_buffer.data(), vertex_count_);
   }
   std::size_t vertex_count_ = 0;
+  std::vector<Eigen::Quaternionf> segment_rotations;  ///< Σ polyline segments
   std::vector<core::FfdBinding> travelling;         ///< per travelling layer, re-bound per frame
-  std::vector<core::Vec3f> travelling_points;       ///< scratch
+  std::vector<std::uint32_t> travelling_vertices;   ///< #V scratch: vertices inside a travelling lattice
+  std::vector<core::Vec3f> travelling_positions;    ///< #V scratch
+  std::vector<core::Vec3f> travelling_normals;      ///< #V scratch
 
   void Resize(const Rig& rig, bool with_normals = true);
   /// Sets locals to the rest pose.
@@ -269,11 +297,24 @@ struct RigInstance {
   void ResetSimulation();
 };
 
-/// Evaluates one frame of an instance: pose → control points → layers → skin → blend → normals.
-/// `dt` is the time since the previous frame (secondary motion steps a fixed internal time step;
-/// dt < 0 or a first frame starts at the driven shape). Returns false (nothing written) when the
-/// instance was not sized for this rig.
+/// Evaluates one frame of an instance: pose → control points → secondary motion → layers → skin →
+/// blend → normals. `dt` is the time since the previous frame: secondary motion takes the whole
+/// internal steps it covers, the driven points interpolated linearly from the previous frame's
+/// (dt ≤ 0, or the first frame after ResetSimulation, starts at the driven shape). Returns false
+/// (nothing written) when the instance was not sized for this rig.
 bool EvaluateRig(const Rig& rig, RigInstance& instance, double dt, core::TaskRunner& runner);
+
+/// The stages of EvaluateRig, for callers that drive the simulation at its own step (bakes step the
+/// animation at every kRigSecondaryStep, so any frame rate visits the same states):
+/// 1. the pose of instance.locals and the driven control points (into driven_points);
+bool PoseRigPoints(const Rig& rig, RigInstance& instance, core::TaskRunner& runner);
+/// 2. one kRigSecondaryStep of secondary motion towards the current driven_points (the first step
+///    after a reset starts at them), writing points = driven + offset;
+void StepRigSecondary(const Rig& rig, RigInstance& instance);
+/// 2'. no simulation: points = driven_points;
+void SkipRigSecondary(const Rig& rig, RigInstance& instance);
+/// 3. layers, skin, blend and normals from instance.points.
+bool DeformRigSkin(const Rig& rig, RigInstance& instance, core::TaskRunner& runner);
 
 /// The control point stage alone (per point, sliceable), for engines that schedule stages
 /// themselves; EvaluateRig runs it.

@@ -1,0 +1,23 @@
+// A counting global allocator for the rig tests: while counting is on, every operator new on any
+// thread adds one (tests assert that a frame allocates nothing).
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "rig/allocation_counter.h"
+
+namespace exo::test {
+std::atomic<bool> g_count_allocations{false};
+std::atomic<long> g_allocations{0};
+}  // namespace exo::test
+
+void* operator new(std::size_t n) {
+  if (exo::test::g_count_allocations.load(std::memory_order_relaxed)) exo::test::g_allocations.fetch_add(1);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }

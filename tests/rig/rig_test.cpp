@@ -1,0 +1,496 @@
+// The exo-muscular rig: invariants (bind pose, rigid motion, no layers = LBS/DQS, seams), each
+// layer kind against a direct computation, muscles, secondary motion, splits and threads.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "exo/core/ffd.h"
+#include "exo/core/offline/error.h"
+#include "exo/rig/offline/rig_build.h"
+#include "exo/rig/rig.h"
+#include "rig/allocation_counter.h"
+#include "rig/rig_test_util.h"
+
+namespace exo::rig {
+namespace {
+
+using core::Vec3f;
+using test::MakeTubeArmScene;
+using test::TubeArm;
+using test::TubeJointLattice;
+
+constexpr float kPi = std::numbers::pi_v<float>;
+
+Eigen::Quaternionf AboutZ(float degrees) { return Eigen::Quaternionf(Eigen::AngleAxisf(degrees * kPi / 180.0f, Eigen::Vector3f::UnitZ())); }
+Eigen::Quaternionf AboutX(float degrees) { return Eigen::Quaternionf(Eigen::AngleAxisf(degrees * kPi / 180.0f, Eigen::Vector3f::UnitX())); }
+
+// A bone lattice on the forearm, between the elbow and wrist joint lattices.
+LayerDef ForearmLattice(const TubeArm& arm) {
+  LayerDef l;
+  l.name = "forearm";
+  l.kind = LayerDefKind::kBoneLattice;
+  l.joint = "elbow";
+  const double W = 1.1 * arm.radius, x0 = arm.elbow + 0.5, x1 = arm.wrist - 0.5;
+  l.lattice.origin = Eigen::Vector3d(x0, -W, -W);
+  l.lattice.axes = Eigen::Matrix3d::Zero();
+  l.lattice.axes.col(0) = Eigen::Vector3d(0, 2 * W, 0);
+  l.lattice.axes.col(1) = Eigen::Vector3d(0, 0, 2 * W);
+  l.lattice.axes.col(2) = Eigen::Vector3d(x1 - x0, 0, 0);
+  l.lattice.divisions = {2, 2, 5};
+  l.lattice.degree = {2, 2, 3};
+  return l;
+}
+
+RigDefinition ArmRig(const TubeArm& arm) {
+  RigDefinition def;
+  def.source = "arm.rig.json";
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
+  def.layers.push_back(TubeJointLattice(arm, "wrist", arm.wrist));
+  def.layers.push_back(ForearmLattice(arm));
+  return def;
+}
+
+float Size(std::span<const Vec3f> p) {
+  const core::Bounds3f b = core::ComputeBounds(p);
+  return (b.max - b.min).norm();
+}
+
+struct Posed {
+  std::vector<Vec3f> positions, normals;
+};
+
+Posed Evaluate(const Rig& rig, const std::vector<Transform>& locals, core::TaskRunner& runner) {
+  RigInstance in;
+  in.Resize(rig);
+  in.locals = locals;
+  EXPECT_TRUE(EvaluateRig(rig, in, 0.0, runner));
+  Posed p;
+  p.positions.assign(in.positions().begin(), in.positions().end());
+  p.normals.assign(in.normals().begin(), in.normals().end());
+  return p;
+}
+
+std::vector<Transform> Rest(const Scene& scene) { return scene.skeleton.rest; }
+
+// Distance to the posed bone chain shoulder → elbow → wrist over the rest distance, for vertices
+// within ±2 radii of `joint_x` along the rest axis.
+struct RadiusRatio {
+  float min = 1e9f, max = 0.0f;
+};
+RadiusRatio MeasureRadius(const Scene& scene, const std::vector<Transform>& locals, std::span<const Vec3f> rest,
+                          std::span<const Vec3f> posed, float joint_x, float radius) {
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  const Vec3f a = pose.world_from_joint[0].topRightCorner<3, 1>(), b = pose.world_from_joint[1].topRightCorner<3, 1>(),
+              c = pose.world_from_joint[2].topRightCorner<3, 1>(), d = pose.world_from_joint[3].topRightCorner<3, 1>();
+  auto seg = [](const Vec3f& p, const Vec3f& s, const Vec3f& e) {
+    const Vec3f se = e - s;
+    const float t = std::clamp((p - s).dot(se) / se.squaredNorm(), 0.0f, 1.0f);
+    return (p - (s + t * se)).norm();
+  };
+  RadiusRatio r;
+  for (std::size_t v = 0; v < rest.size(); ++v) {
+    if (std::abs(rest[v].x() - joint_x) > 2 * radius) continue;
+    const float rest_d = std::hypot(rest[v].y(), rest[v].z());
+    if (rest_d < 0.9f * radius) continue;  // the caps
+    const float dist = std::min({seg(posed[v], a, b), seg(posed[v], b, c), seg(posed[v], c, d)});
+    r.min = std::min(r.min, dist / rest_d);
+    r.max = std::max(r.max, dist / rest_d);
+  }
+  return r;
+}
+
+TEST(Rig, BindPoseGivesTheRestMesh) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigBuildSummary summary;
+  const Rig rig = BuildRig(scene, ArmRig(arm), {}, serial, &summary);
+  std::string why;
+  ASSERT_TRUE(rig.IsValid(&why)) << why;
+  EXPECT_EQ(summary.layers.size(), 3u);
+  const Posed p = Evaluate(rig, Rest(scene), serial);
+  const float tol = 1e-6f * Size(rig.rest_positions);
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    ASSERT_LE((p.positions[v] - rig.rest_positions[v]).norm(), tol) << "vertex " << v;
+    ASSERT_GT(p.normals[v].dot(rig.rest_normals[v]), 0.9999f) << "vertex " << v;
+  }
+}
+
+TEST(Rig, RigidMotionOfTheSkeletonMovesTheSkinRigidly) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(scene, ArmRig(arm), {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[0].rotation = Eigen::Quaternionf(Eigen::AngleAxisf(1.1f, Eigen::Vector3f(1, 2, 3).normalized()));
+  locals[0].translation = Eigen::Vector3f(0.3f, -2.0f, 5.0f);
+  const Posed p = Evaluate(rig, locals, serial);
+  const Eigen::Matrix4f g = locals[0].Matrix();
+  const float tol = 2e-6f * Size(rig.rest_positions) + 1e-5f;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    const Vec3f expected = g.topLeftCorner<3, 3>() * rig.rest_positions[v] + g.topRightCorner<3, 1>();
+    ASSERT_LE((p.positions[v] - expected).norm(), tol) << "vertex " << v;
+    ASSERT_GT(p.normals[v].dot(g.topLeftCorner<3, 3>() * rig.rest_normals[v]), 0.9999f) << "vertex " << v;
+  }
+}
+
+TEST(Rig, WithNoLayersItIsExactlyTheCharactersSkinning) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(70);
+  locals[2].rotation = AboutX(100);
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  for (SkinningMethod method : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    RigDefinition def;
+    def.skinning = method;
+    const Rig rig = BuildRig(scene, def, {}, serial);
+    const Posed p = Evaluate(rig, locals, serial);
+    const core::Mesh reference = PosedMesh(scene, pose, method, serial);
+    ASSERT_EQ(static_cast<std::size_t>(reference.vertex_count()), p.positions.size());
+    for (std::size_t v = 0; v < p.positions.size(); ++v) {
+      ASSERT_EQ(p.positions[v], Vec3f(reference.positions.row(static_cast<Eigen::Index>(v)).transpose()))
+          << ToString(method) << " vertex " << v;
+      ASSERT_EQ(p.normals[v], Vec3f(reference.normals.row(static_cast<Eigen::Index>(v)).transpose()))
+          << ToString(method) << " vertex " << v;
+    }
+  }
+}
+
+TEST(Rig, ABoneLatticeIsAnFfdCarriedByItsBone) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l = ForearmLattice(arm);
+  l.margin = 0.1;
+  // A deformed lattice at rest (an artist's edit): every point pushed by a smooth field.
+  const core::FfdLattice lattice = [&] {
+    core::FfdLattice f;
+    f.origin = l.lattice.origin.cast<float>();
+    f.axes = l.lattice.axes.cast<float>();
+    f.divisions = l.lattice.divisions;
+    f.degree = l.lattice.degree;
+    f.basis = core::FfdBasis::kBSpline;
+    return f;
+  }();
+  std::vector<Vec3f> points = lattice.RestControlPoints();
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const Eigen::Vector3d o(0.02 * std::sin(3.0 * points[k].x()), 0.05 * points[k].y(), 0.01 * static_cast<double>(k % 3));
+    l.point_offsets.push_back(o);
+    points[k] += o.cast<float>();
+  }
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[0].rotation = AboutX(30);
+  locals[1].rotation = AboutZ(50) * AboutX(40);
+  locals[2].rotation = AboutZ(-20);
+  const Posed p = Evaluate(rig, locals, serial);
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  const Eigen::Matrix4f d = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
+  std::size_t checked = 0;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    const Vec3f& x = rig.rest_positions[v];
+    if (x.x() < arm.elbow + 0.5f + 0.2f || x.x() > arm.wrist - 0.5f - 0.2f) continue;  // inside the margin
+    const Eigen::Vector3d f = core::EvaluateFfd(lattice, points, x.cast<double>());
+    const Vec3f expected = d.topLeftCorner<3, 3>() * f.cast<float>() + d.topRightCorner<3, 1>();
+    ASSERT_LE((p.positions[v] - expected).norm(), 2e-5f) << "vertex " << v;
+    ++checked;
+  }
+  EXPECT_GT(checked, 1000u);
+}
+
+TEST(Rig, AJointLatticeAtZeroDegreesIsTheIdentity) {
+  // The upper arm turned, the elbow straight: the forearm and the lattice around the elbow move as
+  // one rigid body with the upper arm.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[0].rotation = AboutZ(80) * AboutX(25);
+  const Posed p = Evaluate(rig, locals, serial);
+  const Eigen::Matrix3f r = locals[0].rotation.toRotationMatrix();
+  for (std::size_t v = 0; v < rig.vertex_count; ++v)
+    ASSERT_LE((p.positions[v] - r * rig.rest_positions[v]).norm(), 1e-5f) << "vertex " << v;
+}
+
+TEST(Rig, AJointLatticeBendsTheElbowWithoutCollapseOrBulge) {
+  // The figures LBS and DQS are compared with (tube of radius r, weights over ±1 r): at 90° LBS
+  // keeps ~0.5 of the inner radius, DQS ~0.7 and bulges to ~1.1.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  RigDefinition none;
+  const Rig lbs = BuildRig(scene, none, {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(90);
+  const RadiusRatio with_rig = MeasureRadius(scene, locals, rig.rest_positions, Evaluate(rig, locals, serial).positions, arm.elbow, arm.radius);
+  const RadiusRatio with_lbs = MeasureRadius(scene, locals, rig.rest_positions, Evaluate(lbs, locals, serial).positions, arm.elbow, arm.radius);
+  EXPECT_LT(with_lbs.min, 0.6f);
+  EXPECT_GE(with_rig.min, 0.8f);
+  EXPECT_LE(with_rig.max, 1.06f);
+  // A twist of the wrist by 180°: LBS collapses (candy wrapper), the lattice keeps the section.
+  RigDefinition wrist;
+  wrist.layers.push_back(TubeJointLattice(arm, "wrist", arm.wrist));
+  const Rig wrist_rig = BuildRig(scene, wrist, {}, serial);
+  locals = Rest(scene);
+  locals[2].rotation = AboutX(180);
+  const RadiusRatio twist = MeasureRadius(scene, locals, rig.rest_positions, Evaluate(wrist_rig, locals, serial).positions, arm.wrist, arm.radius);
+  const RadiusRatio twist_lbs = MeasureRadius(scene, locals, rig.rest_positions, Evaluate(lbs, locals, serial).positions, arm.wrist, arm.radius);
+  EXPECT_LT(twist_lbs.min, 0.1f);
+  EXPECT_GE(twist.min, 0.9f);
+}
+
+TEST(Rig, MusclesChangeNothingAtZeroDriveAndGrowWithTheAngle) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition plain;
+  LayerDef upper;
+  upper.name = "upper";
+  upper.kind = LayerDefKind::kBoneLattice;
+  upper.joint = "shoulder";
+  const double W = 1.1 * arm.radius;
+  upper.lattice.origin = Eigen::Vector3d(0.5, -W, -W);
+  upper.lattice.axes = Eigen::Matrix3d::Zero();
+  upper.lattice.axes.col(0) = Eigen::Vector3d(0, 2 * W, 0);
+  upper.lattice.axes.col(1) = Eigen::Vector3d(0, 0, 2 * W);
+  upper.lattice.axes.col(2) = Eigen::Vector3d(arm.elbow - 1.0, 0, 0);
+  upper.lattice.divisions = {2, 2, 6};
+  upper.lattice.degree = {2, 2, 3};
+  plain.layers.push_back(upper);
+  RigDefinition flexed = plain;
+  MuscleDef bicep;
+  bicep.name = "bicep";
+  bicep.value = 0.3;
+  bicep.driver.joint = "elbow";
+  bicep.driver.curve_x = {0.0, 2.6};  // the drive grows up to 150°
+  bicep.driver.curve_y = {0.0, 1.0};
+  flexed.layers[0].muscles.push_back(bicep);
+  const Rig a = BuildRig(scene, plain, {}, serial), b = BuildRig(scene, flexed, {}, serial);
+  // Zero drive: the same bits.
+  const std::vector<Transform> rest = Rest(scene);
+  EXPECT_EQ(Evaluate(a, rest, serial).positions, Evaluate(b, rest, serial).positions);
+  // The inner side (+Y, where the forearm bends to) of the upper arm's middle grows with the angle.
+  float last = 0.0f;
+  for (float degrees : {0.0f, 20.0f, 45.0f, 70.0f, 90.0f, 120.0f}) {
+    std::vector<Transform> locals = rest;
+    locals[1].rotation = AboutZ(degrees);
+    const Posed p = Evaluate(b, locals, serial);
+    float bulge = 0.0f;
+    for (std::size_t v = 0; v < b.vertex_count; ++v)
+      if (std::abs(b.rest_positions[v].x() - 2.0f) < 0.5f) bulge = std::max(bulge, p.positions[v].y());
+    if (degrees == 0.0f) EXPECT_NEAR(bulge, arm.radius, 1e-5f);
+    else EXPECT_GT(bulge, last + 1e-4f) << degrees << "°";
+    last = bulge;
+  }
+  EXPECT_GT(last, 1.05f * arm.radius);
+}
+
+TEST(Rig, AnySplitAndAnyThreadCountGiveTheSameBits) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  core::ThreadPool pool(4);
+  const Rig rig = BuildRig(scene, ArmRig(arm), {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(75) * AboutX(20);
+  locals[2].rotation = AboutX(120);
+  const Posed one = Evaluate(rig, locals, serial);
+  const Posed many = Evaluate(rig, locals, pool);
+  EXPECT_EQ(one.positions, many.positions);
+  EXPECT_EQ(one.normals, many.normals);
+  // The control point and blend stages over explicit slices, outputs reset in between.
+  RigInstance in;
+  in.Resize(rig);
+  in.locals = locals;
+  ASSERT_TRUE(PoseRigPoints(rig, in, serial));
+  const std::vector<Vec3f> whole = in.driven_points;
+  std::fill(in.driven_points.begin(), in.driven_points.end(), Vec3f::Constant(NAN));
+  const RigControlPointJob job{&rig, in.deltas, in.delta_dual_quats, in.drives, in.driven_points};
+  for (std::size_t b = 0; b < job.size(); b += 37) ASSERT_TRUE(job.Slice(b, std::min(job.size(), b + 37)).Run());
+  EXPECT_EQ(whole, in.driven_points);
+}
+
+TEST(Rig, AFrameAllocatesNothing) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  core::ThreadPool pool(3);
+  RigDefinition def = ArmRig(arm);
+  def.layers[2].secondary.frequency = 2.0;
+  def.layers[2].muscles.push_back({"bicep", 0.2, {}});
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  RigInstance in;
+  in.Resize(rig);
+  ASSERT_TRUE(EvaluateRig(rig, in, 0.0, pool));  // the first frame
+  long allocations = 0;
+  {
+    const exo::test::AllocationCounter counter;
+    for (int frame = 1; frame < 20; ++frame) {
+      in.locals[1].rotation = AboutZ(4.0f * static_cast<float>(frame));
+      EvaluateRig(rig, in, 1.0 / 60, frame % 2 ? static_cast<core::TaskRunner&>(pool) : serial);
+    }
+    allocations = counter.count();
+  }
+  EXPECT_EQ(allocations, 0);
+  // The counter counts: a vector's growth is seen.
+  {
+    const exo::test::AllocationCounter counter;
+    std::vector<int> v(100);
+    EXPECT_GT(counter.count(), 0);
+  }
+}
+
+TEST(Rig, SecondaryMotionSettlesAndRingsWithItsDampingRatio) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l = ForearmLattice(arm);
+  const double zeta = 0.2, f = 3.0;
+  l.secondary.frequency = f;
+  l.secondary.damping_ratio = zeta;
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  RigInstance in;
+  in.Resize(rig);
+  ASSERT_TRUE(EvaluateRig(rig, in, 0.0, serial));
+  // A sudden move of the whole arm, then hold still: the points ring down to the driven shape.
+  in.locals[0].translation = Eigen::Vector3f(0, 0.2f, 0);
+  const std::size_t k = rig.layers[0].point_begin;
+  std::vector<float> y;
+  for (int frame = 0; frame < 240 * 6; ++frame) {
+    ASSERT_TRUE(EvaluateRig(rig, in, kRigSecondaryStep, serial));
+    y.push_back(in.points[k].y() - in.driven_points[k].y());
+  }
+  // Peaks of the free ring-down (after the step): successive maxima ratio = exp(δ).
+  std::vector<float> peaks;
+  for (std::size_t i = 2; i + 1 < y.size(); ++i)
+    if (y[i] > y[i - 1] && y[i] >= y[i + 1] && y[i] > 1e-6f) peaks.push_back(y[i]);
+  ASSERT_GE(peaks.size(), 3u);
+  const double delta = std::log(peaks[0] / peaks[1]);
+  const double expected = 2 * std::numbers::pi * zeta / std::sqrt(1 - zeta * zeta);
+  EXPECT_NEAR(delta, expected, 0.02 * expected);
+  // Settled: the last frame's points are the driven ones.
+  for (std::size_t p = rig.layers[0].point_begin; p < rig.layers[0].point_end; ++p)
+    ASSERT_LE((in.points[p] - in.driven_points[p]).norm(), 1e-5f);
+  // Reset: back to the driven shape at once.
+  in.locals[0].translation = Eigen::Vector3f(0, -0.5f, 0);
+  in.ResetSimulation();
+  ASSERT_TRUE(EvaluateRig(rig, in, 1.0 / 30, serial));
+  for (std::size_t p = rig.layers[0].point_begin; p < rig.layers[0].point_end; ++p)
+    ASSERT_EQ(in.points[p], in.driven_points[p]);
+}
+
+TEST(Rig, SecondaryMotionVisitsTheSameStatesAtAnyFrameRate) {
+  // Driving the simulation at its own step (as bakes do), 30 and 60 fps agree bit for bit at
+  // their shared frames.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l = ForearmLattice(arm);
+  l.secondary.frequency = 2.0;
+  l.secondary.damping_ratio = 0.3;
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  auto run = [&](int fps) {
+    RigInstance in;
+    in.Resize(rig);
+    std::vector<std::vector<Vec3f>> frames;
+    const int steps_per_frame = static_cast<int>(std::lround(1.0 / (fps * kRigSecondaryStep)));
+    for (int step = 0; step <= 240; ++step) {
+      const float t = static_cast<float>(step * kRigSecondaryStep);
+      in.locals[1].rotation = AboutZ(90.0f * std::sin(4.0f * t));
+      EXPECT_TRUE(PoseRigPoints(rig, in, serial));
+      StepRigSecondary(rig, in);
+      if (step % steps_per_frame == 0) {
+        EXPECT_TRUE(DeformRigSkin(rig, in, serial));
+        frames.emplace_back(in.positions().begin(), in.positions().end());
+      }
+    }
+    return frames;
+  };
+  const auto f30 = run(30), f60 = run(60);
+  ASSERT_EQ(f60.size(), 2 * f30.size() - 1);
+  for (std::size_t i = 0; i < f30.size(); ++i) EXPECT_EQ(f30[i], f60[2 * i]) << "frame " << i;
+  // And the simulation does something: the last frame differs from the driven shape.
+  RigInstance driven;
+  driven.Resize(rig);
+  driven.locals[1].rotation = AboutZ(90.0f * std::sin(4.0f * 1.0f));
+  ASSERT_TRUE(EvaluateRig(rig, driven, 0.0, serial));
+  float moved = 0.0f;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) moved = std::max(moved, (driven.positions()[v] - f30.back()[v]).norm());
+  EXPECT_GT(moved, 1e-3f);
+}
+
+TEST(Rig, LayerBordersLeaveNoSeam) {
+  // Along every edge, the posed length over the rest length stays within what a smooth map of a
+  // 90° bend gives; a jump at a border (β stepping from 0 to 1) would stretch the edges crossing it.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(scene, ArmRig(arm), {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(60);
+  locals[2].rotation = AboutX(90);
+  const Posed p = Evaluate(rig, locals, serial);
+  float worst = 0.0f;
+  for (std::size_t f = 0; f < rig.triangles.size() / 3; ++f)
+    for (int c = 0; c < 3; ++c) {
+      const std::uint32_t a = rig.triangles[3 * f + static_cast<std::size_t>(c)], b = rig.triangles[3 * f + static_cast<std::size_t>((c + 1) % 3)];
+      const float rest = (rig.rest_positions[a] - rig.rest_positions[b]).norm();
+      const float posed = (p.positions[a] - p.positions[b]).norm();
+      worst = std::max(worst, posed / rest);
+    }
+  EXPECT_LT(worst, 1.6f);
+}
+
+TEST(Rig, BadDefinitionsNameTheField) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  auto message = [&](const RigDefinition& def) {
+    try {
+      BuildRig(scene, def, {}, serial);
+    } catch (const core::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  RigDefinition def = ArmRig(arm);
+  def.layers[1].joint = "forearm_L";
+  EXPECT_EQ(message(def), "arm.rig.json: layers[1].joint: no node named \"forearm_L\"");
+  def = ArmRig(arm);
+  def.layers[0].lattice.origin += Eigen::Vector3d(0, 50, 0);
+  EXPECT_EQ(message(def), "arm.rig.json: layers[0].lattice: no skin vertex of its bones inside the lattice");
+  def = ArmRig(arm);
+  def.layers[0].muscles.push_back({"bicep", 1.0, {}});
+  EXPECT_NE(message(def).find("layers[0].muscles[0].name: unknown muscle \"bicep\""), std::string::npos) << message(def);
+  def = ArmRig(arm);
+  def.layers[2].lattice.divisions = {2, 2, 0};
+  EXPECT_NE(message(def).find("layers[2].lattice: "), std::string::npos) << message(def);
+}
+
+}  // namespace
+}  // namespace exo::rig
