@@ -170,6 +170,7 @@ bool Rig::IsValid(std::string* error) const {
   if (!skin_bind_normals.empty() && skin_bind_normals.size() != S) return fail("skin normals: one per skinned vertex or none");
   for (std::uint32_t v : skin_vertices)
     if (v >= V) return fail("skin vertices: index out of range");
+  if (skin_direct_count > S) return fail("skin: more direct vertices than skinned ones");
   if (S > 0 && skin_joints.empty()) return fail("skinned vertices but no skinning matrices");
   for (std::uint16_t m : skin_indices)
     if (m >= skin_joints.size()) return fail("skin indices: matrix out of range");
@@ -234,7 +235,8 @@ bool Rig::IsValid(std::string* error) const {
   for (std::size_t b = 0; b < B; ++b) {
     if (blend.vertices[b] >= V) return fail("blend: vertex out of range");
     if (blend.offsets[b + 1] < blend.offsets[b]) return fail("blend: offsets must not decrease");
-    if (blend.skin_slot[b] < -1 || blend.skin_slot[b] >= static_cast<std::int32_t>(S)) return fail("blend: skin slot out of range");
+    if (blend.skin_slot[b] < -1 || blend.skin_slot[b] >= static_cast<std::int32_t>(S - skin_direct_count))
+      return fail("blend: skin slot out of range");
   }
   for (std::size_t i = 0; i < blend.slots.size(); ++i)
     if (blend.slots[i] >= layer_buffer_size || !std::isfinite(blend.weights[i])) return fail("blend: slot out of range or weight not finite");
@@ -310,8 +312,9 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
   std::copy(rig.rest_positions.begin(), rig.rest_positions.end(), buffer.begin());
   normal_buffer.clear();
   if (normals) normal_buffer = rig.rest_normal_buffer;
-  skin_positions.assign(rig.skin_vertices.size(), Vec3f::Zero());
-  skin_normals.assign(normals ? rig.skin_vertices.size() : 0, Vec3f::Zero());
+  const std::size_t skin_buffered = rig.skin_vertices.size() - std::min(rig.skin_direct_count, rig.skin_vertices.size());
+  skin_positions.assign(skin_buffered, Vec3f::Zero());
+  skin_normals.assign(normals ? skin_buffered : 0, Vec3f::Zero());
   travelling.assign(travelling_layers, core::FfdBinding{});
   travelling_vertices.assign(travelling_layers ? rig.vertex_count : 0, 0);
   travelling_positions.assign(travelling_layers ? rig.vertex_count : 0, Vec3f::Zero());
@@ -341,7 +344,8 @@ bool Sized(const Rig& rig, const RigInstance& in) {
          in.points.size() == rig.point_count() && in.deltas.size() == rig.bones.size() &&
          in.drives.size() == rig.drivers.size() && in.skin_matrices.size() == rig.skin_joints.size() &&
          in.buffer.size() == rig.vertex_count + rig.layer_buffer_size &&
-         in.skin_positions.size() == rig.skin_vertices.size() && in.driven_points.size() == rig.point_count() &&
+         in.skin_positions.size() == rig.skin_vertices.size() - rig.skin_direct_count &&
+         in.driven_points.size() == rig.point_count() &&
          in.frame_points.size() == rig.point_count() && in.frame_start.size() == rig.point_count();
 }
 
@@ -514,8 +518,9 @@ bool RigBlendJob::Validate(const char** reason) const {
   if (!rig) return core::Fail(reason, "rig is null");
   const std::size_t E = rig->vertex_count + rig->layer_buffer_size;
   if (buffer.size() != E) return core::Fail(reason, "buffer: #V + layer buffer entries");
-  if (skin_positions.size() != rig->skin_vertices.size()) return core::Fail(reason, "skin_positions: one per skinned vertex");
-  if (!normal_buffer.empty() && (normal_buffer.size() != E || skin_normals.size() != rig->skin_vertices.size()))
+  const std::size_t buffered = rig->skin_vertices.size() - rig->skin_direct_count;
+  if (skin_positions.size() != buffered) return core::Fail(reason, "skin_positions: one per buffered skinned vertex");
+  if (!normal_buffer.empty() && (normal_buffer.size() != E || skin_normals.size() != buffered))
     return core::Fail(reason, "normals: buffer and skin normals sized like the positions");
   if (!core::JobRangeIsValid(begin, end, size())) return core::Fail(reason, "range outside the blended vertices");
   return true;
@@ -530,7 +535,7 @@ bool RigBlendJob::Run() const {
   const core::ResolvedRange range = core::ResolveJobRange(begin, end, size());
   for (std::size_t b = range.begin; b < range.end; ++b) {
     const std::size_t v = t.vertices[b];
-    if (t.offsets[b] == t.offsets[b + 1]) {  // no layer reaches it: the skin as it is
+    if (t.offsets[b] == t.offsets[b + 1] && t.skin_slot[b] >= 0) {  // no layer: the skin as it is
       const std::size_t s = static_cast<std::size_t>(t.skin_slot[b]);
       buffer[v] = skin_positions[s];
       if (layer_n) normal_buffer[v] = skin_normals[s];
@@ -670,22 +675,46 @@ bool DeformRigSkin(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
         break;  // after the blend
     }
   }
-  // The character's own skinning where the layers do not cover.
+  // The character's own skinning where the layers do not cover: straight into the output for the
+  // vertices no layer reaches (in chunks through a small stack buffer, scattered), into the skin
+  // buffer for those the blend mixes.
   if (!rig.skin_vertices.empty()) {
-    SkinningJob job;
-    job.method = rig.skinning;
-    job.world_from_bind = in.skin_matrices;
-    job.dual_quats = in.skin_dual_quats;
-    job.influences = rig.influences;
-    job.joints = rig.skin_indices;
-    job.weights = rig.skin_weights;
-    job.in_positions = rig.skin_bind_positions;
-    job.out_positions = in.skin_positions;
-    if (normals && !rig.skin_bind_normals.empty()) {
-      job.in_normals = rig.skin_bind_normals;
-      job.out_normals = in.skin_normals;
+    const std::size_t K = static_cast<std::size_t>(rig.influences), direct = rig.skin_direct_count;
+    const bool skin_normals = normals && !rig.skin_bind_normals.empty();
+    auto job_over = [&](std::size_t b, std::size_t e) {
+      SkinningJob job;
+      job.method = rig.skinning;
+      job.world_from_bind = in.skin_matrices;
+      job.dual_quats = in.skin_dual_quats;
+      job.influences = rig.influences;
+      job.joints = std::span<const std::uint16_t>(rig.skin_indices).subspan(b * K, (e - b) * K);
+      job.weights = std::span<const float>(rig.skin_weights).subspan(b * K, (e - b) * K);
+      job.in_positions = std::span<const Vec3f>(rig.skin_bind_positions).subspan(b, e - b);
+      if (skin_normals) job.in_normals = std::span<const Vec3f>(rig.skin_bind_normals).subspan(b, e - b);
+      return job;
+    };
+    runner.ParallelFor(direct, core::kDefaultVertexGrain, [&](std::size_t b, std::size_t e) {
+      constexpr std::size_t kChunk = 256;
+      Vec3f p[kChunk], n[kChunk];
+      for (std::size_t c = b; c < e; c += kChunk) {
+        const std::size_t ce = std::min(e, c + kChunk);
+        SkinningJob job = job_over(c, ce);
+        job.out_positions = std::span<Vec3f>(p, ce - c);
+        if (skin_normals) job.out_normals = std::span<Vec3f>(n, ce - c);
+        job.Run();
+        for (std::size_t i = c; i < ce; ++i) {
+          const std::uint32_t v = rig.skin_vertices[i];
+          in.buffer[v] = p[i - c];
+          if (skin_normals) in.normal_buffer[v] = n[i - c];
+        }
+      }
+    });
+    if (rig.skin_vertices.size() > direct) {
+      SkinningJob job = job_over(direct, rig.skin_vertices.size());
+      job.out_positions = in.skin_positions;
+      if (skin_normals) job.out_normals = in.skin_normals;
+      core::RunParallel(job, runner);
     }
-    core::RunParallel(job, runner);
   }
   // Blend.
   RigBlendJob blend;

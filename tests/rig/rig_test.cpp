@@ -466,6 +466,156 @@ TEST(Rig, LayerBordersLeaveNoSeam) {
   EXPECT_LT(worst, 1.6f);
 }
 
+// A closed box cage [lo, hi] (8 vertices, 6 quads, outward).
+core::Cage BoxCage(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  core::Cage cage;
+  cage.mesh.positions.resize(8, 3);
+  for (int i = 0; i < 8; ++i)
+    cage.mesh.positions.row(i) << (i & 1 ? hi.x() : lo.x()), (i & 2 ? hi.y() : lo.y()), (i & 4 ? hi.z() : lo.z());
+  const std::int32_t faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : faces) cage.mesh.AddFace(f);
+  return cage;
+}
+
+TEST(Rig, ACageRidingOneBoneMovesItsSkinWithThatBone) {
+  // Mean value coordinates reproduce affine maps: a cage whose every vertex rides the forearm moves
+  // the skin inside it exactly as the forearm moves.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l;
+  l.name = "elbow_cage";
+  l.kind = LayerDefKind::kCage;
+  l.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
+  l.cage_level = 1;
+  l.margin = 0.02;
+  l.attachments.assign(8, {{"elbow", 1.0}});
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(60) * AboutX(30);
+  const Posed p = Evaluate(rig, locals, serial);
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  const Eigen::Matrix4f d = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
+  RigDefinition none;
+  const Posed lbs = Evaluate(BuildRig(scene, none, {}, serial), locals, serial);
+  std::size_t inside = 0;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    const Vec3f& x = rig.rest_positions[v];
+    if (std::abs(x.x() - arm.elbow) > 0.3f) continue;  // well inside the cage (and its margin)
+    const Vec3f expected = d.topLeftCorner<3, 3>() * x + d.topRightCorner<3, 1>();
+    ASSERT_LE((p.positions[v] - expected).norm(), 1e-4f) << "vertex " << v;
+    ++inside;
+  }
+  EXPECT_GT(inside, 300u);
+  // Beyond the cage the skin is the character's own.
+  for (std::size_t v = 0; v < rig.vertex_count; ++v)
+    if (std::abs(rig.rest_positions[v].x() - arm.elbow) > 1.0f) {
+      ASSERT_EQ(p.positions[v], lbs.positions[v]) << v;
+    }
+}
+
+TEST(Rig, APolylineChainCarriesEachVertexWithItsSegmentsBone) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l;
+  l.name = "chain";
+  l.kind = LayerDefKind::kPolyline;
+  l.chain = {"shoulder", "elbow", "wrist", "hand_end"};
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  ASSERT_EQ(rig.layers.size(), 1u);
+  std::vector<Transform> locals = Rest(scene);
+  locals[0].rotation = AboutX(20);
+  locals[1].rotation = AboutZ(-40);
+  locals[2].rotation = AboutX(150);  // a twist: the polyline carries it (a minimal rotation would not)
+  const Posed p = Evaluate(rig, locals, serial);
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  // Vertices well inside a segment (not near a joint's wedge), reached with β = 1, move rigidly
+  // with the segment's bone.
+  const float joints[3] = {0.0f, arm.elbow, arm.wrist};
+  std::size_t checked = 0;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    const float x = rig.rest_positions[v].x();
+    const int s = x < arm.elbow ? 0 : x < arm.wrist ? 1 : 2;
+    if (x - joints[s] < 0.6f || (s < 2 && joints[s + 1] - x < 0.6f)) continue;
+    const Eigen::Matrix4f d = pose.world_from_joint[static_cast<std::size_t>(s)] * rig.rest_joint_from_world[static_cast<std::size_t>(s)];
+    const Vec3f expected = d.topLeftCorner<3, 3>() * rig.rest_positions[v] + d.topRightCorner<3, 1>();
+    ASSERT_LE((p.positions[v] - expected).norm(), 1e-4f) << "vertex " << v << " segment " << s;
+    ++checked;
+  }
+  EXPECT_GT(checked, 3000u);
+}
+
+TEST(Rig, ATravellingLatticeMovesItsBumpThroughTheSkin) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  // A lattice carried by the wrist joint, around the forearm at rest; its middle control points
+  // pushed out (+Y): the mouse under the rug.
+  LayerDef l;
+  l.name = "mouse";
+  l.kind = LayerDefKind::kTravelling;
+  l.joint = "wrist";
+  l.lattice.origin = Eigen::Vector3d(5.0, -0.7, -0.7);
+  l.lattice.axes = Eigen::Matrix3d::Zero();
+  l.lattice.axes.col(0) = Eigen::Vector3d(0, 1.4, 0);
+  l.lattice.axes.col(1) = Eigen::Vector3d(0, 0, 1.4);
+  l.lattice.axes.col(2) = Eigen::Vector3d(1.0, 0, 0);
+  l.lattice.divisions = {2, 2, 2};
+  l.lattice.degree = {2, 2, 2};
+  core::FfdLattice lattice;
+  lattice.origin = l.lattice.origin.cast<float>();
+  lattice.axes = l.lattice.axes.cast<float>();
+  lattice.divisions = l.lattice.divisions;
+  lattice.degree = l.lattice.degree;
+  lattice.basis = core::FfdBasis::kBSpline;
+  l.displacements.assign(27, Eigen::Vector3d::Zero());
+  for (int j = 0; j < 3; ++j) l.displacements[static_cast<std::size_t>(lattice.Index(1, j, 1))] = Eigen::Vector3d(0, 0.2, 0);
+  RigDefinition def;
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  std::vector<Vec3f> points = lattice.RestControlPoints();
+  for (std::size_t k = 0; k < points.size(); ++k) points[k] += l.displacements[k].cast<float>();
+  // Move the carrier (the wrist) along the arm: the bump goes with it, the skin stays (LBS here
+  // does not move the forearm, whose weights are the elbow's).
+  for (float shift : {0.0f, -0.5f}) {
+    std::vector<Transform> locals = Rest(scene);
+    locals[2].translation.x() += shift;
+    const Posed p = Evaluate(rig, locals, serial);
+    core::FfdLattice moved = lattice;
+    moved.origin.x() += shift;
+    std::size_t bumped = 0;
+    for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+      const Vec3f& x = rig.rest_positions[v];
+      if (x.x() > arm.elbow + 0.6f && x.x() < arm.wrist - 0.6f) {
+        const Eigen::Vector3d stu = moved.LocalFromWorld(x.cast<double>());
+        const bool inside = (stu.array() >= 0).all() && (stu.array() <= 1).all();
+        if (inside) {
+          // The lattice moved by `shift` carries its control points with it.
+          std::vector<Vec3f> moved_points = points;
+          for (Vec3f& q : moved_points) q.x() += shift;
+          const Vec3f want = core::EvaluateFfd(moved, moved_points, x.cast<double>()).cast<float>();
+          ASSERT_LE((p.positions[v] - want).norm(), 1e-4f) << "vertex " << v;
+          if ((want - x).norm() > 0.01f) ++bumped;
+        } else {
+          ASSERT_LE((p.positions[v] - x).norm(), 1e-5f) << "vertex " << v;
+        }
+      }
+    }
+    EXPECT_GT(bumped, 50u) << shift;
+  }
+}
+
 TEST(Rig, BadDefinitionsNameTheField) {
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);

@@ -514,25 +514,20 @@ struct Builder {
         layer.kind = LayerKind::kCage;
         std::vector<Vec3f> points(static_cast<std::size_t>(cage.mesh.vertex_count()));
         for (std::size_t k = 0; k < points.size(); ++k) points[k] = cage.mesh.positions.row(static_cast<Eigen::Index>(k)).transpose();
-        std::vector<std::vector<std::pair<std::uint16_t, float>>> attach;
-        std::set<std::int32_t> owners;
-        if (!l.attachments.empty()) {
-          attach = ExplicitAttachments(l, path, points.size());
-        } else {
-          attach = AttachmentsFromSkin(points);
-        }
-        for (const auto& at : attach)
-          for (const auto& [b, w] : at)
-            if (w > 0.25f) owners.insert(rig.bones[b].joint);
+        const std::vector<std::vector<std::pair<std::uint16_t, float>>> attach =
+            l.attachments.empty() ? AttachmentsFromSkin(points) : ExplicitAttachments(l, path, points.size());
         ApplyOffsets(l, path, points);
         AddPoints(layer, points, attach, static_cast<float>(l.correction.value_or(1.0)));
         AddMuscles(layer, l, path, nullptr, 0);
-        // Vertices inside the cage, owned by its bones; β from the ownership and the distance to
-        // the cage surface (a margin of the cage's size).
+        // The vertices inside the cage; β from the distance to the cage surface (a margin of the
+        // cage's size): the cage's shape says what it reaches.
         std::vector<Vec3f> inside;
         std::vector<std::uint32_t> candidates;
-        for (std::uint32_t v = 0; v < skin.input.rest_positions.size(); ++v)
-          if (Owned(v, owners) > 0.5f) candidates.push_back(v);
+        const Eigen::Vector3d lo = refined.points.colwise().minCoeff(), hi = refined.points.colwise().maxCoeff();
+        for (std::uint32_t v = 0; v < skin.input.rest_positions.size(); ++v) {
+          const Eigen::Vector3d x = skin.input.rest_positions[v].cast<double>();
+          if ((x.array() >= lo.array()).all() && (x.array() <= hi.array()).all()) candidates.push_back(v);
+        }
         for (std::uint32_t v : candidates) inside.push_back(skin.input.rest_positions[v]);
         core::CageBindOptions options;
         options.outside = core::CageOutside::kKeep;
@@ -546,7 +541,7 @@ struct Builder {
           for (std::size_t k = 0; k < probe.cage_point_count() && !nonzero; ++k) nonzero = probe.Weight(i, k) != 0.0f;
           if (!nonzero) continue;
           const double d = core::DistanceToTriangles(refined.points, refined.triangles, inside[i].cast<double>());
-          const double b = Smoothstep(d / (l.margin * size)) * Smoothstep((Owned(candidates[i], owners) - 0.5) / 0.5);
+          const double b = Smoothstep(d / (l.margin * size));
           if (b <= 0.0) continue;
           beta.push_back({candidates[i], static_cast<float>(b)});
           kept.push_back(inside[i]);
@@ -673,11 +668,10 @@ struct Builder {
         direct_layer[v] = static_cast<std::int32_t>(e[0].first);
       skinned[v] = sum < 1.0f - 1e-6f;
     }
-    // The skin list.
+    // The skin list: first the vertices no layer reaches (skinned straight into the output), then
+    // those the blend mixes with layers (skinned into the instance's skin buffer).
     std::vector<std::int32_t> skin_slot(V, -1);
-    for (std::size_t v = 0; v < V; ++v) {
-      if (!skinned[v]) continue;
-      skin_slot[v] = static_cast<std::int32_t>(rig.skin_vertices.size());
+    auto add_skinned = [&](std::size_t v) {
       rig.skin_vertices.push_back(static_cast<std::uint32_t>(v));
       rig.skin_bind_positions.push_back(skin.bind_positions[v]);
       if (!skin.bind_normals.empty()) rig.skin_bind_normals.push_back(skin.bind_normals[v]);
@@ -686,7 +680,15 @@ struct Builder {
         rig.skin_indices.push_back(skin.indices[v * K + c]);
         rig.skin_weights.push_back(skin.weights[v * K + c]);
       }
-    }
+    };
+    for (std::size_t v = 0; v < V; ++v)
+      if (per_vertex[v].empty()) add_skinned(v);
+    rig.skin_direct_count = rig.skin_vertices.size();
+    for (std::size_t v = 0; v < V; ++v)
+      if (skinned[v] && !per_vertex[v].empty()) {
+        skin_slot[v] = static_cast<std::int32_t>(rig.skin_vertices.size() - rig.skin_direct_count);
+        add_skinned(v);
+      }
     // Layer slots: per layer, its vertices in its β order; direct ones write to the vertex.
     std::vector<std::map<std::uint32_t, std::uint32_t>> slot_of(layer_beta.size());  // per layer: vertex → slot
     std::size_t slots = 0;
@@ -721,7 +723,7 @@ struct Builder {
     // The blend table: every vertex not written directly.
     rig.blend.offsets.push_back(0);
     for (std::size_t v = 0; v < V; ++v) {
-      if (direct_layer[v] >= 0) continue;
+      if (direct_layer[v] >= 0 || per_vertex[v].empty()) continue;
       rig.blend.vertices.push_back(static_cast<std::uint32_t>(v));
       for (const auto& [l, b] : per_vertex[v]) {
         rig.blend.slots.push_back(slot_of[l].at(static_cast<std::uint32_t>(v)));

@@ -208,6 +208,10 @@ struct Rig {
   std::vector<std::int32_t> skin_joints;             ///< #M skinning matrix → skeleton joint
   std::vector<Eigen::Matrix4f> joint_from_bind;      ///< #M inverse bind matrices
   std::vector<std::uint32_t> skin_vertices;          ///< #S vertices skinned
+  /// The first skin_direct_count of skin_vertices no layer reaches: skinned straight into the
+  /// output. The others (#S − direct, reached by layers with Σβ < 1) go to the instance's skin
+  /// buffer, which the blend reads (RigBlendTable::skin_slot indexes that buffer).
+  std::size_t skin_direct_count = 0;
   std::vector<core::Vec3f> skin_bind_positions;      ///< #S bind positions (the mesh's own frame)
   std::vector<core::Vec3f> skin_bind_normals;        ///< #S, or empty
   std::vector<std::uint16_t> skin_indices;           ///< #S·K indices into skinning matrices
@@ -275,8 +279,8 @@ struct RigInstance {
   /// of layer results to blend.
   std::vector<core::Vec3f> buffer;
   std::vector<core::Vec3f> normal_buffer;           ///< the same for normals (empty: normals off)
-  std::vector<core::Vec3f> skin_positions;          ///< #S
-  std::vector<core::Vec3f> skin_normals;            ///< #S (empty: normals off)
+  std::vector<core::Vec3f> skin_positions;          ///< #S − skin_direct_count
+  std::vector<core::Vec3f> skin_normals;            ///< the same (empty: normals off)
 
   /// The result: #V world positions and unit normals.
   std::span<const core::Vec3f> positions() const { return {buffer.data(), vertex_count_}; }
@@ -336,9 +340,9 @@ struct RigControlPointJob {
 struct RigBlendJob {
   const Rig* rig = nullptr;
   std::span<core::Vec3f> buffer;                 ///< #V + layer_buffer_size (the instance's)
-  std::span<const core::Vec3f> skin_positions;   ///< #S
+  std::span<const core::Vec3f> skin_positions;   ///< #S − skin_direct_count (the instance's skin buffer)
   std::span<core::Vec3f> normal_buffer;          ///< empty, or #V + layer_buffer_size
-  std::span<const core::Vec3f> skin_normals;     ///< empty, or #S
+  std::span<const core::Vec3f> skin_normals;     ///< empty, or like skin_positions
   std::size_t begin = 0, end = core::kJobEnd;
 
   bool Validate(const char** reason = nullptr) const;
