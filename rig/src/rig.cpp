@@ -290,6 +290,7 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
   deltas.assign(rig.bones.size(), Eigen::Matrix4f::Identity());
   delta_dual_quats.assign(rig.bones.size(), DualQuatJoint{});
   drives.assign(rig.drivers.size(), 0.0f);
+  correctives.clear();
   points.assign(rig.point_rest.begin(), rig.point_rest.end());
   driven_points = points;
   velocity.assign(K, Vec3f::Zero());
@@ -386,7 +387,11 @@ bool RigControlPointJob::Validate(const char** reason) const {
   if (deltas.size() != rig->bones.size() || delta_dual_quats.size() != rig->bones.size())
     return core::Fail(reason, "deltas: one per rig bone");
   if (drives.size() != rig->drivers.size()) return core::Fail(reason, "drives: one per driver");
+  if (!correctives.empty() && correctives.size() != rig->point_count())
+    return core::Fail(reason, "correctives: empty or one per control point");
   if (out_points.size() != rig->point_count()) return core::Fail(reason, "out_points: one per control point");
+  if (!out_linear.empty() && out_linear.size() != rig->point_count())
+    return core::Fail(reason, "out_linear: empty or one per control point");
   if (!core::JobRangeIsValid(begin, end, size())) return core::Fail(reason, "range outside the control points");
   return true;
 }
@@ -447,10 +452,10 @@ bool RigControlPointJob::Run() const {
       }
       q += c * (fixed - q);
     }
+    Vec3f mu = correctives.empty() ? Vec3f::Zero() : correctives[k];
     if (layer < r.layers.size()) {
       const RigLayer& l = r.layers[layer];
       if (l.muscle_end > l.muscle_begin) {
-        Vec3f mu = Vec3f::Zero();
         const std::size_t local = k - l.point_begin;
         for (std::uint32_t m = l.muscle_begin; m < l.muscle_end; ++m) {
           const RigMuscle& muscle = r.muscles[m];
@@ -458,10 +463,11 @@ bool RigControlPointJob::Run() const {
           const float s = muscle.value * drive;
           if (s != 0.0f) mu += s * r.muscle_basis[muscle.basis_offset + local];
         }
-        q += linear * mu;
       }
     }
+    if (!correctives.empty() || !mu.isZero()) q += linear * mu;
     out_points[k] = q;
+    if (!out_linear.empty()) out_linear[k] = linear;
   }
   return true;
 }
@@ -507,7 +513,8 @@ void SkipRigSecondary(const Rig& rig, RigInstance& in) {
 bool PoseRigPoints(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
   if (!Sized(rig, in)) return false;
   PoseStage(rig, in);
-  const RigControlPointJob job{&rig, in.deltas, in.delta_dual_quats, in.drives, in.driven_points};
+  RigControlPointJob job{&rig, in.deltas, in.delta_dual_quats, in.drives, {}, in.driven_points};
+  if (in.correctives.size() == rig.point_count()) job.correctives = in.correctives;
   return core::RunParallel(job, runner, 1024);
 }
 

@@ -265,6 +265,8 @@ struct RigInstance {
   std::vector<Eigen::Matrix4f> deltas;              ///< #bones D_j of each rig bone
   std::vector<DualQuatJoint> delta_dual_quats;      ///< #bones
   std::vector<float> drives;                        ///< #drivers d = f(angle)
+  /// #K pose-space corrective offsets γ_k of this frame (rest frame; zero without correctives).
+  std::vector<core::Vec3f> correctives;
   std::vector<core::Vec3f> points;                  ///< #K posed control points
   std::vector<core::Vec3f> driven_points;           ///< #K points before secondary motion
   std::vector<core::Vec3f> velocity;                ///< #K secondary-motion offset velocities
@@ -327,7 +329,12 @@ struct RigControlPointJob {
   std::span<const Eigen::Matrix4f> deltas;          ///< #bones
   std::span<const DualQuatJoint> delta_dual_quats;  ///< #bones
   std::span<const float> drives;                    ///< #drivers
+  /// Empty, or #K pose-space corrective offsets γ_k (rest frame, carried like the muscles).
+  std::span<const core::Vec3f> correctives;
   std::span<core::Vec3f> out_points;                ///< #K driven control points
+  /// Empty, or #K: the linear map R_k that carries point k's offsets (muscles, correctives) at this
+  /// pose — ∂P_k/∂γ_k, what fitting needs.
+  std::span<Eigen::Matrix3f> out_linear;
   std::size_t begin = 0, end = core::kJobEnd;
 
   bool Validate(const char** reason = nullptr) const;
