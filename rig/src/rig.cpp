@@ -513,7 +513,12 @@ void SkipRigSecondary(const Rig& rig, RigInstance& in) {
 bool PoseRigPoints(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
   if (!Sized(rig, in)) return false;
   PoseStage(rig, in);
-  RigControlPointJob job{&rig, in.deltas, in.delta_dual_quats, in.drives, {}, in.driven_points};
+  RigControlPointJob job;
+  job.rig = &rig;
+  job.deltas = in.deltas;
+  job.delta_dual_quats = in.delta_dual_quats;
+  job.drives = in.drives;
+  job.out_points = in.driven_points;
   if (in.correctives.size() == rig.point_count()) job.correctives = in.correctives;
   return core::RunParallel(job, runner, 1024);
 }

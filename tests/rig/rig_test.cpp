@@ -326,7 +326,12 @@ TEST(Rig, AnySplitAndAnyThreadCountGiveTheSameBits) {
   ASSERT_TRUE(PoseRigPoints(rig, in, serial));
   const std::vector<Vec3f> whole = in.driven_points;
   std::fill(in.driven_points.begin(), in.driven_points.end(), Vec3f::Constant(NAN));
-  const RigControlPointJob job{&rig, in.deltas, in.delta_dual_quats, in.drives, {}, in.driven_points};
+  RigControlPointJob job;
+  job.rig = &rig;
+  job.deltas = in.deltas;
+  job.delta_dual_quats = in.delta_dual_quats;
+  job.drives = in.drives;
+  job.out_points = in.driven_points;
   for (std::size_t b = 0; b < job.size(); b += 37) ASSERT_TRUE(job.Slice(b, std::min(job.size(), b + 37)).Run());
   EXPECT_EQ(whole, in.driven_points);
 }
