@@ -1,10 +1,12 @@
-// A counting global allocator for the rig tests: while counting is on, every operator new on any
-// thread adds one (tests assert that a frame allocates nothing).
+// The counting global allocator of the rig tests (rig/allocation_counter.h): while counting is on,
+// every operator new on any thread adds one. It lives in the offline rig test executable, with the
+// tests that use it (rig_test_util.h is what puts this file there).
 #include <atomic>
 #include <cstdlib>
 #include <new>
 
 #include "rig/allocation_counter.h"
+#include "rig/rig_test_util.h"
 
 namespace exo::test {
 std::atomic<bool> g_count_allocations{false};
@@ -21,3 +23,4 @@ void operator delete(void* p) noexcept { std::free(p); }
 void operator delete[](void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+

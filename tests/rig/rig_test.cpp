@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <new>
 #include <numbers>
+#include <atomic>
+#include <cstdlib>
 
 #include "exo/core/ffd.h"
 #include "exo/core/offline/error.h"
