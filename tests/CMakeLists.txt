@@ -1,7 +1,8 @@
 # GoogleTest through ctest; test executables mirror the source folders. The core and rig folders
 # give two executables each: exo_<folder>_tests holds the files that use the runtime library alone
 # (they build with -DEXO_BUILD_OFFLINE=OFF too) and exo_<folder>_offline_tests those that include an
-# offline header (exo/*/offline/, directly or through a test header of this folder).
+# offline header (exo/*/offline/, directly or through a test header of this folder). Support files
+# (no TEST in them) that need no offline header go into both.
 include(GoogleTest)
 
 set(EXO_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared CACHE PATH "The shared conformance data (assets, pygem)")
@@ -63,7 +64,12 @@ function(exo_add_split_test_folder folder runtime_lib offline_lib)
   set(offline_sources "")
   foreach(f IN LISTS sources)
     exo_uses_offline(${f} offline)
+    file(STRINGS ${f} tests REGEX "^[ \t]*(TEST|TEST_F|TEST_P|TYPED_TEST|TYPED_TEST_P)\\(")
     if(offline)
+      list(APPEND offline_sources ${f})
+    elseif(NOT tests)
+      # A support file (helpers, a counting allocator) that needs no offline code: both get it.
+      list(APPEND runtime_sources ${f})
       list(APPEND offline_sources ${f})
     else()
       list(APPEND runtime_sources ${f})
