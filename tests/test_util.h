@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -69,6 +70,12 @@ inline std::string ShellQuote(const std::filesystem::path& p) {
   }
   q.push_back('\'');
   return q;
+}
+
+/// True when a and b hold the same bytes (bit-identical floats: NaN equals NaN, 0 differs from -0).
+template <class T>
+bool SameBits(const T& a, const T& b) {
+  return std::memcmp(&a, &b, sizeof(T)) == 0;
 }
 
 /// Result of running a command line.

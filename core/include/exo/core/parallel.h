@@ -8,6 +8,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstddef>
+#include <exception>
 #include <mutex>
 #include <thread>
 #include <type_traits>
@@ -39,6 +40,14 @@ class FunctionRef<R(Args...)> {
 
 /// Runs fn(begin, end) over sub-ranges of [0, count). Implementations decide the order and the
 /// threads; callers must not depend on either.
+///
+/// The contract every runner keeps (SerialRunner and ThreadPool do):
+///  - every chunk runs exactly once per call, and ParallelFor returns only when all have run and
+///    no thread touches `fn` any more;
+///  - an exception thrown by fn is caught, the chunks not yet started are skipped, and the first
+///    exception is rethrown to the caller of ParallelFor once every thread has left the call (the
+///    runtime kernels throw nothing; this is for callers' own chunk functions);
+///  - ParallelFor allocates nothing (except what rethrowing an exception needs).
 class TaskRunner {
  public:
   virtual ~TaskRunner() = default;
@@ -50,7 +59,7 @@ class TaskRunner {
                            FunctionRef<void(std::size_t, std::size_t)> fn) = 0;
 };
 
-/// Runs everything on the calling thread.
+/// Runs everything on the calling thread, chunks in order.
 class SerialRunner final : public TaskRunner {
  public:
   int thread_count() const override { return 1; }
@@ -59,7 +68,14 @@ class SerialRunner final : public TaskRunner {
 };
 
 /// A fixed pool of worker threads; the calling thread works too. ParallelFor allocates nothing.
-/// One ParallelFor at a time per pool (calls from several threads are serialised).
+///  - Concurrent callers (ParallelFor from several threads at once) are allowed and serialised:
+///    one call runs at a time, the others wait for it.
+///  - Nested calls (ParallelFor from inside a chunk of any ThreadPool, this one or another) run
+///    inline on the calling thread, chunk by chunk, so they can never wait for the threads that
+///    are running them.
+///  - Calls are generation-tagged: a worker joins only the open call of the generation it was
+///    woken for, and the caller closes the call and waits for every worker that joined before it
+///    returns, so no worker ever reads a call that has finished.
 class ThreadPool final : public TaskRunner {
  public:
   /// threads <= 0: std::thread::hardware_concurrency().
@@ -73,22 +89,24 @@ class ThreadPool final : public TaskRunner {
                    FunctionRef<void(std::size_t, std::size_t)> fn) override;
 
  private:
-  struct Job {
+  struct Call {
     FunctionRef<void(std::size_t, std::size_t)>* fn = nullptr;
     std::size_t count = 0, grain = 1, chunks = 0;
-    std::atomic<std::size_t> next{0};
-    std::atomic<std::size_t> done{0};
+    std::atomic<std::size_t> next{0};  // the next chunk to claim
+    std::atomic<bool> failed{false};   // a chunk threw: claim no more
   };
   void WorkerLoop();
-  void RunChunks(Job& job);
+  void RunChunks();
 
   std::vector<std::thread> workers_;
   std::mutex call_mutex_;  // serialises ParallelFor callers
-  std::mutex mutex_;
-  std::condition_variable wake_, finished_;
-  Job job_;
-  std::size_t generation_ = 0;
-  int active_ = 0;  // workers inside RunChunks; guarded by mutex_
+  std::mutex mutex_;       // guards everything below but call_'s atomics
+  std::condition_variable wake_, left_;
+  Call call_;
+  std::size_t generation_ = 0;  // bumped when a call opens
+  bool open_ = false;           // workers may join call_ (of generation_)
+  int joined_ = 0;              // workers inside call_
+  std::exception_ptr error_;    // the first exception of call_
   bool stop_ = false;
 };
 
