@@ -1,6 +1,6 @@
 // Internal: the DQS kernel body, compiled twice: portable (skinning.cpp) and with AVX2+FMA code
 // generation (skinning_avx2.cpp, inlined into a target("avx2,fma") function). `Variant` keeps the
-// two instantiations distinct.
+// two instantiations distinct. Skins [begin, end) of a job with packed attributes (skinning_kernels.h).
 #pragma once
 
 #include <algorithm>
@@ -16,12 +16,18 @@ namespace exo::rig::detail {
 // Scalar float code: the rigid path transforms by the blended unit dual quaternion directly,
 //   p' = p + 2 r×(r×p + w p) + t,  t = 2 (w d_v − d_w r_v + r_v × d_v)  (r = real.vec, w = real.w).
 template <int Variant>
-__attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job) {
-  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
+__attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  const std::size_t k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
   const DualQuatJoint* dqs = job.dual_quats.data();
-  for (std::size_t v = 0; v < n; ++v) {
+  const Vec3f* in_p = job.in_positions.data();  // packed (skinning_kernels.h)
+  Vec3f* out_p = job.out_positions.data();
+  const Vec3f* in_n = job.in_normals.data();
+  Vec3f* out_n = job.out_normals.data();
+  const Vec4f* in_t = job.in_tangents.data();
+  Vec4f* out_t = job.out_tangents.data();
+  for (std::size_t v = begin; v < end; ++v) {
     float br[4] = {0, 0, 0, 0}, bd[4] = {0, 0, 0, 0};  // x y z w
     const float* pivot = nullptr;
     bool rigid = true;
@@ -43,9 +49,9 @@ __attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job) {
     }
     const float len2 = br[0] * br[0] + br[1] * br[1] + br[2] * br[2] + br[3] * br[3];
     if (!(len2 > 0.0f)) {  // no influence: keep the bind position
-      job.out_positions[v] = job.in_positions[v];
-      if (normals) job.out_normals[v] = job.in_normals[v];
-      if (tangents) job.out_tangents[v] = job.in_tangents[v];
+      out_p[v] = in_p[v];
+      if (normals) out_n[v] = in_n[v];
+      if (tangents) out_t[v] = in_t[v];
       continue;
     }
     const float inv = 1.0f / std::sqrt(len2);
@@ -61,16 +67,16 @@ __attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job) {
         if (w != 0.0f) s += w * dqs[std::min<std::uint32_t>(job.joints[v * k + i], last)].stretch;
       }
     }
-    const Vec3f p = rigid ? job.in_positions[v] : Vec3f(s * job.in_positions[v]);
-    job.out_positions[v] = rotate(p) + t;
+    const Vec3f p = rigid ? in_p[v] : Vec3f(s * in_p[v]);
+    out_p[v] = rotate(p) + t;
     if (normals) {
-      const Vec3f nn = rigid ? job.in_normals[v] : Vec3f(core::Cofactor(s) * job.in_normals[v]);
-      job.out_normals[v] = core::SafeNormalized(rotate(nn));
+      const Vec3f nn = rigid ? in_n[v] : Vec3f(core::Cofactor(s) * in_n[v]);
+      out_n[v] = core::SafeNormalized(rotate(nn));
     }
     if (tangents) {
-      const Vec4f& tg = job.in_tangents[v];
+      const Vec4f& tg = in_t[v];
       const Vec3f x = core::SafeNormalized(rotate(rigid ? Vec3f(tg.head<3>()) : Vec3f(s * tg.head<3>())));
-      job.out_tangents[v] = Vec4f(x.x(), x.y(), x.z(), tg.w());
+      out_t[v] = Vec4f(x.x(), x.y(), x.z(), tg.w());
     }
   }
 }

@@ -90,7 +90,6 @@ void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t ins
     job.weights = w;
     job.position_deltas = core::AsSpan(prim.morph_positions).first(t * n);
     if (normals && prim.morph_normals.rows() > 0) job.normal_deltas = core::AsSpan(prim.morph_normals).first(t * n);
-    job.target_stride = n;
     job.in_positions = core::AsSpan(prim.positions);
     job.out_positions = core::AsSpan(s.positions);
     if (normals) {

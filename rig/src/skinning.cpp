@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 #include "dqs_kernel.h"
 #include "skinning_kernels.h"
@@ -44,34 +45,39 @@ void ToDualQuatJoints(std::span<const Eigen::Matrix4f> world_from_bind, std::spa
   }
 }
 
-bool SkinningJob::Validate() const {
-  if (influences < 1 || influences > 8) return false;
-  const std::size_t v = in_positions.size(), k = static_cast<std::size_t>(influences);
-  if (out_positions.size() != v || joints.size() != v * k || weights.size() != v * k) return false;
-  if (method == SkinningMethod::kLinear ? world_from_bind.empty() : dual_quats.empty()) return false;
-  if ((!in_normals.empty() || !out_normals.empty()) && (in_normals.size() != v || out_normals.size() != v))
-    return false;
-  if ((!in_tangents.empty() || !out_tangents.empty()) && (in_tangents.size() != v || out_tangents.size() != v))
-    return false;
+bool SkinningJob::Validate(const char** reason) const {
+  using core::Fail;
+  if (influences < 1 || influences > 8) return Fail(reason, "influences: must be 1 to 8");
+  const std::size_t v = size(), k = static_cast<std::size_t>(influences);
+  if (out_positions.size() != v) return Fail(reason, "out_positions: size differs from in_positions");
+  if (joints.size() != v * k) return Fail(reason, "joints: size must be #V·influences");
+  if (weights.size() != v * k) return Fail(reason, "weights: size must be #V·influences");
+  if (method == SkinningMethod::kLinear && world_from_bind.empty())
+    return Fail(reason, "world_from_bind: empty (linear blend skinning needs the skinning matrices)");
+  if (method == SkinningMethod::kDualQuaternion && dual_quats.empty())
+    return Fail(reason, "dual_quats: empty (dual quaternion skinning needs them)");
+  const bool normals = !in_normals.empty() || !out_normals.empty();
+  if (normals && (in_normals.size() != v || out_normals.size() != v))
+    return Fail(reason, "in_normals, out_normals: must be both empty or both of size #V");
+  const bool tangents = !in_tangents.empty() || !out_tangents.empty();
+  if (tangents && (in_tangents.size() != v || out_tangents.size() != v))
+    return Fail(reason, "in_tangents, out_tangents: must be both empty or both of size #V");
+  if (!core::JobRangeIsValid(begin, end, v)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!in_positions.stride_is_valid()) return Fail(reason, "in_positions: stride below 12 bytes or not a multiple of 4");
+  if (!out_positions.stride_is_valid()) return Fail(reason, "out_positions: stride below 12 bytes or not a multiple of 4");
+  if (normals && (!in_normals.stride_is_valid() || !out_normals.stride_is_valid()))
+    return Fail(reason, "in_normals, out_normals: stride below 12 bytes or not a multiple of 4");
+  if (tangents && (!in_tangents.stride_is_valid() || !out_tangents.stride_is_valid()))
+    return Fail(reason, "in_tangents, out_tangents: stride below 16 bytes or not a multiple of 4");
+  auto hits_input = [&](const auto& out) {
+    return out.overlaps(in_positions) || out.overlaps(in_normals) || out.overlaps(in_tangents);
+  };
+  if (hits_input(out_positions)) return Fail(reason, "out_positions: overlaps an input");
+  if (hits_input(out_normals)) return Fail(reason, "out_normals: overlaps an input");
+  if (hits_input(out_tangents)) return Fail(reason, "out_tangents: overlaps an input");
+  if (out_normals.overlaps(out_positions) || out_tangents.overlaps(out_positions) || out_tangents.overlaps(out_normals))
+    return Fail(reason, "out_positions, out_normals, out_tangents: overlap one another");
   return true;
-}
-
-SkinningJob SkinningJob::Slice(std::size_t b, std::size_t e) const {
-  SkinningJob j = *this;
-  const std::size_t k = static_cast<std::size_t>(influences);
-  j.joints = joints.subspan(b * k, (e - b) * k);
-  j.weights = weights.subspan(b * k, (e - b) * k);
-  j.in_positions = in_positions.subspan(b, e - b);
-  j.out_positions = out_positions.subspan(b, e - b);
-  if (!in_normals.empty()) {
-    j.in_normals = in_normals.subspan(b, e - b);
-    j.out_normals = out_normals.subspan(b, e - b);
-  }
-  if (!in_tangents.empty()) {
-    j.in_tangents = in_tangents.subspan(b, e - b);
-    j.out_tangents = out_tangents.subspan(b, e - b);
-  }
-  return j;
 }
 
 Vec3f LinearBlendPoint(std::span<const Eigen::Matrix4f> m, std::span<const std::uint16_t> joints,
@@ -82,52 +88,109 @@ Vec3f LinearBlendPoint(std::span<const Eigen::Matrix4f> m, std::span<const std::
 }
 
 
-bool detail::HasAvx2Fma() {
-#if defined(__x86_64__) && defined(__GNUC__)
-  static const bool ok = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return ok;
-#else
-  return false;
-#endif
-}
-
-
-void detail::RunLbsPortable(const SkinningJob& job) {
-  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
+void detail::RunLbsPortable(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  const std::size_t k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.world_from_bind.size() - 1);
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
-  for (std::size_t v = 0; v < n; ++v) {
+  const Vec3f* in_p = job.in_positions.data();  // packed (see skinning_kernels.h)
+  Vec3f* out_p = job.out_positions.data();
+  const Vec3f* in_n = job.in_normals.data();
+  Vec3f* out_n = job.out_normals.data();
+  const Vec4f* in_t = job.in_tangents.data();
+  Vec4f* out_t = job.out_tangents.data();
+  for (std::size_t v = begin; v < end; ++v) {
     Eigen::Matrix<float, 3, 4> a = Eigen::Matrix<float, 3, 4>::Zero();
     for (std::size_t i = 0; i < k; ++i) {
       const std::uint32_t j = std::min<std::uint32_t>(job.joints[v * k + i], last);
       a += job.weights[v * k + i] * job.world_from_bind[j].topRows<3>();
     }
     const Eigen::Matrix3f l = a.leftCols<3>();
-    job.out_positions[v] = l * job.in_positions[v] + a.col(3);
-    if (normals) job.out_normals[v] = core::SafeNormalized(core::Cofactor(l) * job.in_normals[v]);
+    out_p[v] = l * in_p[v] + a.col(3);
+    if (normals) out_n[v] = core::SafeNormalized(core::Cofactor(l) * in_n[v]);
     if (tangents) {
-      const Vec4f& t = job.in_tangents[v];
+      const Vec4f& t = in_t[v];
       const Vec3f x = core::SafeNormalized(l * t.head<3>());
-      job.out_tangents[v] = Vec4f(x.x(), x.y(), x.z(), t.w());
+      out_t[v] = Vec4f(x.x(), x.y(), x.z(), t.w());
     }
   }
 }
 
 namespace {
 
-}  // namespace
+// The kernel for this CPU and method over [begin, end) of a job whose attributes are packed.
+void RunPackedKernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  if (job.method == SkinningMethod::kDualQuaternion) {
+    if (core::CpuHasAvx2Fma()) detail::RunDqsAvx2(job, begin, end);
+    else detail::DqsKernel<0>(job, begin, end);
+  } else if (core::CpuHasAvx2Fma()) {
+    detail::RunLbsAvx2(job, begin, end);
+  } else {
+    detail::RunLbsPortable(job, begin, end);
+  }
+}
 
-const char* LbsKernelName() { return detail::HasAvx2Fma() ? "avx2-fma" : "portable"; }
+template <class T>
+bool PackedOrEmpty(const core::StridedSpan<T>& s) {
+  return s.empty() || s.packed();
+}
+
+// Vertices per block of the strided path: its packed copies (6 attributes) stay on the stack.
+constexpr std::size_t kStridedBlock = 128;
+
+// The input of a block [b, b + n): the span itself when packed, else a packed copy in `buffer`.
+template <class T>
+core::StridedSpan<const T> BlockInput(const core::StridedSpan<const T>& s, std::size_t b, std::size_t n, T* buffer) {
+  if (s.empty()) return {};
+  if (s.packed()) return s.subspan(b, n);
+  for (std::size_t i = 0; i < n; ++i) buffer[i] = s[b + i];
+  return core::StridedSpan<const T>(buffer, n, sizeof(T));
+}
+// The output of a block: the span itself when packed, else `buffer` (scattered by BlockOutputDone).
+template <class T>
+core::StridedSpan<T> BlockOutput(const core::StridedSpan<T>& s, std::size_t b, std::size_t n, T* buffer) {
+  if (s.empty()) return {};
+  if (s.packed()) return s.subspan(b, n);
+  return core::StridedSpan<T>(buffer, n, sizeof(T));
+}
+template <class T>
+void BlockOutputDone(const core::StridedSpan<T>& s, std::size_t b, std::size_t n, const T* buffer) {
+  if (s.empty() || s.packed()) return;
+  for (std::size_t i = 0; i < n; ++i) s[b + i] = buffer[i];
+}
+
+}  // namespace
 
 bool SkinningJob::Run() const {
   if (!Validate()) return false;
-  if (method == SkinningMethod::kDualQuaternion) {
-    if (detail::HasAvx2Fma()) detail::RunDqsAvx2(*this);
-    else detail::DqsKernel<0>(*this);
-  } else if (detail::HasAvx2Fma()) {
-    detail::RunLbsAvx2(*this);
-  } else {
-    detail::RunLbsPortable(*this);
+  const core::ResolvedRange r = core::ResolveJobRange(begin, end, size());
+  if (r.count() == 0) return true;
+  if (in_positions.packed() && out_positions.packed() && PackedOrEmpty(in_normals) && PackedOrEmpty(out_normals) &&
+      PackedOrEmpty(in_tangents) && PackedOrEmpty(out_tangents)) {
+    RunPackedKernel(*this, r.begin, r.end);
+    return true;
+  }
+  // Strided attributes: blocks copied to packed buffers, skinned by the packed kernel (which
+  // computes each vertex on its own, so the bits are those of the packed layout), copied back.
+  const std::size_t k = static_cast<std::size_t>(influences);
+  Vec3f in_p[kStridedBlock], out_p[kStridedBlock], in_n[kStridedBlock], out_n[kStridedBlock];
+  Vec4f in_t[kStridedBlock], out_t[kStridedBlock];
+  for (std::size_t b = r.begin; b < r.end; b += kStridedBlock) {
+    const std::size_t n = std::min(kStridedBlock, r.end - b);
+    SkinningJob block = *this;
+    block.joints = joints.subspan(b * k, n * k);
+    block.weights = weights.subspan(b * k, n * k);
+    block.in_positions = BlockInput(in_positions, b, n, in_p);
+    block.out_positions = BlockOutput(out_positions, b, n, out_p);
+    block.in_normals = BlockInput(in_normals, b, n, in_n);
+    block.out_normals = BlockOutput(out_normals, b, n, out_n);
+    block.in_tangents = BlockInput(in_tangents, b, n, in_t);
+    block.out_tangents = BlockOutput(out_tangents, b, n, out_t);
+    block.begin = 0;
+    block.end = n;
+    RunPackedKernel(block, 0, n);
+    BlockOutputDone(out_positions, b, n, out_p);
+    BlockOutputDone(out_normals, b, n, out_n);
+    BlockOutputDone(out_tangents, b, n, out_t);
   }
   return true;
 }

@@ -1,5 +1,6 @@
-// LBS with AVX2 + FMA (compiled for those instructions through target attributes; skinning.cpp
-// calls it only when the CPU has them).
+// The AVX2 + FMA builds of LBS and DQS (exo/core/cpu.h: the code between EXO_AVX2_BEGIN and
+// EXO_AVX2_END is compiled for those instructions; skinning.cpp calls it only when
+// core::CpuHasAvx2Fma()).
 //
 // Per vertex the blended matrix Σ w_i M_i is accumulated two columns per 256-bit register:
 // c01 = [col0 | col1], c23 = [col2 | col3] of the column-major 4×4 skinning matrices (row 3 is
@@ -11,17 +12,17 @@
 #include <cstdint>
 
 #include "dqs_kernel.h"
+#include "exo/core/cpu.h"
 #include "skinning_kernels.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#if EXO_AVX2_BUILD
 #include <immintrin.h>
 
+EXO_AVX2_BEGIN
 namespace exo::rig::detail {
 namespace {
 
-#define EXO_AVX2 __attribute__((target("avx2,fma")))
-
-EXO_AVX2 inline __m128 Cross(__m128 a, __m128 b) {
+inline __m128 Cross(__m128 a, __m128 b) {
   // a × b = (a · b.yzx − a.yzx · b).yzx
   const __m128 a_yzx = _mm_shuffle_ps(a, a, _MM_SHUFFLE(3, 0, 2, 1));
   const __m128 b_yzx = _mm_shuffle_ps(b, b, _MM_SHUFFLE(3, 0, 2, 1));
@@ -29,12 +30,12 @@ EXO_AVX2 inline __m128 Cross(__m128 a, __m128 b) {
   return _mm_shuffle_ps(c, c, _MM_SHUFFLE(3, 0, 2, 1));
 }
 
-EXO_AVX2 inline void Store3(float* out, __m128 v) {
+inline void Store3(float* out, __m128 v) {
   _mm_storel_pi(reinterpret_cast<__m64*>(out), v);
   _mm_store_ss(out + 2, _mm_movehl_ps(v, v));
 }
 
-EXO_AVX2 inline __m128 Normalize3(__m128 v) {
+inline __m128 Normalize3(__m128 v) {
   // |v|² in every lane (w ignored), then 1/√ by rsqrt and one Newton step (relative error ~1e-7).
   const __m128 sq = _mm_mul_ps(v, v);
   const __m128 yzx = _mm_shuffle_ps(sq, sq, _MM_SHUFFLE(3, 0, 2, 1));
@@ -47,18 +48,21 @@ EXO_AVX2 inline __m128 Normalize3(__m128 v) {
 }
 
 template <int K>
-EXO_AVX2 void Kernel(const SkinningJob& job) {
-  const std::size_t n = job.in_positions.size();
+void Kernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
   const int k = K > 0 ? K : job.influences;
   const std::uint32_t last = static_cast<std::uint32_t>(job.world_from_bind.size() - 1);
   const float* mats = job.world_from_bind.data()->data();
-  const std::uint16_t* joints = job.joints.data();
-  const float* weights = job.weights.data();
-  const float* in = job.in_positions.data()->data();
-  float* out = job.out_positions.data()->data();
+  const std::uint16_t* joints = job.joints.data() + begin * static_cast<std::size_t>(k);
+  const float* weights = job.weights.data() + begin * static_cast<std::size_t>(k);
+  const float* in = reinterpret_cast<const float*>(job.in_positions.data());  // packed (skinning_kernels.h)
+  float* out = reinterpret_cast<float*>(job.out_positions.data());
+  const float* in_n = reinterpret_cast<const float*>(job.in_normals.data());
+  float* out_n = reinterpret_cast<float*>(job.out_normals.data());
+  const Vec4f* in_t = job.in_tangents.data();
+  Vec4f* out_t = job.out_tangents.data();
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
   const __m256 ones_hi = _mm256_set_ps(1, 1, 1, 1, 0, 0, 0, 0);
-  for (std::size_t v = 0; v < n; ++v) {
+  for (std::size_t v = begin; v < end; ++v) {
     __m256 c01 = _mm256_setzero_ps(), c23 = _mm256_setzero_ps();
     for (int i = 0; i < k; ++i) {
       const std::uint32_t j = std::min<std::uint32_t>(joints[i], last);
@@ -74,39 +78,29 @@ EXO_AVX2 void Kernel(const SkinningJob& job) {
     const __m256 z1 = _mm256_blend_ps(_mm256_broadcast_ss(p + 2), ones_hi, 0xF0);
     const __m256 r = _mm256_fmadd_ps(c01, xy, _mm256_mul_ps(c23, z1));
     const __m128 q = _mm_add_ps(_mm256_castps256_ps128(r), _mm256_extractf128_ps(r, 1));
-    if (v + 1 < n) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
+    if (v + 1 < end) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
     else Store3(out + 3 * v, q);
     if (normals || tangents) {
       const __m128 col0 = _mm256_castps256_ps128(c01), col1 = _mm256_extractf128_ps(c01, 1);
       const __m128 col2 = _mm256_castps256_ps128(c23);
       if (normals) {
-        const float* nn = job.in_normals[v].data();
+        const float* nn = in_n + 3 * v;
         __m128 o = _mm_mul_ps(Cross(col1, col2), _mm_set1_ps(nn[0]));
         o = _mm_fmadd_ps(Cross(col2, col0), _mm_set1_ps(nn[1]), o);
         o = _mm_fmadd_ps(Cross(col0, col1), _mm_set1_ps(nn[2]), o);
-        Store3(job.out_normals[v].data(), Normalize3(o));
+        Store3(out_n + 3 * v, Normalize3(o));
       }
       if (tangents) {
-        const float* t = job.in_tangents[v].data();
+        const float* t = in_t[v].data();
         __m128 o = _mm_mul_ps(col0, _mm_set1_ps(t[0]));
         o = _mm_fmadd_ps(col1, _mm_set1_ps(t[1]), o);
         o = _mm_fmadd_ps(col2, _mm_set1_ps(t[2]), o);
         o = Normalize3(o);
         alignas(16) float tmp[4];
         _mm_store_ps(tmp, o);
-        job.out_tangents[v] = Vec4f(tmp[0], tmp[1], tmp[2], t[3]);
+        out_t[v] = Vec4f(tmp[0], tmp[1], tmp[2], t[3]);
       }
     }
-  }
-}
-
-}  // namespace
-
-void RunLbsAvx2(const SkinningJob& job) {
-  switch (job.influences) {
-    case 4: Kernel<4>(job); break;
-    case 8: Kernel<8>(job); break;
-    default: Kernel<0>(job); break;
   }
 }
 
@@ -114,23 +108,37 @@ void RunLbsAvx2(const SkinningJob& job) {
 // each influence taken from its dot product with the pivot (antipodality), then
 // p' = p + 2 r×(r×p + w p) + t, t = 2 (w d_v − d_w r + r × d_v). Vertices with a stretched
 // influence take the scalar DqsKernel (same formulas as the portable path).
-EXO_AVX2 inline __m128 Dot4(__m128 a, __m128 b) {
+inline __m128 Dot4(__m128 a, __m128 b) {
   __m128 m = _mm_mul_ps(a, b);
   m = _mm_add_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(2, 3, 0, 1)));
   return _mm_add_ps(m, _mm_shuffle_ps(m, m, _MM_SHUFFLE(1, 0, 3, 2)));  // the sum in every lane
 }
 
-EXO_AVX2 inline __m128 Load3(const float* p) { return _mm_setr_ps(p[0], p[1], p[2], 0.0f); }
+inline __m128 Load3(const float* p) { return _mm_setr_ps(p[0], p[1], p[2], 0.0f); }
 
-EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) {
-  const std::size_t n = job.in_positions.size(), k = static_cast<std::size_t>(job.influences);
+}  // namespace
+
+void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  switch (job.influences) {
+    case 4: Kernel<4>(job, begin, end); break;
+    case 8: Kernel<8>(job, begin, end); break;
+    default: Kernel<0>(job, begin, end); break;
+  }
+}
+
+void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  const std::size_t k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
   const DualQuatJoint* dqs = job.dual_quats.data();
   const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
-  const float* in = job.in_positions.data()->data();
-  float* out = job.out_positions.data()->data();
+  const float* in = reinterpret_cast<const float*>(job.in_positions.data());  // packed (skinning_kernels.h)
+  float* out = reinterpret_cast<float*>(job.out_positions.data());
+  const float* in_n = reinterpret_cast<const float*>(job.in_normals.data());
+  float* out_n = reinterpret_cast<float*>(job.out_normals.data());
+  const Vec4f* in_t = job.in_tangents.data();
+  Vec4f* out_t = job.out_tangents.data();
   const __m128 sign_mask = _mm_set1_ps(-0.0f), two = _mm_set1_ps(2.0f);
-  for (std::size_t v = 0; v < n; ++v) {
+  for (std::size_t v = begin; v < end; ++v) {
     const std::uint16_t* jj = job.joints.data() + v * k;
     const float* ww = job.weights.data() + v * k;
     bool rigid = true;
@@ -141,7 +149,7 @@ EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) {
       rigid = rigid && dqs[std::min<std::uint32_t>(jj[i], last)].rigid;
     }
     if (!rigid || first == k) {
-      DqsKernel<1>(job.Slice(v, v + 1));
+      DqsKernel<1>(job, v, v + 1);
       continue;
     }
     const __m128 pivot = _mm_loadu_ps(dqs[std::min<std::uint32_t>(jj[first], last)].real.coeffs().data());
@@ -159,30 +167,31 @@ EXO_AVX2 void RunDqsAvx2(const SkinningJob& job) {
     const __m128 rw = _mm_shuffle_ps(br, br, _MM_SHUFFLE(3, 3, 3, 3));
     const __m128 dw = _mm_shuffle_ps(bd, bd, _MM_SHUFFLE(3, 3, 3, 3));
     const __m128 t = _mm_mul_ps(two, _mm_add_ps(_mm_fmsub_ps(rw, bd, _mm_mul_ps(dw, br)), Cross(br, bd)));
-    auto rotate = [&](__m128 x) EXO_AVX2 {
+    auto rotate = [&](__m128 x) {
       return _mm_fmadd_ps(two, Cross(br, _mm_fmadd_ps(rw, x, Cross(br, x))), x);
     };
-    const __m128 p = v + 1 < n ? _mm_loadu_ps(in + 3 * v) : Load3(in + 3 * v);
+    const __m128 p = v + 1 < end ? _mm_loadu_ps(in + 3 * v) : Load3(in + 3 * v);
     const __m128 q = _mm_add_ps(rotate(p), t);
-    if (v + 1 < n) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
+    if (v + 1 < end) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
     else Store3(out + 3 * v, q);
-    if (normals) Store3(job.out_normals[v].data(), Normalize3(rotate(Load3(job.in_normals[v].data()))));
+    if (normals) Store3(out_n + 3 * v, Normalize3(rotate(Load3(in_n + 3 * v))));
     if (tangents) {
-      const float* tg = job.in_tangents[v].data();
+      const float* tg = in_t[v].data();
       alignas(16) float tmp[4];
       _mm_store_ps(tmp, Normalize3(rotate(Load3(tg))));
-      job.out_tangents[v] = Vec4f(tmp[0], tmp[1], tmp[2], tg[3]);
+      out_t[v] = Vec4f(tmp[0], tmp[1], tmp[2], tg[3]);
     }
   }
 }
 
 }  // namespace exo::rig::detail
+EXO_AVX2_END
 
 #else
 
 namespace exo::rig::detail {
-void RunLbsAvx2(const SkinningJob&) {}  // never called: HasAvx2Fma() is false off x86-64
-void RunDqsAvx2(const SkinningJob&) {}
+void RunLbsAvx2(const SkinningJob&, std::size_t, std::size_t) {}  // never called: no AVX2 build here
+void RunDqsAvx2(const SkinningJob&, std::size_t, std::size_t) {}
 }  // namespace exo::rig::detail
 
 #endif

@@ -1,17 +1,21 @@
-// Internal: the SIMD skinning kernels (skinning_avx2.cpp), chosen at run time by skinning.cpp.
+// Internal: the skinning kernels, chosen at run time by skinning.cpp (core::CpuHasAvx2Fma()).
+//
+// Every kernel skins the vertices [begin, end) of a job whose attribute spans are all packed
+// (SkinningJob::Run copies strided attributes through packed blocks first), so a kernel reads
+// in_positions.data()[v] and writes out_positions.data()[v], v in [begin, end).
 #pragma once
+
+#include <cstddef>
 
 #include "exo/rig/skinning.h"
 
 namespace exo::rig::detail {
 
 /// LBS with AVX2 + FMA; call only when the CPU has both. Same formulas as the portable kernel.
-void RunLbsAvx2(const SkinningJob& job);
+void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// LBS in portable C++ (Eigen); the fallback, and the reference the AVX2 kernel is tested against.
-void RunLbsPortable(const SkinningJob& job);
+void RunLbsPortable(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// DQS compiled for AVX2 + FMA (same code as the portable DqsKernel).
-void RunDqsAvx2(const SkinningJob& job);
-/// True when the CPU runs AVX2 and FMA (checked once).
-bool HasAvx2Fma();
+void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
 
 }  // namespace exo::rig::detail

@@ -156,41 +156,6 @@ TEST(Gltf, SkinnedMeshIgnoresItsNodeTransform) {
   EXPECT_FALSE(node_world.isIdentity(1e-3f));
 }
 
-TEST(Morph, JobMatchesTheFormula) {
-  const std::size_t n = 5;
-  std::vector<Vec3f> pos(n), out(n), dp(2 * n), nrm(n, Vec3f::UnitZ()), nout(n), dn(2 * n, Vec3f(1, 0, 0));
-  for (std::size_t v = 0; v < n; ++v) {
-    pos[v] = Vec3f(float(v), 0, 0);
-    dp[v] = Vec3f(0, 1, 0);
-    dp[n + v] = Vec3f(0, 0, float(v));
-  }
-  const float w[2] = {0.5f, 2.0f};
-  MorphJob j;
-  j.weights = w;
-  j.position_deltas = dp;
-  j.normal_deltas = dn;
-  j.target_stride = n;
-  j.in_positions = pos;
-  j.out_positions = out;
-  j.in_normals = nrm;
-  j.out_normals = nout;
-  ASSERT_TRUE(j.Run());
-  for (std::size_t v = 0; v < n; ++v) {
-    EXPECT_EQ(out[v], Vec3f(float(v), 0.5f, 2.0f * float(v)));
-    EXPECT_LT((nout[v] - Vec3f(2.5f, 0, 1).normalized()).norm(), 1e-6);
-  }
-  // A slice reads the deltas of its own vertices.
-  std::vector<Vec3f> out2(n, Vec3f::Zero());
-  j.out_positions = out2;
-  ASSERT_TRUE(j.Slice(2, 5).Run());
-  EXPECT_EQ(out2[0], Vec3f::Zero());
-  EXPECT_EQ(out2[2], out[2]);
-  EXPECT_EQ(out2[4], out[4]);
-  MorphJob bad = j;
-  bad.position_deltas = bad.position_deltas.first(7);
-  EXPECT_FALSE(bad.Validate());
-}
-
 TEST(Morph, AnimatedMorphCubeWeightsAnimate) {
   EXO_NEED_SHARED();
   const Scene s = LoadGltf(SharedDir() / "assets/AnimatedMorphCube/glTF/AnimatedMorphCube.gltf").scene;

@@ -1,14 +1,22 @@
-// LBS and DQS jobs: validity, the reference formula, LBS = DQS for one influence, DQS rigidity,
-// antipodality, scale handling, normals, tangents, and determinism under any split.
+// LBS and DQS jobs: validity (with reasons), the reference formula, LBS = DQS for one influence,
+// DQS rigidity, antipodality, scale handling, normals, tangents, determinism under any split,
+// strided (interleaved) buffers bit for bit like packed ones, and no allocation.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstring>
+#include <limits>
 #include <random>
+#include <string>
 
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 #include "exo/rig/skeleton.h"
 #include "exo/rig/skinning.h"
 #include "../../rig/src/dqs_kernel.h"        // internal: the portable DQS kernel
 #include "../../rig/src/skinning_kernels.h"  // internal: the SIMD kernels, to compare them
+#include "alloc_counter.h"
+#include "test_util.h"
 
 namespace exo::rig {
 namespace {
@@ -29,6 +37,7 @@ struct Fixture {
   std::vector<std::uint16_t> joints;
   std::vector<float> weights;
   std::vector<Vec3f> pos, nrm, out_p, out_n;
+  std::vector<Vec4f> tan, out_t;
 
   Fixture(int influences, std::size_t vertices, int joint_count, std::uint32_t seed, bool rigid = true)
       : k(influences), n(vertices) {
@@ -49,11 +58,28 @@ struct Fixture {
       for (int i = 0; i < k; ++i) weights[weights.size() - 1 - static_cast<std::size_t>(i)] /= sum;
       pos.emplace_back(u(rng), u(rng), u(rng));
       nrm.push_back(Vec3f(u(rng), u(rng), u(rng)).normalized());
+      const Vec3f t = nrm.back().cross(Vec3f(u(rng), u(rng), u(rng))).normalized();
+      tan.emplace_back(t.x(), t.y(), t.z(), v % 3 ? 1.0f : -1.0f);
     }
     dqs.resize(mats.size());
     ToDualQuatJoints(mats, dqs);
     out_p.resize(n);
     out_n.resize(n);
+    out_t.resize(n);
+  }
+  /// Every output set to NaN, so a value the job does not write shows.
+  void ResetOutputs() {
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    std::fill(out_p.begin(), out_p.end(), Vec3f::Constant(nan));
+    std::fill(out_n.begin(), out_n.end(), Vec3f::Constant(nan));
+    std::fill(out_t.begin(), out_t.end(), Vec4f::Constant(nan));
+  }
+  /// The job with tangents too.
+  SkinningJob JobWithTangents(SkinningMethod m) {
+    SkinningJob j = Job(m);
+    j.in_tangents = tan;
+    j.out_tangents = out_t;
+    return j;
   }
   SkinningJob Job(SkinningMethod m) {
     SkinningJob j;
@@ -71,32 +97,73 @@ struct Fixture {
   }
 };
 
-TEST(Skinning, ValidateRejectsWrongInputs) {
+TEST(Skinning, ValidateRejectsWrongInputsWithAReason) {
   Fixture f(4, 10, 3, 1);
-  SkinningJob j = f.Job(SkinningMethod::kLinear);
-  EXPECT_TRUE(j.Validate());
-  SkinningJob bad = j;
-  bad.influences = 9;
-  EXPECT_FALSE(bad.Validate());
-  bad = j;
-  bad.influences = 0;
-  EXPECT_FALSE(bad.Validate());
-  bad = j;
-  bad.out_positions = bad.out_positions.first(5);
-  EXPECT_FALSE(bad.Validate());
-  bad = j;
-  bad.weights = bad.weights.first(39);
-  EXPECT_FALSE(bad.Validate());
-  bad = j;
-  bad.world_from_bind = {};
-  EXPECT_FALSE(bad.Validate());
-  EXPECT_FALSE(bad.Run());
-  bad = j;
-  bad.out_normals = {};
-  EXPECT_FALSE(bad.Validate());
-  bad = f.Job(SkinningMethod::kDualQuaternion);
-  bad.dual_quats = {};
-  EXPECT_FALSE(bad.Validate());
+  const SkinningJob j = f.JobWithTangents(SkinningMethod::kLinear);
+  const char* reason = "untouched";
+  EXPECT_TRUE(j.Validate(&reason));
+  EXPECT_STREQ(reason, "untouched");
+  std::vector<Vec3f> wide(30);  // for strided and overlapping spans
+  struct Case {
+    const char* field;  // the reason starts with it
+    void (*spoil)(SkinningJob&, std::vector<Vec3f>&);
+  };
+  const Case cases[] = {
+      {"influences", [](SkinningJob& b, std::vector<Vec3f>&) { b.influences = 9; }},
+      {"influences", [](SkinningJob& b, std::vector<Vec3f>&) { b.influences = 0; }},
+      {"out_positions", [](SkinningJob& b, std::vector<Vec3f>&) { b.out_positions = b.out_positions.subspan(0, 5); }},
+      {"joints", [](SkinningJob& b, std::vector<Vec3f>&) { b.joints = b.joints.first(39); }},
+      {"weights", [](SkinningJob& b, std::vector<Vec3f>&) { b.weights = b.weights.first(39); }},
+      {"world_from_bind", [](SkinningJob& b, std::vector<Vec3f>&) { b.world_from_bind = {}; }},
+      {"dual_quats",
+       [](SkinningJob& b, std::vector<Vec3f>&) {
+         b.method = SkinningMethod::kDualQuaternion;
+         b.dual_quats = {};
+       }},
+      {"in_normals, out_normals", [](SkinningJob& b, std::vector<Vec3f>&) { b.out_normals = {}; }},
+      {"in_tangents, out_tangents", [](SkinningJob& b, std::vector<Vec3f>&) { b.in_tangents = {}; }},
+      {"begin, end", [](SkinningJob& b, std::vector<Vec3f>&) { b.end = 11; }},
+      {"begin, end", [](SkinningJob& b, std::vector<Vec3f>&) { b = b.Slice(6, 5); }},
+      {"in_positions",
+       [](SkinningJob& b, std::vector<Vec3f>& w) { b.in_positions = core::StridedSpan<const Vec3f>(w.data(), 10, 8); }},
+      {"out_positions",
+       [](SkinningJob& b, std::vector<Vec3f>& w) { b.out_positions = core::StridedSpan<Vec3f>(w.data(), 10, 14); }},
+      {"in_normals, out_normals",
+       [](SkinningJob& b, std::vector<Vec3f>& w) { b.in_normals = core::StridedSpan<const Vec3f>(w.data(), 10, 6); }},
+      {"in_tangents, out_tangents",
+       [](SkinningJob& b, std::vector<Vec3f>& w) {
+         b.out_tangents = core::StridedSpan<Vec4f>(reinterpret_cast<Vec4f*>(w.data()), 10, 12);
+       }},
+      {"out_positions",  // in place is not allowed
+       [](SkinningJob& b, std::vector<Vec3f>& w) {
+         b.in_positions = std::span<const Vec3f>(w).first(10);
+         b.out_positions = std::span<Vec3f>(w).subspan(5, 10);
+       }},
+      {"out_normals",
+       [](SkinningJob& b, std::vector<Vec3f>&) { b.out_normals = std::span<Vec3f>(const_cast<Vec3f*>(b.in_positions.data()), 10); }},
+      {"out_tangents",
+       [](SkinningJob& b, std::vector<Vec3f>&) {
+         b.out_tangents = std::span<Vec4f>(const_cast<Vec4f*>(b.in_tangents.data()), 10);
+       }},
+      {"out_positions, out_normals, out_tangents",
+       [](SkinningJob& b, std::vector<Vec3f>&) { b.out_normals = std::span<Vec3f>(b.out_positions.data(), 10); }},
+  };
+  for (const Case& c : cases) {
+    SkinningJob bad = j;
+    c.spoil(bad, wide);
+    reason = nullptr;
+    EXPECT_FALSE(bad.Validate(&reason)) << c.field;
+    ASSERT_NE(reason, nullptr) << c.field;
+    EXPECT_EQ(std::string(reason).rfind(c.field, 0), 0u) << "reason \"" << reason << "\" for " << c.field;
+    EXPECT_FALSE(bad.Validate());  // also without a reason pointer
+    f.ResetOutputs();
+    EXPECT_FALSE(bad.Run());
+    for (const Vec3f& p : f.out_p) ASSERT_TRUE(std::isnan(p.x())) << "an invalid job wrote its output";
+    core::SerialRunner serial;
+    reason = nullptr;
+    EXPECT_FALSE(core::RunParallel(bad, serial, &reason));
+    EXPECT_NE(reason, nullptr);
+  }
 }
 
 TEST(Skinning, LbsMatchesTheFormula) {
@@ -270,18 +337,127 @@ TEST(Skinning, TangentsFollowTheJacobianAndKeepW) {
   }
 }
 
-TEST(Skinning, AnySplitGivesTheSameBits) {
-  for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
-    Fixture f(4, 10007, 16, 7);
-    ASSERT_TRUE(f.Job(m).Run());
-    const std::vector<Vec3f> whole_p = f.out_p, whole_n = f.out_n;
-    std::fill(f.out_p.begin(), f.out_p.end(), Vec3f::Zero());
-    core::ThreadPool pool(3);
-    ASSERT_TRUE(core::RunParallel(f.Job(m), pool, 333));
-    for (std::size_t v = 0; v < f.n; ++v) {
-      ASSERT_EQ(whole_p[v], f.out_p[v]) << v;
-      ASSERT_EQ(whole_n[v], f.out_n[v]) << v;
+// A job's outputs, read through its own spans.
+struct Outputs {
+  std::vector<Vec3f> p, n;
+  std::vector<Vec4f> t;
+};
+Outputs Snapshot(const SkinningJob& j) {
+  Outputs o;
+  for (std::size_t v = 0; v < j.out_positions.size(); ++v) o.p.push_back(j.out_positions[v]);
+  for (std::size_t v = 0; v < j.out_normals.size(); ++v) o.n.push_back(j.out_normals[v]);
+  for (std::size_t v = 0; v < j.out_tangents.size(); ++v) o.t.push_back(j.out_tangents[v]);
+  return o;
+}
+/// Sets every output of the job to NaN, so a value a run does not write shows.
+void ResetOutputs(const SkinningJob& j) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (std::size_t v = 0; v < j.out_positions.size(); ++v) j.out_positions[v] = Vec3f::Constant(nan);
+  for (std::size_t v = 0; v < j.out_normals.size(); ++v) j.out_normals[v] = Vec3f::Constant(nan);
+  for (std::size_t v = 0; v < j.out_tangents.size(); ++v) j.out_tangents[v] = Vec4f::Constant(nan);
+}
+
+// Runs `job` whole, then as the slices of several partitions and on a pool, resetting the outputs
+// before each run, and expects the same bits every time.
+void ExpectAnySplitGivesTheSameBits(const SkinningJob& job) {
+  ResetOutputs(job);
+  ASSERT_TRUE(job.Run());
+  const Outputs whole = Snapshot(job);
+  auto expect_same = [&](const std::string& how) {
+    const Outputs o = Snapshot(job);
+    for (std::size_t v = 0; v < whole.p.size(); ++v) {
+      ASSERT_FALSE(std::isnan(o.p[v].x())) << how << " position " << v << " not written";
+      ASSERT_TRUE(test::SameBits(whole.p[v], o.p[v])) << how << " position " << v;
     }
+    for (std::size_t v = 0; v < whole.n.size(); ++v) ASSERT_TRUE(test::SameBits(whole.n[v], o.n[v])) << how << " normal " << v;
+    for (std::size_t v = 0; v < whole.t.size(); ++v) ASSERT_TRUE(test::SameBits(whole.t[v], o.t[v])) << how << " tangent " << v;
+  };
+  const std::size_t n = job.size();
+  for (const std::size_t grain : {1u, 7u, 128u, 333u, 5000u}) {
+    ResetOutputs(job);
+    for (std::size_t b = 0; b < n; b += grain) ASSERT_TRUE(job.Slice(b, std::min(n, b + grain)).Run());
+    expect_same("slices of " + std::to_string(grain));
+  }
+  core::ThreadPool pool(3);
+  ResetOutputs(job);
+  ASSERT_TRUE(core::RunParallel(job, pool, 333));
+  expect_same("pool");
+}
+
+TEST(Skinning, AnySplitGivesTheSameBits) {
+  for (bool rigid : {true, false})
+    for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+      Fixture f(4, 10007, 16, 7, rigid);
+      ExpectAnySplitGivesTheSameBits(f.JobWithTangents(m));
+    }
+}
+
+// An engine's interleaved vertex: the job reads and writes its attributes in place.
+struct EngineVertex {
+  Vec3f position;
+  float uv[2];
+  Vec3f normal;
+  Vec4f tangent;
+  float pad;
+};
+
+template <class T>
+core::StridedSpan<T> Attribute(std::vector<EngineVertex>& v, T EngineVertex::*member) {
+  return core::StridedSpan<T>(&(v[0].*member), v.size(), sizeof(EngineVertex));
+}
+
+TEST(Skinning, StridedBuffersGiveThePackedBits) {
+  for (bool rigid : {true, false})
+    for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion})
+      for (const std::size_t n : {1u, 127u, 1001u}) {
+        Fixture f(4, n, 9, 70 + static_cast<std::uint32_t>(n), rigid);
+        f.ResetOutputs();
+        ASSERT_TRUE(f.JobWithTangents(m).Run());  // packed
+        std::vector<EngineVertex> in(n), out(n);
+        for (std::size_t v = 0; v < n; ++v) {
+          in[v] = {f.pos[v], {0.25f, 0.5f}, f.nrm[v], f.tan[v], 7.0f};
+          out[v] = {Vec3f::Constant(-1.0f), {3.0f, 4.0f}, Vec3f::Constant(-1.0f), Vec4f::Constant(-1.0f), 5.0f};
+        }
+        SkinningJob j = f.Job(m);
+        j.in_positions = Attribute<Vec3f>(in, &EngineVertex::position);
+        j.in_normals = Attribute<Vec3f>(in, &EngineVertex::normal);
+        j.in_tangents = Attribute<Vec4f>(in, &EngineVertex::tangent);
+        j.out_positions = Attribute<Vec3f>(out, &EngineVertex::position);
+        j.out_normals = Attribute<Vec3f>(out, &EngineVertex::normal);
+        j.out_tangents = Attribute<Vec4f>(out, &EngineVertex::tangent);
+        ASSERT_TRUE(j.Validate());
+        ASSERT_TRUE(j.Run());
+        for (std::size_t v = 0; v < n; ++v) {
+          ASSERT_TRUE(test::SameBits(out[v].position, f.out_p[v])) << n << " " << v;
+          ASSERT_TRUE(test::SameBits(out[v].normal, f.out_n[v])) << n << " " << v;
+          ASSERT_TRUE(test::SameBits(out[v].tangent, f.out_t[v])) << n << " " << v;
+          ASSERT_EQ(out[v].uv[0], 3.0f);  // the other members are left alone
+          ASSERT_EQ(out[v].uv[1], 4.0f);
+          ASSERT_EQ(out[v].pad, 5.0f);
+        }
+        // Mixed: packed inputs, strided positions only, and the same under any split.
+        std::vector<EngineVertex> out2(n);
+        SkinningJob mixed = f.JobWithTangents(m);
+        mixed.out_positions = Attribute<Vec3f>(out2, &EngineVertex::position);
+        ExpectAnySplitGivesTheSameBits(mixed);
+        for (std::size_t v = 0; v < n; ++v) ASSERT_TRUE(test::SameBits(out2[v].position, out[v].position)) << v;
+      }
+}
+
+TEST(Skinning, RunParallelAllocatesNothing) {
+  Fixture f(4, 50000, 16, 9);
+  core::ThreadPool pool(4);
+  std::vector<EngineVertex> out(f.n);
+  for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    SkinningJob strided = f.JobWithTangents(m);
+    strided.out_positions = Attribute<Vec3f>(out, &EngineVertex::position);
+    ASSERT_TRUE(core::RunParallel(f.JobWithTangents(m), pool, 1000));  // warm-up
+    const test::AllocationCounter count;
+    for (int i = 0; i < 20; ++i) {
+      ASSERT_TRUE(core::RunParallel(f.JobWithTangents(m), pool, 1000));
+      ASSERT_TRUE(core::RunParallel(strided, pool, 1000));
+    }
+    EXPECT_EQ(count.allocations(), 0u) << ToString(m);
   }
 }
 
@@ -325,7 +501,7 @@ namespace exo::rig {
 namespace {
 
 TEST(Skinning, Avx2KernelMatchesThePortableOne) {
-  if (!detail::HasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
   for (int k : {1, 2, 4, 5, 8}) {
     Fixture f(k, 1001, 9, 40 + static_cast<std::uint32_t>(k), false);
     std::vector<Vec4f> tin(f.n), ta(f.n), tb(f.n);
@@ -333,10 +509,10 @@ TEST(Skinning, Avx2KernelMatchesThePortableOne) {
     SkinningJob a = f.Job(SkinningMethod::kLinear);
     a.in_tangents = tin;
     a.out_tangents = ta;
-    detail::RunLbsAvx2(a);
+    detail::RunLbsAvx2(a, 0, f.n);
     const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
     a.out_tangents = tb;
-    detail::RunLbsPortable(a);
+    detail::RunLbsPortable(a, 0, f.n);
     for (std::size_t v = 0; v < f.n; ++v) {
       ASSERT_LT((pa[v] - f.out_p[v]).norm(), 1e-5) << k << " " << v;
       ASSERT_LT((na[v] - f.out_n[v]).norm(), 1e-5) << k << " " << v;
@@ -346,7 +522,7 @@ TEST(Skinning, Avx2KernelMatchesThePortableOne) {
 }
 
 TEST(Skinning, Avx2DqsMatchesThePortableOne) {
-  if (!detail::HasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
   for (bool rigid : {true, false})
     for (int k : {1, 4, 8}) {
       Fixture f(k, 777, 9, 60 + static_cast<std::uint32_t>(k), rigid);
@@ -356,10 +532,10 @@ TEST(Skinning, Avx2DqsMatchesThePortableOne) {
       SkinningJob a = f.Job(SkinningMethod::kDualQuaternion);
       a.in_tangents = tin;
       a.out_tangents = ta;
-      detail::RunDqsAvx2(a);
+      detail::RunDqsAvx2(a, 0, f.n);
       const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
       a.out_tangents = tb;
-      detail::DqsKernel<0>(a);
+      detail::DqsKernel<0>(a, 0, f.n);
       for (std::size_t v = 0; v < f.n; ++v) {
         ASSERT_LT((pa[v] - f.out_p[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
         ASSERT_LT((na[v] - f.out_n[v]).norm(), 2e-5) << rigid << " " << k << " " << v;

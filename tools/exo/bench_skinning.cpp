@@ -6,6 +6,7 @@
 #include <random>
 
 #include "bench.h"
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 #include "exo/rig/skinning.h"
 
@@ -64,7 +65,7 @@ void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
         nlohmann::json r = {{"kernel", kernel}, {"influences", kInfluences}, {"normals", normals},
                             {"threads", threads}, {"vertices", n},
                             {"mverts_per_s", static_cast<double>(n) / s / 1e6}};
-        if (method == rig::SkinningMethod::kLinear) r["simd"] = rig::LbsKernelName();
+        r["simd"] = core::CpuKernelName();
         if (o.verbose)
           std::fprintf(stderr, "%-40s %8.1f M vertices/s\n",
                        (kernel + " influences=4 normals=" + (normals ? "yes" : "no") + " threads=" + std::to_string(threads)).c_str(),

@@ -31,6 +31,7 @@
 #include <limits>
 #include <span>
 #include <type_traits>
+#include <utility>
 
 #include "exo/core/parallel.h"
 
@@ -71,8 +72,12 @@ class StridedSpan {
   StridedSpan() = default;
   StridedSpan(T* first, std::size_t size, std::size_t stride_bytes)
       : data_(reinterpret_cast<Byte*>(first)), size_(size), stride_(stride_bytes) {}
-  template <class U, std::size_t N, class = std::enable_if_t<std::is_convertible_v<U (*)[], T (*)[]>>>
-  StridedSpan(std::span<U, N> s)  // NOLINT(google-explicit-constructor)
+  /// Packed, from a std::span or anything that converts to one (a std::vector, an array).
+  template <class R, class = std::enable_if_t<std::is_convertible_v<R&&, std::span<T>> &&
+                                              !std::is_base_of_v<StridedSpan, std::remove_cvref_t<R>>>>
+  StridedSpan(R&& r)  // NOLINT(google-explicit-constructor)
+      : StridedSpan(std::span<T>(std::forward<R>(r))) {}
+  StridedSpan(std::span<T> s)  // NOLINT(google-explicit-constructor)
       : data_(reinterpret_cast<Byte*>(s.data())), size_(s.size()), stride_(sizeof(T)) {}
   template <class U, class = std::enable_if_t<std::is_convertible_v<U (*)[], T (*)[]> &&
                                               !std::is_same_v<U, T>>>
@@ -95,15 +100,28 @@ class StridedSpan {
   }
   /// A stride no kernel can mis-read: at least sizeof(T), a multiple of alignof(T).
   bool stride_is_valid() const { return stride_ >= sizeof(T) && stride_ % alignof(T) == 0; }
-  /// True when [this[0], this[size)) and [other[0], other[size)) share any byte.
+  /// True when an element of this and an element of `other` may share a byte: exact for two spans
+  /// of the same stride (attributes interleaved in one buffer do not overlap), otherwise true
+  /// whenever the address ranges [this[0], this[size)) and [other[0], other[size)) intersect.
   template <class U>
   bool overlaps(const StridedSpan<U>& other) const {
     if (empty() || other.empty()) return false;
-    const auto* a = reinterpret_cast<const unsigned char*>(data());
-    const auto* b = reinterpret_cast<const unsigned char*>(other.data());
-    const auto* a_end = a + (size_ - 1) * stride_ + sizeof(T);
-    const auto* b_end = b + (other.size() - 1) * other.stride() + sizeof(U);
-    return a < b_end && b < a_end;
+    const auto a = reinterpret_cast<std::uintptr_t>(data());
+    const auto b = reinterpret_cast<std::uintptr_t>(other.data());
+    const std::uintptr_t a_end = a + (size_ - 1) * stride_ + sizeof(T);
+    const std::uintptr_t b_end = b + (other.size() - 1) * other.stride() + sizeof(U);
+    if (!(a < b_end && b < a_end)) return false;
+    if (stride_ != other.stride()) return true;
+    // Same stride s: the elements meet iff other's start lies, modulo s, within an element of this
+    // or less than sizeof(U) before one.
+    const std::uintptr_t d = (b >= a ? b - a : stride_ - (a - b) % stride_) % stride_;
+    return d < sizeof(T) || d + sizeof(U) > stride_;
+  }
+  /// True when both view the same elements (same first element, size and stride).
+  template <class U>
+  bool same_as(const StridedSpan<U>& other) const {
+    return static_cast<const void*>(data()) == static_cast<const void*>(other.data()) && size_ == other.size() &&
+           stride_ == other.stride();
   }
 
  private:
@@ -111,6 +129,12 @@ class StridedSpan {
   std::size_t size_ = 0;
   std::size_t stride_ = sizeof(T);
 };
+
+/// An output that may be its input itself (in place) but must not overlap it otherwise.
+template <class T, class U>
+bool SameOrDisjoint(const StridedSpan<T>& out, const StridedSpan<U>& in) {
+  return out.same_as(in) || !out.overlaps(in);
+}
 
 /// Slice() of a job with `begin`/`end` members: the same job over [b, e).
 template <class Job>

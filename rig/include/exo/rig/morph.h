@@ -7,29 +7,34 @@
 #include <cstddef>
 #include <span>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::rig {
 
 using core::Vec3f;
 
+/// The morph job (exo/core/job.h's contract): vertex v of [begin, end) gets
+/// in_positions[v] + Σ_t weights[t]·position_deltas[t·#V + v], and likewise its normal when
+/// normals are given (renormalised when a normal delta was added). Positions and normals are
+/// strided spans; an output may be its input itself (same memory and stride: morphing in place)
+/// but may not overlap it otherwise.
 struct MorphJob {
   std::span<const float> weights;            ///< #T
-  /// #T·#N target-major deltas: target t's delta of vertex v at [t·target_stride + first_vertex + v].
-  std::span<const Vec3f> position_deltas;
+  std::span<const Vec3f> position_deltas;    ///< #T·#V target-major: target t, vertex v at t·#V + v
   std::span<const Vec3f> normal_deltas;      ///< empty, or like position_deltas
-  std::size_t target_stride = 0;             ///< #N, the vertex count of the whole primitive
-  std::size_t first_vertex = 0;              ///< set by Slice
 
-  std::span<const Vec3f> in_positions;       ///< #V
-  std::span<Vec3f> out_positions;            ///< #V; may alias in_positions
-  std::span<const Vec3f> in_normals;         ///< empty, or #V
-  std::span<Vec3f> out_normals;              ///< empty, or #V; may alias in_normals
+  core::StridedSpan<const Vec3f> in_positions;  ///< #V
+  core::StridedSpan<Vec3f> out_positions;       ///< #V; may be in_positions itself
+  core::StridedSpan<const Vec3f> in_normals;    ///< empty, or #V
+  core::StridedSpan<Vec3f> out_normals;         ///< empty, or #V; may be in_normals itself
 
-  bool Validate() const;
+  std::size_t begin = 0, end = core::kJobEnd;  ///< the vertices morphed
+
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
   std::size_t size() const { return in_positions.size(); }
-  MorphJob Slice(std::size_t begin, std::size_t end) const;
+  MorphJob Slice(std::size_t b, std::size_t e) const { return core::SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::rig

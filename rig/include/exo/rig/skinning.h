@@ -17,8 +17,9 @@
 // Weights are used as given (the loader normalises them); influences with weight 0 contribute
 // nothing (DQS takes its antipodality pivot from the first influence with a weight). Joint indices
 // at or beyond #J are clamped to #J − 1, so a bad index never reads out of bounds (the loader
-// rejects them). Run() picks an AVX2+FMA kernel when the CPU has it, a portable one otherwise; the
-// two agree to ~1e-6 (tests compare them), and each is bit-for-bit the same under any split.
+// rejects them). Run() picks an AVX2+FMA kernel when core::CpuHasAvx2Fma() (exo/core/cpu.h), a
+// portable one otherwise; the two agree to ~1e-6 (tests compare them), and each is bit-for-bit the
+// same under any split and any stride.
 #pragma once
 
 #include <Eigen/Core>
@@ -28,6 +29,7 @@
 #include <cstdint>
 #include <span>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 #include "exo/rig/transform.h"
 
@@ -52,7 +54,11 @@ struct DualQuatJoint {
 /// @param[out] out             #J
 void ToDualQuatJoints(std::span<const Eigen::Matrix4f> world_from_bind, std::span<DualQuatJoint> out);
 
-/// The skinning job. For kLinear set world_from_bind; for kDualQuaternion set dual_quats.
+/// The skinning job (exo/core/job.h's contract): vertex v of [begin, end) reads its influences
+/// joints/weights[v·K .. v·K + K) and its attributes, and writes its outputs. Positions, normals
+/// and tangents are strided spans, so an engine's interleaved vertex buffers are read and written
+/// in place; packed spans are the fast path, any stride gives the same bits. Outputs may not
+/// overlap inputs.
 struct SkinningJob {
   SkinningMethod method = SkinningMethod::kLinear;
   std::span<const Eigen::Matrix4f> world_from_bind;  ///< #J, kLinear
@@ -62,24 +68,23 @@ struct SkinningJob {
   std::span<const std::uint16_t> joints;    ///< #V by K joint indices (< #J)
   std::span<const float> weights;           ///< #V by K weights (rows sum to 1)
 
-  std::span<const Vec3f> in_positions;      ///< #V by 3 bind positions
-  std::span<Vec3f> out_positions;           ///< #V by 3 world positions; may not alias inputs
-  std::span<const Vec3f> in_normals;        ///< empty, or #V unit normals
-  std::span<Vec3f> out_normals;             ///< empty, or #V
-  std::span<const Vec4f> in_tangents;       ///< empty, or #V tangents (xyz, w = handedness)
-  std::span<Vec4f> out_tangents;            ///< empty, or #V (w copied)
+  core::StridedSpan<const Vec3f> in_positions;  ///< #V bind positions
+  core::StridedSpan<Vec3f> out_positions;       ///< #V world positions
+  core::StridedSpan<const Vec3f> in_normals;    ///< empty, or #V unit normals
+  core::StridedSpan<Vec3f> out_normals;         ///< empty, or #V
+  core::StridedSpan<const Vec4f> in_tangents;   ///< empty, or #V tangents (xyz, w = handedness)
+  core::StridedSpan<Vec4f> out_tangents;        ///< empty, or #V (w copied)
 
-  bool Validate() const;
+  std::size_t begin = 0, end = core::kJobEnd;  ///< the vertices skinned
+
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
   std::size_t size() const { return in_positions.size(); }
-  SkinningJob Slice(std::size_t begin, std::size_t end) const;
+  SkinningJob Slice(std::size_t b, std::size_t e) const { return core::SliceOf(*this, b, e); }
 };
 
 /// The reference LBS of one vertex (scalar, double-free, no SIMD): what the fast kernel computes.
 Vec3f LinearBlendPoint(std::span<const Eigen::Matrix4f> world_from_bind, std::span<const std::uint16_t> joints,
                        std::span<const float> weights, const Vec3f& p);
-
-/// The name of the LBS kernel Run() uses on this machine ("avx2-fma" or "portable").
-const char* LbsKernelName();
 
 }  // namespace exo::rig
