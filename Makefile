@@ -1,10 +1,12 @@
 # exoskin — the two commands:
 #   make demo   install missing Debian packages, build, deform a bundled asset into out/
 #   make test   install missing Debian packages, build, run the whole suite through ctest
-# Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make bench, make clean.
+# Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make test-tsan
+# (ThreadSanitizer build of the core and rig tests in build-tsan/), make bench, make clean.
 
 BUILD    ?= build
 SANITIZE ?= build-sanitize
+TSAN     ?= build-tsan
 JOBS     ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
@@ -13,7 +15,7 @@ DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
   libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
   libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
 
-.PHONY: demo test build deps configure test-sanitize bench clean
+.PHONY: demo test build deps configure test-sanitize test-tsan bench clean
 
 deps:
 	@missing=$$(for p in $(DEBIAN_PACKAGES); do \
@@ -53,8 +55,18 @@ test-sanitize: deps $(SANITIZE)/build.ninja
 	cd $(SANITIZE) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS)
 
+# ThreadSanitizer over what runs on threads: the runtime and its tests (the viewer and the tools
+# stay out, so only exo_core_tests and exo_rig_tests are built).
+$(TSAN)/build.ninja:
+	cmake -S . -B $(TSAN) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEXO_SANITIZE_THREAD=ON \
+	  -DEXO_BUILD_VIEWER=OFF -DEXO_BUILD_TOOLS=OFF $(CMAKE_FLAGS)
+
+test-tsan: deps $(TSAN)/build.ninja
+	cmake --build $(TSAN) -j $(JOBS) --target exo_core_tests exo_rig_tests
+	cd $(TSAN) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --output-on-failure -j $(JOBS)
+
 bench: build
 	$(BUILD)/bin/exo bench
 
 clean:
-	rm -rf $(BUILD) $(SANITIZE) out
+	rm -rf $(BUILD) $(SANITIZE) $(TSAN) out

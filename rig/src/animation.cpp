@@ -1,5 +1,7 @@
 #include "exo/rig/animation.h"
 
+#include "exo/core/job.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -128,20 +130,25 @@ void SampleSampler(const AnimationSampler& s, float time, bool rotation, std::sp
   }
 }
 
-bool SamplingJob::Validate() const {
-  if (!animation) return false;
-  if (cursor && cursor->keys.size() != animation->samplers.size()) return false;
+bool SamplingJob::Validate(const char** reason) const {
+  using core::Fail;
+  if (!animation) return Fail(reason, "animation: null");
+  if (cursor && cursor->keys.size() != animation->samplers.size())
+    return Fail(reason, "cursor: not sized for this animation (SamplingCursor::Resize)");
   for (const AnimationChannel& ch : animation->channels) {
-    if (ch.sampler < 0 || static_cast<std::size_t>(ch.sampler) >= animation->samplers.size()) return false;
+    if (ch.sampler < 0 || static_cast<std::size_t>(ch.sampler) >= animation->samplers.size())
+      return Fail(reason, "animation: a channel's sampler is out of range");
     const AnimationSampler& s = animation->samplers[static_cast<std::size_t>(ch.sampler)];
-    if (s.times.empty()) return false;
+    if (s.times.empty()) return Fail(reason, "animation: a channel's sampler has no keys");
     if (ch.path == ChannelPath::kWeights) {
       if (ch.weights_offset < 0 ||
           static_cast<std::size_t>(ch.weights_offset) + static_cast<std::size_t>(s.components) > out_weights.size())
-        return false;
+        return Fail(reason, "out_weights: too short for a weights channel");
     } else {
-      if (ch.joint < 0 || static_cast<std::size_t>(ch.joint) >= out_locals.size()) return false;
-      if (s.components != (ch.path == ChannelPath::kRotation ? 4 : 3)) return false;
+      if (ch.joint < 0 || static_cast<std::size_t>(ch.joint) >= out_locals.size())
+        return Fail(reason, "out_locals: a channel's joint is out of range");
+      if (s.components != (ch.path == ChannelPath::kRotation ? 4 : 3))
+        return Fail(reason, "animation: a transform channel's sampler has the wrong component count");
     }
   }
   return true;

@@ -1,5 +1,7 @@
 #include "exo/rig/skeleton.h"
 
+#include "exo/core/job.h"
+
 namespace exo::rig {
 
 bool Skeleton::IsValid(std::string* error) const {
@@ -22,10 +24,13 @@ std::int32_t Skeleton::Find(const std::string& name) const {
   return -1;
 }
 
-bool LocalToModelJob::Validate() const {
-  if (!skeleton) return false;
+bool LocalToModelJob::Validate(const char** reason) const {
+  using core::Fail;
+  if (!skeleton) return Fail(reason, "skeleton: null");
   const std::size_t n = skeleton->parents.size();
-  return locals.size() == n && out_models.size() == n;
+  if (locals.size() != n) return Fail(reason, "locals: size differs from the skeleton's joint count");
+  if (out_models.size() != n) return Fail(reason, "out_models: size differs from the skeleton's joint count");
+  return true;
 }
 
 bool LocalToModelJob::Run() const {

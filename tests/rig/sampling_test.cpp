@@ -35,14 +35,28 @@ TEST(Sampler, Validity) {
   EXPECT_FALSE(Scalar(Interpolation::kCubicSpline, {0, 1}, {1, 2}).IsValid(&why));
   EXPECT_TRUE(Scalar(Interpolation::kCubicSpline, {0, 1}, {0, 1, 0, 0, 2, 0}).IsValid(&why)) << why;
   SamplingJob job;
-  EXPECT_FALSE(job.Validate());
+  const char* reason = nullptr;
+  EXPECT_FALSE(job.Validate(&reason));
+  EXPECT_STREQ(reason, "animation: null");
   Animation a;
   a.samplers.push_back(Scalar(Interpolation::kLinear, {0, 1}, {0, 1}));
   a.channels.push_back({0, 3, ChannelPath::kTranslation, 0});
-  std::vector<Transform> locals(2);
+  std::vector<Transform> locals(4);
   job.animation = &a;
+  job.out_locals = std::span(locals).first(2);
+  EXPECT_FALSE(job.Validate(&reason));  // joint 3 of 2
+  EXPECT_EQ(std::string(reason).rfind("out_locals:", 0), 0u) << reason;
   job.out_locals = locals;
-  EXPECT_FALSE(job.Validate());  // joint 3 of 2, and 1 component for a translation
+  EXPECT_FALSE(job.Validate(&reason));  // 1 component for a translation
+  EXPECT_EQ(std::string(reason).rfind("animation:", 0), 0u) << reason;
+  SamplingCursor cursor;
+  job.cursor = &cursor;
+  EXPECT_FALSE(job.Validate(&reason));
+  EXPECT_EQ(std::string(reason).rfind("cursor:", 0), 0u) << reason;
+  a.channels[0].path = ChannelPath::kWeights;
+  cursor.Resize(a);
+  EXPECT_FALSE(job.Validate(&reason));  // no out_weights
+  EXPECT_EQ(std::string(reason).rfind("out_weights:", 0), 0u) << reason;
 }
 
 TEST(Sampler, StepLinearAndClamping) {

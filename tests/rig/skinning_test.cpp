@@ -489,7 +489,13 @@ TEST(LocalToModel, ChainsParentsFirst) {
   s.parents = {-1, 2, 1};
   EXPECT_FALSE(s.IsValid(&why));
   std::vector<Eigen::Matrix4f> short_out(2);
-  EXPECT_FALSE((LocalToModelJob{&s, s.rest, short_out}.Validate()));
+  const char* reason = nullptr;
+  EXPECT_FALSE((LocalToModelJob{&s, s.rest, short_out}.Validate(&reason)));
+  EXPECT_EQ(std::string(reason).rfind("out_models:", 0), 0u) << reason;
+  EXPECT_FALSE((LocalToModelJob{&s, std::span(s.rest).first(1), m}.Validate(&reason)));
+  EXPECT_EQ(std::string(reason).rfind("locals:", 0), 0u) << reason;
+  EXPECT_FALSE((LocalToModelJob{nullptr, s.rest, m}.Validate(&reason)));
+  EXPECT_STREQ(reason, "skeleton: null");
 }
 
 }  // namespace

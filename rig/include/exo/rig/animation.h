@@ -70,7 +70,8 @@ struct SamplingJob {
   std::span<Transform> out_locals;   ///< #J local transforms, overwritten where animated
   std::span<float> out_weights;      ///< morph weights of all nodes (see weights_offset)
 
-  bool Validate() const;
+  /// O(channels) checks; on failure *reason (when not null) names the field (exo/core/job.h).
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
 };
 

@@ -38,7 +38,8 @@ struct LocalToModelJob {
   /// model_from_root-parent applied to the roots (identity by default).
   Eigen::Matrix4f root = Eigen::Matrix4f::Identity();
 
-  bool Validate() const;
+  /// O(1) shape checks; on failure *reason (when not null) names the field (exo/core/job.h).
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
 };
 
