@@ -18,7 +18,15 @@ function(exo_add_test_executable target)
     EXO_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     EXO_SHARED_DIR="${EXO_SHARED_DIR}"
     EXO_TEST_TMP_DIR="${CMAKE_BINARY_DIR}/test-tmp")
-  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(properties TIMEOUT 600)
+  if(EXO_SANITIZE AND target IN_LIST EXO_DRACO_TEST_TARGETS)
+    # Debian 12's libdraco 1.5 frees with free() what it allocated with operator new(nothrow)
+    # (inside draco::EncodeRawSymbolsInternal), which AddressSanitizer reports as an
+    # alloc-dealloc mismatch in the library, not in exoskin. The executables that run Draco's
+    # encoder keep every other check (leaks, overflows, use after free) and drop that one only.
+    list(APPEND properties ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:alloc_dealloc_mismatch=0")
+  endif()
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES ${properties})
 endfunction()
 
 # True in `out` when `file` includes an offline header (exoskin's or a dependency's of the offline
@@ -94,6 +102,7 @@ endfunction()
 
 exo_add_split_test_folder(core exo_core exo_core_offline)
 # The glTF tests write Draco- and meshopt-compressed files (tests/gltf_builder.h).
+set(EXO_DRACO_TEST_TARGETS exo_rig_offline_tests exo_tools_tests)
 exo_add_split_test_folder(rig exo_rig "exo_rig_offline;draco::draco;meshoptimizer::meshoptimizer")
 # The kernels that have an AVX2 build, once more on their portable build (exo/core/cpu.h).
 function(exo_add_portable_run name target filter)
