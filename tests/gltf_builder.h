@@ -1,6 +1,6 @@
-// tests/gltf_builder.h — glTF files made by the tests: a small writer (JSON + one binary buffer,
-// .gltf with an embedded buffer or .glb), a skinned, animated tube character of any size with
-// several materials, vertex colours, texture transforms and material extensions, and compressed
+// tests/gltf_builder.h — glTF files made by the tests: the project's writer (JSON + one binary
+// buffer, .gltf with an embedded buffer or .glb; tools/gen/gltf_writer.h), a skinned, animated
+// tube character of any size with several materials, vertex colours, texture transforms and material extensions, and compressed
 // or quantised copies of it made with the Debian libraries (Draco's encoder, meshoptimizer's
 // encoders; KHR_mesh_quantization by hand).
 #pragma once
@@ -18,81 +18,18 @@
 #include <string>
 #include <vector>
 
+#include "../tools/gen/gltf_writer.h"
 #include "test_util.h"
 
 namespace exo::test {
 
-constexpr int kGlByte = 5120, kGlUnsignedByte = 5121, kGlShort = 5122, kGlUnsignedShort = 5123,
-              kGlUnsignedInt = 5125, kGlFloat = 5126;
+using gen::kGlByte, gen::kGlUnsignedByte, gen::kGlShort, gen::kGlUnsignedShort, gen::kGlUnsignedInt, gen::kGlFloat;
 
-/// JSON + one binary buffer, written as .gltf (embedded base64 buffer) or .glb by the name.
-class GltfWriter {
+/// The project's glTF writer (tools/gen/gltf_writer.h) and the compressed encodings the tests
+/// also need.
+class GltfWriter : public gen::GltfWriter {
  public:
-  nlohmann::json doc = {{"asset", {{"version", "2.0"}, {"generator", "exoskin tests"}}}};
-
-  /// A bufferView over `bytes` (4-byte aligned). `stride`: its element size when it holds vertex
-  /// attributes (written as byteStride when padded), `indices`: triangle indices.
-  int View(const void* data, std::size_t bytes, int element_size, bool vertex = false, bool indices = false,
-           int stride = 0) {
-    while (bin_.size() % 4) bin_.push_back(0);
-    nlohmann::json v = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", bytes}};
-    if (stride) v["byteStride"] = stride;
-    if (vertex) v["target"] = 34962;
-    if (indices) v["target"] = 34963;
-    const auto* p = static_cast<const unsigned char*>(data);
-    bin_.insert(bin_.end(), p, p + bytes);
-    doc["bufferViews"].push_back(v);
-    views_.push_back({bin_.size() - bytes, bytes, stride ? stride : element_size, indices});
-    return static_cast<int>(doc["bufferViews"].size()) - 1;
-  }
-
-  /// An accessor over `count` elements of `components` values of `component_type`, packed (or
-  /// padded to 4-byte vertex elements when `vertex`).
-  template <class T>
-  int Accessor(const std::vector<T>& values, int component_type, const char* type, int components, bool vertex,
-               bool normalized = false, bool bounds = false, bool indices = false) {
-    const std::size_t count = values.size() / static_cast<std::size_t>(components);
-    const int esize = static_cast<int>(sizeof(T)) * components;
-    const int stride = vertex && esize % 4 ? (esize + 3) / 4 * 4 : 0;
-    int view;
-    if (stride) {
-      std::vector<unsigned char> padded(count * static_cast<std::size_t>(stride), 0);
-      for (std::size_t i = 0; i < count; ++i)
-        std::memcpy(padded.data() + i * static_cast<std::size_t>(stride), values.data() + i * static_cast<std::size_t>(components),
-                    static_cast<std::size_t>(esize));
-      view = View(padded.data(), padded.size(), esize, true, false, stride);
-    } else {
-      view = View(values.data(), values.size() * sizeof(T), esize, vertex, indices);
-    }
-    nlohmann::json a = {{"bufferView", view}, {"componentType", component_type}, {"count", count}, {"type", type}};
-    if (normalized) a["normalized"] = true;
-    if (bounds) {
-      std::vector<double> lo(static_cast<std::size_t>(components), 1e300), hi(static_cast<std::size_t>(components), -1e300);
-      for (std::size_t i = 0; i < values.size(); ++i) {
-        const std::size_t c = i % static_cast<std::size_t>(components);
-        lo[c] = std::min(lo[c], static_cast<double>(values[i]));
-        hi[c] = std::max(hi[c], static_cast<double>(values[i]));
-      }
-      a["min"] = lo;
-      a["max"] = hi;
-    }
-    doc["accessors"].push_back(a);
-    return static_cast<int>(doc["accessors"].size()) - 1;
-  }
-  int Floats(const std::vector<float>& v, const char* type, int components, bool vertex, bool bounds = false) {
-    return Accessor(v, kGlFloat, type, components, vertex, false, bounds);
-  }
-
-  void Use(const std::string& extension, bool required) {
-    auto add = [&](const char* key) {
-      auto& list = doc[key];
-      for (const auto& e : list)
-        if (e == extension) return;
-      list.push_back(extension);
-    };
-    add("extensionsUsed");
-    if (required) add("extensionsRequired");
-  }
+  GltfWriter() : gen::GltfWriter("exoskin tests") {}
 
   /// Re-encodes every vertex and index bufferView with EXT_meshopt_compression (required): the
   /// compressed streams go to buffer 0, the views refer to a fallback buffer 1 without data.
@@ -190,60 +127,13 @@ class GltfWriter {
     Use("KHR_draco_mesh_compression", true);
   }
 
-  void Write(const std::filesystem::path& file) const {
-    nlohmann::json d = doc;
-    const bool glb = file.extension() == ".glb";
-    std::vector<unsigned char> data = bin_;
-    while (data.size() % 4) data.push_back(0);
-    nlohmann::json buffer = {{"byteLength", data.size()}};
-    if (!glb) buffer["uri"] = "data:application/octet-stream;base64," + Base64(data);
-    if (!d.contains("buffers")) d["buffers"] = nlohmann::json::array({buffer});  // else: the test's own
-    if (fallback_) d["buffers"].push_back({{"byteLength", fallback_}, {"extensions", {{"EXT_meshopt_compression", {{"fallback", true}}}}}});
-    std::string text = d.dump();
-    if (!glb) {
-      WriteText(file, text);
-      return;
-    }
-    while (text.size() % 4) text.push_back(' ');
-    std::string out = "glTF";
-    auto u32 = [&](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
-    u32(2);
-    u32(static_cast<std::uint32_t>(12 + 8 + text.size() + 8 + data.size()));
-    u32(static_cast<std::uint32_t>(text.size()));
-    u32(0x4E4F534Au);
-    out += text;
-    u32(static_cast<std::uint32_t>(data.size()));
-    u32(0x004E4942u);
-    out.append(reinterpret_cast<const char*>(data.data()), data.size());
-    WriteText(file, out);
-  }
+  void Write(const std::filesystem::path& file) const { WriteText(file, Bytes(file.extension() == ".glb")); }
 
  private:
-  struct ViewInfo {
-    std::size_t offset, length;
-    int element;
-    bool indices;
-  };
   void Detach(std::size_t accessor) {
     doc["accessors"][accessor].erase("bufferView");
     doc["accessors"][accessor].erase("byteOffset");
   }
-  static std::string Base64(const std::vector<unsigned char>& d) {
-    static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    for (std::size_t i = 0; i < d.size(); i += 3) {
-      const std::uint32_t b = (std::uint32_t(d[i]) << 16) | (i + 1 < d.size() ? std::uint32_t(d[i + 1]) << 8 : 0u) |
-                              (i + 2 < d.size() ? std::uint32_t(d[i + 2]) : 0u);
-      out += k[(b >> 18) & 63];
-      out += k[(b >> 12) & 63];
-      out += i + 1 < d.size() ? k[(b >> 6) & 63] : '=';
-      out += i + 2 < d.size() ? k[b & 63] : '=';
-    }
-    return out;
-  }
-  std::vector<unsigned char> bin_;
-  std::vector<ViewInfo> views_;
-  std::size_t fallback_ = 0;
 };
 
 /// A standing tube of `rings` × `around` vertices (height 2, radius 0.2) skinned to a chain of
