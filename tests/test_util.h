@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -18,6 +19,8 @@ namespace exo::test {
 inline std::filesystem::path SourceDir() { return EXO_SOURCE_DIR; }
 inline std::filesystem::path BinDir() { return EXO_BIN_DIR; }
 inline std::filesystem::path AssetsDir() { return SourceDir() / "assets"; }
+/// A glTF character of the repository (assets/gltf/, written by exo-gen-assets; docs/testing.md).
+inline std::filesystem::path GltfAsset(const std::string& name) { return AssetsDir() / "gltf" / name; }
 
 /// A fresh scratch folder for one test (removed and recreated). The running test's name is part of
 /// the folder, so tests that ctest runs in parallel processes never share one.
@@ -31,10 +34,12 @@ inline std::filesystem::path TempDir(const std::string& name) {
   return p;
 }
 
-/// ../shared beside the project, or empty when it is missing. With EXO_REQUIRE_SHARED=1 (CI) a
+/// ../shared beside the project (the EXO_SHARED_DIR environment variable overrides the path the
+/// build was configured with), or empty when it is missing. With EXO_REQUIRE_SHARED=1 (CI) a
 /// missing folder is a test failure; otherwise tests that need it skip.
 inline std::filesystem::path SharedDir() {
-  const std::filesystem::path p = EXO_SHARED_DIR;
+  const char* env = std::getenv("EXO_SHARED_DIR");
+  const std::filesystem::path p = env && *env ? std::filesystem::path(env) : std::filesystem::path(EXO_SHARED_DIR);
   return std::filesystem::exists(p / "assets" / "manifest.json") ? p : std::filesystem::path();
 }
 inline bool RequireShared() {
@@ -70,6 +75,26 @@ inline std::string ShellQuote(const std::filesystem::path& p) {
   }
   q.push_back('\'');
   return q;
+}
+
+/// The JSON and BIN chunks of a GLB file's bytes (empty strings when it is not a well-formed GLB).
+struct GlbChunks {
+  std::string json, bin;
+};
+inline GlbChunks SplitGlb(const std::string& glb) {
+  auto u32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    for (int k = 3; k >= 0; --k) v = v << 8 | static_cast<unsigned char>(glb[at + static_cast<std::size_t>(k)]);
+    return static_cast<std::size_t>(v);
+  };
+  GlbChunks c;
+  if (glb.size() < 20 || glb.compare(0, 4, "glTF") != 0) return c;
+  const std::size_t json_length = u32(12);
+  if (20 + json_length > glb.size()) return c;
+  c.json = glb.substr(20, json_length);
+  const std::size_t at = 20 + json_length;
+  if (at + 8 <= glb.size() && at + 8 + u32(at) <= glb.size()) c.bin = glb.substr(at + 8, u32(at));
+  return c;
 }
 
 /// True when a and b hold the same bytes (bit-identical floats: NaN equals NaN, 0 differs from -0).

@@ -1,0 +1,209 @@
+// `exo info`, `exo pose` and `exo bake` end to end on the repository's own glTF characters
+// (assets/gltf/, made by exo-gen-assets), so these run on any checkout; gltf_cli_test.cpp runs the
+// same commands on the Khronos samples. Bakes and the committed files themselves are checked by
+// the Khronos glTF-Validator (tools/validate_gltf.js) when it is installed.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+
+#include "exo/core/offline/obj.h"
+#include "test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Runs the validator on `file`; skips (or fails under EXO_REQUIRE_SHARED=1) when Node.js or the
+// gltf-validator package is missing.
+#define EXO_VALIDATE_GLTF(file)                                                                        \
+  do {                                                                                                 \
+    const auto v_ = ::exo::test::Run("node " + ShellQuote(SourceDir() / "tools/validate_gltf.js") + " " + ShellQuote(file)); \
+    if (v_.exit_code == 3 || v_.exit_code == 127 || v_.exit_code == -1) {                              \
+      if (RequireShared()) FAIL() << "gltf-validator missing (EXO_REQUIRE_SHARED=1): " << v_.output;   \
+      GTEST_SKIP() << "node or gltf-validator missing (npm install --prefix .ci/node gltf-validator)";  \
+    }                                                                                                  \
+    EXPECT_EQ(v_.exit_code, 0) << v_.output;                                                           \
+    EXPECT_NE(v_.output.find("errors 0 warnings 0 "), std::string::npos) << v_.output;               \
+  } while (0)
+
+nlohmann::json InfoJson(const fs::path& file) {
+  const auto r = Exo("info --json " + ShellQuote(file));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  const auto brace = r.output.find('{');
+  return brace == std::string::npos ? nlohmann::json() : nlohmann::json::parse(r.output.substr(brace));
+}
+
+TEST(GeneratedInfoCli, CountsMatchTheRecipes) {
+  const auto arm = InfoJson(GltfAsset("arm.glb"));
+  ASSERT_EQ(arm["meshes"].size(), 1u);
+  ASSERT_EQ(arm["meshes"][0]["primitives"].size(), 1u);
+  EXPECT_EQ(arm["meshes"][0]["primitives"][0]["vertices"], 41 * 16 + 2);
+  EXPECT_EQ(arm["meshes"][0]["primitives"][0]["triangles"], 40 * 16 * 2 + 2 * 16);
+  EXPECT_EQ(arm["meshes"][0]["primitives"][0]["morph_targets"], 0);
+  ASSERT_EQ(arm["skins"].size(), 1u);
+  EXPECT_EQ(arm["skins"][0]["joints"], 3);
+  ASSERT_EQ(arm["animations"].size(), 3u);
+  const char* names[] = {"bend", "step", "cubic"};
+  const double durations[] = {2.0, 1.0, 1.0};
+  for (std::size_t a = 0; a < 3; ++a) {
+    EXPECT_EQ(arm["animations"][a]["name"], names[a]);
+    EXPECT_NEAR(arm["animations"][a]["duration"].get<double>(), durations[a], 1e-6);
+  }
+  EXPECT_EQ(arm["animations"][0]["channels"], 2);
+  const auto blob = InfoJson(GltfAsset("morph_blob.gltf"));
+  ASSERT_EQ(blob["meshes"].size(), 1u);
+  EXPECT_EQ(blob["meshes"][0]["primitives"][0]["vertices"], 7 * 16 + 2);
+  EXPECT_EQ(blob["meshes"][0]["primitives"][0]["morph_targets"], 2);
+  EXPECT_EQ(blob["skins"].size(), 0u);
+  const auto two = InfoJson(GltfAsset("two_skins.glb"));
+  ASSERT_EQ(two["meshes"].size(), 2u);
+  EXPECT_EQ(two["meshes"][0]["primitives"].size(), 2u);
+  EXPECT_EQ(two["meshes"][1]["primitives"].size(), 1u);
+  ASSERT_EQ(two["skins"].size(), 2u);
+  EXPECT_EQ(two["skins"][0]["joints"], 2);
+  EXPECT_EQ(two["skins"][1]["joints"], 3);
+  EXPECT_EQ(two["materials"].size(), 3u);
+  // The human-readable form works too.
+  const auto h = Exo("info " + ShellQuote(GltfAsset("two_skins.glb")));
+  EXPECT_EQ(h.exit_code, 0) << h.output;
+  EXPECT_NE(h.output.find("animations: 1"), std::string::npos) << h.output;
+}
+
+// The arm at "bend" t = 1: the elbow turned 90° about +z, the hand twisted 120° about its own
+// axis. By hand: the upper arm (x ≤ 0.4) stays; the hand's cap centre (1.25, 0, 0) goes to
+// wrist + R_z(90°)(0.25, 0, 0) = (0.5, 0.75, 0) under both methods; the forearm ring at x = 0.75
+// (ring 24) turns about the elbow.
+TEST(GeneratedPoseCli, TheArmBendsWhereTheRecipeSays) {
+  const auto dir = TempDir("generated_pose");
+  ASSERT_EQ(Exo("pose " + ShellQuote(GltfAsset("arm.glb")) + " -o " + ShellQuote(dir / "rest.obj")).exit_code, 0);
+  const core::Mesh rest = core::ReadObj(dir / "rest.obj");
+  ASSERT_EQ(rest.vertex_count(), 658);
+  for (const char* skinning : {"lbs", "dqs"}) {
+    SCOPED_TRACE(skinning);
+    const auto r = Exo("pose " + ShellQuote(GltfAsset("arm.glb")) + " --animation bend --time 1 --skinning " + skinning + " -o " +
+                       ShellQuote(dir / "bent.obj"));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const core::Mesh m = core::ReadObj(dir / "bent.obj");
+    ASSERT_EQ(m.vertex_count(), 658);
+    ASSERT_EQ(m.groups.size(), 1u);
+    EXPECT_EQ(m.groups[0].name, "arm_p0");
+    for (int v = 0; v < 13 * 16; ++v) ASSERT_LT((m.positions.row(v) - rest.positions.row(v)).norm(), 1e-6f) << v;
+    EXPECT_LT((m.positions.row(657) - Eigen::RowVector3f(0.5f, 0.75f, 0.0f)).norm(), 2e-6f);
+    for (int v = 24 * 16; v < 25 * 16; ++v) {
+      const Eigen::RowVector3f x = rest.positions.row(v);
+      const Eigen::RowVector3f expected(0.5f - x.y(), x.x() - 0.5f, x.z());
+      ASSERT_LT((m.positions.row(v) - expected).norm(), 2e-6f) << v;
+    }
+  }
+}
+
+double MaxDifference(const core::Mesh& a, const core::Mesh& b) {
+  if (a.vertex_count() != b.vertex_count()) return INFINITY;
+  return (a.positions - b.positions).rowwise().norm().maxCoeff();
+}
+
+// Each character baked: frame N of the bake is `exo pose` at t_N, normals included, and the bake
+// animates; the Khronos glTF-Validator finds no errors or warnings in it.
+TEST(GeneratedBakeCli, EveryCharacterBakesToFramesThatEqualThePose) {
+  const auto dir = TempDir("generated_bake");
+  const struct {
+    const char* file;
+    const char* args;
+    const char* out;
+    double fps;
+    int frame;
+  } cases[] = {{"arm.glb", "--animation bend --skinning dqs --fps 24", "arm.glb", 24, 17},
+               {"morph_blob.gltf", "", "blob.gltf", 30, 11},
+               {"two_skins.glb", "--animation walk", "two.glb", 30, 23}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.file);
+    const auto r = Exo("bake " + ShellQuote(GltfAsset(c.file)) + " " + c.args + " -o " + ShellQuote(dir / c.out));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    char t[32];
+    std::snprintf(t, sizeof t, "%.9g", static_cast<double>(static_cast<float>(c.frame / c.fps)));
+    std::string pose_args = c.args;
+    if (const auto at = pose_args.find("--fps"); at != std::string::npos) pose_args.erase(at);
+    ASSERT_EQ(Exo("pose " + ShellQuote(GltfAsset(c.file)) + " " + pose_args + " --time " + t + " -o " + ShellQuote(dir / "src.obj")).exit_code, 0);
+    ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time " + t + " -o " + ShellQuote(dir / "baked.obj")).exit_code, 0);
+    const core::Mesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
+    ASSERT_EQ(src.vertex_count(), baked.vertex_count());
+    EXPECT_LT(MaxDifference(src, baked), 1e-4);
+    ASSERT_EQ(src.groups.size(), baked.groups.size());
+    for (std::size_t g = 0; g < src.groups.size(); ++g) EXPECT_EQ(src.groups[g].name, baked.groups[g].name);
+    ASSERT_TRUE(src.has_normals());
+    ASSERT_TRUE(baked.has_normals());
+    EXPECT_LT((src.normals - baked.normals).rowwise().norm().maxCoeff(), 1e-3);
+    EXPECT_EQ(src.face_vertices, baked.face_vertices);
+    ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time 0 -o " + ShellQuote(dir / "first.obj")).exit_code, 0);
+    EXPECT_GT(MaxDifference(core::ReadObj(dir / "first.obj"), baked), 1e-2);
+  }
+  for (const auto& c : cases) EXO_VALIDATE_GLTF(dir / c.out);
+}
+
+TEST(GeneratedBakeCli, TheCommittedCharactersValidate) {
+  for (const char* f : {"arm.glb", "morph_blob.gltf", "two_skins.glb"}) {
+    SCOPED_TRACE(f);
+    EXO_VALIDATE_GLTF(GltfAsset(f));
+  }
+}
+
+// Malformed files derived from the arm (split into .gltf + .bin here): info, pose and bake all exit
+// 2 naming the file and the element, and write nothing.
+TEST(GeneratedGltfCli, MalformedFilesExitTwoNamingTheElement) {
+  const auto dir = TempDir("generated_cli_bad");
+  const GlbChunks glb = SplitGlb(ReadText(GltfAsset("arm.glb")));
+  ASSERT_FALSE(glb.json.empty());
+  auto doc = nlohmann::json::parse(glb.json);
+  doc["buffers"][0]["uri"] = "arm.bin";
+  WriteText(dir / "arm.bin", glb.bin);
+  const std::string bytes = std::to_string(glb.bin.size());
+  const int tangent = doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"];
+  const struct {
+    std::function<void(nlohmann::json&)> edit;
+    std::string expected;
+  } cases[] = {
+      {[](auto& d) { d["skins"][0]["joints"][1] = 97; }, "bad.gltf: skins[0].joints[1]: node 97 does not exist"},
+      {[](auto& d) { d["accessors"][0]["count"] = 50000; }, "bad.gltf: accessors[0]: 50000 elements"},
+      {[&](auto& d) { d["meshes"][0]["primitives"][0]["indices"] = tangent; },
+       "bad.gltf: meshes[0].primitives[0].indices: accessor " + std::to_string(tangent) + " is VEC4"},
+      {[](auto& d) { d["buffers"][0]["byteLength"] = 4000000; },
+       "bad.gltf: buffers[0]: \"arm.bin\" has " + bytes + " bytes, byteLength is 4000000 (truncated)"},
+      {[](auto& d) { d["buffers"][0]["uri"] = "gone.bin"; }, "bad.gltf: buffers[0]: cannot open \"gone.bin\""},
+  };
+  for (const auto& c : cases) {
+    auto d = doc;
+    c.edit(d);
+    WriteText(dir / "bad.gltf", d.dump(1));
+    for (const char* cmd : {"info", "pose", "bake"}) {
+      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / (std::string(cmd) + ".out"));
+      const auto r = Exo(std::string(cmd) + " " + ShellQuote(dir / "bad.gltf") + out);
+      EXPECT_EQ(r.exit_code, 2) << cmd << ": " << r.output;
+      EXPECT_NE(r.output.find(c.expected), std::string::npos) << cmd << ": " << c.expected << " | " << r.output;
+      EXPECT_FALSE(fs::exists(dir / (std::string(cmd) + ".out")));
+    }
+  }
+  // Bad JSON (cut inside the first line of a pretty-printed copy: line and column named) and a
+  // truncated .glb.
+  WriteText(dir / "bad.gltf", doc.dump(1).substr(0, 40));
+  auto r = Exo("info " + ShellQuote(dir / "bad.gltf"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.gltf:"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("invalid JSON"), std::string::npos) << r.output;
+  const std::string full = ReadText(GltfAsset("arm.glb"));
+  WriteText(dir / "cut.glb", full.substr(0, full.size() / 3));
+  r = Exo("pose " + ShellQuote(dir / "cut.glb") + " -o " + ShellQuote(dir / "cut.obj"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("cut.glb: GLB header: length " + std::to_string(full.size()) + " but the file has " +
+                          std::to_string(full.size() / 3) + " bytes (truncated)"),
+            std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir / "cut.obj"));
+}
+
+}  // namespace
+}  // namespace exo::test
