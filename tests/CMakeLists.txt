@@ -84,12 +84,13 @@ function(exo_add_split_test_folder folder runtime_lib offline_lib)
     endif()
   endforeach()
   if(runtime_sources)
-    # alloc_counter.cpp: the counting operator new behind tests/alloc_counter.h.
+    # alloc_counter.cpp: the counting operator new behind tests/alloc_counter.h (in both executables).
     exo_add_test_executable(exo_${folder}_tests SOURCES ${runtime_sources} ${CMAKE_CURRENT_SOURCE_DIR}/alloc_counter.cpp
                             LIBS ${runtime_lib})
   endif()
   if(offline_sources AND EXO_BUILD_OFFLINE)
-    exo_add_test_executable(exo_${folder}_offline_tests SOURCES ${offline_sources} LIBS ${offline_lib})
+    exo_add_test_executable(exo_${folder}_offline_tests SOURCES ${offline_sources} ${CMAKE_CURRENT_SOURCE_DIR}/alloc_counter.cpp
+                            LIBS ${offline_lib})
   endif()
 endfunction()
 

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 
 #include "exo/core/job.h"
@@ -171,10 +173,13 @@ TEST(Grid2d, AnySplitGivesTheSameBits) {
   std::mt19937 rng(15);
   std::uniform_real_distribution<float> x(-1, nu), y(-1, nv);
   const std::size_t n = 10007;
-  std::vector<Vec3f> in(n), a(n), c(n);
+  // Outputs start as NaN: a point a run does not write shows.
+  const Vec3f nan = Vec3f::Constant(std::numeric_limits<float>::quiet_NaN());
+  std::vector<Vec3f> in(n), a(n, nan), c(n, nan);
   for (auto& p : in) p = {x(rng), y(rng), x(rng)};
   const auto b = BindGrid2d(in, GridPlane::kXY, rest, nu, nv);
   ASSERT_TRUE((Grid2dJob{&b, deformed, in, a}.Run()));
+  for (std::size_t i = 0; i < n; ++i) ASSERT_FALSE(std::isnan(a[i].x())) << i;
   ThreadPool pool(4);
   ASSERT_TRUE(RunParallel(Grid2dJob{&b, deformed, in, c}, pool, 333));
   EXPECT_EQ(0, std::memcmp(a.data(), c.data(), n * sizeof(Vec3f)));

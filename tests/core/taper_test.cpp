@@ -94,6 +94,13 @@ TEST(Taper, NormalsFollowTheCofactorOfAFiniteDifferenceJacobian) {
     // det J = s².
     const double s = p.s0 + (p.s1 - p.s0) * q.z();
     EXPECT_NEAR(J.determinant(), s * s, 1e-5);
+    // The job's normals: n' ∝ cof(J) n = det(J) J^-T n, with J by finite differences.
+    const Eigen::Vector3d n = Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+    const Vec3f in[] = {q.cast<float>()}, nin[] = {n.cast<float>()};
+    std::vector<Vec3f> out(1), nout(1, Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+    ASSERT_TRUE((TaperJob{&p, in, out, nin, nout}.Run()));
+    const Eigen::Vector3d expected = (Jfd.determinant() * Jfd.inverse().transpose() * n).normalized();
+    EXPECT_LT((nout[0].cast<double>() - expected).norm(), 5e-3) << k;
   }
 }
 

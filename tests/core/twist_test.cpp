@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -109,13 +110,17 @@ TEST(Twist, NormalsStayPerpendicularToTheTwistedSurface) {
   p.rate = 1.7f;
   const Vec3f in[] = {{0.3f, 0, 0.4f}};
   const Vec3f n[] = {{0, 1, 0}};
-  std::vector<Vec3f> out(1), nout(1);
+  std::vector<Vec3f> out(1), nout(1, Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
   ASSERT_TRUE((TwistJob{&p, in, out, n, nout}.Run()));
-  Eigen::Matrix3f J;
-  p.Map(in[0], &J);
-  EXPECT_NEAR(nout[0].dot(J * Vec3f(1, 0, 0)), 0.0f, 1e-6f);
-  EXPECT_NEAR(nout[0].dot(J * Vec3f(0, 0, 1)), 0.0f, 1e-6f);
+  // The tangents' images by central differences of the map (not the Jacobian the job uses).
+  auto image = [&](const Vec3f& t) {
+    const double h = 1e-3;
+    return Eigen::Vector3d(((p.Map(in[0] + static_cast<float>(h) * t) - p.Map(in[0] - static_cast<float>(h) * t)).cast<double>() / (2 * h)).normalized());
+  };
+  EXPECT_NEAR(nout[0].cast<double>().dot(image(Vec3f(1, 0, 0))), 0.0, 1e-3);
+  EXPECT_NEAR(nout[0].cast<double>().dot(image(Vec3f(0, 0, 1))), 0.0, 1e-3);
   EXPECT_NEAR(nout[0].norm(), 1.0f, 1e-6f);
+  EXPECT_GT(nout[0].y(), 0.5f);  // still facing +y mostly (the twist turns it by rate·z about z)
 }
 
 TEST(Twist, AnySplitGivesTheSameBits) {

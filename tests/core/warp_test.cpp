@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <map>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -280,8 +281,11 @@ TEST(Warp, AnySplitGivesTheSameBits) {
   const WarpTable t = BindWarp(m, seeds, o);
   const Vec3f d[] = {{0.1f, 0.2f, 0.3f}, {-1, 0.5f, 2}, {0, 0, -3}};
   const std::size_t n = static_cast<std::size_t>(m.vertex_count());
-  std::vector<Vec3f> a(n), b(n);
+  // Outputs start as NaN: a vertex a run does not write shows.
+  const Vec3f nan = Vec3f::Constant(std::numeric_limits<float>::quiet_NaN());
+  std::vector<Vec3f> a(n, nan), b(n, nan);
   ASSERT_TRUE((WarpJob{&t, d, AsSpan(m.positions), a}.Run()));
+  for (std::size_t i = 0; i < n; ++i) ASSERT_FALSE(std::isnan(a[i].x())) << i;
   ThreadPool pool(4);
   ASSERT_TRUE(RunParallel(WarpJob{&t, d, AsSpan(m.positions), b}, pool, 333));
   EXPECT_EQ(0, std::memcmp(a.data(), b.data(), n * sizeof(Vec3f)));

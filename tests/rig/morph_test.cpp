@@ -147,6 +147,10 @@ TEST(Morph, AnySplitAndAnyStrideGiveTheSameBits) {
   ResetOutputs(packed);
   ASSERT_TRUE(packed.Run());
   const std::vector<Vec3f> whole_p = f.out_p, whole_n = f.out_n;
+  for (std::size_t v = 0; v < f.n; ++v) {
+    ASSERT_FALSE(std::isnan(whole_p[v].x())) << "position " << v << " not written";
+    ASSERT_FALSE(std::isnan(whole_n[v].x())) << "normal " << v << " not written";
+  }
   for (const std::size_t grain : {1u, 5u, 1000u}) {
     ResetOutputs(packed);
     for (std::size_t b = 0; b < f.n; b += grain) ASSERT_TRUE(packed.Slice(b, std::min(f.n, b + grain)).Run());

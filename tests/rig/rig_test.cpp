@@ -8,12 +8,13 @@
 #include <numbers>
 #include <atomic>
 #include <cstdlib>
+#include <memory>
 
 #include "exo/core/ffd.h"
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/rig.h"
-#include "rig/allocation_counter.h"
+#include "alloc_counter.h"
 #include "rig/rig_test_util.h"
 
 namespace exo::rig {
@@ -351,21 +352,27 @@ TEST(Rig, AFrameAllocatesNothing) {
   RigInstance in;
   in.Resize(rig);
   ASSERT_TRUE(EvaluateRig(rig, in, 0.0, pool));  // the first frame
-  long allocations = 0;
+  std::size_t allocations = 0;
   {
     const exo::test::AllocationCounter counter;
     for (int frame = 1; frame < 20; ++frame) {
       in.locals[1].rotation = AboutZ(4.0f * static_cast<float>(frame));
       EvaluateRig(rig, in, 1.0 / 60, frame % 2 ? static_cast<core::TaskRunner&>(pool) : serial);
     }
-    allocations = counter.count();
+    allocations = counter.allocations();
   }
-  EXPECT_EQ(allocations, 0);
-  // The counter counts: a vector's growth is seen.
+  EXPECT_EQ(allocations, 0u);
+  // The counter counts: a vector's growth is seen, and so is an over-aligned allocation.
   {
     const exo::test::AllocationCounter counter;
     std::vector<int> v(100);
-    EXPECT_GT(counter.count(), 0);
+    const std::size_t after_vector = counter.allocations();
+    EXPECT_GE(after_vector, 1u);
+    struct alignas(64) Wide {
+      float x[16];
+    };
+    auto w = std::make_unique<Wide>();  // operator new(size, align_val_t)
+    EXPECT_EQ(counter.allocations(), after_vector + 1);
   }
 }
 

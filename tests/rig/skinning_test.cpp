@@ -192,6 +192,7 @@ TEST(Skinning, IdentityPoseReproducesTheRest) {
   for (auto& m : f.mats) m.setIdentity();
   ToDualQuatJoints(f.mats, f.dqs);
   for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    f.ResetOutputs();  // each method writes its own outputs (NaN fails the checks below)
     ASSERT_TRUE(f.Job(m).Run());
     for (std::size_t v = 0; v < f.n; ++v) {
       EXPECT_LT((f.out_p[v] - f.pos[v]).norm(), 1e-6);
@@ -321,6 +322,9 @@ TEST(Skinning, TangentsFollowTheJacobianAndKeepW) {
   std::vector<Vec4f> tin(f.n), tout(f.n);
   for (std::size_t v = 0; v < f.n; ++v) tin[v] = Vec4f(f.nrm[v].y(), -f.nrm[v].x(), 0.0f, v % 2 ? 1.0f : -1.0f);
   for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    // Outputs reset to NaN per method, so the checks see this method's values only.
+    f.ResetOutputs();
+    std::fill(tout.begin(), tout.end(), Vec4f::Constant(std::numeric_limits<float>::quiet_NaN()));
     SkinningJob j = f.Job(m);
     j.in_tangents = tin;
     j.out_tangents = tout;
@@ -363,14 +367,21 @@ void ExpectAnySplitGivesTheSameBits(const SkinningJob& job) {
   ResetOutputs(job);
   ASSERT_TRUE(job.Run());
   const Outputs whole = Snapshot(job);
+  ASSERT_FALSE(whole.n.empty()) << "the split check runs normals through the job";
   auto expect_same = [&](const std::string& how) {
     const Outputs o = Snapshot(job);
     for (std::size_t v = 0; v < whole.p.size(); ++v) {
       ASSERT_FALSE(std::isnan(o.p[v].x())) << how << " position " << v << " not written";
       ASSERT_TRUE(test::SameBits(whole.p[v], o.p[v])) << how << " position " << v;
     }
-    for (std::size_t v = 0; v < whole.n.size(); ++v) ASSERT_TRUE(test::SameBits(whole.n[v], o.n[v])) << how << " normal " << v;
-    for (std::size_t v = 0; v < whole.t.size(); ++v) ASSERT_TRUE(test::SameBits(whole.t[v], o.t[v])) << how << " tangent " << v;
+    for (std::size_t v = 0; v < whole.n.size(); ++v) {
+      ASSERT_FALSE(std::isnan(o.n[v].x())) << how << " normal " << v << " not written";
+      ASSERT_TRUE(test::SameBits(whole.n[v], o.n[v])) << how << " normal " << v;
+    }
+    for (std::size_t v = 0; v < whole.t.size(); ++v) {
+      ASSERT_FALSE(std::isnan(o.t[v].x())) << how << " tangent " << v << " not written";
+      ASSERT_TRUE(test::SameBits(whole.t[v], o.t[v])) << how << " tangent " << v;
+    }
   };
   const std::size_t n = job.size();
   for (const std::size_t grain : {1u, 7u, 128u, 333u, 5000u}) {
@@ -462,10 +473,20 @@ TEST(Skinning, RunParallelAllocatesNothing) {
 }
 
 TEST(Skinning, OutOfRangeJointsAreClampedNotRead) {
+  // Indices at or beyond #J act as joint #J − 1 (exo/rig/skinning.h): every vertex here then
+  // follows joint 1 alone (its weights sum to 1), under both methods.
   Fixture f(4, 16, 2, 8);
   for (auto& j : f.joints) j = 40000;
-  EXPECT_TRUE(f.Job(SkinningMethod::kLinear).Run());
-  EXPECT_TRUE(f.Job(SkinningMethod::kDualQuaternion).Run());
+  for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
+    f.ResetOutputs();
+    EXPECT_TRUE(f.Job(m).Run());
+    const Eigen::Matrix4f& g = f.mats[1];
+    for (std::size_t v = 0; v < f.n; ++v) {
+      const Vec3f expected = g.topLeftCorner<3, 3>() * f.pos[v] + g.topRightCorner<3, 1>();
+      EXPECT_LT((f.out_p[v] - expected).norm(), 1e-5) << ToString(m) << " " << v;
+      EXPECT_LT((f.out_n[v] - g.topLeftCorner<3, 3>() * f.nrm[v]).norm(), 1e-5) << ToString(m) << " " << v;
+    }
+  }
 }
 
 TEST(LocalToModel, ChainsParentsFirst) {
@@ -517,6 +538,7 @@ TEST(Skinning, Avx2KernelMatchesThePortableOne) {
     a.out_tangents = ta;
     detail::RunLbsAvx2(a, 0, f.n);
     const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+    f.ResetOutputs();  // the portable kernel writes into the same buffers: NaN unless it does
     a.out_tangents = tb;
     detail::RunLbsPortable(a, 0, f.n);
     for (std::size_t v = 0; v < f.n; ++v) {
@@ -540,6 +562,7 @@ TEST(Skinning, Avx2DqsMatchesThePortableOne) {
       a.out_tangents = ta;
       detail::RunDqsAvx2(a, 0, f.n);
       const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+      f.ResetOutputs();  // the portable kernel writes into the same buffers: NaN unless it does
       a.out_tangents = tb;
       detail::DqsKernel<0>(a, 0, f.n);
       for (std::size_t v = 0; v < f.n; ++v) {
