@@ -82,6 +82,7 @@ TEST(FfdCli, NormalsTransformedOrRecomputed) {
   const auto dir = TempDir("ffd_normals");
   WriteText(dir / "in.obj", kCube);
   for (const char* mode : {"transform", "recompute"}) {
+    std::filesystem::remove(dir / "out.obj");  // both modes expect the same normals: read this run's file
     const auto r = Deform(dir, StretchSpec("transform", mode), "--report -");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const auto report = nlohmann::json::parse(r.output.substr(r.output.find('{')));

@@ -85,6 +85,7 @@ TEST(GeneratedPoseCli, TheArmBendsWhereTheRecipeSays) {
   ASSERT_EQ(rest.vertex_count(), 658);
   for (const char* skinning : {"lbs", "dqs"}) {
     SCOPED_TRACE(skinning);
+    fs::remove(dir / "bent.obj");  // both methods expect the same values here: read this run's file
     const auto r = Exo("pose " + ShellQuote(GltfAsset("arm.glb")) + " --animation bend --time 1 --skinning " + skinning + " -o " +
                        ShellQuote(dir / "bent.obj"));
     ASSERT_EQ(r.exit_code, 0) << r.output;
