@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -121,6 +122,13 @@ TEST(Bend, JacobianMatchesFiniteDifferences) {
     EXPECT_LT((J.cast<double>() - Jfd).cwiseAbs().maxCoeff(), 3e-3) << q.transpose();
     const double det = q.z() < p.zmin ? 1.0 : q.z() <= p.zmax ? p.rate * (p.y0 - q.y()) : 1.0;
     EXPECT_NEAR(J.determinant(), det, 1e-5);
+    // The job's normals: n' ∝ cof(J) n = det(J) J^-T n, with J by finite differences.
+    const Eigen::Vector3d nd = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Vec3f in[] = {q.cast<float>()}, nin[] = {nd.cast<float>()};
+    std::vector<Vec3f> out(1), nout(1, Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+    ASSERT_TRUE((BendJob{&p, in, out, nin, nout}.Run()));
+    const Eigen::Vector3d expected = (Jfd.determinant() * Jfd.inverse().transpose() * nd).normalized();
+    EXPECT_LT((nout[0].cast<double>() - expected).norm(), 1e-2) << q.transpose();
   }
 }
 

@@ -479,6 +479,11 @@ TEST(Rig, LayerBordersLeaveNoSeam) {
       worst = std::max(worst, posed / rest);
     }
   EXPECT_LT(worst, 1.6f);
+  // And the arm did bend (an unposed mesh has no seam either): the hand end, 4 beyond the elbow,
+  // swings by 2·4·sin 30° = 4 under the 60° elbow turn.
+  float moved = 0.0f;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) moved = std::max(moved, (p.positions[v] - rig.rest_positions[v]).norm());
+  EXPECT_GT(moved, 3.5f);
 }
 
 // A closed box cage [lo, hi] (8 vertices, 6 quads, outward).
