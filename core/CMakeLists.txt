@@ -10,11 +10,6 @@ target_link_libraries(exo_core PUBLIC Eigen3::Eigen Threads::Threads)
 exo_use_warnings(exo_core)
 set_target_properties(exo_core PROPERTIES EXPORT_NAME core)
 
-# The FFD apply kernel's AVX2/FMA build: this one file only, chosen at run time (ffd.cpp).
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|i.86")
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/ffd_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-endif()
-
 if(NOT EXO_BUILD_OFFLINE)
   return()
 endif()

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "exo/core/job.h"
+
 namespace exo::core {
 
 std::size_t CageTable::bytes() const {
@@ -43,36 +45,33 @@ bool CageTable::IsValid(std::string* error) const {
   return true;
 }
 
-bool CageJob::Validate() const {
-  if (!table) return false;
+bool CageJob::Validate(const char** reason) const {
+  if (!table) return Fail(reason, "table: null");
   const CageTable& t = *table;
   const std::size_t B = t.point_count(), C = t.cage_point_count();
-  if (cage_points.size() != C) return false;
-  if (first > B || out_positions.size() > B - first) return false;
-  if (t.dense) return t.weights.size() == t.padded_point_count() * C;
-  return t.row_offsets.size() == B + 1 && t.columns.size() == t.weights.size();
+  if (t.dense && t.weights.size() != t.padded_point_count() * C)
+    return Fail(reason, "table: dense weights must be padded #B·#C");
+  if (!t.dense && (t.row_offsets.size() != B + 1 || t.columns.size() != t.weights.size()))
+    return Fail(reason, "table: CSR arrays disagree in length");
+  if (cage_points.size() != C) return Fail(reason, "cage_points: size must be the table's #C");
+  if (out_positions.size() != B) return Fail(reason, "out_positions: size must be the table's #B");
+  if (!JobRangeIsValid(begin, end, B)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!out_positions.stride_is_valid()) return Fail(reason, "out_positions: stride below 12 bytes or not a multiple of 4");
+  return true;
 }
 
-CageJob CageJob::Slice(std::size_t b, std::size_t e) const {
-  CageJob j = *this;
-  j.out_positions = out_positions.subspan(b, e - b);
-  j.first = first + b;
-  return j;
-}
+namespace {
 
-bool CageJob::Run() const {
-  if (!Validate()) return false;
-  const CageTable& t = *table;
+// Rows [first, end) of the job into `out` (a packed std::span or a StridedSpan, indexed by row).
+template <class Out>
+void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out) {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
-  const Vec3f* moved = cage_points.data();
-  const std::size_t end = first + out_positions.size();
   // Every row is summed over k = 0..#C−1 in order with separate multiplies and adds, whether it
   // runs in a block of four (one vector lane per row) or alone, so any split gives the same bits.
   std::size_t row = first;
   while (row < end) {
     const Vec3f* r = t.rest_points.data() + row;
-    Vec3f* o = out_positions.data() + (row - first);
     if (t.dense && row % CageTable::kRowBlock == 0 && row + CageTable::kRowBlock <= end) {
       const float* w = t.weights.data() + t.DenseIndex(row, 0);
       float x[4] = {0, 0, 0, 0}, y[4] = {0, 0, 0, 0}, z[4] = {0, 0, 0, 0};
@@ -84,7 +83,7 @@ bool CageJob::Run() const {
           z[j] += w[4 * k + static_cast<std::size_t>(j)] * dz;
         }
       }
-      for (int j = 0; j < 4; ++j) o[j] = Vec3f(r[j].x() + x[j], r[j].y() + y[j], r[j].z() + z[j]);
+      for (std::size_t j = 0; j < 4; ++j) out[row + j] = Vec3f(r[j].x() + x[j], r[j].y() + y[j], r[j].z() + z[j]);
       row += CageTable::kRowBlock;
       continue;
     }
@@ -106,9 +105,18 @@ bool CageJob::Run() const {
         z += w * (moved[k].z() - rest[k].z());
       }
     }
-    *o = Vec3f(r->x() + x, r->y() + y, r->z() + z);
+    out[row] = Vec3f(r->x() + x, r->y() + y, r->z() + z);
     ++row;
   }
+}
+
+}  // namespace
+
+bool CageJob::Run() const {
+  if (!Validate()) return false;
+  const ResolvedRange r = ResolveJobRange(begin, end, size());
+  if (out_positions.packed()) CageRows(*table, cage_points.data(), r.begin, r.end, out_positions.as_span());
+  else CageRows(*table, cage_points.data(), r.begin, r.end, out_positions);
   return true;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 #include "ffd_kernel.h"
 
@@ -406,46 +407,41 @@ FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest) {
 // ---------------------------------------------------------------------------------------------
 // Apply.
 
-bool FfdHasAvx2() {
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-#else
-  return false;
-#endif
-}
+bool FfdHasAvx2() { return CpuHasAvx2Fma(); }
 
-std::size_t FfdJob::size() const {
-  const std::size_t e = end == static_cast<std::size_t>(-1) && binding ? binding->size() : end;
-  return e >= begin ? e - begin : 0;
-}
-
-FfdJob FfdJob::Slice(std::size_t b, std::size_t e) const {
-  FfdJob j = *this;
-  j.begin = begin + b;
-  j.end = begin + e;
-  return j;
-}
-
-bool FfdJob::Validate() const {
-  if (!binding) return false;
+bool FfdJob::Validate(const char** reason) const {
+  if (!binding) return Fail(reason, "binding: null");
   const FfdBinding& b = *binding;
-  if (!b.lattice.IsValid(nullptr)) return false;
+  if (!b.lattice.IsValid(nullptr)) return Fail(reason, "binding: its lattice is invalid (BindFfd failed)");
   const std::size_t n = b.size();
-  if (b.t.size() != n || b.u.size() != n) return false;
-  if (!b.cell.empty() && (b.cell.size() != n || b.order.size() != n)) return false;
-  if (control_points.size() != static_cast<std::size_t>(b.lattice.ControlPointCount())) return false;
+  if (b.t.size() != n || b.u.size() != n) return Fail(reason, "binding: s, t and u differ in size");
+  if (!b.cell.empty() && (b.cell.size() != n || b.order.size() != n))
+    return Fail(reason, "binding: cell and order must be empty or of size #V");
+  if (b.cell.empty() && !b.order.empty() && b.order.size() != n)
+    return Fail(reason, "binding: order must be empty or of size #V");
   for (int a = 0; a < 3; ++a) {
     const std::size_t o = static_cast<std::size_t>(b.lattice.Degrees()[a] + 1);
-    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a])) return false;
+    if (b.basis[a].size() != o * o * static_cast<std::size_t>(b.lattice.Cells()[a]))
+      return Fail(reason, "binding: basis tables do not match the lattice (bind again)");
   }
+  if (control_points.size() != static_cast<std::size_t>(b.lattice.ControlPointCount()))
+    return Fail(reason, "control_points: size must be the lattice's ControlPointCount()");
   const std::size_t outputs = b.output_size();
-  if (out_positions.size() != outputs) return false;
-  if (!in_normals.empty() || !out_normals.empty())
-    if (in_normals.size() != outputs || out_normals.size() != outputs) return false;
-  const std::size_t e = end == static_cast<std::size_t>(-1) ? n : end;
-  if (begin > e || e > n) return false;
-  if (kernel == FfdKernel::kAvx2 && !FfdHasAvx2()) return false;
+  if (out_positions.size() != outputs) return Fail(reason, "out_positions: size must be binding->output_size()");
+  const bool normals = !in_normals.empty() || !out_normals.empty();
+  if (normals && (in_normals.size() != outputs || out_normals.size() != outputs))
+    return Fail(reason, "in_normals, out_normals: must be both empty or both of size binding->output_size()");
+  if (!JobRangeIsValid(begin, end, n)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!out_positions.stride_is_valid())
+    return Fail(reason, "out_positions: stride below 12 bytes or not a multiple of 4");
+  if (normals && (!in_normals.stride_is_valid() || !out_normals.stride_is_valid()))
+    return Fail(reason, "in_normals, out_normals: stride below 12 bytes or not a multiple of 4");
+  if (out_positions.overlaps(in_normals) || out_positions.overlaps(out_normals))
+    return Fail(reason, "out_positions: overlaps the normals");
+  if (normals && !SameOrDisjoint(out_normals, in_normals))
+    return Fail(reason, "out_normals: overlaps in_normals without being it");
+  if (kernel == FfdKernel::kAvx2 && !CpuHasAvx2Fma())
+    return Fail(reason, "kernel: kAvx2 needs a CPU with AVX2 and FMA (and EXO_PORTABLE_KERNELS unset)");
   return true;
 }
 
@@ -492,15 +488,20 @@ bool FfdJob::Run() const {
   a.u = b.u.data();
   a.cell = b.cell.empty() ? nullptr : b.cell.data();
   a.order_out = b.order.empty() ? nullptr : b.order.data();
-  a.begin = begin;
-  a.end = begin + size();
+  const ResolvedRange range = ResolveJobRange(begin, end, size());
+  a.begin = range.begin;
+  a.end = range.end;
+  // Strides in floats (Validate: multiples of 4 bytes); 3 is packed, the kernel's fast path.
   a.out_positions = reinterpret_cast<float*>(out_positions.data());
+  a.out_positions_stride = out_positions.stride() / sizeof(float);
   a.in_normals = in_normals.empty() ? nullptr : reinterpret_cast<const float*>(in_normals.data());
+  a.in_normals_stride = in_normals.stride() / sizeof(float);
   a.out_normals = out_normals.empty() ? nullptr : reinterpret_cast<float*>(out_normals.data());
+  a.out_normals_stride = out_normals.stride() / sizeof(float);
   a.outside_normal = &OutsideNormal;
   a.context = this;
   if (a.begin == a.end) return true;
-  const bool avx2 = kernel == FfdKernel::kAvx2 || (kernel == FfdKernel::kAuto && FfdHasAvx2());
+  const bool avx2 = kernel == FfdKernel::kAvx2 || (kernel == FfdKernel::kAuto && CpuHasAvx2Fma());
   if (avx2) ffd_detail::RunAvx2(a);
   else ffd_detail::RunPortable(a);
   return true;

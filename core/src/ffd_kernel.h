@@ -30,10 +30,11 @@ struct KernelArgs {
   const std::uint32_t* cell;   // null: one cell
   const std::uint32_t* order_out;  // null: identity
   std::size_t begin, end;
-  // Outputs (xyz interleaved, output order).
+  // Outputs (xyz of entry i at base + stride·i, output order; stride 3 is packed, the fast path).
   float* out_positions;
   const float* in_normals;     // null: positions only
   float* out_normals;
+  std::size_t out_positions_stride, in_normals_stride, out_normals_stride;  // in floats, ≥ 3
   // Normals of falloff points outside the lattice (a non-linear blend): computed one by one by
   // the reference, identically whatever the split; `normal` holds the input normal on entry.
   void (*outside_normal)(const void* context, std::size_t slot, float* normal);

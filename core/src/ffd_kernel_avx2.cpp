@@ -1,23 +1,25 @@
-// The AVX2 + FMA build of the FFD apply kernel (ffd_kernel_impl.h). This file alone is compiled
-// with -mavx2 -mfma (core/CMakeLists.txt); everything in it lives in an anonymous namespace and it
-// includes no inline library code, so nothing AVX2 leaks into other translation units. ffd.cpp
-// calls RunAvx2 only when __builtin_cpu_supports says the CPU has AVX2 and FMA.
-#include <immintrin.h>
-
+// The AVX2 + FMA build of the FFD apply kernel (ffd_kernel_impl.h), compiled for those
+// instructions between EXO_AVX2_BEGIN and EXO_AVX2_END (exo/core/cpu.h); ffd.cpp calls RunAvx2
+// only when core::CpuHasAvx2Fma().
 #include <cstddef>
 #include <cstdint>
 
+#include "exo/core/cpu.h"
 #include "ffd_kernel.h"
 
-#if defined(__AVX2__) && defined(__FMA__)
+#if EXO_AVX2_BUILD
+#include <immintrin.h>
 
+EXO_AVX2_BEGIN
 namespace exo::core::ffd_detail {
 namespace {
 
+// Operators are namespace-scope functions, not in-class friends: GCC does not apply the target
+// pragma of EXO_AVX2_BEGIN to friend functions defined in a class.
 struct Mask {
   __m256 m;
-  friend Mask operator&(Mask a, Mask b) { return {_mm256_and_ps(a.m, b.m)}; }
 };
+inline Mask operator&(Mask a, Mask b) { return {_mm256_and_ps(a.m, b.m)}; }
 
 struct V {
   __m256 v;
@@ -25,13 +27,13 @@ struct V {
   static V Load(const float* p) { return {_mm256_loadu_ps(p)}; }
   static V Bcast(const float* p) { return {_mm256_broadcast_ss(p)}; }
   void Store(float* p) const { _mm256_storeu_ps(p, v); }
-  friend V operator+(V a, V b) { return {_mm256_add_ps(a.v, b.v)}; }
-  friend V operator-(V a, V b) { return {_mm256_sub_ps(a.v, b.v)}; }
-  friend V operator*(V a, V b) { return {_mm256_mul_ps(a.v, b.v)}; }
-  friend V operator/(V a, V b) { return {_mm256_div_ps(a.v, b.v)}; }
-  friend Mask operator==(V a, V b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_EQ_OQ)}; }
-  friend Mask operator>(V a, V b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_GT_OQ)}; }
 };
+inline V operator+(V a, V b) { return {_mm256_add_ps(a.v, b.v)}; }
+inline V operator-(V a, V b) { return {_mm256_sub_ps(a.v, b.v)}; }
+inline V operator*(V a, V b) { return {_mm256_mul_ps(a.v, b.v)}; }
+inline V operator/(V a, V b) { return {_mm256_div_ps(a.v, b.v)}; }
+inline Mask operator==(V a, V b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_EQ_OQ)}; }
+inline Mask operator>(V a, V b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_GT_OQ)}; }
 
 inline V Fma(V a, V b, V c) { return {_mm256_fmadd_ps(a.v, b.v, c.v)}; }
 inline V Min(V a, V b) { return {_mm256_min_ps(a.v, b.v)}; }
@@ -80,9 +82,10 @@ inline void StoreAoS8(float* p, V x, V y, V z) {
 void RunAvx2(const KernelArgs& args) { RunKernel(args); }
 
 }  // namespace exo::core::ffd_detail
+EXO_AVX2_END
 
 #else
 namespace exo::core::ffd_detail {
-void RunAvx2(const KernelArgs& args) { RunPortable(args); }
+void RunAvx2(const KernelArgs& args) { RunPortable(args); }  // never called: no AVX2 build here
 }  // namespace exo::core::ffd_detail
 #endif

@@ -16,9 +16,10 @@ inline void LoadLanes(const float* p, std::size_t n, float* lanes) {
   for (std::size_t l = 0; l < 8; ++l) lanes[l] = p[l < n ? l : n - 1];
 }
 
-// Loads xyz of slots [slot, slot+n) through the order table (AoS, output order) into lanes.
-inline void LoadXyz(const float* base, const std::uint32_t* order, std::size_t slot, std::size_t n,
-                    bool contiguous, V& x, V& y, V& z) {
+// Loads xyz of slots [slot, slot+n) through the order table (AoS, output order, entries `stride`
+// floats apart) into lanes. `contiguous`: 8 slots with consecutive outputs, packed (stride 3).
+inline void LoadXyz(const float* base, std::size_t stride, const std::uint32_t* order, std::size_t slot,
+                    std::size_t n, bool contiguous, V& x, V& y, V& z) {
   if (contiguous) {
     LoadAoS8(base + 3 * (order ? order[slot] : slot), x, y, z);
     return;
@@ -26,7 +27,7 @@ inline void LoadXyz(const float* base, const std::uint32_t* order, std::size_t s
   alignas(32) float lx[8], ly[8], lz[8];
   for (std::size_t l = 0; l < 8; ++l) {
     const std::size_t i = slot + (l < n ? l : n - 1);
-    const float* p = base + 3 * static_cast<std::size_t>(order ? order[i] : i);
+    const float* p = base + stride * static_cast<std::size_t>(order ? order[i] : i);
     lx[l] = p[0];
     ly[l] = p[1];
     lz[l] = p[2];
@@ -36,8 +37,8 @@ inline void LoadXyz(const float* base, const std::uint32_t* order, std::size_t s
   z = V::Load(lz);
 }
 
-inline void StoreXyz(float* base, const std::uint32_t* order, std::size_t slot, std::size_t n,
-                     bool contiguous, V x, V y, V z) {
+inline void StoreXyz(float* base, std::size_t stride, const std::uint32_t* order, std::size_t slot,
+                     std::size_t n, bool contiguous, V x, V y, V z) {
   if (contiguous) {
     StoreAoS8(base + 3 * (order ? order[slot] : slot), x, y, z);
     return;
@@ -48,7 +49,7 @@ inline void StoreXyz(float* base, const std::uint32_t* order, std::size_t slot, 
   z.Store(lz);
   for (std::size_t l = 0; l < n; ++l) {
     const std::size_t i = slot + l;
-    float* p = base + 3 * static_cast<std::size_t>(order ? order[i] : i);
+    float* p = base + stride * static_cast<std::size_t>(order ? order[i] : i);
     p[0] = lx[l];
     p[1] = ly[l];
     p[2] = lz[l];
@@ -251,11 +252,13 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
       }
     }
   }
-  StoreXyz(a.out_positions, a.order_out, slot, n, contiguous, Fx, Fy, Fz);
+  StoreXyz(a.out_positions, a.out_positions_stride, a.order_out, slot, n, contiguous && a.out_positions_stride == 3,
+           Fx, Fy, Fz);
 
   if (NORMALS) {
     V nx, ny, nz;
-    LoadXyz(a.in_normals, a.order_out, slot, n, contiguous, nx, ny, nz);
+    LoadXyz(a.in_normals, a.in_normals_stride, a.order_out, slot, n, contiguous && a.in_normals_stride == 3, nx, ny,
+            nz);
     const float* B = a.axes_t;  // sign(det A)·Aᵀ, row-major
     const V mx = Fma(V::Set(B[2]), nz, Fma(V::Set(B[1]), ny, V::Set(B[0]) * nx));
     const V my = Fma(V::Set(B[5]), nz, Fma(V::Set(B[4]), ny, V::Set(B[3]) * nx));
@@ -278,7 +281,8 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
       oy = Select(inside, oy, ny);
       oz = Select(inside, oz, nz);
     }
-    StoreXyz(a.out_normals, a.order_out, slot, n, contiguous, ox, oy, oz);
+    StoreXyz(a.out_normals, a.out_normals_stride, a.order_out, slot, n, contiguous && a.out_normals_stride == 3, ox,
+             oy, oz);
     if (a.outside == 2 && AnyFalse(inside)) {
       alignas(32) float lx[8], ly[8], lz[8];
       nx.Store(lx);
@@ -287,7 +291,7 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
       for (std::size_t l = 0; l < n; ++l) {
         if (LaneTrue(inside, l)) continue;
         const std::size_t i = slot + l;
-        float* o = a.out_normals + 3 * static_cast<std::size_t>(a.order_out ? a.order_out[i] : i);
+        float* o = a.out_normals + a.out_normals_stride * static_cast<std::size_t>(a.order_out ? a.order_out[i] : i);
         o[0] = lx[l];  // the input normal (in_normals may alias out_normals)
         o[1] = ly[l];
         o[2] = lz[l];

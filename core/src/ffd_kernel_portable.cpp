@@ -1,6 +1,6 @@
 // The portable build of the FFD apply kernel (ffd_kernel_impl.h): 8 lanes as two GCC/Clang generic
 // 4-float vectors, compiled for the base instruction set (SSE2 on x86-64). Runs on CPUs without
-// AVX2/FMA, and on request (FfdKernel::kPortable).
+// AVX2/FMA, under EXO_PORTABLE_KERNELS=1 and on request (FfdKernel::kPortable).
 #include <cmath>
 #include <cstddef>
 #include <cstdint>

@@ -1,5 +1,7 @@
 #include "exo/core/grid2d.h"
 
+#include "exo/core/job.h"
+
 namespace exo::core {
 
 std::size_t Grid2dBinding::inside_count() const {
@@ -21,30 +23,36 @@ bool Grid2dBinding::IsValid(std::string* error) const {
   return true;
 }
 
-bool Grid2dJob::Validate() const {
-  if (!binding || binding->nu < 2 || binding->nv < 2) return false;
-  if (deformed.size() != static_cast<std::size_t>(binding->nu) * static_cast<std::size_t>(binding->nv)) return false;
-  if (out_positions.size() != in_positions.size()) return false;
-  if (first_vertex + in_positions.size() > binding->vertex_count()) return false;
+bool Grid2dJob::Validate(const char** reason) const {
+  if (!binding) return Fail(reason, "binding: null");
+  const Grid2dBinding& B = *binding;
+  if (B.nu < 2 || B.nv < 2) return Fail(reason, "binding: a grid needs at least 2 by 2 points");
+  if (B.uv.size() != B.cells.size()) return Fail(reason, "binding: cells and uv differ in size");
+  if (deformed.size() != static_cast<std::size_t>(B.nu) * static_cast<std::size_t>(B.nv))
+    return Fail(reason, "deformed: size must be nu·nv");
+  const std::size_t n = size();
+  if (B.vertex_count() != n) return Fail(reason, "in_positions: size must be the binding's #V");
+  if (out_positions.size() != n) return Fail(reason, "out_positions: size differs from in_positions");
+  if (!JobRangeIsValid(begin, end, n)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!in_positions.stride_is_valid() || !out_positions.stride_is_valid())
+    return Fail(reason, "in_positions, out_positions: stride below 12 bytes or not a multiple of 4");
+  if (!SameOrDisjoint(out_positions, in_positions))
+    return Fail(reason, "out_positions: overlaps in_positions without being it");
   return true;
 }
 
-Grid2dJob Grid2dJob::Slice(std::size_t b, std::size_t e) const {
-  Grid2dJob j = *this;
-  j.in_positions = in_positions.subspan(b, e - b);
-  j.out_positions = out_positions.subspan(b, e - b);
-  j.first_vertex = first_vertex + b;
-  return j;
-}
+namespace {
 
-bool Grid2dJob::Run() const {
-  if (!Validate()) return false;
-  const int a = PlaneFirstAxis(binding->plane), b = PlaneSecondAxis(binding->plane);
-  const std::int32_t nu = binding->nu, cells_u = nu - 1;
-  const std::int32_t* cells = binding->cells.data() + first_vertex;
-  const Vec2f* uv = binding->uv.data() + first_vertex;
-  for (std::size_t k = 0; k < in_positions.size(); ++k) {
-    Vec3f p = in_positions[k];
+template <class In, class Out>
+void PlaceInGrid(const Grid2dJob& job, std::size_t begin, std::size_t end, const In& in, const Out& out) {
+  const Grid2dBinding& B = *job.binding;
+  const int a = PlaneFirstAxis(B.plane), b = PlaneSecondAxis(B.plane);
+  const std::int32_t nu = B.nu, cells_u = nu - 1;
+  const std::int32_t* cells = B.cells.data();
+  const Vec2f* uv = B.uv.data();
+  const std::span<const Vec2f> deformed = job.deformed;
+  for (std::size_t k = begin; k < end; ++k) {
+    Vec3f p = in[k];
     const std::int32_t c = cells[k];
     if (c >= 0) {
       const std::int32_t i = c % cells_u, j = c / cells_u;
@@ -54,8 +62,19 @@ bool Grid2dJob::Run() const {
       p[a] = q.x();
       p[b] = q.y();
     }
-    out_positions[k] = p;
+    out[k] = p;
   }
+}
+
+}  // namespace
+
+bool Grid2dJob::Run() const {
+  if (!Validate()) return false;
+  const ResolvedRange r = ResolveJobRange(begin, end, size());
+  if (in_positions.packed() && out_positions.packed())
+    PlaceInGrid(*this, r.begin, r.end, in_positions.as_span(), out_positions.as_span());
+  else
+    PlaceInGrid(*this, r.begin, r.end, in_positions, out_positions);
   return true;
 }
 

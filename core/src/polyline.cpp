@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "exo/core/job.h"
+
 namespace exo::core {
 
 Eigen::Quaterniond MinimalRotation(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -57,35 +59,48 @@ bool PolylineBinding::IsValid(std::string* error) const {
   return true;
 }
 
-bool PolylineJob::Validate() const {
-  if (!binding || binding->point_count < 2) return false;
-  if (deformed.size() != static_cast<std::size_t>(binding->point_count)) return false;
-  if (rotations.size() != deformed.size() - 1) return false;
-  if (first_vertex + out_positions.size() > binding->vertex_count()) return false;
+bool PolylineJob::Validate(const char** reason) const {
+  if (!binding) return Fail(reason, "binding: null");
+  const PolylineBinding& B = *binding;
+  if (B.point_count < 2) return Fail(reason, "binding: a polyline needs at least 2 points");
+  const std::size_t n = B.vertex_count();
+  if (B.t.size() != n || B.wedge.size() != n || B.offsets.size() != n)
+    return Fail(reason, "binding: arrays disagree in size");
+  if (deformed.size() != static_cast<std::size_t>(B.point_count))
+    return Fail(reason, "deformed: size must be the binding's #P");
+  if (rotations.size() != deformed.size() - 1) return Fail(reason, "rotations: size must be #P − 1");
+  if (out_positions.size() != n) return Fail(reason, "out_positions: size must be the binding's #V");
+  if (!JobRangeIsValid(begin, end, n)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!out_positions.stride_is_valid()) return Fail(reason, "out_positions: stride below 12 bytes or not a multiple of 4");
   return true;
 }
 
-PolylineJob PolylineJob::Slice(std::size_t b, std::size_t e) const {
-  PolylineJob j = *this;
-  j.out_positions = out_positions.subspan(b, e - b);
-  j.first_vertex = first_vertex + b;
-  return j;
-}
+namespace {
 
-bool PolylineJob::Run() const {
-  if (!Validate()) return false;
-  const PolylineBinding& B = *binding;
-  for (std::size_t k = 0; k < out_positions.size(); ++k) {
-    const std::size_t i = first_vertex + k;
+template <class Out>
+void PlaceVertices(const PolylineJob& job, std::size_t begin, std::size_t end, const Out& out) {
+  const PolylineBinding& B = *job.binding;
+  const std::span<const Vec3f> deformed = job.deformed;
+  const std::span<const Eigen::Quaternionf> rotations = job.rotations;
+  for (std::size_t i = begin; i < end; ++i) {
     const auto s = static_cast<std::size_t>(B.segments[i]);
     const float w = B.wedge[i];
     if (w < 0.0f) {
       const float t = B.t[i];
-      out_positions[k] = deformed[s] + t * (deformed[s + 1] - deformed[s]) + rotations[s] * B.offsets[i];
+      out[i] = deformed[s] + t * (deformed[s + 1] - deformed[s]) + rotations[s] * B.offsets[i];
     } else {
-      out_positions[k] = deformed[s + 1] + rotations[s].slerp(w, rotations[s + 1]) * B.offsets[i];
+      out[i] = deformed[s + 1] + rotations[s].slerp(w, rotations[s + 1]) * B.offsets[i];
     }
   }
+}
+
+}  // namespace
+
+bool PolylineJob::Run() const {
+  if (!Validate()) return false;
+  const ResolvedRange r = ResolveJobRange(begin, end, size());
+  if (out_positions.packed()) PlaceVertices(*this, r.begin, r.end, out_positions.as_span());
+  else PlaceVertices(*this, r.begin, r.end, out_positions);
   return true;
 }
 

@@ -1,5 +1,7 @@
 #include "exo/core/warp.h"
 
+#include "exo/core/job.h"
+
 namespace exo::core {
 
 std::size_t WarpTable::affected_count() const {
@@ -26,32 +28,48 @@ bool WarpTable::IsValid(std::string* error) const {
   return true;
 }
 
-bool WarpJob::Validate() const {
-  if (!table) return false;
-  if (out_positions.size() != in_positions.size()) return false;
-  if (displacements.size() != static_cast<std::size_t>(table->seed_count)) return false;
-  if (first_vertex + in_positions.size() > table->vertex_count()) return false;
+bool WarpJob::Validate(const char** reason) const {
+  if (!table) return Fail(reason, "table: null");
+  const WarpTable& t = *table;
+  const std::size_t n = size();
+  if (t.offsets.empty()) return Fail(reason, "table: offsets must have #V + 1 entries");
+  if (t.vertex_count() != n) return Fail(reason, "in_positions: size must be the table's #V");
+  if (t.seeds.size() != t.weights.size()) return Fail(reason, "table: seeds and weights differ in size");
+  if (displacements.size() != static_cast<std::size_t>(t.seed_count))
+    return Fail(reason, "displacements: size must be the table's seed count");
+  if (out_positions.size() != n) return Fail(reason, "out_positions: size differs from in_positions");
+  if (!JobRangeIsValid(begin, end, n)) return Fail(reason, "begin, end: not a range of [0, size()]");
+  if (!in_positions.stride_is_valid() || !out_positions.stride_is_valid())
+    return Fail(reason, "in_positions, out_positions: stride below 12 bytes or not a multiple of 4");
+  if (!SameOrDisjoint(out_positions, in_positions))
+    return Fail(reason, "out_positions: overlaps in_positions without being it");
   return true;
 }
 
-WarpJob WarpJob::Slice(std::size_t b, std::size_t e) const {
-  WarpJob j = *this;
-  j.in_positions = in_positions.subspan(b, e - b);
-  j.out_positions = out_positions.subspan(b, e - b);
-  j.first_vertex = first_vertex + b;
-  return j;
+namespace {
+
+template <class In, class Out>
+void WarpVertices(const WarpJob& job, std::size_t begin, std::size_t end, const In& in, const Out& out) {
+  const std::int32_t* offsets = job.table->offsets.data();
+  const std::int32_t* seeds = job.table->seeds.data();
+  const float* weights = job.table->weights.data();
+  const Vec3f* d = job.displacements.data();
+  for (std::size_t i = begin; i < end; ++i) {
+    Vec3f p = in[i];
+    for (std::int32_t e = offsets[i]; e < offsets[i + 1]; ++e) p += weights[e] * d[seeds[e]];
+    out[i] = p;
+  }
 }
+
+}  // namespace
 
 bool WarpJob::Run() const {
   if (!Validate()) return false;
-  const std::int32_t* offsets = table->offsets.data() + first_vertex;
-  const std::int32_t* seeds = table->seeds.data();
-  const float* weights = table->weights.data();
-  for (std::size_t i = 0; i < in_positions.size(); ++i) {
-    Vec3f p = in_positions[i];
-    for (std::int32_t e = offsets[i]; e < offsets[i + 1]; ++e) p += weights[e] * displacements[seeds[e]];
-    out_positions[i] = p;
-  }
+  const ResolvedRange r = ResolveJobRange(begin, end, size());
+  if (in_positions.packed() && out_positions.packed())
+    WarpVertices(*this, r.begin, r.end, in_positions.as_span(), out_positions.as_span());
+  else
+    WarpVertices(*this, r.begin, r.end, in_positions, out_positions);
   return true;
 }
 

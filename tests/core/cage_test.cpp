@@ -104,8 +104,13 @@ TEST(CageJob, ValidateRejectsBadShapes) {
   EXPECT_FALSE((CageJob{nullptr, cage, out, 0}.Validate()));
   EXPECT_FALSE((CageJob{&t, cage3, out, 0}.Validate()));
   EXPECT_FALSE((CageJob{&t, cage, out4, 0}.Validate()));
-  EXPECT_FALSE((CageJob{&t, cage, out, 1}.Validate()));
-  EXPECT_TRUE((CageJob{&t, cage, std::span<Vec3f>(out).first(2), 1}.Validate()));
+  EXPECT_FALSE((CageJob{&t, cage, std::span<Vec3f>(out).first(2)}.Validate()));  // #B outputs
+  CageJob range{&t, cage, out};
+  range.begin = 1;
+  range.end = 4;
+  EXPECT_FALSE(range.Validate());
+  range.end = 3;
+  EXPECT_TRUE(range.Validate());
   t.weights.pop_back();
   EXPECT_FALSE(t.IsValid(nullptr));
   EXPECT_FALSE((CageJob{&t, cage, out, 0}.Run()));

@@ -8,6 +8,8 @@
 #include <cstring>
 #include <random>
 
+#include "core/job_checks.h"
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 
 namespace exo::core {
@@ -93,7 +95,57 @@ TEST(Ffd, ValidityChecks) {
   EXPECT_FALSE(j.Validate());
   j.end = 2;
   EXPECT_TRUE(j.Validate());
-  EXPECT_EQ(j.size(), 1u);
+  EXPECT_EQ(j.size(), 2u);  // the whole job's slots; the range is [begin, end)
+}
+
+TEST(Ffd, ValidateGivesItsReasons) {
+  const FfdLattice L = Skewed(FfdBasis::kBSpline, {4, 4, 4}, {2, 2, 2});
+  std::mt19937 rng(3);
+  const std::vector<Vec3f> pts = RandomPoints(L, rng, 50, 0.0, 1.0);
+  const FfdBinding b = BindFfd(L, pts);
+  FfdBinding broken = b;
+  broken.basis[1].pop_back();
+  FfdBinding bad_lattice = b;
+  bad_lattice.lattice.divisions = {0, 4, 4};
+  FfdBinding short_u = b;
+  short_u.u.pop_back();
+  FfdBinding short_order = b;
+  short_order.order.pop_back();
+  const std::vector<Vec3f> cps = L.RestControlPoints();
+  static std::vector<Vec3f> out, n_in, n_out, shared;
+  out.assign(50, Vec3f::Zero());
+  n_in.assign(50, Vec3f::UnitX());
+  n_out.assign(50, Vec3f::Zero());
+  shared.assign(100, Vec3f::Zero());
+  const FfdJob good{&b, cps, out, n_in, n_out};
+  using Bad = test::BadJob<FfdJob>;
+  std::vector<Bad> bad = {
+      {"binding: null", [](FfdJob& j) { j.binding = nullptr; }},
+      {"binding: its lattice", [&](FfdJob& j) { j.binding = &bad_lattice; }},
+      {"binding: s, t and u", [&](FfdJob& j) { j.binding = &short_u; }},
+      {"binding: cell and order", [&](FfdJob& j) { j.binding = &short_order; }},
+      {"binding: basis", [&](FfdJob& j) { j.binding = &broken; }},
+      {"control_points:", [&](FfdJob& j) { j.control_points = std::span<const Vec3f>(cps).first(cps.size() - 1); }},
+      {"out_positions: size", [](FfdJob& j) { j.out_positions = std::span<Vec3f>(out).first(49); }},
+      {"in_normals, out_normals: must", [](FfdJob& j) { j.out_normals = {}; }},
+      {"in_normals, out_normals: must", [](FfdJob& j) { j.in_normals = std::span<const Vec3f>(n_in).first(3); }},
+      {"begin, end:", [](FfdJob& j) { j.end = 51; }},
+      {"begin, end:", [](FfdJob& j) { j.begin = 7, j.end = 6; }},
+      {"out_positions: stride", [](FfdJob& j) { j.out_positions = StridedSpan<Vec3f>(out.data(), 50, 10); }},
+      {"in_normals, out_normals: stride", [](FfdJob& j) { j.in_normals = StridedSpan<const Vec3f>(n_in.data(), 50, 14); }},
+      {"out_positions: overlaps", [](FfdJob& j) { j.out_positions = n_out; }},
+      {"out_positions: overlaps", [](FfdJob& j) { j.out_positions = StridedSpan<Vec3f>(n_in.data(), 50, 12); }},
+      {"out_normals: overlaps", [](FfdJob& j) {
+         j.in_normals = std::span<const Vec3f>(shared).first(50);
+         j.out_normals = std::span<Vec3f>(shared).subspan(1, 50);
+       }},
+  };
+  if (!FfdHasAvx2()) bad.push_back({"kernel:", [](FfdJob& j) { j.kernel = FfdKernel::kAvx2; }});
+  test::ExpectReasons(good, bad);
+  // In place is no overlap.
+  FfdJob in_place = good;
+  in_place.in_normals = n_out;
+  EXPECT_TRUE(in_place.Validate());
 }
 
 TEST(Ffd, LocalCoordinatesAreSederbergParrys) {
@@ -402,21 +454,21 @@ TEST(Ffd, MovingObjectsAndLatticesRebindWithoutAllocating) {
   const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.2f);
   std::vector<Vec3f> pts = RandomPoints(L, rng, 1000, 0.1, 0.5);
   FfdBinding b = BindFfd(L, pts);
-  const float* s_before = b.s.data();
-  const std::uint32_t* order_before = b.order.data();
   std::vector<Vec3f> out(pts.size());
   for (int frame = 0; frame < 5; ++frame) {
     for (Vec3f& p : pts) p += 0.1f * L.axes.col(0);
     if (frame == 3) L.origin += Vec3f(0.05f, 0.0f, -0.02f);  // the lattice moves too
-    BindFfd(L, pts, &b);
-    ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
+    {
+      const exo::test::AllocationCounter count;
+      BindFfd(L, pts, &b);
+      ASSERT_TRUE((FfdJob{&b, P, out, {}, {}}.Run()));
+      EXPECT_EQ(count.allocations(), 0u) << frame;
+    }
     for (std::size_t v = 0; v < pts.size(); ++v) {
       const Eigen::Vector3d r = EvaluateFfd(L, P, pts[v].cast<double>());
       ASSERT_LT((out[v].cast<double>() - r).norm(), 1e-5 * LatticeSize(L));
     }
   }
-  EXPECT_EQ(b.s.data(), s_before);
-  EXPECT_EQ(b.order.data(), order_before);
 }
 
 TEST(Ffd, ControlWeightsReproduceTheMap) {
@@ -432,6 +484,121 @@ TEST(Ffd, ControlWeightsReproduceTheMap) {
       EXPECT_LT((q - EvaluateFfd(L, P, p.cast<double>())).norm(), 1e-12);
     }
   }
+}
+
+
+// The cases of the strided and split tests: one cell with the identity order, many cells (sorted
+// slots, a scattered output), every outside policy.
+struct JobCase {
+  FfdBasis basis;
+  std::array<int, 3> div, deg;
+  FfdOutside outside;
+};
+const JobCase kJobCases[] = {
+    {FfdBasis::kBezier, {3, 3, 3}, {3, 3, 3}, FfdOutside::kFalloff},
+    {FfdBasis::kBSpline, {7, 6, 5}, {3, 2, 3}, FfdOutside::kKeep},
+    {FfdBasis::kBSpline, {8, 8, 8}, {2, 2, 2}, FfdOutside::kExtrapolate},
+    {FfdBasis::kBSpline, {6, 6, 6}, {3, 3, 3}, FfdOutside::kFalloff},
+};
+
+std::vector<FfdKernel> Kernels() {
+  std::vector<FfdKernel> k = {FfdKernel::kPortable, FfdKernel::kAuto};
+  if (FfdHasAvx2()) k.push_back(FfdKernel::kAvx2);
+  return k;
+}
+
+TEST(Ffd, StridedBuffersGiveThePackedBits) {
+  std::mt19937 rng(41);
+  for (const JobCase& c : kJobCases) {
+    FfdLattice L = Skewed(c.basis, c.div, c.deg);
+    L.outside = c.outside;
+    L.falloff = 0.6f;
+    const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.15f);
+    const std::vector<Vec3f> pts = RandomPoints(L, rng, 517, -0.3, 1.3);
+    std::vector<Vec3f> normals(pts.size());
+    std::normal_distribution<float> g;
+    for (Vec3f& n : normals) n = Vec3f(g(rng), g(rng), g(rng)).normalized();
+    const FfdBinding b = BindFfd(L, pts);
+    for (FfdKernel kernel : Kernels()) {
+      std::vector<Vec3f> out(pts.size()), nout(pts.size());
+      FfdJob packed{&b, P, out, normals, nout};
+      packed.kernel = kernel;
+      ASSERT_TRUE(packed.Run());
+      // Positions and normals of one interleaved vertex (stride 7 floats), normals 6 floats apart.
+      test::Interleaved ip(pts.size(), 7, 0), in_n(normals, 6, 1), on(pts.size(), 7, 3);
+      FfdJob strided{&b, P, ip.span(), in_n.cspan(), on.span()};
+      strided.kernel = kernel;
+      ASSERT_TRUE(strided.Run());
+      EXPECT_TRUE(test::Bytes(std::span<const Vec3f>(out), std::span<const Vec3f>(nout)) ==
+                  test::Bytes(std::span<const Vec3f>(ip.Packed()), std::span<const Vec3f>(on.Packed())))
+          << static_cast<int>(kernel);
+      EXPECT_TRUE(ip.GapsUntouched());
+      EXPECT_TRUE(on.GapsUntouched());
+      // Normals in place in an interleaved buffer.
+      test::Interleaved inplace(normals, 8, 4);
+      FfdJob in_place{&b, P, ip.span(), inplace.cspan(), inplace.span()};
+      in_place.kernel = kernel;
+      ASSERT_TRUE(in_place.Run());
+      EXPECT_TRUE(test::Bytes(std::span<const Vec3f>(nout)) == test::Bytes(std::span<const Vec3f>(inplace.Packed())));
+      // Any split of the strided job: the same bits, outputs poisoned before every run.
+      test::ExpectAnySplitGivesTheSameBits(
+          strided, [&] { ip.Poison(), on.Poison(); },
+          [&] { return test::Bytes(std::span<const Vec3f>(ip.Packed()), std::span<const Vec3f>(on.Packed())); });
+    }
+  }
+}
+
+TEST(Ffd, AnySplitGivesTheSameBitsIntoAScatteredBuffer) {
+  // The rig's use: the bound points scattered into a larger buffer (output_count > size()).
+  std::mt19937 rng(43);
+  for (const JobCase& c : kJobCases) {
+    FfdLattice L = Skewed(c.basis, c.div, c.deg);
+    L.outside = c.outside;
+    const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.15f);
+    const std::vector<Vec3f> pts = RandomPoints(L, rng, 400, -0.2, 1.2);
+    FfdBinding b = BindFfd(L, pts);
+    if (b.order.empty()) {
+      b.order.resize(b.size());
+      for (std::size_t i = 0; i < b.size(); ++i) b.order[i] = static_cast<std::uint32_t>(i);
+    }
+    for (std::uint32_t& o : b.order) o = 2 * o + 1;  // odd entries of a buffer of 2·#V + 1
+    b.output_count = 2 * b.size() + 1;
+    std::vector<Vec3f> nin(b.output_count), out(b.output_count), nout(b.output_count);
+    std::normal_distribution<float> g;
+    for (Vec3f& n : nin) n = Vec3f(g(rng), g(rng), g(rng)).normalized();
+    for (FfdKernel kernel : Kernels()) {
+      FfdJob job{&b, P, out, nin, nout};
+      job.kernel = kernel;
+      test::ExpectAnySplitGivesTheSameBits(
+          job,
+          [&] {
+            test::Poison({out.data()->data(), 3 * out.size()});
+            test::Poison({nout.data()->data(), 3 * nout.size()});
+          },
+          [&] { return test::Bytes(std::span<const Vec3f>(out), std::span<const Vec3f>(nout)); });
+      // Only the odd entries are written: the even ones keep the poison.
+      for (std::size_t i = 0; i < out.size(); i += 2) EXPECT_TRUE(std::isnan(out[i].x())) << i;
+      for (std::size_t i = 1; i < out.size(); i += 2) EXPECT_FALSE(std::isnan(out[i].x())) << i;
+    }
+  }
+}
+
+TEST(Ffd, RunParallelAllocatesNothing) {
+  std::mt19937 rng(47);
+  FfdLattice L = Skewed(FfdBasis::kBSpline, {6, 6, 6}, {3, 3, 3});
+  L.outside = FfdOutside::kFalloff;
+  const std::vector<Vec3f> P = RandomControlPoints(L, rng, 0.15f);
+  const std::vector<Vec3f> pts = RandomPoints(L, rng, 5000, -0.2, 1.2);
+  const FfdBinding b = BindFfd(L, pts);
+  std::vector<Vec3f> normals(pts.size(), Vec3f::UnitY());
+  test::Interleaved ip(pts.size()), on(pts.size(), 7, 3);
+  ThreadPool pool(3);
+  std::vector<Vec3f> out(pts.size()), nout(pts.size());
+  test::ExpectNoAllocation([&] {
+    EXPECT_TRUE(RunParallel(FfdJob{&b, P, out, normals, nout}, pool, 64));
+    EXPECT_TRUE((FfdJob{&b, P, ip.span(), normals, on.span()}.Run()));
+    EXPECT_TRUE(RunParallel(FfdJob{&b, P, ip.span(), normals, on.span()}, pool, 100));
+  });
 }
 
 }  // namespace

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -57,19 +58,21 @@ struct CageTable {
   bool IsValid(std::string* error) const;
 };
 
-/// Deforms the bound points [first, first + out_positions.size()) of a table.
+/// The cage apply job (exo/core/job.h's contract): bound point i of [begin, end) is written to
+/// out_positions[i], x_i = r_i + Σ_k W_ik (P'_k − P_k). out_positions is a strided span (an
+/// attribute of an interleaved buffer; packed is the fast path, any stride gives the same bits).
 struct CageJob {
   const CageTable* table = nullptr;
   std::span<const Vec3f> cage_points;  ///< #C by 3: P', the deformed coarse cage points (world)
-  std::span<Vec3f> out_positions;      ///< the bound points first.. of the slice (world)
-  std::size_t first = 0;               ///< index of the bound point written to out_positions[0]
+  StridedSpan<Vec3f> out_positions;    ///< #B by 3, world
+  std::size_t begin = 0, end = kJobEnd;  ///< the bound points written
 
-  /// Shapes only (O(1)): a table of consistent sizes, #C cage points, the range inside the table.
-  bool Validate() const;
-  /// x_i = r_i + Σ_k W_ik (P'_k − P_k); no allocation. False (nothing written) if !Validate().
+  /// Shapes only (O(1)): a table of consistent sizes, #C cage points, #B outputs, the range.
+  bool Validate(const char** reason = nullptr) const;
+  /// No allocation. False (nothing written) if !Validate().
   bool Run() const;
-  std::size_t size() const { return out_positions.size(); }
-  CageJob Slice(std::size_t begin, std::size_t end) const;
+  std::size_t size() const { return table ? table->point_count() : 0; }
+  CageJob Slice(std::size_t b, std::size_t e) const { return SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::core

@@ -16,7 +16,7 @@
 //
 // Runtime: bind (BindFfd) stores per vertex its (s, t, u) and cell; apply (FfdJob) evaluates the
 // lattice for the bound vertices over spans of control points, vectorised (AVX2/FMA when the CPU has
-// it), for any sub-range of vertices, with the same bits whatever the split.
+// it, exo/core/cpu.h), for any range of evaluation slots, with the same bits whatever the split.
 #pragma once
 
 #include <Eigen/Core>
@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -158,30 +159,37 @@ FfdBinding BindFfd(const FfdLattice& lattice, std::span<const Vec3f> rest_positi
 
 /// Which implementation of the apply kernel runs.
 enum class FfdKernel {
-  kAuto,      ///< AVX2/FMA when the CPU supports it, else portable
+  kAuto,      ///< the AVX2/FMA build when core::CpuHasAvx2Fma() (exo/core/cpu.h), else portable
   kPortable,  ///< generic 4-float vectors for the base ISA (SSE2 on x86-64)
-  kAvx2,      ///< AVX2 + FMA; Validate() fails where the CPU lacks them
+  kAvx2,      ///< AVX2 + FMA; Validate() fails unless core::CpuHasAvx2Fma()
 };
-/// True when this CPU runs the AVX2/FMA kernel.
+/// True when the AVX2/FMA kernel runs: core::CpuHasAvx2Fma() (false under EXO_PORTABLE_KERNELS=1).
 bool FfdHasAvx2();
 
-/// Deforms bound vertices: out_positions[order[i]] for evaluation slots i in [begin, end).
+/// The FFD apply job (exo/core/job.h's contract). Its items are the binding's evaluation slots
+/// [begin, end) of [0, binding->size()): slot i evaluates the bound point (s, t, u)[i] and writes
+/// output index order[i] (identity when `order` is empty) of out_positions and out_normals. The
+/// evaluation order is BindFfd's sort by cell (runs of slots share their control points), so a
+/// slice writes a scattered set of outputs; the slots of any partition write disjoint outputs and
+/// together the same bits as the whole job. The output buffers have binding->output_size() entries
+/// (more than size() when the caller scatters several bindings into one buffer, as the rig does).
 /// Positions written for outside points follow the lattice's outside policy; normals are mapped by
 /// the cofactor of the Jacobian, n' ∝ det(J) J⁻ᵀ n, renormalised (keep: unchanged outside).
+/// Positions and normals are strided spans (packed is the fast path; any stride, the same bits).
 struct FfdJob {
   const FfdBinding* binding = nullptr;
   std::span<const Vec3f> control_points;  ///< ControlPointCount() deformed control points, world
-  std::span<Vec3f> out_positions;         ///< #V by 3, world, in the order of the bound positions
-  std::span<const Vec3f> in_normals;      ///< empty, or #V unit normals at the bound positions
-  std::span<Vec3f> out_normals;           ///< empty, or #V; may be in_normals itself (in place)
-  std::size_t begin = 0;                  ///< first evaluation slot
-  std::size_t end = static_cast<std::size_t>(-1);  ///< one past the last (-1: binding->size())
+  StridedSpan<Vec3f> out_positions;       ///< output_size() by 3, world, in the order of the bound positions
+  StridedSpan<const Vec3f> in_normals;    ///< empty, or output_size() unit normals at the bound positions
+  StridedSpan<Vec3f> out_normals;         ///< empty, or output_size(); may be in_normals itself (in place)
+  std::size_t begin = 0, end = kJobEnd;   ///< the evaluation slots
   FfdKernel kernel = FfdKernel::kAuto;
 
-  bool Validate() const;
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
-  std::size_t size() const;
-  FfdJob Slice(std::size_t b, std::size_t e) const;
+  /// Evaluation slots of the whole job: binding->size().
+  std::size_t size() const { return binding ? binding->size() : 0; }
+  FfdJob Slice(std::size_t b, std::size_t e) const { return SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::core

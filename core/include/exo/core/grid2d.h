@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -46,18 +47,21 @@ struct Grid2dBinding {
   bool IsValid(std::string* error) const;
 };
 
-/// Places a vertex range in the deformed grid.
+/// The 2D grid apply job (exo/core/job.h's contract): vertex k of [begin, end) reads
+/// in_positions[k] and its bind row k and writes out_positions[k]. Positions are strided spans
+/// (packed is the fast path, any stride gives the same bits); out may be in itself (in place) but
+/// may not overlap it otherwise.
 struct Grid2dJob {
   const Grid2dBinding* binding = nullptr;
-  std::span<const Vec2f> deformed;       ///< nu·nv points of the deformed grid, in the plane
-  std::span<const Vec3f> in_positions;   ///< #V by 3 rest positions (the slice's vertices), world
-  std::span<Vec3f> out_positions;        ///< #V by 3, world; may not alias in_positions
-  std::size_t first_vertex = 0;          ///< the table row of in_positions[0] (set by Slice)
+  std::span<const Vec2f> deformed;        ///< nu·nv points of the deformed grid, in the plane
+  StridedSpan<const Vec3f> in_positions;  ///< #V by 3 rest positions, world
+  StridedSpan<Vec3f> out_positions;       ///< #V by 3, world; may be in_positions itself
+  std::size_t begin = 0, end = kJobEnd;   ///< the vertices placed
 
-  bool Validate() const;
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
   std::size_t size() const { return in_positions.size(); }
-  Grid2dJob Slice(std::size_t begin, std::size_t end) const;
+  Grid2dJob Slice(std::size_t b, std::size_t e) const { return SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::core

@@ -149,11 +149,7 @@ Job SliceOf(Job job, std::size_t b, std::size_t e) {
 template <class Job>
 bool RunParallel(const Job& job, TaskRunner& runner, std::size_t grain = kDefaultVertexGrain,
                  const char** reason = nullptr) {
-  if constexpr (requires { job.Validate(reason); }) {
-    if (!job.Validate(reason)) return false;
-  } else {  // jobs not yet converted to the reason-taking Validate
-    if (!job.Validate()) return Fail(reason, "invalid job");
-  }
+  if (!job.Validate(reason)) return false;
   runner.ParallelFor(job.size(), grain, [&](std::size_t b, std::size_t e) { job.Slice(b, e).Run(); });
   return true;
 }

@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -55,18 +56,20 @@ struct PolylineBinding {
   bool IsValid(std::string* error) const;
 };
 
-/// Places a vertex range along the deformed polyline.
+/// The polyline apply job (exo/core/job.h's contract): vertex i of [begin, end) is placed along
+/// the deformed polyline from its bind row i and written to out_positions[i] (a strided span:
+/// packed is the fast path, any stride gives the same bits).
 struct PolylineJob {
   const PolylineBinding* binding = nullptr;
   std::span<const Vec3f> deformed;                ///< #P by 3 deformed polyline, world
   std::span<const Eigen::Quaternionf> rotations;  ///< #P−1, from PolylineRotations
-  std::span<Vec3f> out_positions;                 ///< #V by 3 (the slice's vertices), world
-  std::size_t first_vertex = 0;                   ///< the table row of out_positions[0]
+  StridedSpan<Vec3f> out_positions;               ///< #V by 3, world
+  std::size_t begin = 0, end = kJobEnd;           ///< the vertices placed
 
-  bool Validate() const;
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
-  std::size_t size() const { return out_positions.size(); }
-  PolylineJob Slice(std::size_t begin, std::size_t end) const;
+  std::size_t size() const { return binding ? binding->vertex_count() : 0; }
+  PolylineJob Slice(std::size_t b, std::size_t e) const { return SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::core

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/job.h"
 #include "exo/core/mesh.h"
 
 namespace exo::core {
@@ -42,19 +43,22 @@ struct WarpTable {
   bool IsValid(std::string* error) const;
 };
 
-/// Moves a vertex range by the warp of `displacements`.
+/// The warp apply job (exo/core/job.h's contract): vertex j of [begin, end) reads
+/// in_positions[j] and its table row j and writes out_positions[j]. Positions are strided spans
+/// (packed is the fast path, any stride gives the same bits); out may be in itself (in place) but
+/// may not overlap it otherwise.
 struct WarpJob {
   const WarpTable* table = nullptr;
-  std::span<const Vec3f> displacements;  ///< #S by 3, world, one per seed
-  std::span<const Vec3f> in_positions;   ///< #V by 3 (the slice's vertices), world
-  std::span<Vec3f> out_positions;        ///< #V by 3, world; may not alias in_positions
-  std::size_t first_vertex = 0;          ///< the table row of in_positions[0] (set by Slice)
+  std::span<const Vec3f> displacements;     ///< #S by 3, world, one per seed
+  StridedSpan<const Vec3f> in_positions;    ///< #V by 3, world
+  StridedSpan<Vec3f> out_positions;         ///< #V by 3, world; may be in_positions itself
+  std::size_t begin = 0, end = kJobEnd;     ///< the vertices moved
 
   /// Checks sizes only (O(1)); the table's own consistency is WarpTable::IsValid, checked at bind.
-  bool Validate() const;
+  bool Validate(const char** reason = nullptr) const;
   bool Run() const;
   std::size_t size() const { return in_positions.size(); }
-  WarpJob Slice(std::size_t begin, std::size_t end) const;
+  WarpJob Slice(std::size_t b, std::size_t e) const { return SliceOf(*this, b, e); }
 };
 
 }  // namespace exo::core
