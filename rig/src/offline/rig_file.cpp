@@ -1,0 +1,676 @@
+#include "exo/rig/offline/rig_file.h"
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "exo/core/ffd.h"
+#include "exo/core/offline/atomic_file.h"
+#include "exo/core/offline/cage_bind.h"
+#include "exo/core/offline/error.h"
+#include "exo/core/offline/spec_node.h"
+
+namespace exo::rig {
+
+// -------------------------------------------------------------------------------------------------
+// SHA-256 (FIPS 180-4, section 6.2)
+
+namespace {
+
+constexpr std::array<std::uint32_t, 64> kSha256K = {
+    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
+    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
+    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
+    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
+    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
+    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
+    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
+
+std::uint32_t Rotr(std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
+
+void Sha256Block(std::array<std::uint32_t, 8>& h, const unsigned char* p) {
+  std::uint32_t w[64];
+  for (int t = 0; t < 16; ++t)
+    w[t] = (std::uint32_t(p[4 * t]) << 24) | (std::uint32_t(p[4 * t + 1]) << 16) | (std::uint32_t(p[4 * t + 2]) << 8) |
+           std::uint32_t(p[4 * t + 3]);
+  for (int t = 16; t < 64; ++t) {
+    const std::uint32_t s0 = Rotr(w[t - 15], 7) ^ Rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
+    const std::uint32_t s1 = Rotr(w[t - 2], 17) ^ Rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
+    w[t] = w[t - 16] + s0 + w[t - 7] + s1;
+  }
+  std::uint32_t a = h[0], b = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6], k = h[7];
+  for (int t = 0; t < 64; ++t) {
+    const std::uint32_t t1 = k + (Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25)) + ((e & f) ^ (~e & g)) + kSha256K[static_cast<std::size_t>(t)] + w[t];
+    const std::uint32_t t2 = (Rotr(a, 2) ^ Rotr(a, 13) ^ Rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
+    k = g;
+    g = f;
+    f = e;
+    e = d + t1;
+    d = c;
+    c = b;
+    b = a;
+    a = t1 + t2;
+  }
+  h[0] += a; h[1] += b; h[2] += c; h[3] += d; h[4] += e; h[5] += f; h[6] += g; h[7] += k;
+}
+
+}  // namespace
+
+std::string Sha256Hex(std::string_view bytes) {
+  std::array<std::uint32_t, 8> h = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+                                    0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+  const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
+  const std::size_t n = bytes.size();
+  std::size_t i = 0;
+  for (; i + 64 <= n; i += 64) Sha256Block(h, data + i);
+  // The padding: 0x80, zeros, the bit length as 64-bit big-endian; one or two blocks.
+  unsigned char tail[128] = {};
+  const std::size_t rest = n - i;
+  if (rest) std::memcpy(tail, data + i, rest);
+  tail[rest] = 0x80;
+  const std::size_t blocks = rest + 1 + 8 <= 64 ? 1 : 2;
+  const std::uint64_t bits = static_cast<std::uint64_t>(n) * 8u;
+  for (int b = 0; b < 8; ++b) tail[blocks * 64 - 1 - static_cast<std::size_t>(b)] = static_cast<unsigned char>(bits >> (8 * b));
+  for (std::size_t b = 0; b < blocks; ++b) Sha256Block(h, tail + 64 * b);
+  static const char* kHex = "0123456789abcdef";
+  std::string out;
+  for (std::uint32_t x : h)
+    for (int s = 28; s >= 0; s -= 4) out.push_back(kHex[(x >> s) & 0xf]);
+  return out;
+}
+
+std::string Sha256FileHex(const std::filesystem::path& file) { return Sha256Hex(core::ReadFile(file)); }
+
+// -------------------------------------------------------------------------------------------------
+// Writing
+
+namespace {
+
+using OJson = nlohmann::ordered_json;
+
+const char* MeasureName(DriverMeasure m) {
+  switch (m) {
+    case DriverMeasure::kBend: return "bend";
+    case DriverMeasure::kSwing: return "swing";
+    case DriverMeasure::kTwist: return "twist";
+  }
+  return "bend";
+}
+
+OJson Vec(const Eigen::Vector3d& v) { return OJson::array({v.x(), v.y(), v.z()}); }
+OJson Vec(const Eigen::Vector3f& v) {
+  return OJson::array({static_cast<double>(v.x()), static_cast<double>(v.y()), static_cast<double>(v.z())});
+}
+
+OJson Points(const std::vector<Eigen::Vector3d>& p) {
+  OJson a = OJson::array();
+  for (const auto& v : p) a.push_back(Vec(v));
+  return a;
+}
+
+OJson DriverJson(const DriverDef& d) {
+  OJson j = OJson::object();
+  if (!d.joint.empty()) j["joint"] = d.joint;
+  j["measure"] = MeasureName(d.measure);
+  if (d.axis) j["axis"] = Vec(*d.axis);
+  OJson curve = OJson::array();
+  for (std::size_t i = 0; i < d.curve_x.size() && i < d.curve_y.size(); ++i) curve.push_back(OJson::array({d.curve_x[i], d.curve_y[i]}));
+  j["curve"] = curve;
+  return j;
+}
+
+OJson LatticeJson(const LatticeBox& b) {
+  OJson j = OJson::object();
+  j["origin"] = Vec(b.origin);
+  j["axes"] = OJson::array({Vec(Eigen::Vector3d(b.axes.col(0))), Vec(Eigen::Vector3d(b.axes.col(1))), Vec(Eigen::Vector3d(b.axes.col(2)))});
+  j["divisions"] = OJson::array({b.divisions[0], b.divisions[1], b.divisions[2]});
+  j["degree"] = OJson::array({b.degree[0], b.degree[1], b.degree[2]});
+  return j;
+}
+
+OJson CageJson(const core::Cage& c) {
+  OJson j = OJson::object();
+  OJson pos = OJson::array();
+  for (Eigen::Index v = 0; v < c.mesh.positions.rows(); ++v) pos.push_back(Vec(Eigen::Vector3f(c.mesh.positions.row(v).transpose())));
+  j["positions"] = pos;
+  OJson faces = OJson::array();
+  for (std::int32_t f = 0; f < c.mesh.face_count(); ++f) {
+    OJson face = OJson::array();
+    for (std::int32_t v : c.mesh.face(f)) face.push_back(v);
+    faces.push_back(face);
+  }
+  j["faces"] = faces;
+  if (!c.creases.empty()) {
+    OJson cr = OJson::array();
+    for (const auto& e : c.creases) cr.push_back(OJson{{"edge", OJson::array({e.a, e.b})}, {"sharpness", static_cast<double>(e.sharpness)}});
+    j["creases"] = cr;
+  }
+  if (!c.corners.empty()) {
+    OJson co = OJson::array();
+    for (const auto& e : c.corners) co.push_back(OJson{{"vertex", e.vertex}, {"sharpness", static_cast<double>(e.sharpness)}});
+    j["corners"] = co;
+  }
+  return j;
+}
+
+bool IsLattice(LayerDefKind k) { return k == LayerDefKind::kJointLattice || k == LayerDefKind::kBoneLattice; }
+
+OJson LayerJson(const LayerDef& l) {
+  OJson j = OJson::object();
+  if (!l.name.empty()) j["name"] = l.name;
+  j["kind"] = ToString(l.kind);
+  if (!l.enabled) j["enabled"] = false;
+  const bool lattice = IsLattice(l.kind);
+  if (lattice || l.kind == LayerDefKind::kTravelling) {
+    j["joint"] = l.joint;
+    if (lattice && !l.end_joint.empty()) j["end_joint"] = l.end_joint;
+    j["lattice"] = LatticeJson(l.lattice);
+  }
+  if (l.kind == LayerDefKind::kJointLattice) {
+    j["blend_start"] = l.blend_start;
+    j["blend_end"] = l.blend_end;
+  }
+  if (l.kind == LayerDefKind::kBoneLattice) {
+    j["length_in"] = l.length_in;
+    j["length_out"] = l.length_out;
+  }
+  if (l.kind == LayerDefKind::kCage) {
+    j["cage"] = CageJson(l.cage);
+    j["level"] = l.cage_level;
+  }
+  if (l.kind == LayerDefKind::kPolyline) {
+    j["chain"] = l.chain;
+    j["polyline_radius"] = l.polyline_radius;
+  }
+  j["margin"] = l.margin;
+  if ((lattice || l.kind == LayerDefKind::kCage) && l.correction) j["correction"] = *l.correction;
+  if (lattice && !l.muscles.empty()) {
+    OJson m = OJson::array();
+    for (const MuscleDef& md : l.muscles) m.push_back(OJson{{"name", md.name}, {"value", md.value}, {"driver", DriverJson(md.driver)}});
+    j["muscles"] = m;
+  }
+  if (l.secondary.frequency != SecondaryDef{}.frequency || l.secondary.damping_ratio != SecondaryDef{}.damping_ratio)
+    j["secondary"] = OJson{{"frequency", l.secondary.frequency}, {"damping_ratio", l.secondary.damping_ratio}};
+  if ((lattice || l.kind == LayerDefKind::kCage) && !l.point_offsets.empty()) j["point_offsets"] = Points(l.point_offsets);
+  if ((lattice || l.kind == LayerDefKind::kCage) && !l.attachments.empty()) {
+    OJson a = OJson::array();
+    for (const auto& list : l.attachments) {
+      OJson entry = OJson::array();
+      for (const auto& [name, w] : list) entry.push_back(OJson::array({name, w}));
+      a.push_back(entry);
+    }
+    j["attachments"] = a;
+  }
+  if (l.kind == LayerDefKind::kTravelling && !l.displacements.empty()) j["displacements"] = Points(l.displacements);
+  return j;
+}
+
+// JSON text with arrays of scalars (and arrays of short arrays of scalars) on one line.
+bool Scalar(const OJson& j) { return !j.is_array() && !j.is_object(); }
+bool Flat(const OJson& j) {
+  if (!j.is_array()) return false;
+  for (const auto& e : j)
+    if (!Scalar(e)) return false;
+  return true;
+}
+void Emit(const OJson& j, int indent, std::string& out) {
+  const std::string pad(static_cast<std::size_t>(indent), ' '), inner(static_cast<std::size_t>(indent + 2), ' ');
+  if (Scalar(j)) {
+    out += j.dump();
+    return;
+  }
+  if (j.empty()) {
+    out += j.is_array() ? "[]" : "{}";
+    return;
+  }
+  if (Flat(j)) {
+    out += "[";
+    for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + j[i].dump();
+    out += "]";
+    return;
+  }
+  // Short arrays of arrays (axes, curves, attachment lists) on one line too.
+  if (j.is_array()) {
+    std::string line = "[";
+    bool inline_ok = true;
+    for (std::size_t i = 0; i < j.size() && inline_ok; ++i) {
+      inline_ok = Flat(j[i]) || Scalar(j[i]);
+      if (inline_ok) {
+        line += i ? ", " : "";
+        Emit(j[i], 0, line);
+      }
+    }
+    if (inline_ok && line.size() < 90) {
+      out += line + "]";
+      return;
+    }
+  }
+  out += j.is_array() ? "[\n" : "{\n";
+  std::size_t i = 0;
+  if (j.is_array()) {
+    for (const auto& e : j) {
+      out += inner;
+      Emit(e, indent + 2, out);
+      out += ++i < j.size() ? ",\n" : "\n";
+    }
+    out += pad + "]";
+  } else {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      out += inner + OJson(it.key()).dump() + ": ";
+      Emit(it.value(), indent + 2, out);
+      out += ++i < j.size() ? ",\n" : "\n";
+    }
+    out += pad + "}";
+  }
+}
+
+}  // namespace
+
+std::string RigDefinitionToJson(const RigDefinition& d) {
+  OJson j = OJson::object();
+  j["schema_version"] = d.schema_version;
+  j["character"] = d.character.generic_string();
+  j["character_sha256"] = d.character_sha256;
+  j["skinning"] = ToString(d.skinning);
+  OJson layers = OJson::array();
+  for (const LayerDef& l : d.layers) layers.push_back(LayerJson(l));
+  j["layers"] = layers;
+  if (!d.correctives.empty()) {
+    OJson cs = OJson::array();
+    for (const CorrectiveDef& c : d.correctives) {
+      OJson o = OJson::object();
+      o["layer"] = c.layer;
+      o["joints"] = c.joints;
+      o["features"] = c.features;
+      OJson offsets = OJson::array();
+      for (const auto& example : c.offsets) offsets.push_back(Points(example));
+      o["offsets"] = offsets;
+      cs.push_back(o);
+    }
+    j["correctives"] = cs;
+  }
+  std::string out;
+  Emit(j, 0, out);
+  out += "\n";
+  return out;
+}
+
+void WriteRigFile(const std::filesystem::path& file, const RigDefinition& definition) {
+  core::WriteFileAtomically(file, RigDefinitionToJson(definition));
+}
+
+// -------------------------------------------------------------------------------------------------
+// Reading
+
+namespace {
+
+using core::SpecNode;
+
+int ControlPoints(const LatticeBox& b) { return (b.divisions[0] + 1) * (b.divisions[1] + 1) * (b.divisions[2] + 1); }
+
+std::array<int, 3> Ints3(const SpecNode& n) {
+  if (n.ArraySize() != 3) n.Fail("expected an array of 3 integers, got " + std::to_string(n.ArraySize()) + " elements");
+  std::array<int, 3> out{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    const long long v = n.At(i).Integer();
+    if (v < 1 || v > 64) n.At(i).Fail("must be in 1..64");
+    out[i] = static_cast<int>(v);
+  }
+  return out;
+}
+
+double InRange(const SpecNode& n, double lo, double hi, bool open_lo, const char* what) {
+  const double v = n.Number();
+  if (!(open_lo ? v > lo : v >= lo) || !(v <= hi)) n.Fail(std::string("must be in ") + what + ", got " + n.json().dump());
+  return v;
+}
+
+std::vector<Eigen::Vector3d> PointList(const SpecNode& n, std::size_t expected, const char* what) {
+  const std::size_t count = n.ArraySize();
+  if (count != expected)
+    n.Fail("expected " + std::to_string(expected) + " " + what + " (one per control point), got " + std::to_string(count));
+  std::vector<Eigen::Vector3d> out;
+  for (std::size_t i = 0; i < count; ++i) out.push_back(n.At(i).Vec3());
+  return out;
+}
+
+DriverDef ReadDriver(const SpecNode& n) {
+  n.ExpectObject();
+  DriverDef d;
+  if (auto j = n.Find("joint")) d.joint = j->String();
+  const std::string m = n.Choice("measure", {"bend", "swing", "twist"}, "bend");
+  d.measure = m == "swing" ? DriverMeasure::kSwing : m == "twist" ? DriverMeasure::kTwist : DriverMeasure::kBend;
+  if (auto a = n.Find("axis")) {
+    const Eigen::Vector3d v = a->Vec3();
+    if (!(v.norm() > 0)) a->Fail("the axis must not be zero");
+    d.axis = v;
+  }
+  if (auto c = n.Find("curve")) {
+    d.curve_x.clear();
+    d.curve_y.clear();
+    const std::size_t keys = c->ArraySize();
+    if (keys == 0) c->Fail("a curve needs at least one key");
+    for (std::size_t i = 0; i < keys; ++i) {
+      const auto k = c->At(i).Numbers(2);
+      if (i > 0 && !(k[0] > d.curve_x.back())) c->At(i).Fail("key angles must increase");
+      d.curve_x.push_back(k[0]);
+      d.curve_y.push_back(k[1]);
+    }
+  }
+  n.Finish();
+  return d;
+}
+
+LatticeBox ReadLattice(const SpecNode& n) {
+  n.ExpectObject();
+  LatticeBox b;
+  b.origin = n["origin"].Vec3();
+  const SpecNode axes = n["axes"];
+  if (axes.ArraySize() != 3) axes.Fail("expected 3 axes (S, T, U), got " + std::to_string(axes.ArraySize()));
+  for (std::size_t a = 0; a < 3; ++a) b.axes.col(static_cast<Eigen::Index>(a)) = axes.At(a).Vec3();
+  if (auto d = n.Find("divisions")) b.divisions = Ints3(*d);
+  if (auto d = n.Find("degree")) b.degree = Ints3(*d);
+  n.Finish();
+  core::FfdLattice lattice;
+  lattice.origin = b.origin.cast<float>();
+  lattice.axes = b.axes.cast<float>();
+  lattice.divisions = b.divisions;
+  lattice.degree = b.degree;
+  lattice.basis = core::FfdBasis::kBSpline;
+  std::string why;
+  if (!lattice.IsValid(&why)) n.Fail(why);
+  return b;
+}
+
+core::Cage ReadCage(const SpecNode& n) {
+  n.ExpectObject();
+  core::Cage cage;
+  cage.name = n.file().string() + ": " + n.path();
+  const SpecNode pos = n["positions"];
+  const std::size_t nv = pos.ArraySize();
+  cage.mesh.positions.resize(static_cast<Eigen::Index>(nv), 3);
+  for (std::size_t v = 0; v < nv; ++v) cage.mesh.positions.row(static_cast<Eigen::Index>(v)) = pos.At(v).Vec3().cast<float>().transpose();
+  const SpecNode faces = n["faces"];
+  for (std::size_t f = 0; f < faces.ArraySize(); ++f) {
+    const SpecNode face = faces.At(f);
+    std::vector<std::int32_t> corners;
+    for (std::size_t c = 0; c < face.ArraySize(); ++c) {
+      const long long v = face.At(c).Integer();
+      if (v < 0 || v >= static_cast<long long>(nv)) face.At(c).Fail("vertex index out of range (" + std::to_string(nv) + " positions)");
+      corners.push_back(static_cast<std::int32_t>(v));
+    }
+    if (corners.size() < 3) face.Fail("a face needs at least 3 vertices");
+    cage.mesh.AddFace(corners);
+  }
+  if (auto cr = n.Find("creases"))
+    for (std::size_t i = 0; i < cr->ArraySize(); ++i) {
+      const SpecNode e = cr->At(i);
+      e.ExpectObject();
+      const SpecNode edge = e["edge"];
+      if (edge.ArraySize() != 2) edge.Fail("expected 2 vertex indices");
+      core::Cage::Crease c;
+      c.a = static_cast<std::int32_t>(edge.At(0).Integer());
+      c.b = static_cast<std::int32_t>(edge.At(1).Integer());
+      c.sharpness = static_cast<float>(e["sharpness"].Number());
+      e.Finish();
+      cage.creases.push_back(c);
+    }
+  if (auto co = n.Find("corners"))
+    for (std::size_t i = 0; i < co->ArraySize(); ++i) {
+      const SpecNode e = co->At(i);
+      e.ExpectObject();
+      core::Cage::Corner c;
+      c.vertex = static_cast<std::int32_t>(e["vertex"].Integer());
+      c.sharpness = static_cast<float>(e["sharpness"].Number());
+      e.Finish();
+      cage.corners.push_back(c);
+    }
+  n.Finish();
+  core::ValidateCage(cage);  // closed, manifold, oriented; names "file: layers[i].cage"
+  cage.name.clear();         // BuildRig names it again
+  return cage;
+}
+
+const std::set<std::string>& MusclesOf(LayerDefKind k) {
+  static const std::set<std::string> kJoint{"creasing", "rounding", "length_in", "length_out", "width_left", "width_right"};
+  static const std::set<std::string> kBone{"bicep", "tricep", "width_left", "width_right"};
+  return k == LayerDefKind::kJointLattice ? kJoint : kBone;
+}
+
+// The fields each layer kind has (besides name, kind, enabled, margin, secondary).
+const std::set<std::string>& FieldsOf(LayerDefKind k) {
+  static const std::map<LayerDefKind, std::set<std::string>> kFields = {
+      {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "correction", "muscles", "point_offsets", "attachments"}},
+      {LayerDefKind::kBoneLattice, {"joint", "end_joint", "lattice", "length_in", "length_out", "correction", "muscles", "point_offsets", "attachments"}},
+      {LayerDefKind::kCage, {"cage", "level", "correction", "point_offsets", "attachments"}},
+      {LayerDefKind::kPolyline, {"chain", "polyline_radius"}},
+      {LayerDefKind::kTravelling, {"joint", "lattice", "displacements"}},
+  };
+  return kFields.at(k);
+}
+
+LayerDef ReadLayer(const SpecNode& n) {
+  n.ExpectObject();
+  LayerDef l;
+  if (auto name = n.Find("name")) l.name = name->String();
+  const std::string kind = n["kind"].Choice({"joint_lattice", "bone_lattice", "cage", "polyline", "travelling_lattice"});
+  for (LayerDefKind k : {LayerDefKind::kJointLattice, LayerDefKind::kBoneLattice, LayerDefKind::kCage, LayerDefKind::kPolyline,
+                         LayerDefKind::kTravelling})
+    if (kind == ToString(k)) l.kind = k;
+  // A field of another kind is a mistake, not a field to ignore.
+  static const std::set<std::string> kCommon{"name", "kind", "enabled", "margin", "secondary"};
+  const std::set<std::string>& fields = FieldsOf(l.kind);
+  for (auto it = n.json().begin(); it != n.json().end(); ++it)
+    if (!kCommon.count(it.key()) && !fields.count(it.key())) {
+      static const std::set<std::string> kAll{"joint", "end_joint", "lattice", "blend_start", "blend_end", "length_in", "length_out",
+                                              "correction", "muscles", "point_offsets", "attachments", "cage", "level", "chain",
+                                              "polyline_radius", "displacements"};
+      n.FailAt("." + it.key(), kAll.count(it.key()) ? "not a field of a " + kind + " layer" : std::string("unknown field"));
+    }
+  l.enabled = n.Bool("enabled", true);
+  if (auto m = n.Find("margin")) l.margin = InRange(*m, 0.0, 0.5, true, "(0, 0.5]");
+  if (auto s = n.Find("secondary")) {
+    s->ExpectObject();
+    if (auto f = s->Find("frequency")) l.secondary.frequency = InRange(*f, 0.0, 1e6, false, "[0, 1e6] Hz");
+    if (auto z = s->Find("damping_ratio")) l.secondary.damping_ratio = InRange(*z, 0.0, 1e6, false, "[0, 1e6]");
+    s->Finish();
+  }
+  std::size_t points = 0;
+  if (fields.count("joint")) l.joint = n["joint"].String();
+  if (auto e = n.Find("end_joint")) l.end_joint = e->String();
+  if (fields.count("lattice")) {
+    l.lattice = ReadLattice(n["lattice"]);
+    points = static_cast<std::size_t>(ControlPoints(l.lattice));
+  }
+  if (auto b = n.Find("blend_start")) l.blend_start = InRange(*b, 0.0, 1.0, false, "[0, 1]");
+  if (auto b = n.Find("blend_end")) l.blend_end = InRange(*b, 0.0, 1.0, false, "[0, 1]");
+  if (l.kind == LayerDefKind::kJointLattice && !(l.blend_end > l.blend_start))
+    n.FailAt(".blend_end", "must be greater than blend_start");
+  if (auto b = n.Find("length_in")) l.length_in = InRange(*b, 0.0, 1.0, false, "[0, 1)");
+  if (auto b = n.Find("length_out")) l.length_out = InRange(*b, 0.0, 1.0, false, "[0, 1)");
+  if (l.kind == LayerDefKind::kBoneLattice && !(l.length_in + l.length_out < 1.0))
+    n.FailAt(".length_out", "length_in + length_out must be below 1");
+  if (fields.count("cage")) {
+    l.cage = ReadCage(n["cage"]);
+    points = static_cast<std::size_t>(l.cage.mesh.vertex_count());
+  }
+  if (auto v = n.Find("level")) {
+    const long long level = v->Integer();
+    if (level < 0 || level > 6) v->Fail("must be 0..6");
+    l.cage_level = static_cast<int>(level);
+  }
+  if (fields.count("chain")) {
+    const SpecNode c = n["chain"];
+    for (std::size_t i = 0; i < c.ArraySize(); ++i) l.chain.push_back(c.At(i).String());
+    if (l.chain.size() < 2) c.Fail("a polyline needs at least 2 joints");
+  }
+  if (auto r = n.Find("polyline_radius")) l.polyline_radius = InRange(*r, 0.0, 1e30, false, "[0, ∞)");
+  if (auto c = n.Find("correction")) l.correction = InRange(*c, 0.0, 1.0, false, "[0, 1]");
+  if (auto ms = n.Find("muscles"))
+    for (std::size_t i = 0; i < ms->ArraySize(); ++i) {
+      const SpecNode m = ms->At(i);
+      m.ExpectObject();
+      MuscleDef md;
+      md.name = m["name"].String();
+      const auto& allowed = MusclesOf(l.kind);
+      if (!allowed.count(md.name)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        m["name"].Fail("unknown muscle \"" + md.name + "\" for a " + kind + " (one of " + list + ")");
+      }
+      md.value = m.Number("value", 0.0);
+      if (auto d = m.Find("driver")) md.driver = ReadDriver(*d);
+      m.Finish();
+      l.muscles.push_back(std::move(md));
+    }
+  if (auto o = n.Find("point_offsets")) l.point_offsets = PointList(*o, points, "offsets");
+  if (auto d = n.Find("displacements")) l.displacements = PointList(*d, points, "displacements");
+  if (auto a = n.Find("attachments")) {
+    if (a->ArraySize() != points)
+      a->Fail("expected " + std::to_string(points) + " lists (one per control point), got " + std::to_string(a->ArraySize()));
+    for (std::size_t k = 0; k < points; ++k) {
+      const SpecNode list = a->At(k);
+      std::vector<std::pair<std::string, double>> entries;
+      double sum = 0.0;
+      if (list.ArraySize() == 0) list.Fail("a control point needs at least one bone");
+      for (std::size_t e = 0; e < list.ArraySize(); ++e) {
+        const SpecNode entry = list.At(e);
+        if (entry.ArraySize() != 2) entry.Fail("expected [\"joint\", weight]");
+        const std::string name = entry.At(0).String();
+        const double w = InRange(entry.At(1), 0.0, 1.0, false, "[0, 1]");
+        sum += w;
+        entries.push_back({name, w});
+      }
+      if (std::abs(sum - 1.0) > 1e-4) list.Fail("weights sum to " + std::to_string(sum) + ", not 1");
+      l.attachments.push_back(std::move(entries));
+    }
+  }
+  n.Finish();
+  return l;
+}
+
+std::size_t LayerPoints(const LayerDef& l) {
+  switch (l.kind) {
+    case LayerDefKind::kCage: return static_cast<std::size_t>(l.cage.mesh.vertex_count());
+    case LayerDefKind::kPolyline: return l.chain.size();
+    default: return static_cast<std::size_t>(ControlPoints(l.lattice));
+  }
+}
+
+}  // namespace
+
+RigDefinition ParseRigDefinition(std::string_view text, const std::string& source) {
+  const SpecNode root = core::ParseSpecText(text, source);
+  root.ExpectObject();
+  RigDefinition d;
+  d.source = source;
+  const SpecNode version = root["schema_version"];
+  d.schema_version = static_cast<int>(version.Integer());
+  if (d.schema_version != kRigSchemaVersion)
+    version.Fail("unsupported version " + version.json().dump() + " (this build reads " + std::to_string(kRigSchemaVersion) + ")");
+  {
+    const SpecNode c = root["character"];
+    d.character = std::filesystem::path(c.String());
+    if (d.character.empty()) c.Fail("empty path");
+  }
+  {
+    const SpecNode h = root["character_sha256"];
+    d.character_sha256 = h.String();
+    bool hex = d.character_sha256.size() == 64;
+    for (char ch : d.character_sha256) hex = hex && ((ch >= '0' && ch <= '9') || (ch >= 'a' && ch <= 'f'));
+    if (!hex) h.Fail("expected 64 lowercase hex digits");
+  }
+  d.skinning = root.Choice("skinning", {"lbs", "dqs"}, "lbs") == "dqs" ? SkinningMethod::kDualQuaternion : SkinningMethod::kLinear;
+  std::map<std::string, std::size_t> names;
+  if (auto layers = root.Find("layers"))
+    for (std::size_t i = 0; i < layers->ArraySize(); ++i) {
+      LayerDef l = ReadLayer(layers->At(i));
+      if (!l.name.empty() && !names.emplace(l.name, i).second)
+        layers->At(i)["name"].Fail("\"" + l.name + "\" is also the name of layers[" + std::to_string(names[l.name]) + "]");
+      d.layers.push_back(std::move(l));
+    }
+  if (auto cs = root.Find("correctives"))
+    for (std::size_t i = 0; i < cs->ArraySize(); ++i) {
+      const SpecNode n = cs->At(i);
+      n.ExpectObject();
+      CorrectiveDef c;
+      const SpecNode layer = n["layer"];
+      c.layer = layer.String();
+      auto it = names.find(c.layer);
+      if (it == names.end()) layer.Fail("no layer named \"" + c.layer + "\"");
+      const std::size_t points = LayerPoints(d.layers[it->second]);
+      const SpecNode joints = n["joints"];
+      for (std::size_t k = 0; k < joints.ArraySize(); ++k) c.joints.push_back(joints.At(k).String());
+      if (c.joints.empty()) joints.Fail("a corrective needs at least one joint");
+      const SpecNode features = n["features"];
+      for (std::size_t e = 0; e < features.ArraySize(); ++e) c.features.push_back(features.At(e).Numbers(3 * c.joints.size()));
+      const SpecNode offsets = n["offsets"];
+      if (offsets.ArraySize() != c.features.size())
+        offsets.Fail("expected " + std::to_string(c.features.size()) + " examples (one per feature vector), got " +
+                     std::to_string(offsets.ArraySize()));
+      for (std::size_t e = 0; e < offsets.ArraySize(); ++e) c.offsets.push_back(PointList(offsets.At(e), points, "offsets"));
+      n.Finish();
+      d.correctives.push_back(std::move(c));
+    }
+  root.Finish();
+  return d;
+}
+
+RigDefinition ReadRigFile(const std::filesystem::path& file) {
+  return ParseRigDefinition(core::ReadFile(file), file.string());
+}
+
+std::filesystem::path RigCharacterPath(const std::filesystem::path& rig_file, const RigDefinition& definition) {
+  if (definition.character.is_absolute()) return definition.character;
+  return rig_file.parent_path() / definition.character;
+}
+
+void CheckRigJoints(const RigDefinition& d, const Scene& scene) {
+  auto check = [&](const std::string& path, const std::string& name) {
+    if (scene.skeleton.Find(name) < 0)
+      throw core::InputError((d.source.empty() ? std::string("rig") : d.source) + ": " + path + ": no node named \"" + name + "\"");
+  };
+  for (std::size_t i = 0; i < d.layers.size(); ++i) {
+    const LayerDef& l = d.layers[i];
+    const std::string p = "layers[" + std::to_string(i) + "]";
+    if (!l.joint.empty() || IsLattice(l.kind) || l.kind == LayerDefKind::kTravelling) check(p + ".joint", l.joint);
+    if (!l.end_joint.empty()) check(p + ".end_joint", l.end_joint);
+    for (std::size_t k = 0; k < l.chain.size(); ++k) check(p + ".chain[" + std::to_string(k) + "]", l.chain[k]);
+    for (std::size_t k = 0; k < l.attachments.size(); ++k)
+      for (std::size_t e = 0; e < l.attachments[k].size(); ++e)
+        check(p + ".attachments[" + std::to_string(k) + "][" + std::to_string(e) + "]", l.attachments[k][e].first);
+    for (std::size_t m = 0; m < l.muscles.size(); ++m)
+      if (!l.muscles[m].driver.joint.empty())
+        check(p + ".muscles[" + std::to_string(m) + "].driver.joint", l.muscles[m].driver.joint);
+  }
+  for (std::size_t i = 0; i < d.correctives.size(); ++i)
+    for (std::size_t k = 0; k < d.correctives[i].joints.size(); ++k)
+      check("correctives[" + std::to_string(i) + "].joints[" + std::to_string(k) + "]", d.correctives[i].joints[k]);
+}
+
+LoadedRig LoadRigFile(const std::filesystem::path& file, const RigFileOptions& options, core::TaskRunner& runner) {
+  LoadedRig out;
+  out.definition = ReadRigFile(file);
+  const std::filesystem::path character = options.character.empty() ? RigCharacterPath(file, out.definition) : options.character;
+  const std::string sha = Sha256FileHex(character);
+  if (sha != out.definition.character_sha256) {
+    const std::string what = file.string() + ": character_sha256: " + character.string() + " is not the character the rig was made for (its SHA-256 is " +
+                             sha + ", the rig names " + out.definition.character_sha256 + ")";
+    if (!options.allow_changed_character) throw core::InputError(what + "; --allow-changed-character binds it anyway");
+    out.warnings.push_back(what + "; bound anyway (--allow-changed-character)");
+  }
+  out.character = LoadGltf(character);
+  out.warnings.insert(out.warnings.end(), out.character.warnings.begin(), out.character.warnings.end());
+  CheckRigJoints(out.definition, out.character.scene);
+  out.rig = BuildRig(out.character.scene, out.definition, RigBuildOptions{}, runner, &out.summary);
+  return out;
+}
+
+}  // namespace exo::rig
