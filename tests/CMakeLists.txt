@@ -115,7 +115,7 @@ endfunction()
 exo_add_portable_run(core exo_core_tests "Cpu.*:Ffd*")
 exo_add_portable_run(rig exo_rig_tests "Skinning.*:Morph.*")
 if(EXO_BUILD_TOOLS)
-  exo_add_test_folder(tools exo_core_offline draco::draco meshoptimizer::meshoptimizer)
+  exo_add_test_folder(tools exo_rig_offline exo_core_offline draco::draco meshoptimizer::meshoptimizer)
   if(TARGET exo_tools_tests)
     # gen_assets_test.cpp re-runs exo-gen-assets against the committed assets/.
     add_dependencies(exo_tools_tests exo exo-gen-assets)

@@ -14,6 +14,7 @@ void AddBenchCommand(CLI::App& app, int* exit_code);
 void AddInfoCommand(CLI::App& app, int* exit_code);
 void AddPoseCommand(CLI::App& app, int* exit_code);
 void AddBakeCommand(CLI::App& app, int* exit_code);
+void AddRigCommand(CLI::App& app, int* exit_code);
 
 /// Runs `body` and maps errors to exit codes: InputError → message on stderr, 2; other exceptions
 /// → "internal error", 1.

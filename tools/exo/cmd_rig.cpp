@@ -1,0 +1,125 @@
+// exo rig info R.rig.json [--json] — bind a rig file to its character and report what it built.
+#include <cstdio>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "exo/core/parallel.h"
+#include "exo/rig/offline/rig_file.h"
+
+namespace exo::cli {
+
+namespace {
+
+std::string Bytes(std::size_t b) {
+  std::ostringstream s;
+  if (b < 10 * 1024) s << b << " B";
+  else if (b < 10 * 1024 * 1024) s << std::fixed << std::setprecision(1) << static_cast<double>(b) / 1024.0 << " KiB";
+  else s << std::fixed << std::setprecision(1) << static_cast<double>(b) / (1024.0 * 1024.0) << " MiB";
+  return s.str();
+}
+
+void AddRigInfo(CLI::App& rig, int* exit_code) {
+  struct Options {
+    std::string file;
+    bool json = false, allow_changed = false;
+    int threads = 0;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* cmd = rig.add_subcommand("info", "Bind a rig file to its character and report its layers, control points, "
+                                             "vertices reached, memory and bind time");
+  cmd->add_option("file", opt->file, "rig file (NAME.rig.json)")->required();
+  cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
+  cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs from the rig file's");
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->callback([opt, exit_code] {
+    *exit_code = RunGuarded([&] {
+      core::ThreadPool pool(opt->threads);
+      rig::RigFileOptions options;
+      options.allow_changed_character = opt->allow_changed;
+      const rig::LoadedRig r = rig::LoadRigFile(opt->file, options, pool);
+      for (const auto& w : r.warnings) std::cerr << "exo: warning: " << w << "\n";
+      const rig::RigBuildSummary& s = r.summary;
+      std::size_t points = 0, tables = 0;
+      for (const auto& l : s.layers) {
+        points += l.control_points;
+        tables += l.table_bytes;
+      }
+      if (opt->json) {
+        nlohmann::ordered_json j;
+        j["file"] = opt->file;
+        j["character"] = r.character.file.generic_string();
+        j["character_sha256"] = r.definition.character_sha256;
+        j["skinning"] = rig::ToString(r.definition.skinning);
+        j["vertices"] = s.vertices;
+        j["skin_only"] = s.skin_only;
+        j["blended"] = s.blended;
+        j["control_points"] = points;
+        j["table_bytes"] = tables;
+        j["rig_bytes"] = s.bytes;
+        j["bind_seconds"] = s.seconds;
+        nlohmann::ordered_json layers = nlohmann::ordered_json::array();
+        std::size_t bound = 0;
+        for (std::size_t i = 0; i < r.definition.layers.size(); ++i) {
+          const rig::LayerDef& d = r.definition.layers[i];
+          nlohmann::ordered_json l;
+          l["index"] = i;
+          if (!d.enabled) {
+            l["name"] = d.name;
+            l["kind"] = rig::ToString(d.kind);
+            l["enabled"] = false;
+          } else {
+            const rig::RigLayerSummary& ls = s.layers[bound++];
+            l["name"] = ls.name;
+            l["kind"] = ls.kind;
+            l["enabled"] = true;
+            l["control_points"] = ls.control_points;
+            l["vertices"] = ls.vertices;
+            l["vertices_full"] = ls.vertices_full;
+            l["table_bytes"] = ls.table_bytes;
+            l["bind_seconds"] = ls.bind_seconds;
+          }
+          layers.push_back(l);
+        }
+        j["layers"] = layers;
+        std::cout << j.dump(2) << "\n";
+        return 0;
+      }
+      std::cout << opt->file << ": " << r.character.file.string() << " (" << s.vertices << " vertices), skinning "
+                << rig::ToString(r.definition.skinning) << "\n";
+      std::cout << "layers: " << r.definition.layers.size() << " (" << s.layers.size() << " bound), " << points
+                << " control points\n";
+      std::size_t bound = 0;
+      for (std::size_t i = 0; i < r.definition.layers.size(); ++i) {
+        const rig::LayerDef& d = r.definition.layers[i];
+        if (!d.enabled) {
+          std::cout << "  [" << i << "] " << d.name << "  " << rig::ToString(d.kind) << "  disabled\n";
+          continue;
+        }
+        const rig::RigLayerSummary& ls = s.layers[bound++];
+        std::cout << "  [" << i << "] " << ls.name << "  " << ls.kind << "  " << ls.control_points << " points, "
+                  << ls.vertices << " vertices (" << ls.vertices_full << " fully), table " << Bytes(ls.table_bytes)
+                  << ", bound in " << std::fixed << std::setprecision(1) << ls.bind_seconds * 1e3 << " ms\n";
+        std::cout.unsetf(std::ios::floatfield);
+      }
+      std::cout << "vertices: " << s.vertices - s.skin_only << " reached by layers, " << s.skin_only << " skin only, "
+                << s.blended << " blended\n";
+      std::cout << "memory: " << Bytes(tables) << " of bound tables, " << Bytes(s.bytes) << " for the whole rig\n";
+      std::cout << "bind time: " << std::fixed << std::setprecision(1) << s.seconds * 1e3 << " ms\n";
+      return 0;
+    });
+  });
+}
+
+}  // namespace
+
+void AddRigCommand(CLI::App& app, int* exit_code) {
+  CLI::App* rig = app.add_subcommand("rig", "Rig files (NAME.rig.json, docs/rig.md)");
+  rig->require_subcommand(1);
+  AddRigInfo(*rig, exit_code);
+}
+
+}  // namespace exo::cli
