@@ -31,6 +31,8 @@ if(EXO_SANITIZE)
     PROPERTIES COMPILE_OPTIONS -fno-sanitize=bool)
 endif()
 # The mean value coordinates' per-edge loop vectorises only without errno, FP traps and CGAL's
-# -frounding-math (this file uses no CGAL).
+# -frounding-math (these files use no CGAL). Its two builds (mean_value_kernel.h) give the same bits
+# only without FMA contraction, which GCC does by default in C++ once FMA is enabled.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
-  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math")
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value_avx2.cpp
+  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math;-ffp-contract=off")

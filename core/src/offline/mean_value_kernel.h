@@ -1,0 +1,252 @@
+// Internal: the fast 3D mean value coordinates and their helpers, written once and compiled twice
+// (exo/core/cpu.h): for the baseline in mean_value.cpp and for AVX2 + FMA in mean_value_avx2.cpp.
+// The same IEEE operations in the same order either way (no reassociation, and no FMA contraction:
+// both files are compiled with -ffp-contract=off, core/CMakeLists.txt), so both builds give the
+// same bits. Include it inside an anonymous namespace,
+// after the standard library, Eigen and exo/core/offline/cage_bind.h; it includes nothing.
+
+constexpr double kPi = std::numbers::pi;
+// A point closer than kVertexEps·scale to a cage vertex is on it, closer than kFaceEps·scale to
+// a triangle on that triangle (1e-6: a few float roundings of coordinates of the cage's size, so
+// float points on the surface snap to it). A triangle whose plane is closer to x than
+// kSkipRatio × x's distance to the triangle is skipped (its contribution is O(ratio), its
+// evaluation error O(1e-16/ratio)). The reference's Figure 4 tests (π − h, |s_i|) use kAngleEps.
+constexpr double kVertexEps = 1e-12;
+constexpr double kFaceEps = 1e-6;
+constexpr double kSkipRatio = 1e-8;
+constexpr double kAngleEps = 1e-10;
+
+// atan(n/d) for 0 ≤ n ≤ d, d > 0: Cephes' atan (S. L. Moshier): above 0.66 the argument is
+// reduced by π/4, atan(r) = π/4 + atan((r − 1)/(r + 1)) = π/4 + atan((n − d)/(n + d)), then the
+// rational approximation a + a·z·P(z)/Q(z), z = a², relative error ~1e-16. Two divisions and no
+// branches; std::atan2 is the reference it is tested against (through the reference MVC).
+inline double AtanRatio(double n, double d) {
+  const bool big = n > 0.66 * d;
+  const double a = (big ? n - d : n) / (big ? n + d : d);
+  const double z = a * a;
+  const double p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z -
+                     7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z -
+                   6.485021904942025371773e1;
+  const double q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z +
+                     4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z +
+                   1.945506571482613964425e2;
+  const double r = a + a * (z * p / q);
+  return big ? 0.25 * kPi + (r + 0.5 * 6.123233995736765886130e-17) : r;
+}
+
+// atan2(y, x) for y, x ≥ 0, not both 0.
+inline double Atan2FirstQuadrant(double y, double x) {
+  const bool swap = y > x;
+  const double num = swap ? x : y, den = swap ? y : x;
+  const double a = AtanRatio(num, std::max(den, 1e-300));  // (0, 0) gives 0
+  return swap ? 0.5 * kPi - a : a;
+}
+
+// The winding number Σ_t Ω_t / 4π without an arctangent per triangle: Ω_t/2 = arg z_t with
+// z_t = (1 + u_0·u_1 + u_1·u_2 + u_2·u_0) + i det[u_0 u_1 u_2] (Van Oosterom & Strackee), each
+// |arg z_t| < π. The product Z = Π z_t turns by Σ arg z_t; every time it passes the negative real
+// axis counter-clockwise (clockwise) the sum gains (loses) 2π. So Σ arg z_t = 2π·k + arg Z.
+struct WindingAccumulator {
+  double re = 1.0, im = 0.0;
+  int k = 0;
+  void Add(double zr, double zi) {
+    const double nr = re * zr - im * zi, ni = re * zi + im * zr;
+    if (zi > 0.0 && im >= 0.0 && ni < 0.0) ++k;
+    if (zi < 0.0 && im < 0.0 && ni >= 0.0) --k;
+    re = nr;
+    im = ni;
+    // Keep Z in range (|z_t| ≤ 4; tiny near the surface): exact power-of-two rescaling.
+    const double m = std::max(std::abs(re), std::abs(im));
+    if (m > 0x1p200) {
+      re *= 0x1p-200;
+      im *= 0x1p-200;
+    } else if (m < 0x1p-200 && m > 0.0) {
+      re *= 0x1p200;
+      im *= 0x1p200;
+    }
+  }
+  /// Σ Ω_t / 4π = (2π·k + arg Z) / 2π.
+  double Winding() const { return static_cast<double>(k) + std::atan2(im, re) / (2.0 * kPi); }
+};
+
+// θ = atan2(|c|, dot) and the unit normal c/|c| of each edge, over contiguous arrays (a loop the
+// compiler vectorises; a separate function so that the restrict pointers are parameters).
+void EdgeAngles(std::size_t n, const double* __restrict dot, double* __restrict cx, double* __restrict cy,
+                double* __restrict cz, double* __restrict theta, double* __restrict sin_theta) {
+  for (std::size_t e = 0; e < n; ++e) {
+    const double sn = std::sqrt(cx[e] * cx[e] + cy[e] * cy[e] + cz[e] * cz[e]);
+    const double inv = 1.0 / std::max(sn, 1e-300);  // the cross product is 0 when sn is
+    const double a = Atan2FirstQuadrant(sn, std::abs(dot[e]));
+    theta[e] = dot[e] < 0.0 ? kPi - a : a;
+    sin_theta[e] = sn;
+    cx[e] *= inv;
+    cy[e] *= inv;
+    cz[e] *= inv;
+  }
+}
+
+// Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5), with its
+// barycentric coordinates.
+Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                  const Eigen::Vector3d& c, double bary[3]) {
+  auto set = [&](double u, double v, double w) {
+    bary[0] = u;
+    bary[1] = v;
+    bary[2] = w;
+    return Eigen::Vector3d(u * a + v * b + w * c);
+  };
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return set(1, 0, 0);
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return set(0, 1, 0);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return set(1 - v, v, 0);
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return set(0, 0, 1);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return set(1 - w, 0, w);
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return set(0, 1 - w, w);
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  if (!std::isfinite(denom)) return set(1, 0, 0);  // degenerate triangle
+  const double v = vb * denom, w = vc * denom;
+  return set(1 - v - w, v, w);
+}
+
+MeanValuePoint Normalise(std::span<double> weights, double sum, double omega) {
+  MeanValuePoint r;
+  r.winding = omega / (4.0 * kPi);
+  if (!(std::isfinite(sum) && sum != 0.0)) {
+    std::fill(weights.begin(), weights.end(), 0.0);
+    r.finite = false;
+    return r;
+  }
+  const double inv = 1.0 / sum;
+  for (double& w : weights) w *= inv;
+  for (double w : weights)
+    if (!std::isfinite(w)) {
+      std::fill(weights.begin(), weights.end(), 0.0);
+      r.finite = false;
+      return r;
+    }
+  return r;
+}
+
+// MeanValueCoordinates (exo/core/offline/cage_bind.h).
+MeanValuePoint MeanValueKernel(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
+                               MeanValueScratch& s, bool want_winding) {
+  const Points3d& P = *mesh.points;
+  const std::size_t R = static_cast<std::size_t>(P.rows()), E = mesh.edges.size();
+  s.vertices.resize(R);
+  MeanValueScratch::Vertex* U = s.vertices.data();
+  const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
+  const double* p = P.data();
+  for (std::size_t j = 0; j < R; ++j) {
+    const double dx = p[3 * j] - x.x(), dy = p[3 * j + 1] - x.y(), dz = p[3 * j + 2] - x.z();
+    const double d = std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (d < eps_vertex) {  // on a cage vertex: its value exactly
+      std::fill(weights.begin(), weights.end(), 0.0);
+      weights[j] = 1.0;
+      MeanValuePoint r;
+      r.on_surface = true;
+      return r;
+    }
+    const double inv = 1.0 / d;
+    U[j] = {dx * inv, dy * inv, dz * inv, inv};
+  }
+  // Per edge (a, b): the angle at x, θ = atan2(|u_a × u_b|, u_a·u_b) (accurate at any angle),
+  // and the unit normal of the plane (x, a, b), n = u_a × u_b / sin θ. Two passes: the gather
+  // (indexed), then the arithmetic on contiguous arrays, which the compiler vectorises.
+  for (auto* v : {&s.e_theta, &s.e_sin, &s.e_cross_x, &s.e_cross_y, &s.e_cross_z, &s.e_dot}) v->resize(E);
+  double* __restrict et = s.e_theta.data();
+  double* __restrict es = s.e_sin.data();
+  double* __restrict ex = s.e_cross_x.data();
+  double* __restrict ey = s.e_cross_y.data();
+  double* __restrict ez = s.e_cross_z.data();
+  double* __restrict ed = s.e_dot.data();
+  for (std::size_t e = 0; e < E; ++e) {
+    const MeanValueScratch::Vertex& A = U[mesh.edges[e][0]];
+    const MeanValueScratch::Vertex& B = U[mesh.edges[e][1]];
+    ex[e] = A.uy * B.uz - A.uz * B.uy;
+    ey[e] = A.uz * B.ux - A.ux * B.uz;
+    ez[e] = A.ux * B.uy - A.uy * B.ux;
+    ed[e] = A.ux * B.ux + A.uy * B.uy + A.uz * B.uz;
+  }
+  EdgeAngles(E, ed, ex, ey, ez, et, es);
+  std::fill(weights.begin(), weights.end(), 0.0);
+  double sum = 0.0;
+  double snap_dist = eps_face, snap_bary[3] = {0, 0, 0};
+  std::size_t snap_tri = mesh.triangles.size();
+  // Four independent products (triangle t into t mod 4), so the multiplications do not wait on
+  // each other; Σ arg = Σ_j (2π k_j + arg Z_j).
+  WindingAccumulator winding[4];
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const Eigen::Vector3i& v = mesh.triangles[t];
+    const std::size_t i0 = static_cast<std::size_t>(v[0]), i1 = static_cast<std::size_t>(v[1]),
+                      i2 = static_cast<std::size_t>(v[2]);
+    const MeanValueScratch::Vertex &U0 = U[i0], &U1 = U[i1], &U2 = U[i2];
+    // det[u_0 u_1 u_2] = u_0 · (u_1 × u_2)
+    const double det = U0.ux * (U1.uy * U2.uz - U1.uz * U2.uy) + U0.uy * (U1.uz * U2.ux - U1.ux * U2.uz) +
+                       U0.uz * (U1.ux * U2.uy - U1.uy * U2.ux);
+    // Distance from x to the triangle's plane: 6·volume / (2·area), volume = det·d_0 d_1 d_2 / 6;
+    // compared without dividing: plane < eps ⟺ |det|/(2·area) < eps / (d_0 d_1 d_2).
+    const double inv_ddd = U0.inv_d * U1.inv_d * U2.inv_d;
+    if (!(std::abs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd)) {
+      const double plane = std::abs(det) * mesh.inv_double_area[t] / inv_ddd;
+      double bary[3];
+      const Eigen::Vector3d q = ClosestOnTriangle(x, P.row(v[0]), P.row(v[1]), P.row(v[2]), bary);
+      const double dist = (q - x).norm();
+      if (dist < eps_face) {  // on the surface: remember the closest such triangle
+        if (dist < snap_dist) {
+          snap_dist = dist;
+          snap_tri = t;
+          std::copy(bary, bary + 3, snap_bary);
+        }
+        continue;
+      }
+      // In the plane, outside the triangle: the contribution vanishes there (it is O(plane/dist))
+      // and its evaluation loses accuracy as 1e-16·dist/plane, so skip it below kSkipRatio.
+      if (!(plane >= kSkipRatio * dist)) continue;
+    }
+    const Eigen::Vector3i& te = mesh.tri_edges[t];
+    auto edge = [&](int e) { return MeanValueScratch::Edge{et[e], es[e], ed[e], ex[e], ey[e], ez[e]}; };
+    const MeanValueScratch::Edge G0 = edge(te[0]), G1 = edge(te[1]), G2 = edge(te[2]);
+    // n_i is the normal of (x, p_{i+1}, p_{i+2}); the edge stores it for (min, max).
+    const double s0 = v[1] < v[2] ? 1.0 : -1.0, s1 = v[2] < v[0] ? 1.0 : -1.0, s2 = v[0] < v[1] ? 1.0 : -1.0;
+    if (want_winding) winding[t & 3].Add(1.0 + G0.cos_theta + G1.cos_theta + G2.cos_theta, det);
+    const double a0 = 0.5 * s0 * G0.theta, a1 = 0.5 * s1 * G1.theta, a2 = 0.5 * s2 * G2.theta;
+    const double m0 = a0 * G0.nx + a1 * G1.nx + a2 * G2.nx;
+    const double m1 = a0 * G0.ny + a1 * G1.ny + a2 * G2.ny;
+    const double m2 = a0 * G0.nz + a1 * G1.nz + a2 * G2.nz;
+    // μ_i = (n_i·m)/(n_i·u_i), n_i·u_i = det / sin θ_i; the coordinate gets μ_i / d_i.
+    const double inv_det = 1.0 / det;
+    const double w0 = s0 * (G0.nx * m0 + G0.ny * m1 + G0.nz * m2) * G0.sin_theta * inv_det * U0.inv_d;
+    const double w1 = s1 * (G1.nx * m0 + G1.ny * m1 + G1.nz * m2) * G1.sin_theta * inv_det * U1.inv_d;
+    const double w2 = s2 * (G2.nx * m0 + G2.ny * m1 + G2.nz * m2) * G2.sin_theta * inv_det * U2.inv_d;
+    weights[i0] += w0;
+    weights[i1] += w1;
+    weights[i2] += w2;
+    sum += w0 + w1 + w2;
+  }
+  if (snap_tri < mesh.triangles.size()) {  // on a triangle: the exact surface value at the closest point
+    std::fill(weights.begin(), weights.end(), 0.0);
+    for (int i = 0; i < 3; ++i) weights[static_cast<std::size_t>(mesh.triangles[snap_tri][i])] += snap_bary[i];
+    MeanValuePoint r;
+    r.on_surface = true;
+    return r;
+  }
+  const double wn = winding[0].Winding() + winding[1].Winding() + winding[2].Winding() + winding[3].Winding();
+  return Normalise(weights, sum, 4.0 * kPi * wn);
+}
