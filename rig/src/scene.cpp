@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <span>
+#include <utility>
 
 #include "exo/core/job.h"
 #include "exo/rig/morph.h"
@@ -64,22 +66,18 @@ void EvaluatePose(const Scene& scene, const Animation* animation, float time, Sc
   UpdatePose(scene, pose);
 }
 
-void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t instance,
-                     std::int32_t primitive, SkinningMethod method, core::Points3f& out_positions,
-                     core::Points3f* out_normals, core::TaskRunner& runner, DeformScratch* scratch) {
-  const MeshInstance& inst = scene.instances[static_cast<std::size_t>(instance)];
-  const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(primitive)];
-  const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
-  const bool normals = out_normals && prim.normals.rows() == prim.positions.rows() && n > 0;
-  out_positions.resize(static_cast<Eigen::Index>(n), 3);
-  if (normals) out_normals->resize(static_cast<Eigen::Index>(n), 3);
-  else if (out_normals) out_normals->resize(0, 3);
+namespace {
+
+/// DeformPrimitive into caller-sized outputs: #V positions, and #V normals or none.
+void DeformPrimitiveInto(const Scene& scene, const ScenePose& pose, const MeshInstance& inst, const Primitive& prim,
+                         SkinningMethod method, std::span<Vec3f> out_positions, std::span<Vec3f> out_normals,
+                         core::TaskRunner& runner, DeformScratch& s) {
+  const std::size_t n = out_positions.size();
+  const bool normals = !out_normals.empty();
 
   // 1. Morph targets, in the mesh's frame.
-  DeformScratch local_scratch;
-  DeformScratch& s = scratch ? *scratch : local_scratch;
-  const core::Points3f* src_p = &prim.positions;
-  const core::Points3f* src_n = &prim.normals;
+  std::span<const Vec3f> src_p = core::AsSpan(prim.positions);
+  std::span<const Vec3f> src_n = core::AsSpan(prim.normals);
   const std::size_t t = static_cast<std::size_t>(std::min(prim.target_count, inst.weight_count));
   const std::span<const float> w =
       std::span<const float>(pose.weights).subspan(static_cast<std::size_t>(inst.weights_offset), t);
@@ -97,8 +95,8 @@ void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t ins
       job.out_normals = core::AsSpan(s.normals);
     }
     core::RunParallel(job, runner);
-    src_p = &s.positions;
-    src_n = &s.normals;
+    src_p = core::AsSpan(std::as_const(s.positions));
+    src_n = core::AsSpan(std::as_const(s.normals));
   }
 
   // 2. Skin, or the node's world transform.
@@ -112,11 +110,11 @@ void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t ins
     job.influences = prim.influences;
     job.joints = prim.joints;
     job.weights = prim.weights;
-    job.in_positions = core::AsSpan(*src_p);
-    job.out_positions = core::AsSpan(out_positions);
+    job.in_positions = src_p;
+    job.out_positions = out_positions;
     if (normals) {
-      job.in_normals = core::AsSpan(*src_n);
-      job.out_normals = core::AsSpan(*out_normals);
+      job.in_normals = src_n;
+      job.out_normals = out_normals;
     }
     core::RunParallel(job, runner);
   } else {
@@ -125,50 +123,100 @@ void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t ins
     const Eigen::Vector3f tr = m.topRightCorner<3, 1>();
     const Eigen::Matrix3f cof = core::Cofactor(a);
     for (std::size_t v = 0; v < n; ++v) {
-      const Eigen::Index r = static_cast<Eigen::Index>(v);
-      out_positions.row(r) = (a * src_p->row(r).transpose() + tr).transpose();
-      if (normals) out_normals->row(r) = core::SafeNormalized(cof * src_n->row(r).transpose()).transpose();
+      out_positions[v] = a * src_p[v] + tr;
+      if (normals) out_normals[v] = core::SafeNormalized(Vec3f(cof * src_n[v]));
     }
   }
 }
 
-core::Mesh PosedMesh(const Scene& scene, const ScenePose& pose, SkinningMethod method, core::TaskRunner& runner) {
-  core::Mesh mesh;
+}  // namespace
+
+void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t instance,
+                     std::int32_t primitive, SkinningMethod method, core::Points3f& out_positions,
+                     core::Points3f* out_normals, core::TaskRunner& runner, DeformScratch* scratch) {
+  const MeshInstance& inst = scene.instances[static_cast<std::size_t>(instance)];
+  const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(primitive)];
+  const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
+  const bool normals = out_normals && prim.normals.rows() == prim.positions.rows() && n > 0;
+  out_positions.resize(static_cast<Eigen::Index>(n), 3);
+  if (normals) out_normals->resize(static_cast<Eigen::Index>(n), 3);
+  else if (out_normals) out_normals->resize(0, 3);
+  DeformScratch local_scratch;
+  DeformPrimitiveInto(scene, pose, inst, prim, method, core::AsSpan(out_positions),
+                      normals ? core::AsSpan(*out_normals) : std::span<Vec3f>(), runner,
+                      scratch ? *scratch : local_scratch);
+}
+
+std::int32_t PosedMeshLayout::first_material() const {
+  for (const PosedMeshPart& p : parts)
+    if (p.material >= 0) return p.material;
+  return -1;
+}
+
+PosedMeshLayout LayOutPosedMesh(const Scene& scene) {
+  PosedMeshLayout layout;
+  core::Mesh& mesh = layout.mesh;
   std::size_t total = 0;
-  bool all_normals = true;
+  bool all_normals = true, any_texcoords = false;
   for (const MeshInstance& inst : scene.instances)
     for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives) {
       total += static_cast<std::size_t>(p.vertex_count());
       all_normals = all_normals && p.normals.rows() == p.positions.rows();
+      any_texcoords = any_texcoords || (p.texcoords.rows() == p.positions.rows() && p.vertex_count() > 0);
     }
-  mesh.positions.resize(static_cast<Eigen::Index>(total), 3);
-  if (all_normals && total > 0) mesh.normals.resize(static_cast<Eigen::Index>(total), 3);
-  core::Points3f pos, nrm;
-  DeformScratch scratch;
-  Eigen::Index base = 0;
+  const Eigen::Index nv = static_cast<Eigen::Index>(total);
+  mesh.positions.setZero(nv, 3);
+  if (all_normals && total > 0) mesh.normals.setZero(nv, 3);
+  if (any_texcoords) layout.texcoords.setZero(nv, 2);
+  std::int32_t base = 0;
   for (std::size_t i = 0; i < scene.instances.size(); ++i) {
     const MeshInstance& inst = scene.instances[i];
     const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
     for (std::size_t p = 0; p < sm.primitives.size(); ++p) {
       const Primitive& prim = sm.primitives[p];
-      DeformPrimitive(scene, pose, static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), method, pos,
-                      all_normals ? &nrm : nullptr, runner, &scratch);
+      PosedMeshPart part;
+      part.instance = static_cast<std::int32_t>(i);
+      part.primitive = static_cast<std::int32_t>(p);
+      part.first_vertex = base;
+      part.vertex_count = prim.vertex_count();
+      part.first_face = mesh.face_count();
+      part.material = prim.material;
       mesh.groups.push_back({'o', inst.name + "_p" + std::to_string(p), mesh.face_count()});
-      const Eigen::Index nv = pos.rows();
-      if (nv > 0) {
-        mesh.positions.middleRows(base, nv) = pos;
-        if (all_normals) mesh.normals.middleRows(base, nv) = nrm;
-      }
       for (std::size_t f = 0; f + 2 < prim.triangles.size(); f += 3) {
-        const std::int32_t c[3] = {static_cast<std::int32_t>(base + prim.triangles[f]),
-                                   static_cast<std::int32_t>(base + prim.triangles[f + 1]),
-                                   static_cast<std::int32_t>(base + prim.triangles[f + 2])};
+        const std::int32_t c[3] = {base + static_cast<std::int32_t>(prim.triangles[f]),
+                                   base + static_cast<std::int32_t>(prim.triangles[f + 1]),
+                                   base + static_cast<std::int32_t>(prim.triangles[f + 2])};
         mesh.AddFace(c);
       }
-      base += nv;
+      if (any_texcoords && prim.texcoords.rows() == prim.positions.rows())
+        layout.texcoords.middleRows(base, prim.vertex_count()) = prim.texcoords;
+      part.face_count = mesh.face_count() - part.first_face;
+      layout.parts.push_back(part);
+      base += prim.vertex_count();
     }
   }
-  return mesh;
+  return layout;
+}
+
+void PoseMesh(const Scene& scene, const ScenePose& pose, SkinningMethod method, core::TaskRunner& runner,
+              PosedMeshLayout& layout) {
+  std::span<Vec3f> positions = core::AsSpan(layout.mesh.positions);
+  std::span<Vec3f> normals = layout.mesh.has_normals() ? core::AsSpan(layout.mesh.normals) : std::span<Vec3f>();
+  for (const PosedMeshPart& part : layout.parts) {
+    if (part.vertex_count == 0) continue;
+    const MeshInstance& inst = scene.instances[static_cast<std::size_t>(part.instance)];
+    const Primitive& prim =
+        scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(part.primitive)];
+    const std::size_t first = static_cast<std::size_t>(part.first_vertex), n = static_cast<std::size_t>(part.vertex_count);
+    DeformPrimitiveInto(scene, pose, inst, prim, method, positions.subspan(first, n),
+                        normals.empty() ? std::span<Vec3f>() : normals.subspan(first, n), runner, layout.scratch);
+  }
+}
+
+core::Mesh PosedMesh(const Scene& scene, const ScenePose& pose, SkinningMethod method, core::TaskRunner& runner) {
+  PosedMeshLayout layout = LayOutPosedMesh(scene);
+  PoseMesh(scene, pose, method, runner, layout);
+  return std::move(layout.mesh);
 }
 
 }  // namespace exo::rig

@@ -141,8 +141,44 @@ void DeformPrimitive(const Scene& scene, const ScenePose& pose, std::int32_t ins
                      core::Points3f* out_normals, core::TaskRunner& runner,
                      DeformScratch* scratch = nullptr);
 
+/// Where one primitive of one instance lies in the PosedMesh layout.
+struct PosedMeshPart {
+  std::int32_t instance = 0;      ///< index into Scene::instances
+  std::int32_t primitive = 0;     ///< index into the instance's mesh's primitives
+  std::int32_t first_vertex = 0;  ///< its vertices are [first_vertex, first_vertex + vertex_count)
+  std::int32_t vertex_count = 0;
+  std::int32_t first_face = 0;    ///< its triangles are faces [first_face, first_face + face_count)
+  std::int32_t face_count = 0;
+  std::int32_t material = -1;     ///< glTF material index, or -1
+};
+
+/// A scene laid out once as one mesh (PosedMesh's layout), then posed again and again into the
+/// same buffers: a viewer's frame re-poses without rebuilding topology or allocating.
+struct PosedMeshLayout {
+  /// Faces and `o <instance name>_p<k>` groups; positions #V by 3 and, when every primitive has
+  /// normals, normals #V by 3 (their values are PoseMesh's).
+  core::Mesh mesh;
+  std::vector<PosedMeshPart> parts;  ///< one per primitive, in layout order
+  /// #V by 2 TEXCOORD_0 (zeros for the vertices of primitives without), or 0 rows when no primitive has them.
+  Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> texcoords;
+  DeformScratch scratch;  ///< PoseMesh's morph scratch
+
+  /// The first part's material that is not -1, or -1.
+  std::int32_t first_material() const;
+};
+
+/// The layout of every primitive of every instance: instances in depth-first scene order,
+/// primitives in order, one after the other.
+PosedMeshLayout LayOutPosedMesh(const Scene& scene);
+/// Writes layout.mesh positions (and normals when it has them) at `pose`: each primitive through
+/// DeformPrimitive's morph and skin, straight into its rows. Allocates nothing once the scratch
+/// has grown to the largest morphed primitive.
+void PoseMesh(const Scene& scene, const ScenePose& pose, SkinningMethod method, core::TaskRunner& runner,
+              PosedMeshLayout& layout);
+
 /// Every primitive of every instance at `pose` as one mesh: an `o <instance name>_p<k>` group per
 /// primitive, instances in depth-first scene order, primitives in order; normals when all have them.
+/// (LayOutPosedMesh + PoseMesh, the mesh only.)
 core::Mesh PosedMesh(const Scene& scene, const ScenePose& pose, SkinningMethod method,
                      core::TaskRunner& runner);
 
