@@ -15,6 +15,7 @@ if(EXO_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()
 if(EXO_BUILD_VIEWER)
+  find_package(CLI11 REQUIRED)  # exo-viewer's command line
   find_package(glfw3 REQUIRED)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)

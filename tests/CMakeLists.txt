@@ -122,6 +122,11 @@ if(EXO_BUILD_TOOLS)
     add_dependencies(exo_tools_tests exo exo-gen-assets)
   endif()
 endif()
+if(TARGET exo_viewer_app)
+  # The viewer's document, commands, scripts and control points without a window: exo_viewer_app
+  # alone (no GLFW, no OpenGL), so these run without a display or xvfb.
+  exo_add_test_folder(viewer_app exo_viewer_app)
+endif()
 if(TARGET exo-viewer)
   exo_add_test_folder(viewer exo_core_offline)
   if(TARGET exo_viewer_tests)

@@ -2,7 +2,8 @@
 #   exo_viewer_render  scene, shaders, camera, picking, offscreen capture (OpenGL only, no GLFW)
 #   exo_viewer_app     the document: model, deformer spec, selection, undo/redo, save, autosave,
 #                      scripted actions (the libraries' public API only; no GL, no GLFW)
-#   exo-viewer         the platform: window, input, ImGui frame and panels, command line
+#   exo-viewer         the platform: window, input, ImGui frame and panels, command line (CLI11)
+# Only exo_viewer_render and the platform's window glue (platform/window.cpp) call OpenGL.
 add_library(exo_viewer_render STATIC
   render/camera.cpp render/picking.cpp render/shader.cpp render/scene_renderer.cpp
   render/capture.cpp)
@@ -16,5 +17,5 @@ target_link_libraries(exo_viewer_app PUBLIC exo_rig_offline exo_core_offline PRI
 
 file(GLOB EXO_VIEWER_PLATFORM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/platform/*.cpp)
 add_executable(exo-viewer main.cpp ${EXO_VIEWER_PLATFORM_SOURCES})
-target_link_libraries(exo-viewer PRIVATE exo_viewer_app exo_viewer_render glfw PkgConfig::IMGUI
+target_link_libraries(exo-viewer PRIVATE exo_viewer_app exo_viewer_render CLI11::CLI11 glfw PkgConfig::IMGUI
   PkgConfig::EPOXY ${CMAKE_DL_LIBS} exo_warnings)

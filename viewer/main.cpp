@@ -1,11 +1,12 @@
 // exo-viewer [FILE.obj|.gltf|.glb] [--spec DEFORMERS.json] [--screenshot OUT.png [--time T] [--animation A]
 //            [--size WxH] [--camera front|side|top|three-quarter] [--ui] [--no-grid]] [--script FILE]
-// A thin main over platform/viewer.h. Exit codes: 0 ok, 1 a scripted action did not do what was
-// expected, 2 bad command line, script or (with --screenshot) input file, 3 no OpenGL 3.3 context.
+// A thin main over platform/viewer.h; the command line is parsed with CLI11 (`exo-viewer --help`).
+// Exit codes: 0 ok (and --help), 1 a scripted action did not do what was expected, 2 bad command
+// line, script or (with --screenshot) input file, 3 no OpenGL 3.3 context.
+#include <CLI/CLI.hpp>
+
 #include <csignal>
 #include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <iostream>
 #include <string>
 
@@ -14,17 +15,8 @@
 
 namespace {
 
-const char* kUsage =
-    "usage: exo-viewer [FILE.obj|FILE.gltf|FILE.glb] [--spec DEFORMERS.json]\n"
-    "                  [--screenshot OUT.png] [--size WxH] [--camera front|side|top|three-quarter]\n"
-    "                  [--time T] [--animation A] [--ui] [--no-grid] [--no-overlays]\n"
-    "                  [--script ACTIONS.json]\n"
-    "  --screenshot  render one frame offscreen to a PNG and exit (with --script: after the script)\n"
-    "  --script      replay UI actions from a JSON list (docs/viewer.md) and exit\n"
-    "  --ui          draw the panels in the screenshot too\n";
-
 int Usage(const std::string& message) {
-  std::cerr << "exo-viewer: " << message << "\n" << kUsage;
+  std::cerr << "exo-viewer: " << message << "\nrun exo-viewer --help for the options\n";
   return 2;
 }
 
@@ -34,53 +26,49 @@ int main(int argc, char** argv) {
   // A write beyond a file size limit must fail the save (and leave the old file), not kill us.
   std::signal(SIGXFSZ, SIG_IGN);
   exo::viewer::ViewerOptions options;
-  std::string screenshot, script;
-  bool with_ui = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* what) -> const char* {
-      if (i + 1 >= argc) return nullptr;
-      (void)what;
-      return argv[++i];
-    };
-    if (a == "-h" || a == "--help") {
-      std::cout << kUsage;
-      return 0;
-    } else if (a == "--spec" || a == "--screenshot" || a == "--script" || a == "--size" || a == "--camera" ||
-               a == "--time" || a == "--animation") {
-      const char* v = value(a.c_str());
-      if (!v) return Usage(a + " needs a value");
-      if (a == "--spec") options.spec = v;
-      else if (a == "--screenshot") screenshot = v;
-      else if (a == "--script") script = v;
-      else if (a == "--animation") options.animation = v;
-      else if (a == "--time") {
-        char* end = nullptr;
-        options.time = std::strtod(v, &end);
-        if (!end || *end) return Usage("--time: expected seconds, got \"" + std::string(v) + "\"");
-      } else if (a == "--camera") {
-        options.camera = exo::viewer::ParseViewPreset(v);
-        if (!options.camera) return Usage("--camera: expected front, side, top or three-quarter");
-      } else {
-        int w = 0, h = 0;
-        if (std::sscanf(v, "%dx%d", &w, &h) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192)
-          return Usage("--size: expected WxH (16..8192), got \"" + std::string(v) + "\"");
-        options.width = w;
-        options.height = h;
-      }
-    } else if (a == "--ui") {
-      with_ui = true;
-    } else if (a == "--no-grid") {
-      options.grid = false;
-    } else if (a == "--no-overlays") {
-      options.overlays = false;
-    } else if (!a.empty() && a[0] == '-') {
-      return Usage("unknown option " + a);
-    } else if (options.model.empty()) {
-      options.model = a;
-    } else {
-      return Usage("more than one model file");
-    }
+  std::string model, spec, screenshot, script, size, camera, animation;
+  double time = 0.0;
+  bool with_ui = false, no_grid = false, no_overlays = false;
+
+  CLI::App app{"exo-viewer: view and edit a character's deformers (docs/viewer.md).", "exo-viewer"};
+  app.add_option("model", model, "The model: FILE.obj, FILE.gltf or FILE.glb");
+  app.add_option("--spec", spec, "A deformer spec (docs/deform-spec.md) to apply to the model");
+  app.add_option("--screenshot", screenshot,
+                 "Render one frame offscreen to a PNG and exit (with --script: after the script)");
+  app.add_option("--script", script, "Replay UI actions from a JSON list (docs/viewer.md) and exit");
+  app.add_option("--size", size, "Window, screenshot and script frame size, WxH (16..8192)");
+  app.add_option("--camera", camera, "The view: front, side, top or three-quarter");
+  app.add_option("--time", time, "Animation time of the screenshot, seconds");
+  app.add_option("--animation", animation, "Animation of the screenshot, by name or index");
+  app.add_flag("--ui", with_ui, "Draw the panels in the screenshot too");
+  app.add_flag("--no-grid", no_grid, "No ground grid");
+  app.add_flag("--no-overlays", no_overlays, "No skeleton, lattice or cage overlays");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    std::cout << app.help();
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    return Usage(e.what());
+  }
+
+  options.model = model;
+  options.spec = spec;
+  options.animation = animation;
+  options.time = time;
+  options.grid = !no_grid;
+  options.overlays = !no_overlays;
+  if (!camera.empty()) {
+    options.camera = exo::viewer::ParseViewPreset(camera.c_str());
+    if (!options.camera) return Usage("--camera: expected front, side, top or three-quarter, got \"" + camera + "\"");
+  }
+  if (!size.empty()) {
+    int w = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(size.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192)
+      return Usage("--size: expected WxH (16..8192), got \"" + size + "\"");
+    options.width = w;
+    options.height = h;
   }
   const bool batch = !screenshot.empty() || !script.empty();
   options.visible = !batch;

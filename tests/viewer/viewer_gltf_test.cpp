@@ -2,6 +2,7 @@
 // scripted joint rotations with exact undo, LBS/DQS. Every run goes through `xvfb-run -a`.
 #include <gtest/gtest.h>
 
+#include "viewer_app/app_test_gltf.h"
 #include "viewer_test_util.h"
 
 namespace exo::test {
@@ -150,6 +151,56 @@ TEST(ViewerGltf, AMalformedGltfShowsAnErrorAndTheViewerKeepsRunning) {
   const auto r = Viewer("--no-grid --no-overlays --size 200x150 --script " + ShellQuote(dir / "script.json"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_GT(Foreground(ReadPng(dir / "after.png"), 0, 0, 1, 1).total, 200 * 150 / 40);
+}
+
+TEST(ViewerGltf, ABindThatFailsOnEveryFrameIsShownOnceAsAWarning) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_warning");
+  const fs::path gltf = WriteColumnGltf(dir);
+  // A taper without "range" binds to the column's extent along z, which "squash" flattens from
+  // t = 0.5 on: every frame after that fails to bind (and shows the pose undeformed).
+  WriteText(dir / "taper.json", R"({"deformers": [{"type": "taper", "axis": "z", "scale": [1, 0.5]}]})");
+  WriteText(dir / "script.json", R"([
+    {"action": "check", "warnings": 0},
+    {"action": "time", "seconds": 0.5},
+    {"action": "frames", "count": 40, "step": 0.01},
+    {"action": "check", "warnings": 1},
+    {"action": "screenshot", "path": "warning.png", "ui": true},
+    {"action": "screenshot", "path": "plain.png"}
+  ])");
+  const std::string args = ShellQuote(gltf) + " --spec " + ShellQuote(dir / "taper.json") + " --size 640x400 --no-grid";
+  const auto r = Viewer(args + " --script " + ShellQuote(dir / "script.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // Printed once, not once a frame.
+  std::size_t printed = 0;
+  for (std::size_t at = r.output.find("warning:"); at != std::string::npos; at = r.output.find("warning:", at + 1))
+    ++printed;
+  EXPECT_EQ(printed, 1u) << r.output;
+  EXPECT_NE(r.output.find("the mesh is flat along the taper axis"), std::string::npos) << r.output;
+  // On screen: the amber title bar of the Warnings window (0.60, 0.42, 0.08) with the UI only.
+  auto amber = [](const Image& im) {
+    long n = 0;
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) {
+        const auto* p = im.at(x, y);
+        if (std::abs(p[0] - 153) <= 3 && std::abs(p[1] - 107) <= 3 && std::abs(p[2] - 20) <= 3) ++n;
+      }
+    return n;
+  };
+  const Image with_ui = ReadPng(dir / "warning.png"), plain = ReadPng(dir / "plain.png");
+  ASSERT_FALSE(with_ui.empty());
+  ASSERT_FALSE(plain.empty());
+  EXPECT_GT(amber(with_ui), 1000);
+  EXPECT_EQ(amber(plain), 0);
+  // The check can fail: two warnings expected, one there.
+  WriteText(dir / "wrong.json", R"([
+    {"action": "time", "seconds": 0.6},
+    {"action": "time", "seconds": 0.7},
+    {"action": "check", "warnings": 2}
+  ])");
+  const auto w = Viewer(args + " --script " + ShellQuote(dir / "wrong.json"));
+  EXPECT_EQ(w.exit_code, 1) << w.output;
+  EXPECT_NE(w.output.find("check failed: 1 warnings;"), std::string::npos) << w.output;
 }
 
 }  // namespace

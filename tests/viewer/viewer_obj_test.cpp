@@ -197,18 +197,32 @@ TEST(ViewerObj, BadCommandLinesAndScriptsExitTwoNamingThePlace) {
     std::string args, expected;
   };
   const Case cases[] = {
-      {"--script " + ShellQuote(dir / "s1.json"), "s1.json: [0].action: \"jump\" is not one of"},
-      {"--script " + ShellQuote(dir / "s2.json"), "s2.json: [0].extra: unknown field"},
-      {"--script " + ShellQuote(dir / "s3.json"), "s3.json: (root): expected an array"},
+      {"--script " + ShellQuote(dir / "s1.json"), "s1.json:1:3: [0].action: \"jump\" is not one of"},
+      {"--script " + ShellQuote(dir / "s2.json"), "s2.json:1:21: [0].extra: unknown field"},
+      {"--script " + ShellQuote(dir / "s3.json"), "s3.json:1:1: (root): expected an array"},
       {"--size 12 --screenshot x.png", "--size: expected WxH"},
+      {"--size 64x64x --screenshot x.png", "--size: expected WxH"},
       {"--camera back --screenshot x.png", "--camera: expected front, side, top or three-quarter"},
-      {"--bogus", "unknown option --bogus"},
+      // CLI11's own messages.
+      {"--bogus", "exo-viewer: The following argument was not expected: --bogus"},
+      {"a.obj b.obj --screenshot x.png", "exo-viewer: The following argument was not expected: b.obj"},
+      {"--time soon --screenshot x.png", "exo-viewer: Could not convert: --time = soon"},
+      {"--screenshot", "exo-viewer: --screenshot: 1 required"},
   };
   for (const auto& c : cases) {
     const auto r = Viewer(c.args);
     EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.output;
     EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << "\n" << r.output;
   }
+}
+
+TEST(ViewerObj, HelpListsTheOptionsAndExitsZero) {
+  // No display needed: --help exits before the window opens.
+  const auto r = ::exo::test::Run((BinDir() / "exo-viewer").string() + " --help");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  for (const char* option : {"--spec", "--screenshot", "--script", "--size", "--camera", "--time", "--animation",
+                             "--ui", "--no-grid", "--no-overlays"})
+    EXPECT_NE(r.output.find(option), std::string::npos) << option << "\n" << r.output;
 }
 
 }  // namespace

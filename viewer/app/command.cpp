@@ -5,6 +5,11 @@
 namespace exo::viewer {
 
 bool SetSpecValue::Do(Document& doc, std::string* error) {
+  if (!pointer_.empty() && pointer_.back() == "-") {
+    // An append ("/deformers/-"): from now on the element it adds, so that Undo removes it.
+    const nlohmann::json parent = doc.SpecValue(pointer_.parent_pointer());
+    if (parent.is_array()) pointer_ = pointer_.parent_pointer() / parent.size();
+  }
   const nlohmann::json current = doc.SpecValue(pointer_);
   if (!existed_ && before_.is_null()) {
     existed_ = doc.spec().contains(pointer_);

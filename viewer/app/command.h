@@ -31,6 +31,8 @@ class Command {
 
 /// Replaces the value at a JSON pointer of the deformer spec (`/deformers/0/scale`), or inserts it
 /// when absent. Every deformer parameter edit, from a slider or a dragged control point, is one.
+/// A pointer ending in "-" appends to its array: the command then edits (and its Undo removes)
+/// the element it added.
 class SetSpecValue final : public Command {
  public:
   SetSpecValue(nlohmann::json::json_pointer pointer, nlohmann::json value)

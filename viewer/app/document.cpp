@@ -49,22 +49,22 @@ std::unique_ptr<core::DeformStack> Document::RunSpec(const json& spec, const cor
 void Document::Redeform() {
   const auto t0 = Clock::now();
   if (stack_->deformers.empty()) {
-    output_normals_ = posed_.has_normals();
-    deformed_.positions = posed_.positions;
-    deformed_.normals = posed_.normals;
+    output_normals_ = posed_.mesh.has_normals();
+    deformed_.positions = posed_.mesh.positions;
+    deformed_.normals = posed_.mesh.normals;
     if (!deformed_.has_normals()) core::RecomputeNormals(deformed_);
   } else {
     try {
-      core::Mesh out = stack_->Run(posed_, *pool_);
+      core::Mesh out = stack_->Run(posed_.mesh, *pool_);
       output_normals_ = out.has_normals();
       if (!out.has_normals()) core::RecomputeNormals(out);
       deformed_.positions.swap(out.positions);
       deformed_.normals.swap(out.normals);
     } catch (const std::exception& e) {
       // A spec bound to the rest pose may not bind to every pose (a flat range, say): show the pose.
-      warnings_.push_back(e.what());
-      deformed_.positions = posed_.positions;
-      deformed_.normals = posed_.normals;
+      AddWarning(e.what());
+      deformed_.positions = posed_.mesh.positions;
+      deformed_.normals = posed_.mesh.normals;
     }
   }
   deform_ms_ += MillisecondsSince(t0);
@@ -96,6 +96,10 @@ void Document::ComputeLattices() {
   }
 }
 
+void Document::AddWarning(std::string warning) {
+  if (std::find(warnings_.begin(), warnings_.end(), warning) == warnings_.end()) warnings_.push_back(std::move(warning));
+}
+
 const LatticeView* Document::FindLattice(int deformer) const {
   for (const LatticeView& v : lattices_)
     if (v.deformer == deformer) return &v;
@@ -118,12 +122,12 @@ std::vector<const ControlPointSet*> Document::ControlPointSets() const {
 }
 
 core::Points3f Document::ReachingPositions(int deformer) {
-  if (deformer <= 0) return posed_.positions;
+  if (deformer <= 0) return posed_.mesh.positions;
   json prefix = {{"deformers", json::array()}};
   for (int i = 0; i < deformer; ++i) prefix["deformers"].push_back(spec_["deformers"][static_cast<std::size_t>(i)]);
   const fs::path name = spec_path_.empty() ? fs::path("(unsaved spec)") : spec_path_;
   core::DeformStack stack = core::ParseDeformStack(core::SpecNode(prefix, name));
-  return stack.Run(posed_, *pool_).positions;
+  return stack.Run(posed_.mesh, *pool_).positions;
 }
 
 void Document::ExportDeformedMesh(const fs::path& path) const {
@@ -135,24 +139,6 @@ void Document::ExportDeformedMesh(const fs::path& path) const {
     out.groups = rest_.groups;
   }
   core::WriteObj(out, path);
-}
-
-void Document::PoseInto(core::Mesh* out) {
-  // The primitives of every instance, in the scene's depth-first order, one after the other.
-  int offset = 0;
-  const bool normals = out->has_normals();
-  for (std::size_t i = 0; i < scene_->instances.size(); ++i) {
-    const rig::MeshInstance& inst = scene_->instances[i];
-    const rig::SceneMesh& mesh = scene_->meshes[static_cast<std::size_t>(inst.mesh)];
-    for (std::size_t p = 0; p < mesh.primitives.size(); ++p) {
-      const int n = mesh.primitives[p].vertex_count();
-      rig::DeformPrimitive(*scene_, pose_, static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), skinning_,
-                           primitive_positions_, normals ? &primitive_normals_ : nullptr, *pool_, &scratch_);
-      out->positions.middleRows(offset, n) = primitive_positions_;
-      if (normals && primitive_normals_.rows() == n) out->normals.middleRows(offset, n) = primitive_normals_;
-      offset += n;
-    }
-  }
 }
 
 void Document::Repose() {
@@ -167,62 +153,36 @@ void Document::Repose() {
     for (const auto& [j, q] : posed_joints_) pose_.locals[static_cast<std::size_t>(j)].rotation = q;
     rig::UpdatePose(*scene_, pose_);
   }
-  PoseInto(&posed_);
+  rig::PoseMesh(*scene_, pose_, skinning_, *pool_, posed_);
   deform_ms_ = MillisecondsSince(t0);
   Redeform();
 }
 
 void Document::OpenModel(const fs::path& path) {
   const std::string ext = Lower(path.extension().string());
-  core::Mesh mesh;
+  rig::PosedMeshLayout layout;  // the OBJ as read, or the glTF's primitives laid out as one mesh
   std::unique_ptr<rig::Scene> scene;
   std::vector<Eigen::Vector2f> uvs;
   BaseColor base;
   std::vector<std::string> warnings;
   if (ext == ".obj") {
-    mesh = core::ReadObj(path);
+    layout.mesh = core::ReadObj(path);
   } else if (ext == ".gltf" || ext == ".glb") {
     rig::LoadedCharacter character = rig::LoadGltf(path);
     scene = std::make_unique<rig::Scene>(std::move(character.scene));
     warnings = std::move(character.warnings);
-    // Topology of all primitives, one after the other; the colour of the first material.
-    int material = -1;
-    bool all_normals = true, any_uvs = false;
-    for (const rig::MeshInstance& inst : scene->instances)
-      for (const rig::Primitive& p : scene->meshes[static_cast<std::size_t>(inst.mesh)].primitives) {
-        all_normals = all_normals && p.normals.rows() == p.vertex_count();
-        any_uvs = any_uvs || p.texcoords.rows() == p.vertex_count();
-      }
-    int offset = 0;
-    for (const rig::MeshInstance& inst : scene->instances) {
-      const rig::SceneMesh& m = scene->meshes[static_cast<std::size_t>(inst.mesh)];
-      for (std::size_t k = 0; k < m.primitives.size(); ++k) {
-        const rig::Primitive& p = m.primitives[k];
-        mesh.groups.push_back({'o', inst.name + "_p" + std::to_string(k), mesh.face_count()});
-        for (std::size_t t = 0; t + 2 < p.triangles.size(); t += 3) {
-          const std::int32_t tri[3] = {offset + static_cast<std::int32_t>(p.triangles[t]),
-                                       offset + static_cast<std::int32_t>(p.triangles[t + 1]),
-                                       offset + static_cast<std::int32_t>(p.triangles[t + 2])};
-          mesh.AddFace(tri);
-        }
-        for (int v = 0; v < p.vertex_count(); ++v)
-          uvs.push_back(p.texcoords.rows() == p.vertex_count() ? Eigen::Vector2f(p.texcoords.row(v).transpose())
-                                                                : Eigen::Vector2f::Zero());
-        if (material < 0) material = p.material;
-        offset += p.vertex_count();
-      }
-    }
-    mesh.positions.resize(offset, 3);
-    if (all_normals) mesh.normals.resize(offset, 3);
-    if (!any_uvs) uvs.clear();
-    if (material >= 0) {
+    // Every primitive one after the other (rig::LayOutPosedMesh); the colour of the first material.
+    layout = rig::LayOutPosedMesh(*scene);
+    uvs.reserve(static_cast<std::size_t>(layout.texcoords.rows()));
+    for (Eigen::Index v = 0; v < layout.texcoords.rows(); ++v) uvs.emplace_back(layout.texcoords.row(v).transpose());
+    if (const int material = layout.first_material(); material >= 0) {
       base = ReadBaseColor(path, material);
       if (!base.warning.empty()) warnings.push_back(base.warning);
     }
   } else {
     throw core::InputError(path.string() + ": unsupported model type \"" + ext + "\" (expected .obj, .gltf or .glb)");
   }
-  if (mesh.face_count() == 0 && mesh.vertex_count() == 0 && !scene)
+  if (layout.mesh.face_count() == 0 && layout.mesh.vertex_count() == 0 && !scene)
     throw core::InputError(path.string() + ": the mesh has no vertices");
 
   // Pose (glTF: animation 0 at t = 0, or the rest pose) and run the spec before committing.
@@ -234,24 +194,15 @@ void Document::OpenModel(const fs::path& path) {
     pose_ = {};
     pose_.Resize(*scene_);
     animation = scene_->animations.empty() ? -1 : 0;
-    const auto saved_anim = animation_;
-    const auto saved_time = time_;
-    const auto saved_posed = posed_joints_;
-    animation_ = animation;
-    time_ = 0.0f;
-    posed_joints_.clear();
     const auto t0 = Clock::now();
     rig::EvaluatePose(*scene_, animation >= 0 ? &scene_->animations[0] : nullptr, 0.0f, pose_);
-    PoseInto(&mesh);
+    rig::PoseMesh(*scene_, pose_, skinning_, *pool_, layout);
     deform_ms_ = MillisecondsSince(t0);
-    animation_ = saved_anim;
-    time_ = saved_time;
-    posed_joints_ = saved_posed;
   }
   core::Mesh deformed;
   std::unique_ptr<core::DeformStack> stack;
   try {
-    stack = RunSpec(spec_, mesh, &deformed);
+    stack = RunSpec(spec_, layout.mesh, &deformed);
   } catch (...) {
     scene_ = std::move(old_scene);
     pose_ = std::move(old_pose);
@@ -259,12 +210,13 @@ void Document::OpenModel(const fs::path& path) {
   }
   // Commit.
   stack_ = std::move(stack);
-  rest_ = mesh;
-  posed_ = std::move(mesh);
+  rest_ = layout.mesh;
+  posed_ = std::move(layout);
   deformed_ = std::move(deformed);
   uvs_ = std::move(uvs);
   base_color_ = std::move(base);
-  warnings_ = std::move(warnings);
+  warnings_.clear();
+  for (std::string& w : warnings) AddWarning(std::move(w));
   model_path_ = path;
   animation_ = animation;
   time_ = 0.0f;
@@ -296,7 +248,7 @@ void Document::OpenSpec(const fs::path& path) {
   spec_path_ = path;
   core::Mesh out;
   try {
-    stack_ = RunSpec(root.json(), posed_, &out);
+    stack_ = RunSpec(root.json(), posed_.mesh, &out);
   } catch (...) {
     spec_path_ = old_path;
     throw;
@@ -435,7 +387,7 @@ bool Document::ReplaceSpecValue(const json::json_pointer& pointer, const std::op
     const auto t0 = Clock::now();
     if (!ApplyCageEdit(candidate)) {
       core::Mesh out;
-      auto stack = RunSpec(candidate, posed_, &out);
+      auto stack = RunSpec(candidate, posed_.mesh, &out);
       stack_ = std::move(stack);
       deformed_ = std::move(out);
     }
@@ -485,14 +437,14 @@ bool Document::ApplyCageEdit(const json& candidate) {
   }
   if (!core::SetCageDeformedPoints(*stack_->deformers[i], disp)) return false;  // not a bound cage: unchanged
   try {
-    core::Mesh out = stack_->Run(posed_, *pool_, nullptr, i + 1);
+    core::Mesh out = stack_->Run(posed_.mesh, *pool_, nullptr, i + 1);
     output_normals_ = out.has_normals();
     if (!out.has_normals()) core::RecomputeNormals(out);
     deformed_ = std::move(out);
   } catch (...) {
     // An entry after the cage does not bind to its new output: bind the old spec again (it was
     // valid) and let the full path report the candidate's error.
-    stack_ = RunSpec(spec_, posed_, &deformed_);
+    stack_ = RunSpec(spec_, posed_.mesh, &deformed_);
     return false;
   }
   return true;

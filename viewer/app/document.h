@@ -3,8 +3,9 @@
 // selection, the undo/redo history, saving and autosave.
 //
 // The document uses the libraries' public API only (exo/core/offline: ReadObj, the deform spec
-// stack, WriteFileAtomically; exo/rig: LoadGltf, EvaluatePose, DeformPrimitive) and knows nothing
-// of windows or OpenGL, so every editing path can be driven from a script.
+// stack, WriteFileAtomically; exo/rig: LoadGltf, EvaluatePose, LayOutPosedMesh / PoseMesh) and knows nothing
+// of windows or OpenGL, so every editing path can be driven from a script (and is unit tested
+// without a window: tests/viewer_app).
 //
 // The pipeline of a frame: rest → pose (glTF: sample the animation at time(), replace the
 // rotations of the joints the user posed, skin with LBS or DQS) → the spec's deformers, in order
@@ -67,7 +68,9 @@ class Document {
   /// The model at rest (OBJ as read; glTF: every primitive of every instance, skinned at the rest pose).
   const core::Mesh& rest_mesh() const { return rest_; }
   /// The posed mesh (before the spec's deformers); = rest for OBJ.
-  const core::Mesh& posed_mesh() const { return posed_; }
+  const core::Mesh& posed_mesh() const { return posed_.mesh; }
+  /// glTF: where each primitive lies in the meshes above (rig::PosedMeshLayout); empty for OBJ.
+  const std::vector<rig::PosedMeshPart>& parts() const { return posed_.parts; }
   /// The posed mesh through the deformer stack; per-vertex normals always present.
   const core::Mesh& deformed_mesh() const { return deformed_; }
   /// #V texture coordinates (TEXCOORD_0) of deformed_mesh() vertices, or empty.
@@ -78,8 +81,12 @@ class Document {
   int topology_revision() const { return topology_revision_; }
   /// Wall time of the last pose + deformation, milliseconds.
   double deform_ms() const { return deform_ms_; }
-  /// What the loader fixed or could not read (normalised weights, a missing texture).
+  /// What the loader fixed or could not read (normalised weights, a missing texture), and the
+  /// spec's failures to bind to a pose (the pose is then shown undeformed). Each message once, in
+  /// the order first seen: a bind that fails on every frame adds one warning, not one per frame.
   const std::vector<std::string>& warnings() const { return warnings_; }
+  /// Adds `warning` unless the same text is already there.
+  void AddWarning(std::string warning);
 
   Selection selection;
 
@@ -179,7 +186,6 @@ class Document {
   /// Recomputes posed_ (glTF) and deformed_ after a pose, time or skinning change.
   void Repose();
   void Redeform();
-  void PoseInto(core::Mesh* out);
   void ComputeLattices();  // lattices_ and cages_
   /// An edit that only sets a bound cage's displacements: moves its points without binding it
   /// again (core::SetCageDeformedPoints) and runs the stack from it. False when `candidate`
@@ -187,7 +193,8 @@ class Document {
   bool ApplyCageEdit(const nlohmann::json& candidate);
 
   std::filesystem::path model_path_, spec_path_;
-  core::Mesh rest_, posed_, deformed_;
+  core::Mesh rest_, deformed_;
+  rig::PosedMeshLayout posed_;  // posed_.mesh: the posed mesh (OBJ: as read; glTF: rig::PoseMesh)
   std::vector<Eigen::Vector2f> uvs_;
   BaseColor base_color_;
   nlohmann::json spec_, saved_spec_;
@@ -200,8 +207,6 @@ class Document {
 
   std::unique_ptr<rig::Scene> scene_;
   rig::ScenePose pose_;
-  rig::DeformScratch scratch_;
-  core::Points3f primitive_positions_, primitive_normals_;
   std::vector<int> bone_joints_;
   std::vector<std::pair<int, int>> bones_;
   std::map<int, Eigen::Quaternionf> posed_joints_;

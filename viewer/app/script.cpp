@@ -1,11 +1,176 @@
 #include "app/script.h"
 
+#include <cctype>
+#include <string_view>
+
+#include "exo/core/offline/atomic_file.h"
+#include "exo/core/offline/error.h"
 #include "exo/core/offline/spec_node.h"
 
 namespace exo::viewer {
 
+namespace {
+
+/// Finds JSON paths ("[3].delta_px[1]", "[0].extra", "(root)": core::SpecNode's) in the text
+/// they were parsed from. The text is valid JSON (it parsed).
+class JsonLocator {
+ public:
+  explicit JsonLocator(std::string_view text) : t_(text) {}
+
+  /// Byte offset of the element or key `path` names, or of the deepest part of it that exists.
+  std::size_t Locate(std::string_view path) {
+    i_ = 0;
+    Space();
+    std::size_t found = i_;
+    if (path == "(root)") return found;
+    std::size_t k = 0;
+    while (k < path.size()) {
+      if (path[k] == '[') {
+        const std::size_t close = path.find(']', k);
+        if (close == std::string_view::npos) break;
+        const std::size_t index = std::stoul(std::string(path.substr(k + 1, close - k - 1)));
+        k = close + 1;
+        if (!Element(index)) break;
+      } else {
+        if (path[k] == '.') ++k;
+        std::size_t end = k;
+        while (end < path.size() && path[end] != '.' && path[end] != '[') ++end;
+        const std::string_view key = path.substr(k, end - k);
+        k = end;
+        std::size_t key_at = 0;
+        if (!Member(key, &key_at)) break;
+        if (k >= path.size()) return key_at;  // the field itself ("unknown field")
+      }
+      found = i_;
+    }
+    return found;
+  }
+
+  /// 1-based line and column (in bytes) of byte offset `at`.
+  std::pair<std::size_t, std::size_t> LineColumn(std::size_t at) const {
+    std::size_t line = 1, col = 1;
+    for (std::size_t i = 0; i < at && i < t_.size(); ++i) {
+      if (t_[i] == '\n') {
+        ++line;
+        col = 1;
+      } else {
+        ++col;
+      }
+    }
+    return {line, col};
+  }
+
+ private:
+  void Space() {
+    while (i_ < t_.size() && std::isspace(static_cast<unsigned char>(t_[i_]))) ++i_;
+  }
+  void SkipString() {  // at the opening quote
+    for (++i_; i_ < t_.size(); ++i_) {
+      if (t_[i_] == '\\') ++i_;
+      else if (t_[i_] == '"') {
+        ++i_;
+        return;
+      }
+    }
+  }
+  void SkipValue() {
+    Space();
+    if (i_ >= t_.size()) return;
+    if (t_[i_] == '"') return SkipString();
+    if (t_[i_] == '{' || t_[i_] == '[') {
+      int depth = 0;
+      while (i_ < t_.size()) {
+        const char c = t_[i_];
+        if (c == '"') {
+          SkipString();
+          continue;
+        }
+        if (c == '{' || c == '[') ++depth;
+        if ((c == '}' || c == ']') && --depth == 0) {
+          ++i_;
+          return;
+        }
+        ++i_;
+      }
+      return;
+    }
+    while (i_ < t_.size() && std::string_view(",]} \t\r\n").find(t_[i_]) == std::string_view::npos) ++i_;
+  }
+  /// From an array, to the start of its element `index`.
+  bool Element(std::size_t index) {
+    Space();
+    if (i_ >= t_.size() || t_[i_] != '[') return false;
+    ++i_;
+    for (std::size_t e = 0; e < index; ++e) {
+      SkipValue();
+      Space();
+      if (i_ >= t_.size() || t_[i_] != ',') return false;
+      ++i_;
+    }
+    Space();
+    return i_ < t_.size() && t_[i_] != ']';
+  }
+  /// From an object, to the value of member `key` (*key_at: where its key starts).
+  bool Member(std::string_view key, std::size_t* key_at) {
+    Space();
+    if (i_ >= t_.size() || t_[i_] != '{') return false;
+    ++i_;
+    while (true) {
+      Space();
+      if (i_ >= t_.size() || t_[i_] != '"') return false;
+      const std::size_t start = i_;
+      SkipString();
+      const std::string_view name = t_.substr(start + 1, i_ - start - 2);
+      Space();
+      if (i_ >= t_.size() || t_[i_] != ':') return false;
+      ++i_;
+      Space();
+      if (name == key) {
+        *key_at = start;
+        return true;
+      }
+      SkipValue();
+      Space();
+      if (i_ >= t_.size() || t_[i_] != ',') return false;
+      ++i_;
+    }
+  }
+
+  std::string_view t_;
+  std::size_t i_ = 0;
+};
+
+std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::filesystem::path& path);
+
+}  // namespace
+
 std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
+  // Syntax errors come with line:column from the parser; the others (a field that is not one of
+  // an action's, a wrong value) name the JSON path, and here also its line and column.
   const core::SpecNode root = core::ReadSpecFile(path);
+  try {
+    return ParseScript(root, path);
+  } catch (const core::InputError& e) {
+    const std::string what = e.what(), prefix = path.string() + ": ";
+    if (what.compare(0, prefix.size(), prefix) != 0) throw;
+    const std::size_t colon = what.find(": ", prefix.size());
+    if (colon == std::string::npos) throw;
+    std::string text;
+    try {
+      text = core::ReadFile(path);
+    } catch (const std::exception&) {
+      throw e;
+    }
+    JsonLocator locator(text);
+    const auto [line, col] = locator.LineColumn(locator.Locate(std::string_view(what).substr(prefix.size(), colon - prefix.size())));
+    throw core::InputError(path.string() + ":" + std::to_string(line) + ":" + std::to_string(col) + ": " +
+                           what.substr(prefix.size()));
+  }
+}
+
+namespace {
+
+std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::filesystem::path& path) {
   std::vector<ScriptAction> out;
   for (std::size_t i = 0; i < root.ArraySize(); ++i) {
     const core::SpecNode n = root.At(i);
@@ -87,6 +252,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
       if (auto t = n.Find("title_contains")) a.check_title = t->String();
       if (auto p = n.Find("selected_points")) a.check_selected_points = static_cast<int>(p->Integer());
       if (auto j = n.Find("selected_joint")) a.check_joint = j->String();
+      if (auto w = n.Find("warnings")) a.check_warnings = static_cast<int>(w->Integer());
     } else if (kind == "frames") {
       a.kind = K::kFrames;
       a.index = static_cast<int>(n["count"].Integer());
@@ -100,5 +266,7 @@ std::vector<ScriptAction> ReadScript(const std::filesystem::path& path) {
   }
   return out;
 }
+
+}  // namespace
 
 }  // namespace exo::viewer

@@ -37,7 +37,7 @@ struct ScriptAction {
     kBoxSelect,       ///< deformer, from_px, to_px: selects the control points inside the box
     kDragSkin,        ///< deformer, vertex, delta_px, constraint: direct manipulation
     kExportMesh,      ///< path: the deformed mesh as OBJ
-    kCheck,           ///< optional modified, title_contains, selected_points, selected_joint: fails on a mismatch
+    kCheck,           ///< optional modified, title_contains, selected_points, selected_joint, warnings: fails on a mismatch
     kFrames,          ///< index = count, seconds = animation step: renders frames, prints their time
   };
   Kind kind = Kind::kUndo;
@@ -55,7 +55,7 @@ struct ScriptAction {
   bool ui = false, frame = false, frame_selected = false;
   std::optional<std::string> expect_error;
   std::optional<bool> check_modified;
-  std::optional<int> check_selected_points;
+  std::optional<int> check_selected_points, check_warnings;
   std::optional<std::string> check_title, check_joint;
 };
 

@@ -69,6 +69,7 @@ void Viewer::DrawUi() {
   }
   DrawStatusBar();
   if (show_help_) DrawHelp();
+  DrawWarnings();
   DrawErrors();
   DrawPrompts();
 }
@@ -329,8 +330,12 @@ void Viewer::DrawStatusBar() {
       std::snprintf(fps, sizeof(fps), "%.0f fps (%.1f ms)", io.Framerate, 1000.0f / std::max(io.Framerate, 1e-3f));
     else
       std::snprintf(fps, sizeof(fps), "offscreen frame");
-    ImGui::Text("%s  |  deform %.2f ms  |  %d vertices  |  %s%s", fps, doc_.deform_ms(),
-                doc_.deformed_mesh().vertex_count(), doc_.modified() ? "modified  |  " : "",
+    char warnings[48] = "";
+    if (!doc_.warnings().empty())
+      std::snprintf(warnings, sizeof(warnings), "%zu warning%s  |  ", doc_.warnings().size(),
+                    doc_.warnings().size() == 1 ? "" : "s");
+    ImGui::Text("%s  |  deform %.2f ms  |  %d vertices  |  %s%s%s", fps, doc_.deform_ms(),
+                doc_.deformed_mesh().vertex_count(), doc_.modified() ? "modified  |  " : "", warnings,
                 status_.empty() ? "F1: help" : status_.c_str());
   }
   ImGui::End();
@@ -374,6 +379,27 @@ void Viewer::DrawErrors() {
   ImGui::End();
   ImGui::PopStyleColor(2);
   if (!open) errors_.clear();
+}
+
+void Viewer::DrawWarnings() {
+  // The warnings arrived since the last dismissal (each message once: Document::AddWarning), in
+  // an amber-titled window at the top left of the viewport; the status bar keeps the count.
+  const std::vector<std::string>& w = doc_.warnings();
+  if (warnings_topology_ != doc_.topology_revision() || w.size() < warnings_dismissed_) ReportNewWarnings();
+  if (w.size() <= warnings_dismissed_) return;
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x * 0.5f, 40), ImGuiCond_Appearing, ImVec2(0.5f, 0.0f));
+  ImGui::SetNextWindowSizeConstraints(ImVec2(300, 0), ImVec2(io.DisplaySize.x * 0.8f, io.DisplaySize.y * 0.4f));
+  bool open = true;
+  ImGui::PushStyleColor(ImGuiCol_TitleBgActive, ImVec4(0.60f, 0.42f, 0.08f, 1.0f));
+  ImGui::PushStyleColor(ImGuiCol_TitleBg, ImVec4(0.60f, 0.42f, 0.08f, 1.0f));
+  if (ImGui::Begin("Warnings", &open, ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoSavedSettings)) {
+    for (std::size_t i = warnings_dismissed_; i < w.size(); ++i) ImGui::TextWrapped("%s", w[i].c_str());
+    if (ImGui::Button("Dismiss##warnings")) open = false;
+  }
+  ImGui::End();
+  ImGui::PopStyleColor(2);
+  if (!open) warnings_dismissed_ = w.size();
 }
 
 void Viewer::DrawPrompts() {

@@ -1,10 +1,9 @@
 #include "platform/viewer.h"
 
-#include <epoxy/gl.h>
 #include <GLFW/glfw3.h>
 #include <imgui.h>
-#include <backends/imgui_impl_opengl3.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -58,9 +57,21 @@ bool Viewer::Init(std::string* error) {
 }
 
 void Viewer::ReportError(const std::string& message) {
+  last_error_ = message;
+  if (std::find(errors_.begin(), errors_.end(), message) != errors_.end()) return;  // shown already
   std::cerr << "exo-viewer: error: " << message << "\n";
   errors_.push_back(message);
-  last_error_ = message;
+}
+
+void Viewer::ReportNewWarnings() {
+  if (warnings_topology_ != doc_.topology_revision()) {  // a new model: its own warnings
+    warnings_topology_ = doc_.topology_revision();
+    warnings_printed_ = warnings_dismissed_ = 0;
+  }
+  const std::vector<std::string>& w = doc_.warnings();
+  if (w.size() < warnings_printed_) warnings_printed_ = warnings_dismissed_ = 0;
+  for (; warnings_printed_ < w.size(); ++warnings_printed_)
+    std::cerr << "exo-viewer: warning: " << w[warnings_printed_] << "\n";
 }
 
 bool Viewer::Open(const fs::path& path) {
@@ -228,6 +239,7 @@ void Viewer::Advance(float seconds) {
 
 bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) {
   const int w = options_.width, h = options_.height;
+  ReportNewWarnings();
   if (!offscreen_ || offscreen_->width() != w || offscreen_->height() != h) {
     offscreen_ = std::make_unique<OffscreenTarget>();
     if (!offscreen_->Create(w, h, 4, error)) return false;
@@ -241,7 +253,7 @@ bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) 
     }
     offscreen_->Bind();
     RenderScene(MakeView(w, h));
-    ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+    window_.RenderUiDrawData();
   } else {
     offscreen_->Bind();
     RenderScene(MakeView(w, h));
@@ -288,6 +300,7 @@ int Viewer::Run() {
     if (!error.empty()) ReportError("autosave: " + error);
 
     Advance(ImGui::GetIO().DeltaTime);
+    ReportNewWarnings();
     window_.BeginUiFrame();
     DrawUi();
     window_.FramebufferSize(&viewport_width_, &viewport_height_);
@@ -297,7 +310,7 @@ int Viewer::Run() {
     window_.FramebufferSize(&w, &h);
     viewport_width_ = w;
     viewport_height_ = h;
-    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    BindWindowFramebuffer();
     RenderScene(MakeView(w, h));
     window_.RenderUi();
     window_.SwapBuffers();
@@ -611,6 +624,8 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         why += " " + std::to_string(doc_.selection.points.size()) + " control points selected;";
       if (a.check_joint && doc_.JointName(doc_.selection.joint) != *a.check_joint)
         why += " selected joint is \"" + doc_.JointName(doc_.selection.joint) + "\";";
+      if (a.check_warnings && static_cast<int>(doc_.warnings().size()) != *a.check_warnings)
+        why += " " + std::to_string(doc_.warnings().size()) + " warnings;";
       if (!why.empty()) {
         *error = "check failed:" + why;
         return false;
@@ -669,12 +684,12 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         deform += doc_.deform_ms();
         offscreen_->Bind();
         RenderScene(MakeView(options_.width, options_.height));
-        glFinish();
+        FinishGpu();
       }
       const double total = std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
       const int n = std::max(a.index, 1);
       std::printf("exo-viewer: %s: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
-                  reinterpret_cast<const char*>(glGetString(GL_RENDERER)), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
+                  RendererName().c_str(), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
                   1000.0 * n / std::max(total, 1e-9));
       std::fflush(stdout);
       return true;
@@ -698,6 +713,7 @@ int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
   for (const ScriptAction& a : actions) {
     std::string error;
     const bool ok = RunAction(a, &error);
+    ReportNewWarnings();
     if (a.expect_error) {
       if (ok) {
         std::cerr << "exo-viewer: " << a.where << ": expected an error containing \"" << *a.expect_error
@@ -709,11 +725,11 @@ int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
         ++failures;
       } else {
         std::cerr << "exo-viewer: " << a.where << ": failed as expected: " << error << "\n";
-        if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+        if (std::find(errors_.begin(), errors_.end(), error) == errors_.end()) errors_.push_back(error);
       }
     } else if (!ok) {
       std::cerr << "exo-viewer: " << a.where << ": " << error << "\n";
-      if (errors_.empty() || errors_.back() != error) errors_.push_back(error);
+      if (std::find(errors_.begin(), errors_.end(), error) == errors_.end()) errors_.push_back(error);
       ++failures;
     }
   }

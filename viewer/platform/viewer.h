@@ -65,6 +65,10 @@ class Viewer {
   void DrawStatusBar();
   void DrawHelp();
   void DrawErrors();
+  /// The document's warnings (app/document.h: each once) in their own window until dismissed.
+  void DrawWarnings();
+  /// Prints the document's warnings not yet printed to stderr, once each.
+  void ReportNewWarnings();
   void DrawPrompts();
   void HandleViewportInput();
   void HandleShortcuts();
@@ -111,7 +115,9 @@ class Viewer {
   int synced_mesh_ = -1, synced_topology_ = -1;
   float grid_height_ = 0.0f, grid_extent_ = 1.0f, grid_spacing_ = 0.1f;
   Eigen::Vector3f grid_center_ = Eigen::Vector3f::Zero();
-  std::vector<std::string> errors_;
+  std::vector<std::string> errors_;  // each message once, until dismissed
+  int warnings_topology_ = -1;       // the model whose warnings these counts are of
+  std::size_t warnings_printed_ = 0, warnings_dismissed_ = 0;
   std::string last_error_;
   bool had_load_error_ = false;
   Pending pending_ = Pending::kNone;

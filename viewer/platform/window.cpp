@@ -94,6 +94,8 @@ void Window::RenderUi() {
   ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
 }
 
+void Window::RenderUiDrawData() { ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData()); }
+
 void Window::SwapBuffers() { glfwSwapBuffers(window_); }
 
 }  // namespace exo::viewer

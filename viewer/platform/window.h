@@ -35,6 +35,8 @@ class Window {
   void BeginUiFrame(int width = 0, int height = 0);
   /// Renders the ImGui draw data into the bound framebuffer.
   void RenderUi();
+  /// Renders the draw data of the last ImGui::Render() again (offscreen captures), without ending a frame.
+  void RenderUiDrawData();
   void SwapBuffers();
 
  private:

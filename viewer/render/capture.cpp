@@ -75,6 +75,15 @@ std::vector<std::uint8_t> OffscreenTarget::ReadRgba() const {
   return rgba;
 }
 
+void BindWindowFramebuffer() { glBindFramebuffer(GL_FRAMEBUFFER, 0); }
+
+void FinishGpu() { glFinish(); }
+
+std::string RendererName() {
+  const GLubyte* name = glGetString(GL_RENDERER);
+  return name ? std::string(reinterpret_cast<const char*>(name)) : std::string("(unknown renderer)");
+}
+
 std::vector<std::uint8_t> ReadDefaultFramebuffer(int width, int height) {
   std::vector<std::uint8_t> rgba(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);

@@ -35,6 +35,13 @@ class OffscreenTarget {
   GLuint ms_fbo_ = 0, ms_color_ = 0, ms_depth_ = 0, resolve_fbo_ = 0, resolve_color_ = 0;
 };
 
+/// Binds the window's own framebuffer (framebuffer 0) for drawing.
+void BindWindowFramebuffer();
+/// Waits until the GPU has finished every command given so far (for frame timings).
+void FinishGpu();
+/// The OpenGL renderer's name (GL_RENDERER), e.g. "llvmpipe (LLVM 15.0.6, 256 bits)".
+std::string RendererName();
+
 /// Reads the currently bound draw framebuffer's colour (e.g. the window's), rows top first.
 std::vector<std::uint8_t> ReadDefaultFramebuffer(int width, int height);
 
