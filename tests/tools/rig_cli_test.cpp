@@ -190,5 +190,34 @@ TEST(RigCli, BadInputExitsTwoNamingTheFileAndPlaceAndKeepsTheOldOutput) {
   EXPECT_EQ(Exo("rig info --allow-changed-character " + ShellQuote(changed_rig)).exit_code, 0);
 }
 
+TEST(RigCli, InitWritesARigThatLoadsAndIsTheRestMeshAtRest) {
+  const Tube t = MakeTube("rig_cli_init");
+  const fs::path rig = t.dir / "sub" / "tube.rig.json";
+  fs::create_directories(rig.parent_path());
+  auto r = Exo("rig init " + ShellQuote(t.glb) + " -o " + ShellQuote(rig));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("joint_lattice"), std::string::npos) << r.output;
+  const json j = json::parse(ReadText(rig));
+  EXPECT_EQ(j["character"], "../tube.glb");  // relative to the rig file
+  EXPECT_EQ(j["character_sha256"], rig::Sha256FileHex(t.glb));
+  EXPECT_GE(j["layers"].size(), 3u);
+  r = Exo("rig info --json " + ShellQuote(rig));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const fs::path plain = t.dir / "plain.obj", rigged = t.dir / "rigged.obj";
+  ASSERT_EQ(Exo("pose " + ShellQuote(t.glb) + " -o " + ShellQuote(plain)).exit_code, 0);
+  r = Exo("pose " + ShellQuote(t.glb) + " --rig " + ShellQuote(rig) + " -o " + ShellQuote(rigged));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_LT(MaxDistance(Obj(plain), Obj(rigged)), 2e-6f * 2.0f);
+  // --joints restricts the layers; an unknown joint exits 2 and keeps the old file.
+  const std::string before = ReadText(rig);
+  r = Exo("rig init " + ShellQuote(t.glb) + " --joints joint2,forearm_L -o " + ShellQuote(rig));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--joints: no node named \"forearm_L\""), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(rig), before);
+  r = Exo("rig init " + ShellQuote(t.glb) + " --joints joint2 -o " + ShellQuote(rig));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const auto& l : json::parse(ReadText(rig))["layers"]) EXPECT_EQ(l["joint"], "joint2");
+}
+
 }  // namespace
 }  // namespace exo::test

@@ -1,5 +1,7 @@
 // exo rig info R.rig.json [--json] — bind a rig file to its character and report what it built.
+// exo rig init CHAR.glb -o CHAR.rig.json [--joints NAMES] — write an automatic rig.
 #include <cstdio>
+#include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -114,12 +116,47 @@ void AddRigInfo(CLI::App& rig, int* exit_code) {
   });
 }
 
+void AddRigInit(CLI::App& rig, int* exit_code) {
+  struct Options {
+    std::string file, out, joints;
+    int threads = 0;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* cmd = rig.add_subcommand("init", "Write an automatic rig of a character: joint lattices, bone lattices on long bones, "
+                                             "polylines on chains of short bones");
+  cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
+  cmd->add_option("-o,--output", opt->out, "rig file to write (NAME.rig.json), atomically")->required();
+  cmd->add_option("--joints", opt->joints, "only these joints get layers (comma-separated glTF node names)");
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->callback([opt, exit_code] {
+    *exit_code = RunGuarded([&] {
+      core::ThreadPool pool(opt->threads);
+      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
+      rig::RigInitOptions options;
+      std::stringstream names(opt->joints);
+      for (std::string name; std::getline(names, name, ',');)
+        if (!name.empty()) options.joints.push_back(name);
+      std::vector<std::string> report;
+      rig::RigDefinition def = rig::InitRig(character.scene, options, &report, pool);
+      const std::filesystem::path out = std::filesystem::absolute(opt->out);
+      def.character = std::filesystem::absolute(opt->file).lexically_relative(out.parent_path());
+      def.character_sha256 = rig::Sha256FileHex(opt->file);
+      rig::WriteRigFile(out, def);
+      for (const auto& line : report) std::cout << "  " << line << "\n";
+      std::cout << opt->out << ": " << def.layers.size() << " layers for " << opt->file << "\n";
+      return 0;
+    });
+  });
+}
+
 }  // namespace
 
 void AddRigCommand(CLI::App& app, int* exit_code) {
   CLI::App* rig = app.add_subcommand("rig", "Rig files (NAME.rig.json, docs/rig.md)");
   rig->require_subcommand(1);
   AddRigInfo(*rig, exit_code);
+  AddRigInit(*rig, exit_code);
 }
 
 }  // namespace exo::cli

@@ -674,3 +674,264 @@ LoadedRig LoadRigFile(const std::filesystem::path& file, const RigFileOptions& o
 }
 
 }  // namespace exo::rig
+
+// -------------------------------------------------------------------------------------------------
+// The automatic rig
+
+namespace exo::rig {
+
+namespace {
+
+struct InitSkin {
+  std::vector<core::Vec3f> positions;                               // #V rest world
+  std::vector<std::vector<std::pair<std::int32_t, float>>> weights;  // #V (joint, weight), merged
+};
+
+InitSkin GatherInitSkin(const Scene& scene) {
+  InitSkin s;
+  s.positions = GatherRigSkin(scene).rest_positions;
+  for (const MeshInstance& inst : scene.instances)
+    for (const Primitive& prim : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives) {
+      const bool skinned = inst.skin >= 0 && prim.influences > 0;
+      const std::size_t n = static_cast<std::size_t>(prim.vertex_count()), k = static_cast<std::size_t>(prim.influences);
+      for (std::size_t v = 0; v < n; ++v) {
+        std::map<std::int32_t, float> w;
+        if (skinned) {
+          const Skin& skin = scene.skins[static_cast<std::size_t>(inst.skin)];
+          for (std::size_t c = 0; c < k; ++c) {
+            const std::size_t li = std::min<std::size_t>(prim.joints[v * k + c], skin.joints.size() - 1);
+            if (prim.weights[v * k + c] > 0.0f) w[skin.joints[li]] += prim.weights[v * k + c];
+          }
+        } else {
+          w[inst.joint] = 1.0f;
+        }
+        s.weights.emplace_back(w.begin(), w.end());
+      }
+    }
+  return s;
+}
+
+float WeightOn(const std::vector<std::pair<std::int32_t, float>>& w, std::int32_t a, std::int32_t b = -1) {
+  float x = 0.0f;
+  for (const auto& [j, v] : w)
+    if (j == a || j == b) x += v;
+  return x;
+}
+
+// A unit vector perpendicular to `d`: `hint` made perpendicular when it is usable, else the world
+// axis least aligned with d.
+Eigen::Vector3d Perpendicular(const Eigen::Vector3d& d, const Eigen::Vector3d& hint) {
+  Eigen::Vector3d s = hint - hint.dot(d) * d;
+  if (s.norm() > 1e-3 * std::max(1.0, hint.norm())) return s.normalized();
+  Eigen::Index axis = 0;
+  d.cwiseAbs().minCoeff(&axis);
+  s = Eigen::Vector3d::Unit(axis);
+  return (s - s.dot(d) * d).normalized();
+}
+
+// An oriented box around `points` along `d` over [lo, hi] (U), S and T from the points' extents
+// across with a margin; divisions from the spacing of the points. False when too few points.
+bool FitBox(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& head, const Eigen::Vector3d& d,
+            const Eigen::Vector3d& s_hint, double lo, double hi, std::size_t min_points, LatticeBox& box) {
+  if (points.size() < min_points || !(hi > lo)) return false;
+  const Eigen::Vector3d S = Perpendicular(d, s_hint), T = d.cross(S);
+  double smin = 1e300, smax = -1e300, tmin = 1e300, tmax = -1e300;
+  for (const auto& p : points) {
+    const Eigen::Vector3d x = p - head;
+    smin = std::min(smin, x.dot(S));
+    smax = std::max(smax, x.dot(S));
+    tmin = std::min(tmin, x.dot(T));
+    tmax = std::max(tmax, x.dot(T));
+  }
+  const double length = hi - lo;
+  const double span = std::max({smax - smin, tmax - tmin, 1e-3 * length});
+  // A margin of 10% of the cross-section on every side (and never a flat box).
+  const double m = 0.1 * span;
+  smin -= m; smax += m; tmin -= m; tmax += m;
+  smax = std::max(smax, smin + 0.2 * span);
+  tmax = std::max(tmax, tmin + 0.2 * span);
+  // Spacing of the skin: the points cover about the box's side surface.
+  const double area = 2.0 * ((smax - smin) + (tmax - tmin)) * length;
+  const double spacing = std::sqrt(area / static_cast<double>(points.size()));
+  const int along = std::clamp(static_cast<int>(std::lround(length / spacing)), 3, 16);
+  const int across = std::clamp(static_cast<int>(std::lround(std::max(smax - smin, tmax - tmin) / spacing)), 2, 4);
+  box.origin = head + smin * S + tmin * T + lo * d;
+  box.axes.col(0) = (smax - smin) * S;
+  box.axes.col(1) = (tmax - tmin) * T;
+  box.axes.col(2) = length * d;
+  box.divisions = {across, across, along};
+  box.degree = {2, 2, 3};
+  return true;
+}
+
+}  // namespace
+
+RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::vector<std::string>* report,
+                      core::TaskRunner& runner) {
+  RigDefinition def;
+  def.source = "exo rig init";
+  const Skeleton& sk = scene.skeleton;
+  const std::size_t J = static_cast<std::size_t>(sk.joint_count());
+  const InitSkin skin = GatherInitSkin(scene);
+  ScenePose pose;
+  pose.Resize(scene);
+  EvaluatePose(scene, nullptr, 0.0f, pose);
+  std::vector<Eigen::Vector3d> at(J);
+  for (std::size_t j = 0; j < J; ++j) at[j] = pose.world_from_joint[j].topRightCorner<3, 1>().cast<double>();
+  std::vector<std::vector<std::int32_t>> children(J);
+  for (std::size_t j = 0; j < J; ++j)
+    if (sk.parents[j] >= 0) children[static_cast<std::size_t>(sk.parents[j])].push_back(static_cast<std::int32_t>(j));
+  // The vertices each joint owns (weight > ½).
+  std::vector<std::vector<std::uint32_t>> owned(J);
+  for (std::uint32_t v = 0; v < skin.positions.size(); ++v)
+    for (const auto& [j, w] : skin.weights[v])
+      if (w > 0.5f) owned[static_cast<std::size_t>(j)].push_back(v);
+  auto skinned = [&](std::int32_t j) { return j >= 0 && owned[static_cast<std::size_t>(j)].size() >= options.min_vertices; };
+  std::set<std::string> wanted(options.joints.begin(), options.joints.end());
+  for (const std::string& name : options.joints)
+    if (sk.Find(name) < 0) throw core::InputError("--joints: no node named \"" + name + "\"");
+  // A rig file names joints by glTF node name: unnamed and ambiguous nodes get no layer.
+  auto named = [&](std::int32_t j) {
+    const std::string& n = sk.names[static_cast<std::size_t>(j)];
+    return !n.empty() && sk.Find(n) == j;
+  };
+  auto selected = [&](std::int32_t j) { return named(j) && (wanted.empty() || wanted.count(sk.names[static_cast<std::size_t>(j)])); };
+  auto say = [&](const std::string& s) {
+    if (report) report->push_back(s);
+  };
+  // The one skinned child of a joint (−1: none or several).
+  auto skinned_child = [&](std::int32_t j) {
+    std::int32_t c = -1;
+    for (std::int32_t k : children[static_cast<std::size_t>(j)])
+      if (skinned(k)) {
+        if (c >= 0) return -2;
+        c = k;
+      }
+    return c;
+  };
+  // Radius of a bone: the median distance of its owned vertices to the bone's line.
+  auto radius = [&](std::int32_t j, const Eigen::Vector3d& d) {
+    std::vector<double> r;
+    for (std::uint32_t v : owned[static_cast<std::size_t>(j)]) {
+      const Eigen::Vector3d x = skin.positions[v].cast<double>() - at[static_cast<std::size_t>(j)];
+      r.push_back((x - x.dot(d) * d).norm());
+    }
+    if (r.empty()) return 0.0;
+    std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+    return r[r.size() / 2];
+  };
+  auto bone_length = [&](std::int32_t j, std::int32_t c) { return (at[static_cast<std::size_t>(c)] - at[static_cast<std::size_t>(j)]).norm(); };
+
+  // Chains of ≥ 4 short bones (length below the bone's diameter), each joint with one child.
+  std::vector<bool> in_chain(J, false);
+  std::vector<LayerDef> layers;
+  for (std::size_t j0 = 0; j0 < J; ++j0) {
+    const std::int32_t p = sk.parents[j0];
+    auto short_bone = [&](std::int32_t j) {
+      if (children[static_cast<std::size_t>(j)].size() != 1 || !skinned(j) || !named(j)) return false;
+      const std::int32_t c = children[static_cast<std::size_t>(j)][0];
+      const double L = bone_length(j, c);
+      if (!(L > 0)) return false;
+      const Eigen::Vector3d d = (at[static_cast<std::size_t>(c)] - at[j]) / L;
+      return L < 2.0 * radius(j, d);
+    };
+    const std::int32_t j = static_cast<std::int32_t>(j0);
+    if (!short_bone(j) || (p >= 0 && short_bone(p)) || !selected(j)) continue;  // chains start at their first short bone
+    std::vector<std::int32_t> chain{j};
+    while (short_bone(chain.back())) chain.push_back(children[static_cast<std::size_t>(chain.back())][0]);
+    if (!named(chain.back())) chain.pop_back();
+    if (chain.size() < 4) continue;
+    LayerDef l;
+    l.kind = LayerDefKind::kPolyline;
+    l.name = sk.names[j0] + "_chain";
+    for (std::int32_t k : chain) {
+      l.chain.push_back(sk.names[static_cast<std::size_t>(k)]);
+      in_chain[static_cast<std::size_t>(k)] = true;
+    }
+    layers.push_back(std::move(l));
+  }
+  for (std::size_t j0 = 0; j0 < J; ++j0) {
+    const std::int32_t j = static_cast<std::int32_t>(j0);
+    if (in_chain[j0] || !selected(j) || !skinned(j)) continue;
+    const std::int32_t p = sk.parents[j0];
+    std::int32_t c = skinned_child(j);
+    if (c == -1 && children[j0].size() == 1) c = children[j0][0];
+    if (c == -2 || (c >= 0 && children[j0].size() > 1 && !named(c))) continue;
+    const Eigen::Vector3d J0 = at[j0];
+    Eigen::Vector3d C;
+    if (c >= 0) {
+      C = at[static_cast<std::size_t>(c)];
+    } else if (children[j0].empty() && p >= 0 && (J0 - at[static_cast<std::size_t>(p)]).norm() > 0) {
+      // A leaf: its bone goes on along the parent's direction as far as the skin it owns.
+      const Eigen::Vector3d dp = (J0 - at[static_cast<std::size_t>(p)]).normalized();
+      double reach = 0.0;
+      for (std::uint32_t v : owned[j0]) reach = std::max(reach, (skin.positions[v].cast<double>() - J0).dot(dp));
+      if (!(reach > 0)) continue;
+      C = J0 + reach * dp;
+    } else {
+      continue;
+    }
+    const double Lc = (C - J0).norm();
+    if (!(Lc > 0)) continue;
+    const Eigen::Vector3d dc = (C - J0) / Lc;
+    const std::string end = children[j0].size() > 1 && c >= 0 ? sk.names[static_cast<std::size_t>(c)] : std::string();
+    // The joint lattice: between a skinned parent bone and this bone.
+    if (skinned(p)) {
+      const double Lp = (J0 - at[static_cast<std::size_t>(p)]).norm();
+      if (Lp > 0) {
+        const Eigen::Vector3d dp = (J0 - at[static_cast<std::size_t>(p)]) / Lp;
+        Eigen::Vector3d d = dp + dc;
+        d = d.norm() > 1e-6 ? Eigen::Vector3d(d.normalized()) : dc;
+        const double h = 0.5 * std::min(Lp, Lc);
+        std::vector<Eigen::Vector3d> pts;
+        for (std::uint32_t v = 0; v < skin.positions.size(); ++v) {
+          const Eigen::Vector3d x = skin.positions[v].cast<double>();
+          if (std::abs((x - J0).dot(d)) <= h && WeightOn(skin.weights[v], j, p) > 0.5f) pts.push_back(x);
+        }
+        LayerDef l;
+        l.kind = LayerDefKind::kJointLattice;
+        l.name = sk.names[j0] + "_joint";
+        l.joint = sk.names[j0];
+        l.end_joint = end;
+        if (FitBox(pts, J0, d, dc - dp, -h, h, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
+      }
+    }
+    // The bone lattice: the middle of a long bone.
+    if (Lc > 3.0 * radius(j, dc)) {
+      std::vector<Eigen::Vector3d> pts;
+      for (std::uint32_t v : owned[j0]) {
+        const Eigen::Vector3d x = skin.positions[v].cast<double>();
+        const double u = (x - J0).dot(dc);
+        if (u >= 0.2 * Lc && u <= 0.8 * Lc) pts.push_back(x);
+      }
+      LayerDef l;
+      l.kind = LayerDefKind::kBoneLattice;
+      l.name = sk.names[j0] + "_bone";
+      l.joint = sk.names[j0];
+      l.end_joint = end;
+      if (FitBox(pts, J0, dc, Eigen::Vector3d::Zero(), 0.2 * Lc, 0.8 * Lc, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
+    }
+  }
+  // Keep the layers the builder accepts.
+  for (LayerDef& l : layers) {
+    RigDefinition one;
+    one.source = "exo rig init";
+    one.layers.push_back(l);
+    try {
+      RigBuildSummary summary;
+      (void)BuildRig(scene, one, {}, runner, &summary);
+      std::ostringstream s;
+      s << l.name << ": " << ToString(l.kind);
+      if (l.kind == LayerDefKind::kPolyline) s << " of " << l.chain.size() << " joints";
+      else s << " " << l.lattice.divisions[0] + 1 << "×" << l.lattice.divisions[1] + 1 << "×" << l.lattice.divisions[2] + 1;
+      s << ", " << summary.layers[0].vertices << " vertices";
+      say(s.str());
+      def.layers.push_back(std::move(l));
+    } catch (const core::InputError& e) {
+      say(l.name + ": left out (" + e.what() + ")");
+    }
+  }
+  return def;
+}
+
+}  // namespace exo::rig

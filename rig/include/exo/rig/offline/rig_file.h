@@ -69,3 +69,23 @@ struct LoadedRig {
 LoadedRig LoadRigFile(const std::filesystem::path& file, const RigFileOptions& options, core::TaskRunner& runner);
 
 }  // namespace exo::rig
+
+namespace exo::rig {
+
+/// What `exo rig init` builds (docs/rig.md, "An automatic rig").
+struct RigInitOptions {
+  /// Only these joints get layers (glTF node names); empty: every joint.
+  std::vector<std::string> joints;
+  /// A layer needs at least this many skin vertices it owns (skin weight of its bones > ½).
+  std::size_t min_vertices = 8;
+};
+
+/// An automatic rig of a character: a joint lattice at every joint between a skinned parent bone and
+/// one skinned child bone, a bone lattice on every long bone (the middle of the bone; oriented
+/// boxes around the vertices the bone dominates, with a margin), a polyline on every chain of ≥ 4
+/// short bones (tails); resolution from the local vertex spacing. Layers the builder refuses are
+/// left out, each with a line in `report`. The character path and hash are left to the caller.
+RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::vector<std::string>* report,
+                      core::TaskRunner& runner);
+
+}  // namespace exo::rig
