@@ -20,3 +20,12 @@ target_link_libraries(exo_rig_offline PUBLIC exo_rig exo_core_offline)
 target_link_libraries(exo_rig_offline PRIVATE draco::draco meshoptimizer::meshoptimizer)
 exo_use_warnings(exo_rig_offline)
 set_target_properties(exo_rig_offline PROPERTIES EXPORT_NAME rig_offline)
+
+# The one CGAL translation unit of exo_rig_offline (self-intersections for exo/rig/offline/quality.h),
+# compiled apart so that CGAL's options (-frounding-math) stay out of the other sources.
+add_library(exo_rig_offline_cgal OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/cgal/self_intersections.cpp)
+target_link_libraries(exo_rig_offline_cgal PRIVATE exo_rig CGAL::CGAL)
+target_include_directories(exo_rig_offline_cgal PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+exo_use_warnings(exo_rig_offline_cgal)
+target_sources(exo_rig_offline PRIVATE $<TARGET_OBJECTS:exo_rig_offline_cgal>)
+target_link_libraries(exo_rig_offline PRIVATE $<LINK_ONLY:CGAL::CGAL>)

@@ -1,0 +1,339 @@
+// Deformation quality measures (exo/rig/offline/quality.h). The self-intersection test is the one
+// CGAL unit, cgal/self_intersections.cpp.
+#include "exo/rig/offline/quality.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numbers>
+#include <numeric>
+#include <unordered_map>
+
+#include "exo/core/offline/error.h"
+
+namespace exo::rig {
+namespace {
+
+using Vec3d = Eigen::Vector3d;
+
+Vec3d D(const core::Vec3f& v) { return v.cast<double>(); }
+
+struct Bits {
+  std::size_t operator()(const std::array<std::uint32_t, 3>& k) const {
+    std::size_t h = k[0];
+    h = h * 0x9E3779B97F4A7C15ull ^ k[1];
+    h = h * 0x9E3779B97F4A7C15ull ^ k[2];
+    return h;
+  }
+};
+
+/// For each vertex, the first vertex at the same rest position (bit for bit; -0 welds with 0).
+std::vector<std::uint32_t> Weld(std::span<const core::Vec3f> rest) {
+  std::unordered_map<std::array<std::uint32_t, 3>, std::uint32_t, Bits> first;
+  first.reserve(rest.size());
+  std::vector<std::uint32_t> weld(rest.size());
+  for (std::size_t v = 0; v < rest.size(); ++v) {
+    std::array<std::uint32_t, 3> key;
+    for (int k = 0; k < 3; ++k) {
+      const float x = rest[v][k] == 0.0f ? 0.0f : rest[v][k];
+      std::memcpy(&key[static_cast<std::size_t>(k)], &x, sizeof x);
+    }
+    weld[v] = first.emplace(key, static_cast<std::uint32_t>(v)).first->second;
+  }
+  return weld;
+}
+
+std::uint64_t EdgeKey(std::uint32_t a, std::uint32_t b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(a) << 32) | b;
+}
+
+std::uint32_t Find(std::vector<std::uint32_t>& parent, std::uint32_t x) {
+  while (parent[x] != x) x = parent[x] = parent[parent[x]];
+  return x;
+}
+
+double SegmentDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
+  const Vec3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (p - (a + t * ab)).norm();
+}
+
+/// Signed dihedral angle at edge (a, b) between triangle (a, b, c) and the triangle (b, a, d)
+/// across it: 0 when flat, positive when convex for outward-oriented triangles.
+double Dihedral(const Vec3d& a, const Vec3d& b, const Vec3d& c, const Vec3d& d, bool* degenerate) {
+  const Vec3d e = b - a;
+  const Vec3d n1 = e.cross(c - a), n2 = (d - a).cross(e);
+  const double el = e.norm();
+  if (el == 0 || n1.norm() <= 1e-12 * el * el || n2.norm() <= 1e-12 * el * el) {
+    *degenerate = true;
+    return 0;
+  }
+  return std::atan2(n1.cross(n2).dot(e) / el, n1.dot(n2));
+}
+
+}  // namespace
+
+QualitySummary MeasureQuality(const QualityInput& in, const QualityOptions& options) {
+  const std::size_t nv = in.rest_positions.size();
+  const std::size_t nj = in.joint_parents.size();
+  const std::size_t k = static_cast<std::size_t>(std::max(in.influences, 0));
+  if (in.posed_positions.size() != nv)
+    throw core::InputError("quality: " + std::to_string(in.posed_positions.size()) + " posed positions for " +
+                           std::to_string(nv) + " rest positions");
+  if (in.triangles.size() % 3 != 0) throw core::InputError("quality: triangle indices not a multiple of 3");
+  for (std::size_t i = 0; i < in.triangles.size(); ++i)
+    if (in.triangles[i] >= nv)
+      throw core::InputError("quality: triangles[" + std::to_string(i) + "] = " + std::to_string(in.triangles[i]) +
+                             " is not a vertex (" + std::to_string(nv) + ")");
+  if (in.rest_joints.size() != nj || in.posed_joints.size() != nj)
+    throw core::InputError("quality: joint positions do not match the " + std::to_string(nj) + " joints");
+  if (in.joints.size() != nv * k || in.weights.size() != nv * k)
+    throw core::InputError("quality: skin weights are not #V × " + std::to_string(k));
+  for (std::size_t j = 0; j < nj; ++j)
+    if (in.joint_parents[j] >= static_cast<std::int32_t>(j))
+      throw core::InputError("quality: joint " + std::to_string(j) + "'s parent is not before it");
+  for (std::size_t i = 0; i < in.joints.size(); ++i)
+    if (in.joints[i] >= static_cast<std::int32_t>(nj))
+      throw core::InputError("quality: influence " + std::to_string(i) + " names joint " + std::to_string(in.joints[i]));
+
+  QualitySummary out;
+  const std::size_t nf = in.triangles.size() / 3;
+  const std::vector<std::uint32_t> weld = Weld(in.rest_positions);
+  auto corner = [&](std::size_t f, int c) { return weld[in.triangles[3 * f + static_cast<std::size_t>(c)]]; };
+
+  // Edges of the welded mesh: for each, the triangles using it (and the opposite corner).
+  struct EdgeUse {
+    std::uint32_t count = 0;
+    std::uint32_t f[2] = {0, 0};
+    std::uint32_t opposite[2] = {0, 0};
+    std::uint32_t from[2] = {0, 0};
+  };
+  std::unordered_map<std::uint64_t, EdgeUse> edges;
+  edges.reserve(nf * 2);
+  std::vector<bool> degenerate_face(nf, false);
+  for (std::size_t f = 0; f < nf; ++f) {
+    const std::uint32_t c[3] = {corner(f, 0), corner(f, 1), corner(f, 2)};
+    if (c[0] == c[1] || c[1] == c[2] || c[0] == c[2]) {
+      degenerate_face[f] = true;  // collapsed by welding: no edges, no volume
+      continue;
+    }
+    for (int e = 0; e < 3; ++e) {
+      EdgeUse& u = edges[EdgeKey(c[e], c[(e + 1) % 3])];
+      if (u.count < 2) {
+        u.f[u.count] = static_cast<std::uint32_t>(f);
+        u.opposite[u.count] = c[(e + 2) % 3];
+        u.from[u.count] = c[e];
+      }
+      ++u.count;
+    }
+  }
+
+  // Components over shared edges, their closedness and volumes.
+  std::vector<std::uint32_t> parent(nf);
+  std::iota(parent.begin(), parent.end(), 0u);
+  for (const auto& [key, u] : edges)
+    if (u.count >= 2) parent[Find(parent, u.f[0])] = Find(parent, u.f[1]);
+  std::vector<std::int32_t> component_of(nf, -1);
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (degenerate_face[f]) continue;
+    const std::uint32_t r = Find(parent, static_cast<std::uint32_t>(f));
+    if (component_of[r] < 0) {
+      component_of[r] = static_cast<std::int32_t>(out.components.size());
+      out.components.push_back({});
+      out.components.back().closed = true;
+    }
+    component_of[f] = component_of[r];
+    ComponentVolume& c = out.components[static_cast<std::size_t>(component_of[f])];
+    ++c.triangles;
+    const std::uint32_t a = in.triangles[3 * f], b = in.triangles[3 * f + 1], d = in.triangles[3 * f + 2];
+    c.rest_volume += D(in.rest_positions[a]).dot(D(in.rest_positions[b]).cross(D(in.rest_positions[d]))) / 6.0;
+    c.posed_volume += D(in.posed_positions[a]).dot(D(in.posed_positions[b]).cross(D(in.posed_positions[d]))) / 6.0;
+  }
+  for (const auto& [key, u] : edges)
+    if (u.count != 2) out.components[static_cast<std::size_t>(component_of[u.f[0]])].closed = false;
+  bool any_closed = false;
+  for (ComponentVolume& c : out.components) {
+    if (!c.closed || c.rest_volume == 0.0) continue;
+    c.ratio = c.posed_volume / c.rest_volume;
+    ++out.closed_components;
+    out.min_volume_ratio = any_closed ? std::min(out.min_volume_ratio, c.ratio) : c.ratio;
+    out.max_volume_ratio = any_closed ? std::max(out.max_volume_ratio, c.ratio) : c.ratio;
+    any_closed = true;
+  }
+
+  // Dihedral angle changes over interior edges.
+  for (const auto& [key, u] : edges) {
+    if (u.count != 2) continue;
+    ++out.interior_edges;
+    const std::uint32_t a = u.from[0], b = static_cast<std::uint32_t>(key >> 32) == a
+                                               ? static_cast<std::uint32_t>(key & 0xffffffffu)
+                                               : static_cast<std::uint32_t>(key >> 32);
+    bool degenerate = false;
+    auto angle = [&](std::span<const core::Vec3f> x) {
+      return Dihedral(D(x[a]), D(x[b]), D(x[u.opposite[0]]), D(x[u.opposite[1]]), &degenerate);
+    };
+    const double rest = angle(in.rest_positions), posed = angle(in.posed_positions);
+    if (degenerate) continue;
+    double change = std::abs(posed - rest);
+    if (change > std::numbers::pi) change = 2 * std::numbers::pi - change;
+    if (change > out.max_dihedral_change) {
+      out.max_dihedral_change = change;
+      out.max_dihedral_edge[0] = std::min(a, b);
+      out.max_dihedral_edge[1] = std::max(a, b);
+    }
+  }
+
+  // Distance to the bone chain around each joint with a parent bone and a child bone.
+  std::vector<std::vector<std::int32_t>> children(nj);
+  for (std::size_t j = 0; j < nj; ++j)
+    if (in.joint_parents[j] >= 0) children[static_cast<std::size_t>(in.joint_parents[j])].push_back(static_cast<std::int32_t>(j));
+  std::vector<std::int32_t> dominant(nv, -1);
+  for (std::size_t v = 0; v < nv; ++v) {
+    float best = 0.0f;
+    for (std::size_t i = 0; i < k; ++i)
+      if (in.joints[v * k + i] >= 0 && in.weights[v * k + i] > best) best = in.weights[v * k + i], dominant[v] = in.joints[v * k + i];
+  }
+  bool any_ratio = false;
+  for (std::size_t j = 0; j < nj; ++j) {
+    const std::int32_t p = in.joint_parents[j];
+    if (p < 0 || children[j].empty()) continue;
+    const Vec3d rj = D(in.rest_joints[j]), pj = D(in.posed_joints[j]);
+    const double parent_length = (rj - D(in.rest_joints[static_cast<std::size_t>(p)])).norm();
+    double child_length = 0;
+    for (const std::int32_t c : children[j]) child_length = std::max(child_length, (D(in.rest_joints[static_cast<std::size_t>(c)]) - rj).norm());
+    const double radius = options.radius > 0 ? options.radius : options.radius_fraction * std::min(parent_length, child_length);
+    if (!(radius > 0)) continue;
+    auto chain = [&](std::span<const core::Vec3f> joints, const Vec3d& x) {
+      double d = SegmentDistance(x, D(joints[static_cast<std::size_t>(p)]), D(joints[j]));
+      for (const std::int32_t c : children[j]) d = std::min(d, SegmentDistance(x, D(joints[j]), D(joints[static_cast<std::size_t>(c)])));
+      return d;
+    };
+    JointDistanceRatio r;
+    r.joint = static_cast<std::int32_t>(j);
+    if (j < in.joint_names.size()) r.name = in.joint_names[j];
+    std::vector<std::pair<double, std::int32_t>> ratios;
+    for (std::size_t v = 0; v < nv; ++v) {
+      if (dominant[v] != p && dominant[v] != static_cast<std::int32_t>(j)) continue;
+      const Vec3d x = D(in.rest_positions[v]);
+      if ((x - rj).norm() > radius) continue;
+      const double rest = chain(in.rest_joints, x);
+      if (rest <= options.min_rest_distance_fraction * radius) continue;
+      ratios.push_back({chain(in.posed_joints, D(in.posed_positions[v])) / rest, static_cast<std::int32_t>(v)});
+    }
+    (void)pj;
+    if (ratios.empty()) continue;
+    std::sort(ratios.begin(), ratios.end());
+    r.vertices = ratios.size();
+    r.min = ratios.front().first, r.min_vertex = ratios.front().second;
+    r.max = ratios.back().first, r.max_vertex = ratios.back().second;
+    // 5th percentile, nearest rank.
+    const std::size_t rank = static_cast<std::size_t>(std::ceil(0.05 * static_cast<double>(ratios.size())));
+    r.p05 = ratios[std::max<std::size_t>(rank, 1) - 1].first;
+    out.min_distance_ratio = any_ratio ? std::min(out.min_distance_ratio, r.min) : r.min;
+    out.max_distance_ratio = any_ratio ? std::max(out.max_distance_ratio, r.max) : r.max;
+    any_ratio = true;
+    out.joints.push_back(std::move(r));
+  }
+
+  if (options.intersections) {
+    std::vector<std::uint32_t> welded(in.triangles.size());
+    for (std::size_t i = 0; i < in.triangles.size(); ++i) welded[i] = weld[in.triangles[i]];
+    auto pairs = SelfIntersections(in.posed_positions, welded);
+    out.intersecting_pairs = pairs.size();
+    if (pairs.size() > 100) pairs.resize(100);
+    out.intersecting_triangles = std::move(pairs);
+  }
+  return out;
+}
+
+QualityInput SceneQualityData::Input(const core::Points3f& posed_mesh) const {
+  QualityInput in;
+  in.rest_positions = core::AsSpan(rest);
+  in.posed_positions = core::AsSpan(posed_mesh);
+  in.triangles = triangles;
+  in.joint_parents = parents;
+  in.rest_joints = rest_joints;
+  in.posed_joints = posed_joints;
+  in.joint_names = names;
+  in.influences = influences;
+  in.joints = joints;
+  in.weights = weights;
+  return in;
+}
+
+SceneQualityData GatherSceneQuality(const Scene& scene, const ScenePose& pose, SkinningMethod method,
+                                    core::TaskRunner& runner) {
+  SceneQualityData q;
+  ScenePose rest;
+  rest.Resize(scene);
+  EvaluatePose(scene, nullptr, 0.0f, rest);
+  const std::size_t nj = static_cast<std::size_t>(scene.skeleton.joint_count());
+  std::size_t total = 0;
+  std::int32_t k = 1;
+  for (const MeshInstance& inst : scene.instances)
+    for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives) {
+      total += static_cast<std::size_t>(p.vertex_count());
+      if (inst.skin >= 0) k = std::max(k, p.influences);
+    }
+  q.influences = k;
+  q.rest.resize(static_cast<Eigen::Index>(total), 3);
+  q.posed.resize(static_cast<Eigen::Index>(total), 3);
+  q.joints.assign(total * static_cast<std::size_t>(k), -1);
+  q.weights.assign(total * static_cast<std::size_t>(k), 0.0f);
+  std::vector<bool> used(nj, false);
+  core::Points3f pos;
+  DeformScratch scratch;
+  Eigen::Index base = 0;
+  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+    const MeshInstance& inst = scene.instances[i];
+    const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+    for (std::size_t pi = 0; pi < sm.primitives.size(); ++pi) {
+      const Primitive& prim = sm.primitives[pi];
+      const Eigen::Index n = prim.vertex_count();
+      DeformPrimitive(scene, rest, static_cast<std::int32_t>(i), static_cast<std::int32_t>(pi), method, pos, nullptr, runner, &scratch);
+      if (n > 0) q.rest.middleRows(base, n) = pos;
+      DeformPrimitive(scene, pose, static_cast<std::int32_t>(i), static_cast<std::int32_t>(pi), method, pos, nullptr, runner, &scratch);
+      if (n > 0) q.posed.middleRows(base, n) = pos;
+      for (std::size_t f = 0; f < prim.triangles.size(); ++f)
+        q.triangles.push_back(static_cast<std::uint32_t>(base) + prim.triangles[f]);
+      const std::size_t K = static_cast<std::size_t>(k);
+      for (Eigen::Index v = 0; v < n; ++v) {
+        const std::size_t row = static_cast<std::size_t>(base + v) * K;
+        if (inst.skin < 0 || prim.influences == 0) {
+          q.joints[row] = inst.joint, q.weights[row] = 1.0f;
+          used[static_cast<std::size_t>(inst.joint)] = true;
+          continue;
+        }
+        const Skin& skin = scene.skins[static_cast<std::size_t>(inst.skin)];
+        for (std::int32_t c = 0; c < prim.influences; ++c) {
+          const std::size_t src = static_cast<std::size_t>(v) * static_cast<std::size_t>(prim.influences) + static_cast<std::size_t>(c);
+          const std::size_t sj = prim.joints[src];
+          if (sj >= skin.joints.size() || prim.weights[src] == 0.0f) continue;
+          q.joints[row + static_cast<std::size_t>(c)] = skin.joints[sj];
+          q.weights[row + static_cast<std::size_t>(c)] = prim.weights[src];
+        }
+      }
+      base += n;
+    }
+  }
+  for (const Skin& s : scene.skins)
+    for (const std::int32_t j : s.joints) used[static_cast<std::size_t>(j)] = true;
+  q.parents.assign(nj, -1);
+  q.rest_joints.resize(nj);
+  q.posed_joints.resize(nj);
+  q.names = scene.skeleton.names;
+  for (std::size_t j = 0; j < nj; ++j) {
+    std::int32_t a = scene.skeleton.parents[j];
+    while (a >= 0 && !used[static_cast<std::size_t>(a)]) a = scene.skeleton.parents[static_cast<std::size_t>(a)];
+    q.parents[j] = used[j] ? a : -1;
+    q.rest_joints[j] = rest.world_from_joint[j].block<3, 1>(0, 3);
+    q.posed_joints[j] = pose.world_from_joint[j].block<3, 1>(0, 3);
+  }
+  return q;
+}
+
+}  // namespace exo::rig
