@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   exo::cli::AddPoseCommand(app, &exit_code);
   exo::cli::AddBakeCommand(app, &exit_code);
   exo::cli::AddRigCommand(app, &exit_code);
+  exo::cli::AddQualityCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
