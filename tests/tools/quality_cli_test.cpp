@@ -1,20 +1,26 @@
 // `exo quality` end to end on the bundled arm (assets/gltf/arm.glb): LBS and DQS blocks in text
 // and JSON, the 90° elbow bend of "bend" at t = 1 (LBS collapses the inside of the bend more
-// than DQS), the rest pose at the animation's end (every ratio 1), and bad input (exit 2, the
-// file named).
+// than DQS), the rest pose at the animation's end (every ratio 1), a pose file giving the same
+// pose, a rig file adding a third block, and bad input (exit 2, the file named).
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <fstream>
+
+#include "exo/rig/offline/rig_file.h"
 
 #include "test_util.h"
 
 namespace exo::test {
 namespace {
 
-nlohmann::json QualityJson(const std::string& args) {
-  const auto r = Exo("quality " + ShellQuote(GltfAsset("arm.glb")) + " " + args + " --json");
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+nlohmann::json QualityJson(const std::string& args, const fs::path& file = GltfAsset("arm.glb")) {
+  const auto r = Exo("quality " + ShellQuote(file) + " " + args + " --json");
   EXPECT_EQ(r.exit_code, 0) << r.output;
   const auto brace = r.output.find('{');
   return brace == std::string::npos ? nlohmann::json() : nlohmann::json::parse(r.output.substr(brace));
@@ -76,6 +82,74 @@ TEST(QualityCli, BadInputExitsTwoNamingTheFile) {
   r = Exo("quality " + ShellQuote(GltfAsset("arm.glb")));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("arm.glb: no pose given"), std::string::npos) << r.output;
+}
+
+fs::path Write(const fs::path& p, const json& j) {
+  WriteText(p, j.dump(2));
+  return p;
+}
+
+// "bend" at t = 1 is a key: the elbow turned 90° about +z, the wrist 120° about +x.
+json BendPose() {
+  const double s45 = std::sin(M_PI / 4), c45 = std::cos(M_PI / 4), s60 = std::sin(M_PI / 3), c60 = std::cos(M_PI / 3);
+  return {{"joints", {{"elbow", {{"rotation", {0, 0, s45, c45}}}}, {"wrist", {{"rotation", {s60, 0, 0, c60}}}}}}};
+}
+
+TEST(QualityCli, APoseFileMeasuresAsTheAnimationAtThatPose) {
+  const fs::path dir = TempDir("quality_pose");
+  const fs::path pose = Write(dir / "bend.pose.json", BendPose());
+  const json by_file = QualityJson("--pose " + ShellQuote(pose)), by_animation = QualityJson("--animation bend --time 1");
+  EXPECT_FALSE(by_file.contains("animation"));
+  EXPECT_EQ(by_file["pose"], pose.string());
+  for (const char* m : {"lbs", "dqs"}) {
+    ASSERT_TRUE(by_file.contains(m)) << by_file.dump();
+    EXPECT_NEAR(by_file[m]["distance"]["min_ratio"].get<double>(), by_animation[m]["distance"]["min_ratio"].get<double>(), 1e-5) << m;
+    EXPECT_NEAR(by_file[m]["distance"]["max_ratio"].get<double>(), by_animation[m]["distance"]["max_ratio"].get<double>(), 1e-5) << m;
+    EXPECT_NEAR(by_file[m]["volume"]["min_ratio"].get<double>(), by_animation[m]["volume"]["min_ratio"].get<double>(), 1e-6) << m;
+    EXPECT_EQ(by_file[m]["self_intersections"]["pairs"], by_animation[m]["self_intersections"]["pairs"]) << m;
+  }
+  // Over the animation: the pose file replaces the rotations it gives (here the same as t = 1's).
+  const json over = QualityJson("--animation bend --time 0.5 --pose " + ShellQuote(pose));
+  EXPECT_NEAR(over["lbs"]["distance"]["min_ratio"].get<double>(), by_animation["lbs"]["distance"]["min_ratio"].get<double>(), 1e-5);
+}
+
+// A joint lattice around the elbow: a third block, at rest the rest mesh (every ratio 1).
+TEST(QualityCli, ARigFileAddsARigBlock) {
+  const fs::path dir = TempDir("quality_rig");
+  const fs::path glb = dir / "arm.glb";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  const json lattice = {{"origin", {0.35, -0.15, -0.15}}, {"axes", {{0, 0.3, 0}, {0, 0, 0.3}, {0.3, 0, 0}}}, {"divisions", {2, 2, 6}}};
+  const fs::path rig = Write(dir / "arm.rig.json", {{"schema_version", 1},
+                                                    {"character", "arm.glb"},
+                                                    {"character_sha256", rig::Sha256FileHex(glb)},
+                                                    {"layers", {{{"name", "elbow"}, {"kind", "joint_lattice"}, {"joint", "elbow"}, {"lattice", lattice}}}}});
+  const json rest = QualityJson("--rig " + ShellQuote(rig) + " --animation bend --time 2", glb);
+  ASSERT_TRUE(rest.contains("rig")) << rest.dump();
+  EXPECT_EQ(rest["rig_file"], rig.string());
+  EXPECT_NEAR(rest["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 1e-5);
+  EXPECT_NEAR(rest["rig"]["distance"]["min_ratio"].get<double>(), 1.0, 1e-4);
+  EXPECT_NEAR(rest["rig"]["distance"]["max_ratio"].get<double>(), 1.0, 1e-4);
+  EXPECT_EQ(rest["rig"]["self_intersections"]["pairs"], 0);
+  const json bent = QualityJson("--rig " + ShellQuote(rig) + " --animation bend --time 1", glb);
+  ASSERT_TRUE(bent.contains("rig")) << bent.dump();
+  EXPECT_EQ(bent["rig"]["volume"]["closed_components"], 1);
+  EXPECT_LT(bent["rig"]["distance"]["min_ratio"].get<double>(), 1.0);  // bent: no longer the rest
+  const auto text = Exo("quality " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --time 1");
+  ASSERT_EQ(text.exit_code, 0) << text.output;
+  EXPECT_NE(text.output.find("\nrig\n"), std::string::npos) << text.output;
+  // Bad rig and pose files: exit 2 naming them.
+  const fs::path bad_rig = Write(dir / "bad.rig.json", {{"schema_version", 1}, {"character", "arm.glb"}, {"layers", 3}});
+  auto r = Exo("quality " + ShellQuote(glb) + " --rig " + ShellQuote(bad_rig) + " --time 1");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.rig.json"), std::string::npos) << r.output;
+  const fs::path bad_pose = Write(dir / "bad.pose.json", {{"joints", {{"elbow", {{"rotation", {0, 0, 1}}}}}}});
+  r = Exo("quality " + ShellQuote(glb) + " --pose " + ShellQuote(bad_pose));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.pose.json"), std::string::npos) << r.output;
+  const fs::path unknown = Write(dir / "unknown.pose.json", {{"joints", {{"forearm_L", {{"scale", {1, 1, 1}}}}}}});
+  r = Exo("quality " + ShellQuote(glb) + " --pose " + ShellQuote(unknown));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("forearm_L"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
-// exo quality FILE.gltf (--animation NAME|INDEX | --time SECONDS) [--json] — how LBS and DQS keep
-// the character's shape at a pose: volume ratios of closed components, distance-to-bone-chain
+// exo quality FILE.gltf [--rig R.rig.json] (--pose P.json | --animation NAME|INDEX --time SECONDS)
+// [--json] — how LBS, DQS (and the rig) keep the character's shape at a pose: volume ratios of
+// closed components, distance-to-bone-chain
 // ratios around each joint, self-intersecting triangle pairs, the largest dihedral change
 // (exo/rig/offline/quality.h, docs/quality.md).
 #include <cmath>
@@ -11,6 +12,8 @@
 #include "commands.h"
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/pose_file.h"
+#include "exo/rig/offline/rig_file.h"
 #include "exo/rig/offline/quality.h"
 
 namespace exo::cli {
@@ -62,9 +65,9 @@ void PrintSummary(const std::string& title, const rig::QualitySummary& q) {
 
 void AddQualityCommand(CLI::App& app, int* exit_code) {
   struct Options {
-    std::string file, animation;
+    std::string file, animation, rig, pose;
     double time = 0.0;
-    bool json = false;
+    bool json = false, allow_changed = false;
     int threads = 0;
   };
   auto opt = std::make_shared<Options>();
@@ -73,43 +76,89 @@ void AddQualityCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default with --time: the first)");
   CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
+  cmd->add_option("--pose", opt->pose, "pose file: joint transforms applied over the rest pose or the animation");
+  cmd->add_option("--rig", opt->rig, "rig file (NAME.rig.json, docs/rig.md): measure the rig too");
+  cmd->add_flag("--allow-changed-character", opt->allow_changed,
+                "with --rig: bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([opt, anim, time, exit_code] {
     *exit_code = RunGuarded([&] {
-      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+      core::ThreadPool pool(opt->threads);
+      // The pose file first: a bad one fails before the binding.
+      rig::PoseFile pose_file;
+      if (!opt->pose.empty()) pose_file = rig::ReadPoseFile(opt->pose);
+      rig::LoadedRig loaded;
+      if (!opt->rig.empty()) {
+        rig::RigFileOptions options;
+        options.allow_changed_character = opt->allow_changed;
+        options.character = opt->file;
+        loaded = rig::LoadRigFile(opt->rig, options, pool);
+      } else {
+        loaded.character = rig::LoadGltf(opt->file);
+        loaded.warnings = loaded.character.warnings;
+      }
+      const rig::LoadedCharacter& character = loaded.character;
       const rig::Scene& scene = character.scene;
-      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
-      if (anim->count() == 0 && time->count() == 0)
-        throw core::InputError(opt->file + ": no pose given (--animation NAME and/or --time SECONDS)");
-      if (scene.animations.empty()) throw core::InputError(opt->file + ": no animations");
-      const std::int32_t a = ResolveAnimation(character, opt->animation, anim->count() > 0);
-      const rig::Animation& animation = scene.animations[static_cast<std::size_t>(a)];
+      for (const auto& w : loaded.warnings) std::cerr << "exo: warning: " << w << "\n";
+      const bool animated = anim->count() > 0 || time->count() > 0;
+      if (!animated && opt->pose.empty())
+        throw core::InputError(opt->file + ": no pose given (--pose FILE, or --animation NAME and/or --time SECONDS)");
+      const std::int32_t a = animated ? ResolveAnimation(character, opt->animation, anim->count() > 0) : -1;
+      const rig::Animation* animation = a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr;
       const float t = static_cast<float>(std::clamp(opt->time, -1e30, 1e30));
       rig::ScenePose pose;
       pose.Resize(scene);
-      rig::EvaluatePose(scene, &animation, t, pose);
-      core::ThreadPool pool(opt->threads);
+      rig::EvaluatePose(scene, animation, t, pose);
+      if (!opt->pose.empty()) {
+        rig::ApplyPose(pose_file, scene.skeleton, pose.locals);
+        rig::UpdatePose(scene, pose);
+      }
       const std::pair<const char*, rig::SkinningMethod> methods[] = {{"lbs", rig::SkinningMethod::kLinear},
                                                                      {"dqs", rig::SkinningMethod::kDualQuaternion}};
-      nlohmann::json out = {{"file", opt->file}, {"animation", animation.name.empty() ? nlohmann::json(a) : nlohmann::json(animation.name)},
-                            {"time", t}};
-      bool header = false;
+      nlohmann::json out = {{"file", opt->file}};
+      if (animation) {
+        out["animation"] = animation->name.empty() ? nlohmann::json(a) : nlohmann::json(animation->name);
+        out["time"] = t;
+      }
+      if (!opt->pose.empty()) out["pose"] = opt->pose;
+      if (!opt->rig.empty()) out["rig_file"] = opt->rig;
+      rig::SceneQualityData data;
       for (const auto& [name, method] : methods) {
-        const rig::SceneQualityData data = rig::GatherSceneQuality(scene, pose, method, pool);
+        data = rig::GatherSceneQuality(scene, pose, method, pool);
         const rig::QualitySummary q = rig::MeasureQuality(data.Input(data.posed));
-        if (!header) {
+        if (name == std::string("lbs")) {
           out["vertices"] = data.rest.rows();
           out["triangles"] = data.triangles.size() / 3;
-          if (!opt->json)
-            std::cout << opt->file << ": animation " << out["animation"].dump() << " at t = " << t << " s; "
-                      << data.rest.rows() << " vertices, " << data.triangles.size() / 3 << " triangles\n";
-          header = true;
+          if (!opt->json) {
+            std::cout << opt->file << ":";
+            if (animation) std::cout << " animation " << out["animation"].dump() << " at t = " << t << " s;";
+            if (!opt->pose.empty()) std::cout << " pose " << opt->pose << ";";
+            std::cout << " " << data.rest.rows() << " vertices, " << data.triangles.size() / 3 << " triangles\n";
+          }
         }
         if (opt->json)
           out[name] = SummaryJson(q);
         else
           PrintSummary(std::string(name == std::string("lbs") ? "LBS" : "DQS"), q);
+      }
+      if (!opt->rig.empty()) {
+        rig::RigInstance instance;
+        instance.Resize(loaded.rig);
+        instance.locals = pose.locals;
+        if (!rig::EvaluateRig(loaded.rig, instance, 0.0, pool))
+          throw core::InputError(opt->rig + ": the rig does not fit the character's skeleton");
+        const std::span<const core::Vec3f> p = instance.positions();
+        if (static_cast<Eigen::Index>(p.size()) != data.rest.rows())
+          throw core::InputError(opt->rig + ": the rig deforms " + std::to_string(p.size()) + " vertices, the character has " +
+                                 std::to_string(data.rest.rows()));
+        core::Points3f posed(data.rest.rows(), 3);
+        for (std::size_t v = 0; v < p.size(); ++v) posed.row(static_cast<Eigen::Index>(v)) = p[v].transpose();
+        const rig::QualitySummary q = rig::MeasureQuality(data.Input(posed));
+        if (opt->json)
+          out["rig"] = SummaryJson(q);
+        else
+          PrintSummary("rig", q);
       }
       if (opt->json) std::cout << out.dump(2) << "\n";
       return 0;
