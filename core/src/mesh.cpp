@@ -7,14 +7,13 @@ namespace exo::core {
 void Mesh::AddFace(std::span<const std::int32_t> corners) {
   face_vertices.insert(face_vertices.end(), corners.begin(), corners.end());
   face_offsets.push_back(static_cast<std::int32_t>(face_vertices.size()));
-  if (!face_texcoords.empty()) face_texcoords.resize(face_vertices.size(), -1);
 }
 
-void VertexNormals(const Mesh& mesh, std::span<const Vec3f> positions, std::span<Vec3f> normals) {
+void VertexNormals(FaceSpans faces, std::span<const Vec3f> positions, std::span<Vec3f> normals) {
   assert(positions.size() == normals.size());
   for (auto& n : normals) n.setZero();
-  for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
-    const auto c = mesh.face(f);
+  for (std::int32_t f = 0; f < faces.count(); ++f) {
+    const auto c = faces.face(f);
     // Newell: sum over edges of p_i x p_{i+1} is twice the vector area.
     Eigen::Vector3d area = Eigen::Vector3d::Zero();
     for (std::size_t i = 0; i < c.size(); ++i) {
@@ -33,7 +32,7 @@ void VertexNormals(const Mesh& mesh, std::span<const Vec3f> positions, std::span
 
 void RecomputeNormals(Mesh& mesh) {
   mesh.normals.resize(mesh.positions.rows(), 3);
-  VertexNormals(mesh, AsSpan(mesh.positions), AsSpan(mesh.normals));
+  VertexNormals(mesh.faces(), AsSpan(mesh.positions), AsSpan(mesh.normals));
 }
 
 Bounds3f ComputeBounds(std::span<const Vec3f> positions) {

@@ -181,7 +181,6 @@ PosedMeshLayout LayOutPosedMesh(const Scene& scene) {
       part.vertex_count = prim.vertex_count();
       part.first_face = mesh.face_count();
       part.material = prim.material;
-      mesh.groups.push_back({'o', inst.name + "_p" + std::to_string(p), mesh.face_count()});
       for (std::size_t f = 0; f + 2 < prim.triangles.size(); f += 3) {
         const std::int32_t c[3] = {base + static_cast<std::int32_t>(prim.triangles[f]),
                                    base + static_cast<std::int32_t>(prim.triangles[f + 1]),

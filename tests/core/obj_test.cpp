@@ -11,7 +11,7 @@
 namespace exo::core {
 namespace {
 
-std::string Write(const Mesh& m) {
+std::string Write(const ObjMesh& m) {
   std::ostringstream ss;
   WriteObj(m, ss);
   return ss.str();
@@ -32,7 +32,7 @@ TEST(Obj, ParsesAllFaceFormsAndNegativeIndices) {
       "f 1//1 2//1 3//1\r\n"
       "f -4/-4/-1 -3/-3/-1 -2/-2/-1 -1/-1/-1\n"
       "s off\n";
-  const Mesh m = ParseObj(text, "t.obj");
+  const ObjMesh m = ParseObj(text, "t.obj");
   ASSERT_EQ(m.vertex_count(), 4);
   ASSERT_EQ(m.face_count(), 4);
   EXPECT_EQ(m.face(3).size(), 4u);
@@ -53,7 +53,7 @@ TEST(Obj, ParsesAllFaceFormsAndNegativeIndices) {
 TEST(Obj, RoundTripIsExactAndKeepsOrderAndNames) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(-1e4f, 1e4f);
-  Mesh m;
+  ObjMesh m;
   m.positions.resize(500, 3);
   for (int i = 0; i < 500; ++i)
     for (int d = 0; d < 3; ++d) m.positions(i, d) = u(rng) * std::pow(10.0f, static_cast<float>(i % 7) - 3);
@@ -69,7 +69,7 @@ TEST(Obj, RoundTripIsExactAndKeepsOrderAndNames) {
   }
   RecomputeNormals(m);
   const std::string text = Write(m);
-  const Mesh r = ParseObj(text, "r.obj");
+  const ObjMesh r = ParseObj(text, "r.obj");
   ASSERT_EQ(r.vertex_count(), m.vertex_count());
   for (int i = 0; i < 500; ++i)
     for (int d = 0; d < 3; ++d) ASSERT_EQ(r.positions(i, d), m.positions(i, d)) << i << "," << d;
@@ -83,8 +83,8 @@ TEST(Obj, RoundTripIsExactAndKeepsOrderAndNames) {
 
 TEST(Obj, TexcoordsPassThrough) {
   const std::string text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 1 0\nvt 0 1\nf 1/3 2/1 3/2\n";
-  const Mesh m = ParseObj(text, "t.obj");
-  const Mesh r = ParseObj(Write(m), "r.obj");
+  const ObjMesh m = ParseObj(text, "t.obj");
+  const ObjMesh r = ParseObj(Write(m), "r.obj");
   ASSERT_EQ(r.texcoords.rows(), 3);
   EXPECT_EQ(r.texcoords(0, 0), 0.25f);
   EXPECT_EQ(r.face_texcoords, (std::vector<std::int32_t>{2, 0, 1}));

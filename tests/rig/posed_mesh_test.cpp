@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "alloc_counter.h"
+#include "exo/rig/offline/gltf.h"
 #include "rig/rig_test_util.h"
 
 namespace exo::rig {
@@ -66,9 +67,10 @@ TEST(PosedMeshLayout, PartsFollowOneAnotherWithTheirMaterialsAndTexcoords) {
   const auto last = layout.mesh.face(layout.mesh.face_count() - 1);
   EXPECT_EQ(std::vector<std::int32_t>(last.begin(), last.end()),
             (std::vector<std::int32_t>{arm.vertex_count(), arm.vertex_count() + 1, arm.vertex_count() + 2}));
-  ASSERT_EQ(layout.mesh.groups.size(), 2u);
-  EXPECT_EQ(layout.mesh.groups[1].name, "arm_p1");
-  EXPECT_EQ(layout.mesh.groups[1].first_face, arm.triangle_count());
+  const core::ObjMesh obj = SceneObjMesh(scene, layout.mesh);  // the OBJ groups of the parts
+  ASSERT_EQ(obj.groups.size(), 2u);
+  EXPECT_EQ(obj.groups[1].name, "arm_p1");
+  EXPECT_EQ(obj.groups[1].first_face, arm.triangle_count());
   // Texture coordinates: the triangle's, zeros for the arm that has none.
   ASSERT_EQ(layout.texcoords.rows(), layout.mesh.vertex_count());
   EXPECT_TRUE(layout.texcoords.topRows(arm.vertex_count()).isZero(0.0f));

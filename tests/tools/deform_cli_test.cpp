@@ -35,6 +35,28 @@ TEST(DeformCli, TaperMatchesTheFormula) {
   EXPECT_FLOAT_EQ(m.positions(1, 2), 1.0f);
 }
 
+TEST(DeformCli, KeepsTheObjTextureCoordinatesAndGroups) {
+  const auto dir = TempDir("deform_attributes");
+  WriteText(dir / "in.obj",
+            "mtllib skin.mtl\no body\nv 0 0 0\nv 1 0 1\nv 0 1 2\nv 1 1 2\nvt 0.25 0.5\nvt 0.75 0.5\nvt 0.5 1\n"
+            "usemtl red\nf 1/1 2/2 3/3\ng back\nf 2 4 3\n");
+  WriteText(dir / "spec.json", R"({"deformers": [{"type": "taper"}]})");
+  const auto r = Exo("deform --spec " + (dir / "spec.json").string() + " " + (dir / "in.obj").string() + " " +
+                     (dir / "out.obj").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const core::ObjMesh in = core::ReadObj(dir / "in.obj"), out = core::ReadObj(dir / "out.obj");
+  EXPECT_EQ(out.texcoords, in.texcoords);
+  EXPECT_EQ(out.face_texcoords, in.face_texcoords);
+  ASSERT_EQ(out.groups.size(), in.groups.size());
+  for (std::size_t g = 0; g < in.groups.size(); ++g) {
+    EXPECT_EQ(out.groups[g].kind, in.groups[g].kind);
+    EXPECT_EQ(out.groups[g].name, in.groups[g].name);
+    EXPECT_EQ(out.groups[g].first_face, in.groups[g].first_face);
+  }
+  EXPECT_EQ(in.groups.size(), 4u);  // mtllib, o, usemtl, g
+  EXPECT_NE(in.positions, out.positions);  // and the taper did move it
+}
+
 struct BadCase {
   const char* spec;
   const char* expected;

@@ -88,7 +88,7 @@ TEST(PoseCli, SimpleSkinMatchesHandComputedPositions) {
     const auto r = Exo("pose " + ShellQuote(Asset("SimpleSkin/glTF/SimpleSkin.gltf")) + " --time " + c.time + " -o " +
                        ShellQuote(dir / "out.obj"));
     ASSERT_EQ(r.exit_code, 0) << r.output;
-    const core::Mesh m = core::ReadObj(dir / "out.obj");
+    const core::ObjMesh m = core::ReadObj(dir / "out.obj");
     ASSERT_EQ(m.vertex_count(), 10);
     ASSERT_EQ(m.face_count(), 8);
     ASSERT_EQ(m.groups.size(), 1u);
@@ -138,7 +138,7 @@ TEST(PoseCli, AnimationSelectionAndErrors) {
   // InterpolationTest: ten unskinned nodes, each its own `o` group, in depth-first scene order.
   r = Exo("pose " + ShellQuote(Asset("InterpolationTest/glTF-Binary/InterpolationTest.glb")) + " -o " + ShellQuote(dir / "i.obj"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const core::Mesh rest = core::ReadObj(dir / "i.obj");
+  const core::ObjMesh rest = core::ReadObj(dir / "i.obj");
   ASSERT_EQ(rest.groups.size(), 10u);
   EXPECT_EQ(rest.groups[0].name, "Cube_p0");
   EXPECT_EQ(rest.groups[8].name, "Cube.009_p0");
@@ -186,7 +186,7 @@ TEST(BakeCli, CesiumManAndFoxValidateAndFrameNEqualsPose) {
     const std::string anim = std::string(c.args).find("Walk") != std::string::npos ? " --animation Walk" : "";
     ASSERT_EQ(Exo("pose " + ShellQuote(Asset(c.file)) + anim + skin + " --time " + t + " -o " + ShellQuote(dir / "src.obj")).exit_code, 0);
     ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time " + t + " -o " + ShellQuote(dir / "baked.obj")).exit_code, 0);
-    const core::Mesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
+    const core::ObjMesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
     EXPECT_LT(MaxDifference(src, baked), 1e-4);
     ASSERT_EQ(src.groups.size(), baked.groups.size());
     EXPECT_EQ(src.groups[0].name, baked.groups[0].name);

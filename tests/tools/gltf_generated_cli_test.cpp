@@ -89,7 +89,7 @@ TEST(GeneratedPoseCli, TheArmBendsWhereTheRecipeSays) {
     const auto r = Exo("pose " + ShellQuote(GltfAsset("arm.glb")) + " --animation bend --time 1 --skinning " + skinning + " -o " +
                        ShellQuote(dir / "bent.obj"));
     ASSERT_EQ(r.exit_code, 0) << r.output;
-    const core::Mesh m = core::ReadObj(dir / "bent.obj");
+    const core::ObjMesh m = core::ReadObj(dir / "bent.obj");
     ASSERT_EQ(m.vertex_count(), 658);
     ASSERT_EQ(m.groups.size(), 1u);
     EXPECT_EQ(m.groups[0].name, "arm_p0");
@@ -131,7 +131,7 @@ TEST(GeneratedBakeCli, EveryCharacterBakesToFramesThatEqualThePose) {
     if (const auto at = pose_args.find("--fps"); at != std::string::npos) pose_args.erase(at);
     ASSERT_EQ(Exo("pose " + ShellQuote(GltfAsset(c.file)) + " " + pose_args + " --time " + t + " -o " + ShellQuote(dir / "src.obj")).exit_code, 0);
     ASSERT_EQ(Exo("pose " + ShellQuote(dir / c.out) + " --time " + t + " -o " + ShellQuote(dir / "baked.obj")).exit_code, 0);
-    const core::Mesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
+    const core::ObjMesh src = core::ReadObj(dir / "src.obj"), baked = core::ReadObj(dir / "baked.obj");
     ASSERT_EQ(src.vertex_count(), baked.vertex_count());
     EXPECT_LT(MaxDifference(src, baked), 1e-4);
     ASSERT_EQ(src.groups.size(), baked.groups.size());

@@ -25,11 +25,11 @@ void AddDeformCommand(CLI::App& app, int* exit_code) {
     *exit_code = RunGuarded([&] {
       const auto t0 = std::chrono::steady_clock::now();
       core::DeformStack stack = core::LoadDeformStack(opt->spec);
-      const core::Mesh mesh = core::ReadObj(opt->in);
+      const core::ObjMesh mesh = core::ReadObj(opt->in);
       core::ThreadPool pool(opt->threads);
       nlohmann::json report;
       const core::Mesh out = stack.Run(mesh, pool, opt->report.empty() ? nullptr : &report);
-      core::WriteObj(out, std::filesystem::path(opt->out));
+      core::WriteObj(core::WithObjAttributes(out, mesh), std::filesystem::path(opt->out));
       if (!opt->report.empty()) {
         report["input"] = opt->in;
         report["output"] = opt->out;

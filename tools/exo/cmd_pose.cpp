@@ -34,8 +34,8 @@ rig::SkinningMethod ParseSkinning(const std::string& s) {
 namespace {
 
 // The rig's result in exo pose's OBJ layout: an `o <instance>_p<k>` group per primitive.
-core::Mesh RigMesh(const rig::Rig& r, const rig::RigInstance& in) {
-  core::Mesh mesh;
+core::ObjMesh RigMesh(const rig::Rig& r, const rig::RigInstance& in) {
+  core::ObjMesh mesh;
   const std::span<const core::Vec3f> p = in.positions(), n = in.normals();
   mesh.positions.resize(static_cast<Eigen::Index>(p.size()), 3);
   for (std::size_t v = 0; v < p.size(); ++v) mesh.positions.row(static_cast<Eigen::Index>(v)) = p[v].transpose();
@@ -117,7 +117,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
         return 0;
       }
       const core::Mesh mesh = rig::PosedMesh(scene, pose, ParseSkinning(opt->skinning), pool);
-      core::WriteObj(mesh, std::filesystem::path(opt->out));
+      core::WriteObj(rig::SceneObjMesh(scene, mesh), std::filesystem::path(opt->out));
       return 0;
     });
   });

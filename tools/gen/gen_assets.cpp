@@ -27,7 +27,8 @@
 
 namespace {
 
-using exo::core::Mesh;
+// The generated meshes carry an `o` group, as OBJ files: ObjMesh.
+using Mesh = exo::core::ObjMesh;
 
 Mesh Cylinder(float radius, float length, int around, int along) {
   Mesh m;

@@ -131,13 +131,9 @@ core::Points3f Document::ReachingPositions(int deformer) {
 }
 
 void Document::ExportDeformedMesh(const fs::path& path) const {
-  core::Mesh out = deformed_;
+  // The OBJ's own attributes (texture coordinates, groups; a glTF's one group per primitive).
+  core::ObjMesh out = core::WithObjAttributes(deformed_, rest_);
   if (!output_normals_) out.normals.resize(0, 3);  // as `exo deform` writes it: display normals stay here
-  if (!scene_) {  // keep the OBJ's own attributes (texture coordinates, groups)
-    out.texcoords = rest_.texcoords;
-    out.face_texcoords = rest_.face_texcoords;
-    out.groups = rest_.groups;
-  }
   core::WriteObj(out, path);
 }
 
@@ -161,18 +157,21 @@ void Document::Repose() {
 void Document::OpenModel(const fs::path& path) {
   const std::string ext = Lower(path.extension().string());
   rig::PosedMeshLayout layout;  // the OBJ as read, or the glTF's primitives laid out as one mesh
+  core::ObjMesh attributes;  // what the file carries besides the mesh (OBJ: vt, groups; glTF: a group per primitive)
   std::unique_ptr<rig::Scene> scene;
   std::vector<Eigen::Vector2f> uvs;
   BaseColor base;
   std::vector<std::string> warnings;
   if (ext == ".obj") {
-    layout.mesh = core::ReadObj(path);
+    attributes = core::ReadObj(path);
+    layout.mesh = attributes;
   } else if (ext == ".gltf" || ext == ".glb") {
     rig::LoadedCharacter character = rig::LoadGltf(path);
     scene = std::make_unique<rig::Scene>(std::move(character.scene));
     warnings = std::move(character.warnings);
     // Every primitive one after the other (rig::LayOutPosedMesh); the colour of the first material.
     layout = rig::LayOutPosedMesh(*scene);
+    attributes = rig::SceneObjMesh(*scene, layout.mesh);
     uvs.reserve(static_cast<std::size_t>(layout.texcoords.rows()));
     for (Eigen::Index v = 0; v < layout.texcoords.rows(); ++v) uvs.emplace_back(layout.texcoords.row(v).transpose());
     if (const int material = layout.first_material(); material >= 0) {
@@ -210,7 +209,7 @@ void Document::OpenModel(const fs::path& path) {
   }
   // Commit.
   stack_ = std::move(stack);
-  rest_ = layout.mesh;
+  rest_ = core::WithObjAttributes(layout.mesh, attributes);
   posed_ = std::move(layout);
   deformed_ = std::move(deformed);
   uvs_ = std::move(uvs);

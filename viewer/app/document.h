@@ -31,6 +31,7 @@
 #include "app/lattice.h"
 #include "exo/core/mesh.h"
 #include "exo/core/offline/deformer.h"
+#include "exo/core/offline/obj.h"
 #include "exo/core/parallel.h"
 #include "exo/rig/scene.h"
 
@@ -193,7 +194,8 @@ class Document {
   bool ApplyCageEdit(const nlohmann::json& candidate);
 
   std::filesystem::path model_path_, spec_path_;
-  core::Mesh rest_, deformed_;
+  core::ObjMesh rest_;  // with the file's texture coordinates and groups (glTF: one per primitive)
+  core::Mesh deformed_;
   rig::PosedMeshLayout posed_;  // posed_.mesh: the posed mesh (OBJ: as read; glTF: rig::PoseMesh)
   std::vector<Eigen::Vector2f> uvs_;
   BaseColor base_color_;

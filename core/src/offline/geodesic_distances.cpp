@@ -34,31 +34,35 @@ std::int32_t Find(std::vector<std::int32_t>& parent, std::int32_t a) {
 
 }  // namespace
 
-std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int32_t> sources,
-                                      GeodesicMethod method, double max_distance) {
-  const std::int32_t nv = mesh.vertex_count();
+std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpans faces,
+                                      std::span<const std::int32_t> sources, GeodesicMethod method,
+                                      double max_distance) {
+  const auto nv = static_cast<std::int32_t>(positions.size());
   constexpr double kInf = std::numeric_limits<double>::infinity();
   std::vector<double> out(sources.size() * static_cast<std::size_t>(nv), kInf);
 
   // Only vertices used by faces enter the CGAL mesh (isolated ones would make the Laplacian
   // singular); `local` maps mesh vertices to CGAL's, -1 for unused ones.
   std::vector<std::int32_t> local(static_cast<std::size_t>(nv), -1);
-  for (std::int32_t v : mesh.face_vertices) local[v] = 0;
+  for (std::int32_t v : faces.vertices) local[v] = 0;
   SurfaceMesh sm;
   std::vector<std::int32_t> global;
   for (std::int32_t v = 0; v < nv; ++v)
     if (local[v] == 0) {
       local[v] = static_cast<std::int32_t>(global.size());
       global.push_back(v);
-      sm.add_vertex(Kernel::Point_3(mesh.positions(v, 0), mesh.positions(v, 1), mesh.positions(v, 2)));
+      {
+        const Vec3f& p = positions[static_cast<std::size_t>(v)];
+        sm.add_vertex(Kernel::Point_3(p.x(), p.y(), p.z()));
+      }
     }
   // Connected components (union-find over faces): the heat method has no meaning across them.
   std::vector<std::int32_t> parent(global.size());
   std::iota(parent.begin(), parent.end(), 0);
   std::vector<std::array<std::int32_t, 3>> triangles;  // CGAL-local vertex indices
   double longest_edge = 0;
-  for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
-    const auto face = mesh.face(f);
+  for (std::int32_t f = 0; f < faces.count(); ++f) {
+    const auto face = faces.face(f);
     for (std::size_t c = 1; c + 1 < face.size(); ++c) {
       const std::int32_t a = local[face[0]], b = local[face[c]], d = local[face[c + 1]];
       const Kernel::Point_3 &pa = sm.point(VertexIndex(a)), &pb = sm.point(VertexIndex(b)),

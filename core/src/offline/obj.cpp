@@ -34,7 +34,7 @@ class ObjParser {
  public:
   ObjParser(std::string_view text, const std::string& name) : text_(text), name_(name) {}
 
-  Mesh Parse() {
+  ObjMesh Parse() {
     std::size_t pos = 0;
     while (pos <= text_.size()) {
       ++line_;
@@ -197,7 +197,7 @@ class ObjParser {
   std::string_view text_;
   const std::string& name_;
   std::size_t line_ = 0;
-  Mesh mesh_;
+  ObjMesh mesh_;
   std::vector<float> positions_, vn_;
   std::vector<std::array<float, 3>> vt_;
   int vt_dims_ = 0;
@@ -214,14 +214,14 @@ void AppendFloat(std::string& s, float v) {
 
 }  // namespace
 
-Mesh ParseObj(std::string_view text, const std::string& name) { return ObjParser(text, name).Parse(); }
+ObjMesh ParseObj(std::string_view text, const std::string& name) { return ObjParser(text, name).Parse(); }
 
-Mesh ReadObj(const std::filesystem::path& path) {
+ObjMesh ReadObj(const std::filesystem::path& path) {
   const std::string text = ReadFile(path);
   return ParseObj(text, path.string());
 }
 
-void WriteObj(const Mesh& mesh, std::ostream& out) {
+void WriteObj(const ObjMesh& mesh, std::ostream& out) {
   std::string s;
   s.reserve(static_cast<std::size_t>(mesh.vertex_count()) * 40 + mesh.face_vertices.size() * 12);
   s += "# exoskin\n";
@@ -270,7 +270,8 @@ void WriteObj(const Mesh& mesh, std::ostream& out) {
       const std::int32_t v = mesh.face_vertices[static_cast<std::size_t>(c)];
       s += ' ';
       index(v);
-      const std::int32_t t = tex ? mesh.face_texcoords[static_cast<std::size_t>(c)] : -1;
+      const std::int32_t t = tex && static_cast<std::size_t>(c) < mesh.face_texcoords.size()
+                                ? mesh.face_texcoords[static_cast<std::size_t>(c)] : -1;
       if (t >= 0 || normals) s += '/';
       if (t >= 0) index(t);
       if (normals) {
@@ -287,7 +288,7 @@ void WriteObj(const Mesh& mesh, std::ostream& out) {
   out.write(s.data(), static_cast<std::streamsize>(s.size()));
 }
 
-void WriteObj(const Mesh& mesh, const std::filesystem::path& path) {
+void WriteObj(const ObjMesh& mesh, const std::filesystem::path& path) {
   WriteFileAtomically(path, [&](std::ostream& out) { WriteObj(mesh, out); });
 }
 

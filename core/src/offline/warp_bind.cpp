@@ -26,12 +26,13 @@ bool WarpBindOptions::IsValid(std::string* error) const {
   return true;
 }
 
-std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t source, std::int32_t max_hops) {
-  const std::int32_t nv = mesh.vertex_count();
+std::vector<std::int32_t> HopDistances(FaceSpans faces, std::int32_t vertex_count, std::int32_t source,
+                                       std::int32_t max_hops) {
+  const std::int32_t nv = vertex_count;
   // Vertex adjacency from the polygon edges (CSR).
   std::vector<std::int32_t> degree(static_cast<std::size_t>(nv) + 1, 0);
-  for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
-    const auto face = mesh.face(f);
+  for (std::int32_t f = 0; f < faces.count(); ++f) {
+    const auto face = faces.face(f);
     for (std::size_t c = 0; c < face.size(); ++c) {
       ++degree[face[c] + 1];
       ++degree[face[(c + 1) % face.size()] + 1];
@@ -39,8 +40,8 @@ std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t source, st
   }
   for (std::int32_t v = 0; v < nv; ++v) degree[v + 1] += degree[v];
   std::vector<std::int32_t> fill(degree.begin(), degree.end() - 1), adjacent(static_cast<std::size_t>(degree.back()));
-  for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
-    const auto face = mesh.face(f);
+  for (std::int32_t f = 0; f < faces.count(); ++f) {
+    const auto face = faces.face(f);
     for (std::size_t c = 0; c < face.size(); ++c) {
       const std::int32_t a = face[c], b = face[(c + 1) % face.size()];
       adjacent[fill[a]++] = b;
@@ -62,29 +63,30 @@ std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t source, st
   return hops;
 }
 
-WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices, const WarpBindOptions& o) {
-  const std::int32_t nv = rest.vertex_count();
+WarpTable BindWarp(std::span<const Vec3f> rest, FaceSpans faces, std::span<const std::int32_t> seed_vertices,
+                   const WarpBindOptions& o) {
+  const auto nv = static_cast<std::int32_t>(rest.size());
   const std::size_t S = seed_vertices.size();
   // weight[s·#V + j] = f(u_js); built seed by seed, then gathered per vertex.
   std::vector<float> weight(S * static_cast<std::size_t>(nv), 0.0f);
   std::vector<double> geodesic;
   if (o.metric == WarpMetric::kGeodesic)
-    geodesic = GeodesicDistances(rest, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat, o.radius);
+    geodesic = GeodesicDistances(rest, faces, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat, o.radius);
   for (std::size_t s = 0; s < S; ++s) {
     float* row = weight.data() + s * static_cast<std::size_t>(nv);
     const std::int32_t seed = seed_vertices[s];
     switch (o.metric) {
       case WarpMetric::kHops: {
         const auto n = static_cast<std::int32_t>(o.radius);
-        const auto hops = HopDistances(rest, seed, n);
+        const auto hops = HopDistances(faces, nv, seed, n);
         for (std::int32_t j = 0; j < nv; ++j)
           if (hops[j] >= 0) row[j] = static_cast<float>(WarpFalloff(static_cast<double>(hops[j]) / (n + 1.0), o.k));
         break;
       }
       case WarpMetric::kEuclidean: {
-        const Eigen::Vector3d ps = rest.positions.row(seed).cast<double>();
+        const Eigen::Vector3d ps = rest[static_cast<std::size_t>(seed)].cast<double>();
         for (std::int32_t j = 0; j < nv; ++j) {
-          const double d = (rest.positions.row(j).cast<double>().transpose() - ps).norm();
+          const double d = (rest[static_cast<std::size_t>(j)].cast<double>() - ps).norm();
           row[j] = static_cast<float>(WarpFalloff(d / o.radius, o.k));
         }
         break;

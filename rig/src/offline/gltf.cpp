@@ -700,4 +700,17 @@ nlohmann::json SceneInfoJson(const LoadedCharacter& character) {
   return out;
 }
 
+core::ObjMesh SceneObjMesh(const Scene& scene, core::Mesh mesh) {
+  core::ObjMesh out(std::move(mesh));
+  std::int32_t face = 0;
+  for (const MeshInstance& inst : scene.instances) {
+    const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+    for (std::size_t p = 0; p < sm.primitives.size(); ++p) {
+      out.groups.push_back({'o', inst.name + "_p" + std::to_string(p), face});
+      face += static_cast<std::int32_t>(sm.primitives[p].triangles.size() / 3);
+    }
+  }
+  return out;
+}
+
 }  // namespace exo::rig

@@ -155,8 +155,8 @@ struct PosedMeshPart {
 /// A scene laid out once as one mesh (PosedMesh's layout), then posed again and again into the
 /// same buffers: a viewer's frame re-poses without rebuilding topology or allocating.
 struct PosedMeshLayout {
-  /// Faces and `o <instance name>_p<k>` groups; positions #V by 3 and, when every primitive has
-  /// normals, normals #V by 3 (their values are PoseMesh's).
+  /// Faces; positions #V by 3 and, when every primitive has normals, normals #V by 3 (their
+  /// values are PoseMesh's). The OBJ groups of the parts: rig::SceneObjMesh (offline).
   core::Mesh mesh;
   std::vector<PosedMeshPart> parts;  ///< one per primitive, in layout order
   /// #V by 2 TEXCOORD_0 (zeros for the vertices of primitives without), or 0 rows when no primitive has them.

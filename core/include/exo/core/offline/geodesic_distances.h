@@ -20,7 +20,7 @@ enum class GeodesicMethod {
   kExact,
 };
 
-/// Distances along the surface of `mesh` (polygons are triangulated as fans) from each source
+/// Distances along the surface of `faces` over `positions` (polygons are triangulated as fans) from each source
 /// vertex to every vertex, one source at a time.
 /// @param[in]  sources  #S vertex indices (in range; checked by the caller)
 /// @param[in]  max_distance  only distances below it are needed: the exact method then works on
@@ -31,8 +31,13 @@ enum class GeodesicMethod {
 ///         is not on the source's connected component (and for vertices in no face).
 /// @throws InputError when the mesh is no surface CGAL accepts (a non-manifold edge, a degenerate
 ///         triangle), naming the face.
-std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int32_t> sources,
-                                      GeodesicMethod method,
+std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpans faces,
+                                      std::span<const std::int32_t> sources, GeodesicMethod method,
                                       double max_distance = std::numeric_limits<double>::infinity());
+inline std::vector<double> GeodesicDistances(const Mesh& mesh, std::span<const std::int32_t> sources,
+                                             GeodesicMethod method,
+                                             double max_distance = std::numeric_limits<double>::infinity()) {
+  return GeodesicDistances(AsSpan(mesh.positions), mesh.faces(), sources, method, max_distance);
+}
 
 }  // namespace exo::core

@@ -13,22 +13,58 @@
 #include <iosfwd>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "exo/core/mesh.h"
 
 namespace exo::core {
 
+/// An OBJ `o`, `g`, `usemtl` or `s` line (or `mtllib`), kept with the first face that follows it.
+struct ObjGroup {
+  char kind = 'g';  ///< 'o', 'g', 'u' (usemtl), 's' or 'm' (mtllib)
+  std::string name;
+  std::int32_t first_face = 0;
+};
+
+/// A mesh as an OBJ file holds it: the polygon mesh every deformer takes (an ObjMesh is a Mesh)
+/// plus what only the file format carries, kept so a deformed mesh is written back with its
+/// texture coordinates and groups.
+struct ObjMesh : Mesh {
+  ObjMesh() = default;
+  explicit ObjMesh(Mesh mesh) : Mesh(std::move(mesh)) {}
+
+  /// Texture coordinates (`vt`), kept and written back unchanged: #T by 2 or 3.
+  Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> texcoords;
+  /// Per corner, an index into texcoords or -1; empty when no face has texture coordinates
+  /// (shorter than face_vertices: the missing corners have none).
+  std::vector<std::int32_t> face_texcoords;
+  std::vector<ObjGroup> groups;
+};
+
+/// `mesh` (a deformation of `source`: same faces) with source's texture coordinates and groups, to
+/// write it back as the file it came from.
+inline ObjMesh WithObjAttributes(Mesh mesh, const ObjMesh& source) {
+  ObjMesh out(std::move(mesh));
+  out.texcoords = source.texcoords;
+  out.face_texcoords = source.face_texcoords;
+  out.groups = source.groups;
+  return out;
+}
+
 /// Parses OBJ text. `name` is used in error messages (`name:LINE: message`).
 /// @throws InputError on malformed input.
-Mesh ParseObj(std::string_view text, const std::string& name);
+ObjMesh ParseObj(std::string_view text, const std::string& name);
 
 /// Reads an OBJ file. @throws InputError naming the file and line.
-Mesh ReadObj(const std::filesystem::path& path);
+ObjMesh ReadObj(const std::filesystem::path& path);
 
-/// Writes OBJ text.
-void WriteObj(const Mesh& mesh, std::ostream& out);
+/// Writes OBJ text (a plain Mesh: positions, normals and faces).
+void WriteObj(const ObjMesh& mesh, std::ostream& out);
+inline void WriteObj(const Mesh& mesh, std::ostream& out) { WriteObj(ObjMesh(mesh), out); }
 
 /// Writes an OBJ file atomically (temporary file + rename). @throws InputError.
-void WriteObj(const Mesh& mesh, const std::filesystem::path& path);
+void WriteObj(const ObjMesh& mesh, const std::filesystem::path& path);
+inline void WriteObj(const Mesh& mesh, const std::filesystem::path& path) { WriteObj(ObjMesh(mesh), path); }
 
 }  // namespace exo::core

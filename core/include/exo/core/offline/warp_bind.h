@@ -31,12 +31,19 @@ struct WarpBindOptions {
 /// Fewest-edge distances from `source` over the edges of the mesh's polygons (breadth-first),
 /// up to `max_hops`; vertices farther away (or unreachable) get -1.
 /// @return #V hop counts
-std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t source, std::int32_t max_hops);
+std::vector<std::int32_t> HopDistances(FaceSpans faces, std::int32_t vertex_count, std::int32_t source,
+                                       std::int32_t max_hops);
+inline std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t source, std::int32_t max_hops) {
+  return HopDistances(mesh.faces(), mesh.vertex_count(), source, max_hops);
+}
 
-/// Binds the seeds `seed_vertices` (#S indices into rest.positions, checked by the caller) at
-/// their rest positions. @throws InputError when the geodesic metric meets a surface CGAL
-/// rejects (the message names the face).
-WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices,
+/// Binds the seeds `seed_vertices` (#S indices into rest_positions, checked by the caller) at
+/// their rest positions on the surface `faces`. @throws InputError when the geodesic metric meets
+/// a surface CGAL rejects (the message names the face).
+WarpTable BindWarp(std::span<const Vec3f> rest_positions, FaceSpans faces, std::span<const std::int32_t> seed_vertices,
                    const WarpBindOptions& options);
+inline WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices, const WarpBindOptions& options) {
+  return BindWarp(AsSpan(rest.positions), rest.faces(), seed_vertices, options);
+}
 
 }  // namespace exo::core

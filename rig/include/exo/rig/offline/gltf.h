@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "exo/core/offline/obj.h"
 #include "exo/rig/scene.h"
 
 namespace exo::rig {
@@ -89,5 +90,9 @@ LoadedCharacter LoadGltf(const std::filesystem::path& file, const GltfLoadOption
 /// morph_targets, attributes, material), materials, skins (joints, root), animations (name,
 /// duration, channels, interpolations), warnings.
 nlohmann::json SceneInfoJson(const LoadedCharacter& character);
+
+/// `mesh` (PosedMesh's layout: the primitives of every instance one after the other) as an OBJ
+/// file holds it: an `o NODE_pK` group at the first face of each primitive K of each instance.
+core::ObjMesh SceneObjMesh(const Scene& scene, core::Mesh mesh);
 
 }  // namespace exo::rig
