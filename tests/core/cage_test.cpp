@@ -73,13 +73,17 @@ Cage Torus() {
   return MakeCage(p, f);
 }
 
+// The reason IsValid gives, and the same reason named by the cage in the error RefineCage throws.
 void ExpectInputError(const Cage& c, const std::string& expected) {
+  std::string why;
+  EXPECT_FALSE(c.IsValid(&why)) << "no error, expected: " << expected;
+  EXPECT_NE(why.find(expected), std::string::npos) << why;
+  EXPECT_FALSE(c.IsValid(nullptr));
   try {
-    ValidateCage(c);
-    ADD_FAILURE() << "no error, expected: " << expected;
+    (void)RefineCage(c, 1);
+    ADD_FAILURE() << "RefineCage accepted it, expected: " << expected;
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
-    EXPECT_EQ(std::string(e.what()).rfind("test-cage: ", 0), 0u) << e.what();
+    EXPECT_EQ(std::string(e.what()), "test-cage: " + why);
   }
 }
 
@@ -155,9 +159,10 @@ TEST(CageJob, FormulaAtHandCheckedPoints) {
 // Validation of cages.
 
 TEST(CageValidate, BadCagesAreErrorsNamingThePlace) {
-  EXPECT_NO_THROW(ValidateCage(Cube()));
-  EXPECT_NO_THROW(ValidateCage(StarPrism()));
-  EXPECT_NO_THROW(ValidateCage(Torus()));
+  std::string why;
+  EXPECT_TRUE(Cube().IsValid(&why)) << why;
+  EXPECT_TRUE(StarPrism().IsValid(&why)) << why;
+  EXPECT_TRUE(Torus().IsValid(&why)) << why;
   Cage open = Cube();
   open.mesh.face_offsets.pop_back();
   open.mesh.face_vertices.resize(20);

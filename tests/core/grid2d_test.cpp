@@ -41,7 +41,7 @@ TEST(Grid2d, InverseBilinearRoundTripsOnRandomConvexQuads) {
     const V2 p00 = s * V2(jitter(rng), jitter(rng)) + offset, p10 = s * V2(1 + jitter(rng), jitter(rng)) + offset;
     const V2 p01 = s * V2(jitter(rng), 1 + jitter(rng)) + offset, p11 = s * V2(1 + jitter(rng), 1 + jitter(rng)) + offset;
     const V2 quad[4] = {p00, p10, p01, p11};
-    if (!CheckRestGrid(quad, 2, 2).empty()) continue;  // not convex: no promise
+    if (!IsValidRestGrid(quad, 2, 2, nullptr)) continue;  // not convex: no promise
     ++tested;
     for (int k = 0; k < 5; ++k) {
       const double u = unit(rng), v = unit(rng);
@@ -76,22 +76,31 @@ TEST(Grid2d, InverseBilinearOnParallelogramsTrapezoidsAndOutside) {
   EXPECT_FALSE(InverseBilinear(V2(0, 0), V2(1, 0), V2(0, 1), V2(1, 1), V2(0.5, -0.01)));
 }
 
-TEST(Grid2d, CheckRestGridNamesNonConvexAndFlippedCells) {
-  EXPECT_EQ(CheckRestGrid(RegularGrid(4, 3), 4, 3), "");
+// The reason IsValidRestGrid gives ("" when it accepts the grid).
+std::string RestGridReason(std::span<const V2> rest, int nu, int nv) {
+  std::string why;
+  const bool ok = IsValidRestGrid(rest, nu, nv, &why);
+  EXPECT_EQ(ok, IsValidRestGrid(rest, nu, nv, nullptr));
+  return ok ? std::string() : why.empty() ? std::string("(rejected with no reason)") : why;
+}
+
+TEST(Grid2d, RestGridCheckNamesNonConvexAndFlippedCells) {
+  EXPECT_NE(RestGridReason(std::vector<V2>(3, V2(0, 0)), 2, 2).find("nu·nv points"), std::string::npos);
+  EXPECT_EQ(RestGridReason(RegularGrid(4, 3), 4, 3), "");
   auto g = RegularGrid(4, 3);
   g[1 + 4 * 1] = V2(0.2, 0.2);  // point (1, 1) pushed inside cell (0, 0): a reflex corner there
-  const std::string bad = CheckRestGrid(g, 4, 3);
+  const std::string bad = RestGridReason(g, 4, 3);
   EXPECT_NE(bad.find("cell (0, 0) (points 0, 1, 4, 5) is not strictly convex"), std::string::npos) << bad;
   // A mirrored grid is fine as a whole; one flipped cell is not.
   auto m = RegularGrid(3, 2);
   for (auto& p : m) p.x() = -p.x();
-  EXPECT_EQ(CheckRestGrid(m, 3, 2), "");
+  EXPECT_EQ(RestGridReason(m, 3, 2), "");
   auto f = RegularGrid(4, 2);
   // Cell (1, 0) flipped: swap its right column with its left (x of points 2 and 6 goes to 0.5 < 1).
   f = {V2(0, 0), V2(3, 0), V2(2, 0), V2(5, 0), V2(0, 1), V2(3, 1), V2(2, 1), V2(5, 1)};
-  const std::string flipped = CheckRestGrid(f, 4, 2);
+  const std::string flipped = RestGridReason(f, 4, 2);
   EXPECT_NE(flipped.find("cell (1, 0) (points 1, 2, 5, 6) is flipped"), std::string::npos) << flipped;
-  EXPECT_NE(CheckRestGrid(std::vector<V2>(4, V2(1, 1)), 2, 2).find("no area"), std::string::npos);
+  EXPECT_NE(RestGridReason(std::vector<V2>(4, V2(1, 1)), 2, 2).find("no area"), std::string::npos);
 }
 
 TEST(Grid2d, BilinearMapAtHandCheckedPoints) {
@@ -130,7 +139,7 @@ TEST(Grid2d, PlanesPassTheThirdCoordinateThrough) {
 
 TEST(Grid2d, UndeformedGridIsTheIdentity) {
   const auto rest = RegularGrid(7, 5, 0.25, 3);
-  ASSERT_EQ(CheckRestGrid(rest, 7, 5), "");
+  ASSERT_TRUE(IsValidRestGrid(rest, 7, 5, nullptr));
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> x(-1, 7), y(-1, 5);
   std::vector<Vec3f> in(2000), out(2000);
@@ -144,7 +153,7 @@ TEST(Grid2d, UndeformedGridIsTheIdentity) {
 TEST(Grid2d, BucketSearchAgreesWithBruteForce) {
   const int nu = 12, nv = 9;
   const auto rest = RegularGrid(nu, nv, 0.3, 11);
-  ASSERT_EQ(CheckRestGrid(rest, nu, nv), "");
+  ASSERT_TRUE(IsValidRestGrid(rest, nu, nv, nullptr));
   std::mt19937 rng(13);
   std::uniform_real_distribution<float> x(-0.5f, nu - 0.5f), y(-0.5f, nv - 0.5f);
   std::vector<Vec3f> in(5000);

@@ -54,11 +54,15 @@ TEST(Polyline, MinimalRotation) {
 }
 
 TEST(Polyline, ChecksAndValidation) {
-  EXPECT_EQ(CheckPolyline(kZigZag), "");
+  std::string why;
+  EXPECT_TRUE(IsValidPolyline(kZigZag, &why)) << why;
   const std::vector<Vec3f> one = {{0, 0, 0}};
-  EXPECT_NE(CheckPolyline(one).find("at least 2 points"), std::string::npos);
+  EXPECT_FALSE(IsValidPolyline(one, &why));
+  EXPECT_NE(why.find("at least 2 points"), std::string::npos);
+  EXPECT_FALSE(IsValidPolyline(one, nullptr));
   const std::vector<Vec3f> repeated = {{0, 0, 0}, {1, 0, 0}, {1, 0, 0}};
-  EXPECT_EQ(CheckPolyline(repeated), "segment 1 (points 1, 2) has zero length");
+  EXPECT_FALSE(IsValidPolyline(repeated, &why));
+  EXPECT_EQ(why, "segment 1 (points 1, 2) has zero length");
   std::vector<Eigen::Quaternionf> r(2);
   EXPECT_FALSE(PolylineRotations(kZigZag, repeated, r));
   EXPECT_FALSE(PolylineRotations(repeated, repeated, r));

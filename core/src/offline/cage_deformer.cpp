@@ -100,7 +100,7 @@ class CageDeformer final : public Deformer {
     } else if (options_.outside == CageOutside::kFalloff) {
       entry.FailAt(".falloff", "required with \"outside\": \"falloff\" (the distance where the effect ends)");
     }
-    ValidateCage(cage_);
+    if (std::string why; !cage_.IsValid(&why)) throw InputError(cage_.name + ": " + why);
 
     const std::int32_t C = cage_.mesh.vertex_count();
     deformed_.resize(static_cast<std::size_t>(C));

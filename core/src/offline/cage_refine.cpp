@@ -45,15 +45,20 @@ void OsdErrorCallback(Far::ErrorType, const char* message) { g_osd_error = messa
 
 }  // namespace
 
-void ValidateCage(const Cage& cage) {
+bool Cage::IsValid(std::string* error) const {
+  const Cage& cage = *this;
+  auto fail = [error](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
   const Mesh& m = cage.mesh;
   const std::int32_t V = m.vertex_count(), F = m.face_count();
-  if (V < 4 || F < 4) Fail(cage, "a cage needs at least 4 vertices and 4 faces (a closed polyhedron); got " +
+  if (V < 4 || F < 4) return fail("a cage needs at least 4 vertices and 4 faces (a closed polyhedron); got " +
                                      std::to_string(V) + " vertices, " + std::to_string(F) + " faces");
-  if (!m.positions.allFinite()) Fail(cage, "cage positions must be finite");
+  if (!m.positions.allFinite()) return fail("cage positions must be finite");
   const Points3d P = m.positions.cast<double>();
   const double diag = (P.colwise().maxCoeff() - P.colwise().minCoeff()).norm();
-  if (!(diag > 0)) Fail(cage, "the cage has no extent");
+  if (!(diag > 0)) return fail("the cage has no extent");
 
   struct HalfEdge {
     std::int32_t face, corner;
@@ -64,27 +69,27 @@ void ValidateCage(const Cage& cage) {
   for (std::int32_t f = 0; f < F; ++f) {
     const auto face = m.face(f);
     const std::string fname = "face " + std::to_string(f);
-    if (face.size() < 3) Fail(cage, fname + " has fewer than 3 vertices");
+    if (face.size() < 3) return fail(fname + " has fewer than 3 vertices");
     for (std::int32_t v : face)
-      if (v < 0 || v >= V) Fail(cage, fname + ": vertex index " + std::to_string(v) + " out of range");
+      if (v < 0 || v >= V) return fail(fname + ": vertex index " + std::to_string(v) + " out of range");
     for (std::size_t i = 0; i < face.size(); ++i)
       for (std::size_t j = i + 1; j < face.size(); ++j)
         if (face[i] == face[j])
-          Fail(cage, fname + " is degenerate: it uses vertex " + std::to_string(face[i]) + " twice");
+          return fail(fname + " is degenerate: it uses vertex " + std::to_string(face[i]) + " twice");
     // Newell's vector area: zero for a degenerate (collinear or folded-flat) face.
     Eigen::Vector3d area = Eigen::Vector3d::Zero();
     for (std::size_t i = 0; i < face.size(); ++i) {
       const Eigen::Vector3d a = P.row(face[i]), b = P.row(face[(i + 1) % face.size()]);
       area += a.cross(b);
     }
-    if (!(0.5 * area.norm() > 1e-10 * diag * diag)) Fail(cage, fname + " is degenerate: it has zero area");
+    if (!(0.5 * area.norm() > 1e-10 * diag * diag)) return fail(fname + " is degenerate: it has zero area");
     for (std::size_t i = 0; i < face.size(); ++i) {
       const std::int32_t a = face[i], b = face[(i + 1) % face.size()];
       ++corners_at[static_cast<std::size_t>(a)];
       auto [it, fresh] = half_edges.emplace(EdgeKey(a, b), HalfEdge{f, static_cast<std::int32_t>(i)});
       if (!fresh) {
         const bool twin = half_edges.count(EdgeKey(b, a)) > 0;
-        Fail(cage, "edge " + EdgeName(a, b) + " is used in the same direction by faces " +
+        return fail("edge " + EdgeName(a, b) + " is used in the same direction by faces " +
                        std::to_string(it->second.face) + " and " + std::to_string(f) +
                        (twin ? ": more than two faces share it (non-manifold edge)"
                              : ": the faces around it are not consistently oriented"));
@@ -94,12 +99,12 @@ void ValidateCage(const Cage& cage) {
   for (const auto& [key, he] : half_edges) {
     const std::int32_t a = static_cast<std::int32_t>(key >> 32), b = static_cast<std::int32_t>(key & 0xffffffffu);
     if (!half_edges.count(EdgeKey(b, a)))
-      Fail(cage, "edge " + EdgeName(a, b) + " of face " + std::to_string(he.face) +
+      return fail("edge " + EdgeName(a, b) + " of face " + std::to_string(he.face) +
                      " is a boundary edge: the cage is open, and mean value coordinates are defined only for "
                      "closed cages (the cage deformer does not support open cages; close the hole)");
   }
   for (std::int32_t v = 0; v < V; ++v)
-    if (corners_at[static_cast<std::size_t>(v)] == 0) Fail(cage, "vertex " + std::to_string(v) + " is used by no face");
+    if (corners_at[static_cast<std::size_t>(v)] == 0) return fail("vertex " + std::to_string(v) + " is used by no face");
   // Manifold vertices: the faces around each vertex form a single fan. Walk one fan per vertex,
   // from corner (f, i) at v to the face across the edge (prev → v).
   std::vector<char> walked(static_cast<std::size_t>(V), 0);
@@ -120,22 +125,23 @@ void ValidateCage(const Cage& cage) {
         c = static_cast<std::size_t>(twin.corner);
       } while (!(g == f && c == i) && count <= corners_at[static_cast<std::size_t>(v)]);
       if (count != corners_at[static_cast<std::size_t>(v)])
-        Fail(cage, "vertex " + std::to_string(v) + " is non-manifold: its faces form more than one fan");
+        return fail("vertex " + std::to_string(v) + " is non-manifold: its faces form more than one fan");
     }
   }
   for (std::size_t i = 0; i < cage.creases.size(); ++i) {
     const auto& c = cage.creases[i];
     const std::string n = "crease " + std::to_string(i) + " " + EdgeName(c.a, c.b);
-    if (c.a < 0 || c.a >= V || c.b < 0 || c.b >= V) Fail(cage, n + ": vertex index out of range (" + std::to_string(V) + " vertices)");
-    if (!half_edges.count(EdgeKey(c.a, c.b))) Fail(cage, n + ": not an edge of the cage");
-    if (!std::isfinite(c.sharpness) || c.sharpness < 0) Fail(cage, n + ": sharpness must be finite and >= 0");
+    if (c.a < 0 || c.a >= V || c.b < 0 || c.b >= V) return fail(n + ": vertex index out of range (" + std::to_string(V) + " vertices)");
+    if (!half_edges.count(EdgeKey(c.a, c.b))) return fail(n + ": not an edge of the cage");
+    if (!std::isfinite(c.sharpness) || c.sharpness < 0) return fail(n + ": sharpness must be finite and >= 0");
   }
   for (std::size_t i = 0; i < cage.corners.size(); ++i) {
     const auto& c = cage.corners[i];
     const std::string n = "corner " + std::to_string(i) + " (vertex " + std::to_string(c.vertex) + ")";
-    if (c.vertex < 0 || c.vertex >= V) Fail(cage, n + ": vertex index out of range (" + std::to_string(V) + " vertices)");
-    if (!std::isfinite(c.sharpness) || c.sharpness < 0) Fail(cage, n + ": sharpness must be finite and >= 0");
+    if (c.vertex < 0 || c.vertex >= V) return fail(n + ": vertex index out of range (" + std::to_string(V) + " vertices)");
+    if (!std::isfinite(c.sharpness) || c.sharpness < 0) return fail(n + ": sharpness must be finite and >= 0");
   }
+  return true;
 }
 
 Points3d RefinedCage::Refine(const Points3d& coarse) const {
@@ -148,7 +154,7 @@ Points3d RefinedCage::Refine(const Points3d& coarse) const {
 
 RefinedCage RefineCage(const Cage& cage, int level) {
   if (level < 0 || level > 6) Fail(cage, "level must be 0 to 6, got " + std::to_string(level));
-  ValidateCage(cage);
+  if (std::string why; !cage.IsValid(&why)) Fail(cage, why);
   const Mesh& m = cage.mesh;
   const std::int32_t C = m.vertex_count();
   RefinedCage out;
@@ -189,7 +195,7 @@ RefinedCage RefineCage(const Cage& cage, int level) {
     desc.cornerWeights = corner_weights.data();
 
     Sdc::Options sdc;
-    // Boundary rules (the seed's "green" edges) for completeness; ValidateCage admits closed cages only.
+    // Boundary rules ("green" edges) for completeness; Cage::IsValid admits closed cages only.
     sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
     using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
     std::unique_ptr<Far::TopologyRefiner> refiner;

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <vector>
 
+#include <utility>
+
 namespace exo::core {
 namespace {
 
@@ -51,7 +53,13 @@ std::optional<Eigen::Vector2d> InverseBilinear(const Eigen::Vector2d& p00, const
   return best;
 }
 
-std::string CheckRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv) {
+bool IsValidRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv, std::string* error) {
+  auto fail = [error](std::string why) {
+    if (error) *error = std::move(why);
+    return false;
+  };
+  if (nu < 2 || nv < 2 || rest.size() != static_cast<std::size_t>(nu) * static_cast<std::size_t>(nv))
+    return fail("a rest grid needs nu, nv >= 2 and nu·nv points");
   auto at = [&](int i, int j) -> const Eigen::Vector2d& { return rest[static_cast<std::size_t>(i + nu * j)]; };
   double total = 0;
   for (int j = 0; j + 1 < nv; ++j)
@@ -59,7 +67,7 @@ std::string CheckRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv)
       const Eigen::Vector2d q[4] = {at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)};
       for (int c = 0; c < 4; ++c) total += 0.5 * Cross(q[c], q[(c + 1) % 4]);
     }
-  if (!(total != 0.0)) return "the rest grid has no area";
+  if (!(total != 0.0)) return fail("the rest grid has no area");
   const double sign = total > 0 ? 1.0 : -1.0;
   for (int j = 0; j + 1 < nv; ++j)
     for (int i = 0; i + 1 < nu; ++i) {
@@ -76,10 +84,10 @@ std::string CheckRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv)
       const std::string name = "cell (" + std::to_string(i) + ", " + std::to_string(j) + ") (points " +
                                std::to_string(i00) + ", " + std::to_string(i00 + 1) + ", " +
                                std::to_string(i00 + nu) + ", " + std::to_string(i00 + nu + 1) + ")";
-      return name + (negative == 4 ? " is flipped (its orientation is opposite to the grid's)"
-                                   : " is not strictly convex");
+      return fail(name + (negative == 4 ? " is flipped (its orientation is opposite to the grid's)"
+                                        : " is not strictly convex"));
     }
-  return {};
+  return true;
 }
 
 Grid2dBinding BindGrid2d(std::span<const Vec3f> positions, GridPlane plane, std::span<const Eigen::Vector2d> rest,

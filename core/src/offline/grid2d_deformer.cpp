@@ -35,8 +35,7 @@ class Grid2dDeformer final : public Deformer {
     rest_ = ReadPoints(entry["rest"], count, nu_, nv_);
     const auto deformed = ReadPoints(entry["deformed"], count, nu_, nv_);
     for (const auto& d : deformed) deformed_.push_back(d.cast<float>());
-    const std::string bad = CheckRestGrid(rest_, nu_, nv_);
-    if (!bad.empty()) entry["rest"].Fail(bad);
+    if (std::string bad; !IsValidRestGrid(rest_, nu_, nv_, &bad)) entry["rest"].Fail(bad);
   }
   std::string_view type() const override { return "grid2d"; }
   void Bind(const Mesh& rest, TaskRunner& /*runner*/) override { binding_ = BindGrid2d(AsSpan(rest.positions), plane_, rest_, nu_, nv_); }

@@ -5,17 +5,23 @@
 #include <limits>
 #include <vector>
 
+#include <utility>
+
 namespace exo::core {
 
-std::string CheckPolyline(std::span<const Vec3f> rest) {
-  if (rest.size() < 2) return "a polyline needs at least 2 points, got " + std::to_string(rest.size());
+bool IsValidPolyline(std::span<const Vec3f> rest, std::string* error) {
+  auto fail = [error](std::string why) {
+    if (error) *error = std::move(why);
+    return false;
+  };
+  if (rest.size() < 2) return fail("a polyline needs at least 2 points, got " + std::to_string(rest.size()));
   for (std::size_t k = 0; k < rest.size(); ++k)
-    if (!rest[k].allFinite()) return "point " + std::to_string(k) + " is not finite";
+    if (!rest[k].allFinite()) return fail("point " + std::to_string(k) + " is not finite");
   for (std::size_t s = 0; s + 1 < rest.size(); ++s)
     if (!((rest[s + 1] - rest[s]).cast<double>().norm() > 0.0))
-      return "segment " + std::to_string(s) + " (points " + std::to_string(s) + ", " + std::to_string(s + 1) +
-             ") has zero length";
-  return {};
+      return fail("segment " + std::to_string(s) + " (points " + std::to_string(s) + ", " + std::to_string(s + 1) +
+                  ") has zero length");
+  return true;
 }
 
 PolylineBinding BindPolyline(std::span<const Vec3f> positions, std::span<const Vec3f> rest) {

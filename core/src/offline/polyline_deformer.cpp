@@ -21,11 +21,11 @@ class PolylineDeformer final : public Deformer {
     const SpecNode rest = entry["rest"], deformed = entry["deformed"];
     rest_ = ReadPolyline(rest);
     deformed_ = ReadPolyline(deformed);
-    if (std::string bad = CheckPolyline(rest_); !bad.empty()) rest.Fail(bad);
+    if (std::string bad; !IsValidPolyline(rest_, &bad)) rest.Fail(bad);
     if (deformed_.size() != rest_.size())
       deformed.Fail("expected " + std::to_string(rest_.size()) + " points (as many as rest), got " +
                     std::to_string(deformed_.size()));
-    if (std::string bad = CheckPolyline(deformed_); !bad.empty()) deformed.Fail(bad);
+    if (std::string bad; !IsValidPolyline(deformed_, &bad)) deformed.Fail(bad);
     rotations_.resize(rest_.size() - 1);
     PolylineRotations(rest_, deformed_, rotations_);
   }

@@ -571,8 +571,7 @@ struct Builder {
           const std::int32_t bone_end = i + 1 < joints.size() ? next : joints[i];
           attach.push_back({{Bone(bone_joint, bone_end), 1.0f}});
         }
-        const std::string bad = core::CheckPolyline(points);
-        if (!bad.empty()) Fail(def, path + ".chain", bad);
+        if (std::string bad; !core::IsValidPolyline(points, &bad)) Fail(def, path + ".chain", bad);
         AddPoints(layer, points, attach, 0.0f);
         AddMuscles(layer, l, path, nullptr, 0);
         std::vector<Vec3f> reached;

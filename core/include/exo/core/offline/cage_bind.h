@@ -31,7 +31,7 @@ using Points3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// A closed polygon cage with sharpness tags (OpenSubdiv's: 0 smooth, ≥ 10 infinitely sharp).
 struct Cage {
-  Mesh mesh;          ///< positions #C by 3 (world) and polygon faces; normals and texcoords ignored
+  Mesh mesh;          ///< positions #C by 3 (world) and polygon faces; normals ignored
   std::string name;   ///< names the cage in errors (its file)
   struct Crease {
     std::int32_t a = 0, b = 0;  ///< the edge's end points (cage vertex indices from 0)
@@ -43,15 +43,16 @@ struct Cage {
   };
   std::vector<Crease> creases;
   std::vector<Corner> corners;
-};
 
-/// Checks that a cage can be bound with mean value coordinates: at least 4 vertices, every face
-/// with ≥ 3 distinct vertices and non-zero area, every vertex used, every edge shared by exactly
-/// two faces with opposite directions (closed, manifold, consistently oriented), every vertex's
-/// faces one fan (manifold vertices), creases on edges, corners on vertices, finite sharpness ≥ 0.
-/// Open cages are rejected: mean value coordinates are only defined for closed surfaces.
-/// @throws InputError "cage.name: message" naming the face, edge or vertex (from 0).
-void ValidateCage(const Cage& cage);
+  /// Checks that a cage can be bound with mean value coordinates: at least 4 vertices, every face
+  /// with ≥ 3 distinct vertices and non-zero area, every vertex used, every edge shared by exactly
+  /// two faces with opposite directions (closed, manifold, consistently oriented), every vertex's
+  /// faces one fan (manifold vertices), creases on edges, corners on vertices, finite sharpness ≥ 0.
+  /// Open cages are rejected: mean value coordinates are only defined for closed surfaces.
+  /// False, with a reason naming the face, edge or vertex (from 0), when it cannot. RefineCage
+  /// checks it and throws InputError "name: reason".
+  bool IsValid(std::string* error) const;
+};
 
 /// The refined cage: topology, rest points and the stencils from the coarse points.
 struct RefinedCage {
@@ -72,7 +73,7 @@ struct RefinedCage {
   Points3d Refine(const Points3d& coarse) const;
 };
 
-/// Refines a cage (ValidateCage first; this calls it). level ≥ 0 (0: the cage itself, S = I).
+/// Refines a cage (Cage::IsValid first; this checks it and throws). level ≥ 0 (0: the cage itself, S = I).
 /// @throws InputError naming cage.name when OpenSubdiv rejects the topology.
 RefinedCage RefineCage(const Cage& cage, int level);
 

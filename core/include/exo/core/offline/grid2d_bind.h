@@ -27,11 +27,11 @@ std::optional<Eigen::Vector2d> InverseBilinear(const Eigen::Vector2d& p00, const
 
 /// Checks that every cell of a rest grid (nu·nv points, point (i, j) at i + nu·j) is a strictly
 /// convex quad with the orientation of the whole grid (the sign of its total area).
-/// @return empty when it is, else a message naming the first bad cell:
+/// @return true when it is, else false with a reason naming the first bad cell:
 ///         `cell (1, 2) (points 7, 8, 11, 12) is not convex` or `... is flipped`.
-std::string CheckRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv);
+bool IsValidRestGrid(std::span<const Eigen::Vector2d> rest, int nu, int nv, std::string* error);
 
-/// Binds positions to a rest grid (checked with CheckRestGrid first): per point its cell and
+/// Binds positions to a rest grid (checked with IsValidRestGrid first): per point its cell and
 /// (u, v). Cells are found through a uniform grid of buckets over the cells' bounding boxes,
 /// so binding costs O(#V + #cells) for grids of similar cell sizes.
 /// @param[in] positions #V by 3, world

@@ -10,10 +10,10 @@
 
 namespace exo::core {
 
-/// Empty when `rest` (#P by 3) is a usable polyline (≥ 2 points, no zero-length segment,
-/// finite), else a message naming the first bad point or segment (`segment 2 (points 2, 3) has
+/// True when `rest` (#P by 3) is a usable polyline (≥ 2 points, no zero-length segment, finite);
+/// else false with a reason naming the first bad point or segment (`segment 2 (points 2, 3) has
 /// zero length`).
-std::string CheckPolyline(std::span<const Vec3f> rest);
+bool IsValidPolyline(std::span<const Vec3f> rest, std::string* error);
 
 /// Binds positions to a checked rest polyline (O(#V·#P), in double precision): the closest
 /// segment (the first on ties), t and o = p − (A + t(B − A)); where the closest point is a joint J
