@@ -31,7 +31,7 @@ TEST(Taper, ValidateRejectsBadInput) {
 }
 
 TEST(Taper, SeedFormulaAtHandCheckedPoints) {
-  // Range [0, 2], scale [1, 0]: s(z) = (2 − z)/2, the seed's (max z − z)/(max z − min z).
+  // Range [0, 2], scale [1, 0]: s(z) = (2 − z)/2, the classic (max z − z)/(max z − min z).
   TaperParams p;
   p.z0 = 0;
   p.z1 = 2;

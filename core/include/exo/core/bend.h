@@ -1,5 +1,5 @@
 // exo/core/bend.h — Barr's bend (Barr 1984, "Global and local deformations of solid primitives")
-// as the seed lecture writes it, in a local frame: z the long axis, y the bending direction,
+// in its usual textbook form, in a local frame: z the long axis, y the bending direction,
 // x unchanged.
 //
 // With the bend rate k (`rate`), θ = k·(min(z, zmax) − zmin) and R = y0 − y:

@@ -1,5 +1,5 @@
-// exo/core/ffd_refine.h — refining an FFD lattice without changing its deformation (the seed's
-// "working at a coarser / finer level").
+// exo/core/ffd_refine.h — refining an FFD lattice without changing its deformation (working at a
+// coarser or finer level).
 //
 // Each operation acts along one axis, line by line of control points, in double:
 // - Bezier degree elevation (Farin, "Curves and Surfaces for CAGD", 6.1):

@@ -1,4 +1,4 @@
-// exo/core/grid2d.h — 2D grid deformation (the seed lecture; the film "Hunger", Burtnyk &
+// exo/core/grid2d.h — 2D grid deformation (the film "Hunger", Burtnyk &
 // Wein 1976): a point is located in its cell of a rest grid, given its bilinear coordinates
 // (u, v) there (offline/grid2d_bind.h, by inverse bilinear mapping), and placed at the same (u, v)
 // of the deformed cell:

@@ -1,4 +1,4 @@
-// exo/core/polyline.h — polyline (skeleton) deformation (the seed lecture): each vertex keeps its
+// exo/core/polyline.h — polyline (skeleton) deformation: each vertex keeps its
 // closest segment AB of the rest polyline, its parameter t along it and its offset o; when the
 // polyline moves to A'B',
 //   p' = A' + t·(B' − A') + R·o,
@@ -6,13 +6,13 @@
 // equal; for opposite directions a half turn about an axis perpendicular to AB).
 //
 // The outer side of a bend. Where a vertex's closest feature is the joint J shared by segments a
-// and b (beyond the end of a and before the start of b), the seed's rule jumps between Ra and
+// and b (beyond the end of a and before the start of b), the plain closest-segment rule jumps between Ra and
 // Rb. There, with e = p − J, â and b̂ the unit rest directions,
 //   θa = asin(|e·â|/|e|),  θb = asin(|e·b̂|/|e|),  w = θa/(θa + θb),
 //   p' = J' + slerp(Ra, Rb, w)·e,
 // which equals the segment rule of a at the wedge's border with a's region (e·â = 0, w = 0) and
 // of b at the other border: the map is continuous there. On the inner side of a bend the closest
-// segment still switches at the bisector, as in the seed (docs/deform-spec.md).
+// segment still switches at the bisector, as in the plain rule (docs/deform-spec.md).
 //
 // The minimal rotation has no twist about the segment: in 3D, offsets keep their angle to the
 // plane spanned by the old and new directions (docs/deform-spec.md).

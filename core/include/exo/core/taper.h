@@ -3,7 +3,7 @@
 //
 // Along the local axis a (z by default) the two other local coordinates are scaled by
 //   s(z) = s0 + (s1 − s0)·clamp((z − z0)/(z1 − z0), 0, 1),
-// so with range = the bounds along a and scale = [1, 0] this is the seed's
+// so with range = the bounds along a and scale = [1, 0] this is the classic taper
 // s(z) = (max z − z)/(max z − min z). Jacobian (axis z, inside the range, s' = (s1−s0)/(z1−z0)):
 //   J = [[s, 0, x s'], [0, s, y s'], [0, 0, 1]], det J = s².
 #pragma once

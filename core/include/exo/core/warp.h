@@ -23,7 +23,7 @@
 
 namespace exo::core {
 
-/// The seed's attenuation f(u) (above) for u ≥ 0.
+/// The attenuation f(u) (above) for u ≥ 0.
 inline double WarpFalloff(double u, double k) {
   if (!(u < 1.0)) return 0.0;
   return k >= 0.0 ? 1.0 - std::pow(u, k + 1.0) : std::pow(1.0 - u, -k + 1.0);
