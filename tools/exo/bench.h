@@ -35,6 +35,7 @@ void RunPolylineBenchmarks(const BenchOptions& options, std::vector<nlohmann::js
 void RunCageBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunSkinningBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
+void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // rig and crowd
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

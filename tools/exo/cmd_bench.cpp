@@ -20,6 +20,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"cage", RunCageBenchmarks},
     {"skinning", RunSkinningBenchmarks},
     {"ffd", RunFfdBenchmarks},
+    {"rig+crowd", RunRigBenchmarks},  // --filter rig: both; --filter crowd: the crowd alone
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {
