@@ -433,7 +433,8 @@ core::Cage ReadCage(const SpecNode& n) {
       cage.corners.push_back(c);
     }
   n.Finish();
-  core::ValidateCage(cage);  // closed, manifold, oriented; names "file: layers[i].cage"
+  // Closed, manifold, oriented; the error names "file: layers[i].cage".
+  if (std::string why; !cage.IsValid(&why)) throw core::InputError(cage.name + ": " + why);
   cage.name.clear();         // BuildRig names it again
   return cage;
 }
