@@ -57,7 +57,7 @@ fs::path Write(const fs::path& p, const json& j) {
   return p;
 }
 
-core::Mesh Obj(const fs::path& p) { return core::ReadObj(p); }
+core::ObjMesh Obj(const fs::path& p) { return core::ReadObj(p); }
 
 float MaxDistance(const core::Mesh& a, const core::Mesh& b) {
   EXPECT_EQ(a.vertex_count(), b.vertex_count());
@@ -93,7 +93,7 @@ TEST(RigCli, PoseWithARigIsTheRestMeshAtRestAndDiffersFromSkinningWhenBent) {
   ASSERT_EQ(Exo("pose " + ShellQuote(t.glb) + " -o " + ShellQuote(plain_rest)).exit_code, 0);
   auto r = Exo("pose " + ShellQuote(t.glb) + " --rig " + ShellQuote(rig) + " -o " + ShellQuote(rig_rest));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  const core::Mesh a = Obj(plain_rest), b = Obj(rig_rest);
+  const core::ObjMesh a = Obj(plain_rest), b = Obj(rig_rest);
   EXPECT_LT(MaxDistance(a, b), 1e-5f);
   // The same OBJ layout: groups, faces.
   ASSERT_EQ(a.groups.size(), b.groups.size());
