@@ -78,13 +78,13 @@ Scene MakeTubeFigure(const TubeFigureOptions& options) {
   }
   scene.skins.push_back(std::move(skin));
 
-  // Ring spacing h from the target count: a tube of radius r and length L has about
-  // (L/h)·(2πr/h) vertices.
+  // Ring spacing h from the target count: a tube of root radius r and length L has about
+  // (L/h)·(2πr/h) vertices (its sides are counted at the root).
   const std::vector<TubeFigureLimb> limbs = TubeFigureLimbs();
   double area = 0;
   for (const TubeFigureLimb& limb : limbs) {
     const double L = (kJoints[index.at(limb.chain.back())].world - kJoints[index.at(limb.chain.front())].world).norm();
-    area += std::numbers::pi * (limb.radius_root + limb.radius_end) * L;
+    area += 2 * std::numbers::pi * limb.radius_root * L;
   }
   const double h = std::sqrt(area / static_cast<double>(std::max<std::size_t>(options.vertices, 64)));
 
