@@ -216,7 +216,9 @@ TEST(RigCli, InitWritesARigThatLoadsAndIsTheRestMeshAtRest) {
   EXPECT_EQ(ReadText(rig), before);
   r = Exo("rig init " + ShellQuote(t.glb) + " --joints joint2 -o " + ShellQuote(rig));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  for (const auto& l : json::parse(ReadText(rig))["layers"]) EXPECT_EQ(l["joint"], "joint2");
+  const json written = json::parse(ReadText(rig));  // (a temporary would die before the loop)
+  ASSERT_FALSE(written["layers"].empty());
+  for (const auto& l : written["layers"]) EXPECT_EQ(l["joint"], "joint2");
 }
 
 }  // namespace
