@@ -55,11 +55,11 @@ test-sanitize: deps $(SANITIZE)/build.ninja
 	cd $(SANITIZE) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS)
 
-# ThreadSanitizer over what runs on threads: the runtime and its tests (the viewer and the tools
-# stay out, so only exo_core_tests and exo_rig_tests are built).
+# ThreadSanitizer over what runs on threads: the runtime and its tests (the runtime-only
+# configuration, so exo_core_tests and exo_rig_tests are the whole suite there).
 $(TSAN)/build.ninja:
 	cmake -S . -B $(TSAN) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEXO_SANITIZE_THREAD=ON \
-	  -DEXO_BUILD_VIEWER=OFF -DEXO_BUILD_TOOLS=OFF $(CMAKE_FLAGS)
+	  -DEXO_BUILD_OFFLINE=OFF -DEXO_BUILD_VIEWER=OFF -DEXO_BUILD_TOOLS=OFF $(CMAKE_FLAGS)
 
 test-tsan: deps $(TSAN)/build.ninja
 	cmake --build $(TSAN) -j $(JOBS) --target exo_core_tests exo_rig_tests

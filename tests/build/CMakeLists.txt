@@ -1,7 +1,7 @@
 # A test of the build itself: the runtime configuration alone (-DEXO_BUILD_OFFLINE=OFF) configures
 # and builds in ${CMAKE_BINARY_DIR}/scratch/runtime-only (ccache keeps rebuilds short). Not in the
 # sanitizer build: it tests the build, not memory.
-if(EXO_SANITIZE)
+if(EXO_SANITIZE OR EXO_SANITIZE_THREAD)
   return()
 endif()
 set(EXO_SCRATCH_DIR ${CMAKE_BINARY_DIR}/scratch)

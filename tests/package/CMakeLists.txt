@@ -1,7 +1,7 @@
 # The installed package used by a project outside the tree (tests/package/consumer), runtime only
 # and with the offline libraries. Each test installs into its own prefix under
-# ${CMAKE_BINARY_DIR}/scratch. Not in the sanitizer build: they test the package.
-if(EXO_SANITIZE)
+# ${CMAKE_BINARY_DIR}/scratch. Not in the sanitizer builds: they test the package.
+if(EXO_SANITIZE OR EXO_SANITIZE_THREAD)
   return()
 endif()
 set(EXO_SCRATCH_DIR ${CMAKE_BINARY_DIR}/scratch)
