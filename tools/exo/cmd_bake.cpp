@@ -4,14 +4,12 @@
 #include <cstdio>
 #include <iostream>
 
+#include "character_args.h"
 #include "commands.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/gltf_export.h"
 
 namespace exo::cli {
-
-std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::string& key, bool given);
-rig::SkinningMethod ParseSkinning(const std::string& s);
 
 void AddBakeCommand(CLI::App& app, int* exit_code) {
   struct Options {

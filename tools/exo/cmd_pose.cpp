@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <iostream>
 
+#include "character_args.h"
 #include "commands.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
@@ -29,6 +30,22 @@ std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::
 
 rig::SkinningMethod ParseSkinning(const std::string& s) {
   return s == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear;
+}
+
+rig::LoadedRig LoadCharacterAndRig(const std::string& file, const std::string& rig_file, bool allow_changed,
+                                   core::TaskRunner& runner) {
+  rig::LoadedRig loaded;
+  if (!rig_file.empty()) {
+    rig::RigFileOptions options;
+    options.allow_changed_character = allow_changed;
+    options.character = file;
+    loaded = rig::LoadRigFile(rig_file, options, runner);
+  } else {
+    loaded.character = rig::LoadGltf(file);
+    loaded.warnings = loaded.character.warnings;
+  }
+  for (const auto& w : loaded.warnings) std::cerr << "exo: warning: " << w << "\n";
+  return loaded;
 }
 
 namespace {
@@ -83,19 +100,9 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
       // The pose file first: a bad one fails before the binding.
       rig::PoseFile pose_file;
       if (!opt->pose.empty()) pose_file = rig::ReadPoseFile(opt->pose);
-      rig::LoadedRig loaded;
-      if (!opt->rig.empty()) {
-        rig::RigFileOptions options;
-        options.allow_changed_character = opt->allow_changed;
-        options.character = opt->file;
-        loaded = rig::LoadRigFile(opt->rig, options, pool);
-      } else {
-        loaded.character = rig::LoadGltf(opt->file);
-        loaded.warnings = loaded.character.warnings;
-      }
+      const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
       const rig::Scene& scene = character.scene;
-      for (const auto& w : loaded.warnings) std::cerr << "exo: warning: " << w << "\n";
       // No --animation and no --time: the rest pose. --time alone: the first animation.
       const bool animated = anim->count() > 0 || time->count() > 0;
       const std::int32_t a = animated ? ResolveAnimation(character, opt->animation, anim->count() > 0) : -1;

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "character_args.h"
 #include "commands.h"
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
@@ -17,8 +18,6 @@
 #include "exo/rig/offline/quality.h"
 
 namespace exo::cli {
-
-std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::string& key, bool given);
 
 namespace {
 
@@ -88,19 +87,9 @@ void AddQualityCommand(CLI::App& app, int* exit_code) {
       // The pose file first: a bad one fails before the binding.
       rig::PoseFile pose_file;
       if (!opt->pose.empty()) pose_file = rig::ReadPoseFile(opt->pose);
-      rig::LoadedRig loaded;
-      if (!opt->rig.empty()) {
-        rig::RigFileOptions options;
-        options.allow_changed_character = opt->allow_changed;
-        options.character = opt->file;
-        loaded = rig::LoadRigFile(opt->rig, options, pool);
-      } else {
-        loaded.character = rig::LoadGltf(opt->file);
-        loaded.warnings = loaded.character.warnings;
-      }
+      const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
       const rig::Scene& scene = character.scene;
-      for (const auto& w : loaded.warnings) std::cerr << "exo: warning: " << w << "\n";
       const bool animated = anim->count() > 0 || time->count() > 0;
       if (!animated && opt->pose.empty())
         throw core::InputError(opt->file + ": no pose given (--pose FILE, or --animation NAME and/or --time SECONDS)");
