@@ -1,4 +1,4 @@
-// exo/core/warp.h — vertex warping (the seed lecture): displaced seed vertices drag their
+// exo/core/warp.h — vertex warping: displaced seed vertices drag their
 // neighbours with an attenuation of their distance.
 //
 // Each vertex j moves by Σ_seeds f(u_js)·d_s, with the attenuation (k the shape parameter)
