@@ -1,4 +1,5 @@
-// exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs] -o OUT.glb
+// exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs | --rig R.rig.json
+//          [--allow-changed-character]] -o OUT.glb
 #include <unistd.h>
 
 #include <cstdio>
@@ -13,10 +14,10 @@ namespace exo::cli {
 
 void AddBakeCommand(CLI::App& app, int* exit_code) {
   struct Options {
-    std::string file, animation, skinning = "lbs", out;
+    std::string file, animation, skinning = "lbs", out, rig;
     double fps = 30.0;
     int threads = 0;
-    bool quiet = false;
+    bool quiet = false, allow_changed = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand(
@@ -24,15 +25,22 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default: the first)");
   cmd->add_option("--fps", opt->fps, "frames per second")->check(CLI::PositiveNumber);
-  cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
+  CLI::Option* skinning = cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
+  CLI::Option* rig_option = cmd->add_option(
+      "--rig", opt->rig, "rig file (NAME.rig.json, docs/rig.md): bake the rig's result, secondary motion simulated at its own step");
+  skinning->excludes(rig_option);
+  cmd->add_flag("--allow-changed-character", opt->allow_changed,
+                "with --rig: bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_option("-o,--output", opt->out, "output (.glb binary, .gltf with an embedded buffer), written atomically")->required();
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
   cmd->callback([opt, anim, exit_code] {
     *exit_code = RunGuarded([&] {
-      const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
-      for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
+      core::ThreadPool pool(opt->threads);
+      const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
+      const rig::LoadedCharacter& character = loaded.character;
       rig::BakeOptions bake;
+      if (!opt->rig.empty()) bake.rig = &loaded.rig;
       bake.animation = ResolveAnimation(character, opt->animation, anim->count() > 0);
       bake.fps = opt->fps;
       bake.skinning = ParseSkinning(opt->skinning);
@@ -45,7 +53,6 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
           if (done == total) std::fprintf(stderr, "\n");
           std::fflush(stderr);
         };
-      core::ThreadPool pool(opt->threads);
       const rig::BakeSummary s = rig::BakeGltf(character, bake, opt->out, pool);
       std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
                 << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes)\n";

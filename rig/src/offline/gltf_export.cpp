@@ -8,7 +8,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <span>
 #include <sstream>
+#include <string>
 
 #include "exo/core/job.h"
 #include "exo/core/offline/atomic_file.h"
@@ -164,6 +166,108 @@ CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter&
   return out;
 }
 
+// The frames of a bake through a rig. Secondary motion runs at its own step h = kRigSecondaryStep,
+// whatever the frame rate: step i (i = 0, 1, ...) samples the animation at i·h, poses the driven
+// control points and steps the simulation (step 0, right after the reset, starts at the driven
+// shape). A frame at t takes the driven shape at t plus the offsets interpolated between the
+// steps ⌈t/h⌉ − 1 and ⌈t/h⌉, which is exactly step t/h when t is on the grid (within 1e-6 of a
+// step, to absorb the rounding of k/fps).
+class RigBaker {
+ public:
+  RigBaker(const Rig* rig, const Scene& scene, const Animation* anim, ScenePose& pose, std::string file, std::size_t primitives)
+      : rig_(rig), scene_(scene), anim_(anim), pose_(pose), file_(std::move(file)) {
+    if (!rig_) return;
+    instance_.Resize(*rig_);
+    instance_.ResetSimulation();
+    for (const RigLayer& l : rig_->layers) simulate_ = simulate_ || l.secondary.enabled();
+    previous_offset_.assign(rig_->point_count(), core::Vec3f::Zero());
+    primitive_.assign(primitives, -1);
+  }
+
+  /// Baked primitive b is the rig's primitive of (instance, primitive), with as many vertices.
+  void Check(std::size_t b, std::int32_t instance, std::int32_t primitive) {
+    for (std::size_t p = 0; p < rig_->primitives.size(); ++p) {
+      const RigPrimitive& rp = rig_->primitives[p];
+      if (rp.instance != instance || rp.primitive != primitive) continue;
+      const Primitive& prim = scene_.meshes[static_cast<std::size_t>(scene_.instances[static_cast<std::size_t>(instance)].mesh)]
+                                  .primitives[static_cast<std::size_t>(primitive)];
+      if (static_cast<Eigen::Index>(rp.vertex_count) == prim.vertex_count() &&
+          static_cast<std::size_t>(rp.first_vertex) + rp.vertex_count <= rig_->vertex_count) {
+        primitive_[b] = static_cast<std::int32_t>(p);
+        return;
+      }
+    }
+    throw core::InputError(file_ + ": the rig was not bound to this character (mesh instance " + std::to_string(instance) +
+                           ", primitive " + std::to_string(primitive) + ")");
+  }
+
+  /// Evaluates the frame at `time` (double, for the step grid) sampled at `sample` (the frame's time
+  /// as the animation sees it).
+  void Frame(double time, float sample, core::TaskRunner& runner) {
+    const double h = kRigSecondaryStep;
+    double s = time / h;
+    if (std::abs(s - std::round(s)) < 1e-6) s = std::round(s);
+    if (simulate_) {
+      const double target = std::max(0.0, std::ceil(s));
+      while (static_cast<double>(steps_) <= target) {
+        std::copy(instance_.offset.begin(), instance_.offset.end(), previous_offset_.begin());
+        Pose(static_cast<float>(static_cast<double>(steps_) * h), runner);
+        StepRigSecondary(*rig_, instance_);
+        ++steps_;
+      }
+    }
+    Pose(sample, runner);
+    if (!simulate_) {
+      SkipRigSecondary(*rig_, instance_);
+    } else {
+      // The offsets of the last step taken (steps_ − 1) and of the one before, weighted by where
+      // the frame falls between them.
+      const double w = std::clamp(s - static_cast<double>(steps_ - 2), 0.0, 1.0);
+      const float wf = static_cast<float>(w);
+      for (std::size_t k = 0; k < rig_->point_count(); ++k) {
+        const core::Vec3f e = w == 1.0 ? instance_.offset[k]
+                                       : core::Vec3f(previous_offset_[k] + wf * (instance_.offset[k] - previous_offset_[k]));
+        instance_.points[k] = instance_.driven_points[k] + e;
+      }
+    }
+    if (!DeformRigSkin(*rig_, instance_, runner)) throw core::InputError(file_ + ": the rig does not fit the character's skeleton");
+  }
+
+  /// The frame's positions and normals of baked primitive b (normals empty when the rig has none).
+  void Copy(std::size_t b, core::Points3f& pos, core::Points3f& nrm) const {
+    const RigPrimitive& rp = rig_->primitives[static_cast<std::size_t>(primitive_[b])];
+    const std::span<const core::Vec3f> p = instance_.positions(), n = instance_.normals();
+    const Eigen::Index count = static_cast<Eigen::Index>(rp.vertex_count);
+    pos.resize(count, 3);
+    for (Eigen::Index v = 0; v < count; ++v) pos.row(v) = p[rp.first_vertex + static_cast<std::size_t>(v)].transpose();
+    if (n.size() == p.size()) {
+      nrm.resize(count, 3);
+      for (Eigen::Index v = 0; v < count; ++v) nrm.row(v) = n[rp.first_vertex + static_cast<std::size_t>(v)].transpose();
+    } else {
+      nrm.resize(0, 3);
+    }
+  }
+
+ private:
+  void Pose(float t, core::TaskRunner& runner) {
+    EvaluatePose(scene_, anim_, t, pose_);
+    if (instance_.locals.size() != pose_.locals.size()) throw core::InputError(file_ + ": the rig does not fit the character's skeleton");
+    std::copy(pose_.locals.begin(), pose_.locals.end(), instance_.locals.begin());
+    if (!PoseRigPoints(*rig_, instance_, runner)) throw core::InputError(file_ + ": the rig does not fit the character's skeleton");
+  }
+
+  const Rig* rig_;
+  const Scene& scene_;
+  const Animation* anim_;
+  ScenePose& pose_;
+  std::string file_;
+  RigInstance instance_;
+  bool simulate_ = false;
+  std::int64_t steps_ = 0;  ///< steps taken (the next step's index)
+  std::vector<core::Vec3f> previous_offset_;  ///< the offsets before the last step
+  std::vector<std::int32_t> primitive_;       ///< per baked primitive, its rig primitive
+};
+
 }  // namespace
 
 BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
@@ -197,13 +301,23 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   ScenePose pose;
   pose.Resize(scene);
   DeformScratch scratch;
+  RigBaker rig_baker(options.rig, scene, anim, pose, character.file.string(), baked.size());
+  if (options.rig)
+    for (std::size_t b = 0; b < baked.size(); ++b) rig_baker.Check(b, baked[b].instance, baked[b].primitive);
   for (int k = 0; k < frames; ++k) {
-    EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
-    for (Baked& b : baked) {
+    if (options.rig) {
+      rig_baker.Frame(std::min(static_cast<double>(k) / options.fps, std::max(0.0, duration)), BakeFrameTime(k, duration, options.fps),
+                      runner);
+    } else {
+      EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
+    }
+    for (std::size_t bi = 0; bi < baked.size(); ++bi) {
+      Baked& b = baked[bi];
       const Primitive& prim = scene.meshes[static_cast<std::size_t>(scene.instances[static_cast<std::size_t>(b.instance)].mesh)]
                                   .primitives[static_cast<std::size_t>(b.primitive)];
       core::Points3f pos, nrm;
-      DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, pos, &nrm, runner, &scratch);
+      if (options.rig) rig_baker.Copy(bi, pos, nrm);
+      else DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, pos, &nrm, runner, &scratch);
       if (nrm.rows() != pos.rows()) TriangleNormals(pos, prim.triangles, nrm);
       if (k == 0) UnitNormals(nrm);
       b.positions.push_back(std::move(pos));

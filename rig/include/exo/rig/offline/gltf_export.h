@@ -6,6 +6,15 @@
 // frame_k − base for POSITION and NORMAL, base being frame 0. A STEP `weights` channel sets
 // weight k to 1 and the others to 0 at t_k = k / fps (the last frame at the duration), so frame k
 // is base + Δ_k = the pose at t_k, exactly what `exo pose --time t_k` writes.
+//
+// With a rig (BakeOptions::rig) every frame is the rig's result instead of the character's own
+// skinning. Secondary motion is simulated at its own step, independent of the frame rate: from a
+// reset at t = 0 the animation is sampled at every multiple of kRigSecondaryStep, its driven control
+// points posed (PoseRigPoints) and stepped (StepRigSecondary); frame k takes the driven shape at
+// t_k plus the secondary offsets e = P − P_driven interpolated linearly between the steps at or
+// around t_k (exactly the step's state when t_k is a multiple of the step), then DeformRigSkin.
+// So 30 and 60 fps give the same frames at shared times, and a rig without secondary motion gives
+// at t_k exactly what `exo pose --rig --time t_k` writes.
 #pragma once
 
 #include <cstddef>
@@ -14,6 +23,7 @@
 
 #include "exo/core/parallel.h"
 #include "exo/rig/offline/gltf.h"
+#include "exo/rig/rig.h"
 
 namespace exo::rig {
 
@@ -21,6 +31,9 @@ struct BakeOptions {
   std::int32_t animation = 0;  ///< index into Scene::animations (-1: rest pose, one frame)
   double fps = 30.0;           ///< frames per second, > 0
   SkinningMethod skinning = SkinningMethod::kLinear;
+  /// When set, frames are this rig's result (bound to this character; `skinning` is unused) with
+  /// its secondary motion simulated from the start of the bake (see above).
+  const Rig* rig = nullptr;
   /// Called after each frame with (frames done, total frames). May be empty.
   std::function<void(int, int)> progress;
 
