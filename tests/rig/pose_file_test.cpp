@@ -31,7 +31,7 @@ TEST(PoseFile, ReplacesTheGivenPartsOfTheLocalTransforms) {
   locals[0].rotation = Eigen::Quaternionf(Eigen::AngleAxisf(0.1f, Eigen::Vector3f::UnitY()));
   locals[1].translation = Eigen::Vector3f(4.5f, 0, 0);
   const std::vector<Transform> before = locals;
-  ApplyPose(pose, scene.skeleton, locals);
+  ApplyPose(pose, scene, locals);
   EXPECT_TRUE(locals[0].rotation.isApprox(before[0].rotation, 0.0f));
   EXPECT_TRUE(locals[1].rotation.isApprox(Eigen::Quaternionf(Eigen::AngleAxisf(0.6f, Eigen::Vector3f::UnitZ())), 1e-5f));
   EXPECT_EQ(locals[1].translation, before[1].translation);  // not given: kept
@@ -62,10 +62,33 @@ TEST(PoseFile, ErrorsNameTheFileAndTheJsonPath) {
   const PoseFile pose = ParsePoseFile(R"({"joints": {"elbow": {}, "forearm_L": {"scale": [1, 1, 1]}}})", "bend.pose.json");
   std::vector<Transform> locals = scene.skeleton.rest;
   try {
-    ApplyPose(pose, scene.skeleton, locals);
+    ApplyPose(pose, scene, locals);
     ADD_FAILURE() << "no error";
   } catch (const core::InputError& e) {
     EXPECT_STREQ(e.what(), "bend.pose.json: joints.forearm_L: no node named \"forearm_L\"");
+  }
+}
+
+TEST(PoseFile, JointsAreReferredToByNameOrByGltfNodeIndex) {
+  Scene scene = test::MakeTubeArmScene();
+  scene.skeleton.names[2].clear();  // the wrist has no name: nodes[2]
+  const std::string q = "[0, 0, 0.25881905, 0.96592583]";
+  const PoseFile by_name = ParsePoseFile(R"({"joints": {"elbow": {"rotation": )" + q + "}}}", "a.pose.json");
+  const PoseFile by_index = ParsePoseFile(R"({"joints": {"nodes[1]": {"rotation": )" + q + R"(}, "nodes[2]": {"scale": [2, 2, 2]}}})",
+                                          "b.pose.json");
+  std::vector<Transform> a = scene.skeleton.rest, b = scene.skeleton.rest;
+  ApplyPose(by_name, scene, a);
+  ApplyPose(by_index, scene, b);
+  EXPECT_TRUE(b[1].rotation.isApprox(a[1].rotation, 0.0f));
+  EXPECT_FALSE(b[1].rotation.isApprox(scene.skeleton.rest[1].rotation, 1e-3f));
+  EXPECT_EQ(b[2].scale, Eigen::Vector3f(2, 2, 2));
+  EXPECT_EQ(CheckPoseJoints(by_index, scene), (std::vector<std::int32_t>{1, 2}));
+  const PoseFile bad = ParsePoseFile(R"({"joints": {"nodes[999]": {"scale": [1, 1, 1]}}})", "bad.pose.json");
+  try {
+    ApplyPose(bad, scene, b);
+    ADD_FAILURE() << "no error";
+  } catch (const core::InputError& e) {
+    EXPECT_STREQ(e.what(), "bad.pose.json: joints.nodes[999]: no node nodes[999] (the character has 4 nodes)");
   }
 }
 

@@ -8,6 +8,7 @@
 
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/node_names.h"
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/offline/rig_file.h"
 #include "exo/rig/rig.h"
@@ -117,17 +118,64 @@ TEST(RigInit, EverySkinnedSharedCharacterLoadsBuildsAndKeepsItsShape) {
     const LoadedCharacter character = LoadGltf(::exo::test::SharedDir() / "assets" / file);
     const std::string name = entry["name"];
     const std::size_t layers = CheckInitRig(character.scene, name);
-    // The characters whose joints have names get layers (CesiumMan's nodes have none: a rig file
-    // cannot name them).
+    // Every character with limbs gets layers, CesiumMan too (its nodes have no names: nodes[N]).
     if (name == "RiggedSimple") {
       EXPECT_GE(layers, 1u);
     }
-    if (name == "RiggedFigure" || name == "Fox") {
+    if (name == "RiggedFigure" || name == "Fox" || name == "CesiumMan") {
       EXPECT_GE(layers, 10u) << name;
     }
     ++characters;
   }
   EXPECT_GE(characters, 5);
+}
+
+TEST(RigInit, CesiumMansUnnamedJointsAreReferredToByNodeIndex) {
+  EXO_NEED_SHARED();
+  const LoadedCharacter character = LoadGltf(::exo::test::SharedDir() / "assets/CesiumMan/glTF-Binary/CesiumMan.glb");
+  const Scene& scene = character.scene;
+  core::SerialRunner serial;
+  std::vector<std::string> report;
+  RigDefinition def = InitRig(scene, {}, &report, serial);
+  ASSERT_GE(def.layers.size(), 10u) << ::testing::PrintToString(report);
+  std::size_t joint_lattices = 0, bone_lattices = 0;
+  const NodeNames nodes(scene);
+  for (const LayerDef& l : def.layers) {
+    if (l.kind == LayerDefKind::kJointLattice) ++joint_lattices;
+    if (l.kind == LayerDefKind::kBoneLattice) ++bone_lattices;
+    if (l.kind == LayerDefKind::kCage) continue;
+    // Each joint is nodes[N] with N its glTF node index, and reads back to the same joint.
+    ASSERT_EQ(l.joint.rfind("nodes[", 0), 0u) << l.joint;
+    const std::int32_t j = nodes.Find(l.joint);
+    ASSERT_GE(j, 0) << l.joint;
+    EXPECT_EQ(l.joint, "nodes[" + std::to_string(scene.node_of_joint[static_cast<std::size_t>(j)]) + "]");
+  }
+  EXPECT_GE(joint_lattices, 6u);
+  EXPECT_GE(bone_lattices, 4u);
+  // Through the rig file's text and the joint check a loaded rig goes through.
+  def.character = "CesiumMan.glb";
+  def.character_sha256 = std::string(64, '0');
+  const RigDefinition back = ParseRigDefinition(RigDefinitionToJson(def), "CesiumMan.rig.json");
+  EXPECT_NO_THROW(CheckRigJoints(back, scene));
+  ASSERT_EQ(back.layers.size(), def.layers.size());
+  for (std::size_t i = 0; i < def.layers.size(); ++i) EXPECT_EQ(back.layers[i].joint, def.layers[i].joint);
+  // --joints takes the same references.
+  RigInitOptions only;
+  only.joints = {def.layers[0].joint};
+  const RigDefinition one = InitRig(scene, only, nullptr, serial);
+  ASSERT_FALSE(one.layers.empty());
+  for (const LayerDef& l : one.layers) {
+    if (l.kind != LayerDefKind::kCage) {
+      EXPECT_EQ(l.joint, def.layers[0].joint);
+    }
+  }
+  only.joints = {"nodes[999]"};
+  try {
+    (void)InitRig(scene, only, nullptr, serial);
+    ADD_FAILURE() << "no error";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--joints: no node nodes[999]"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

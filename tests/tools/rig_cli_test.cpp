@@ -134,6 +134,12 @@ TEST(RigCli, PoseFilesWorkWithAndWithoutARig) {
   const float d = MaxDistance(b, Obj(rigged));
   EXPECT_GT(d, 1e-4f);
   EXPECT_LT(d, 0.2f);
+  // The same joint as nodes[N], its glTF node index (node 3: the mesh is node 0, joint0 node 1).
+  const fs::path by_index = Write(t.dir / "index.pose.json", {{"joints", {{"nodes[3]", {{"rotation", {0, 0, s, c}}}}}}});
+  const fs::path posed_index = t.dir / "posed_index.obj";
+  r = Exo("pose " + ShellQuote(t.glb) + " --pose " + ShellQuote(by_index) + " -o " + ShellQuote(posed_index));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(MaxDistance(b, Obj(posed_index)), 0.0f);
 }
 
 TEST(RigCli, BadInputExitsTwoNamingTheFileAndPlaceAndKeepsTheOldOutput) {
@@ -155,6 +161,10 @@ TEST(RigCli, BadInputExitsTwoNamingTheFileAndPlaceAndKeepsTheOldOutput) {
   const fs::path changed_rig = Write(t.dir / "changed.rig.json", changed);
   const fs::path short_rotation = Write(t.dir / "short.pose.json", {{"joints", {{"joint1", {{"rotation", {0, 0, 1}}}}}}});
   const fs::path unknown_pose_joint = Write(t.dir / "unknown.pose.json", {{"joints", {{"forearm_L", {{"scale", {1, 1, 1}}}}}}});
+  const fs::path bad_index_pose = Write(t.dir / "index.pose.json", {{"joints", {{"nodes[999]", {{"scale", {1, 1, 1}}}}}}});
+  json bad_index = TubeRig(t);
+  bad_index["layers"][0]["joint"] = "nodes[999]";
+  const fs::path bad_index_rig = Write(t.dir / "index.rig.json", bad_index);
   const fs::path pose_field = Write(t.dir / "field.pose.json", {{"joints", {{"joint1", {{"rotate", {0, 0, 0, 1}}}}}}});
   const fs::path good_rig = Write(t.dir / "good.rig.json", TubeRig(t));
   const std::string glb = ShellQuote(t.glb), o = " -o " + ShellQuote(out);
@@ -169,6 +179,10 @@ TEST(RigCli, BadInputExitsTwoNamingTheFileAndPlaceAndKeepsTheOldOutput) {
        short_rotation.string() + ": joints.joint1.rotation: expected an array of 4 numbers"},
       {"unknown pose joint", "pose " + glb + " --pose " + ShellQuote(unknown_pose_joint) + o,
        unknown_pose_joint.string() + ": joints.forearm_L: no node named \"forearm_L\""},
+      {"no such node index in a pose", "pose " + glb + " --pose " + ShellQuote(bad_index_pose) + o,
+       bad_index_pose.string() + ": joints.nodes[999]: no node nodes[999] (the character has 5 nodes)"},
+      {"no such node index in a rig", "pose " + glb + " --rig " + ShellQuote(bad_index_rig) + o,
+       bad_index_rig.string() + ": layers[0].joint: no node nodes[999]"},
       {"unknown pose field", "pose " + glb + " --rig " + ShellQuote(good_rig) + " --pose " + ShellQuote(pose_field) + o,
        pose_field.string() + ": joints.joint1.rotate: unknown field"},
       {"skinning with a rig", "pose " + glb + " --rig " + ShellQuote(good_rig) + " --skinning dqs" + o, "excludes"},

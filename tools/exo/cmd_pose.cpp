@@ -111,7 +111,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
       rig::EvaluatePose(scene, a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr,
                         static_cast<float>(std::clamp(opt->time, -1e30, 1e30)), pose);
       if (!opt->pose.empty()) {
-        rig::ApplyPose(pose_file, scene.skeleton, pose.locals);
+        rig::ApplyPose(pose_file, scene, pose.locals);
         rig::UpdatePose(scene, pose);
       }
       if (!opt->rig.empty()) {

@@ -100,7 +100,7 @@ void AddQualityCommand(CLI::App& app, int* exit_code) {
       pose.Resize(scene);
       rig::EvaluatePose(scene, animation, t, pose);
       if (!opt->pose.empty()) {
-        rig::ApplyPose(pose_file, scene.skeleton, pose.locals);
+        rig::ApplyPose(pose_file, scene, pose.locals);
         rig::UpdatePose(scene, pose);
       }
       const std::pair<const char*, rig::SkinningMethod> methods[] = {{"lbs", rig::SkinningMethod::kLinear},

@@ -7,6 +7,7 @@
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/spec_node.h"
+#include "exo/rig/offline/node_names.h"
 
 namespace exo::rig {
 
@@ -52,16 +53,23 @@ std::string PoseFileToJson(const PoseFile& pose) {
   return nlohmann::ordered_json{{"joints", joints}}.dump(2) + "\n";
 }
 
-void CheckPoseJoints(const PoseFile& pose, const Skeleton& skeleton) {
-  for (const JointPose& p : pose.joints)
-    if (skeleton.Find(p.joint) < 0)
-      throw core::InputError(pose.source + ": joints." + p.joint + ": no node named \"" + p.joint + "\"");
+std::vector<std::int32_t> CheckPoseJoints(const PoseFile& pose, const Scene& scene) {
+  const NodeNames nodes(scene);
+  std::vector<std::int32_t> joints;
+  for (const JointPose& p : pose.joints) {
+    std::string why;
+    const std::int32_t j = nodes.Find(p.joint, &why);
+    if (j < 0) throw core::InputError(pose.source + ": joints." + p.joint + ": " + why);
+    joints.push_back(j);
+  }
+  return joints;
 }
 
-void ApplyPose(const PoseFile& pose, const Skeleton& skeleton, std::vector<Transform>& locals) {
-  CheckPoseJoints(pose, skeleton);
-  for (const JointPose& p : pose.joints) {
-    Transform& t = locals[static_cast<std::size_t>(skeleton.Find(p.joint))];
+void ApplyPose(const PoseFile& pose, const Scene& scene, std::vector<Transform>& locals) {
+  const std::vector<std::int32_t> joints = CheckPoseJoints(pose, scene);
+  for (std::size_t i = 0; i < pose.joints.size(); ++i) {
+    const JointPose& p = pose.joints[i];
+    Transform& t = locals[static_cast<std::size_t>(joints[i])];
     if (p.rotation) t.rotation = *p.rotation;
     if (p.translation) t.translation = *p.translation;
     if (p.scale) t.scale = *p.scale;

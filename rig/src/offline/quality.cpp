@@ -12,6 +12,7 @@
 #include <unordered_map>
 
 #include "exo/core/offline/error.h"
+#include "exo/rig/offline/node_names.h"
 
 namespace exo::rig {
 namespace {
@@ -325,7 +326,8 @@ SceneQualityData GatherSceneQuality(const Scene& scene, const ScenePose& pose, S
   q.parents.assign(nj, -1);
   q.rest_joints.resize(nj);
   q.posed_joints.resize(nj);
-  q.names = scene.skeleton.names;
+  const NodeNames nodes(scene);
+  for (std::size_t j = 0; j < nj; ++j) q.names.push_back(nodes.Reference(static_cast<std::int32_t>(j)));
   for (std::size_t j = 0; j < nj; ++j) {
     std::int32_t a = scene.skeleton.parents[j];
     while (a >= 0 && !used[static_cast<std::size_t>(a)]) a = scene.skeleton.parents[static_cast<std::size_t>(a)];

@@ -13,6 +13,7 @@
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/polyline_bind.h"
+#include "exo/rig/offline/node_names.h"
 
 namespace exo::rig {
 
@@ -165,11 +166,11 @@ SkinData GatherSkin(const Scene& scene) {
 
 std::string LayerPath(std::size_t i) { return "layers[" + std::to_string(i) + "]"; }
 
-// Resolves a joint by glTF node name.
-std::int32_t FindJoint(const Scene& scene, const RigDefinition& def, const std::string& path, const std::string& name) {
-  if (name.empty()) Fail(def, path, "a joint name is required");
-  const std::int32_t j = scene.skeleton.Find(name);
-  if (j < 0) Fail(def, path, "no node named \"" + name + "\"");
+// Resolves a joint by its reference (node_names.h: a glTF node name, or nodes[N]).
+std::int32_t FindJoint(const NodeNames& nodes, const RigDefinition& def, const std::string& path, const std::string& name) {
+  std::string why;
+  const std::int32_t j = nodes.Find(name, &why);
+  if (j < 0) Fail(def, path, why);
   return j;
 }
 
@@ -189,6 +190,7 @@ struct Builder {
   const Scene& scene;
   const RigDefinition& def;
   core::TaskRunner& runner;
+  NodeNames nodes;
   SkinData skin;
   Rig rig;
   std::vector<std::vector<std::int32_t>> children;
@@ -202,7 +204,7 @@ struct Builder {
   std::vector<std::uint32_t> layer_driver_scratch;
   std::map<std::string, std::int32_t> driver_index;
 
-  Builder(const Scene& s, const RigDefinition& d, core::TaskRunner& r) : scene(s), def(d), runner(r) {}
+  Builder(const Scene& s, const RigDefinition& d, core::TaskRunner& r) : scene(s), def(d), runner(r), nodes(s) {}
 
   // The bone of `joint` ending at `end` (a joint, or -1: the end the skin suggests).
   std::uint16_t Bone(std::int32_t joint, std::int32_t end) {
@@ -252,7 +254,7 @@ struct Builder {
 
   std::int32_t EndJoint(const LayerDef& l, const std::string& path, std::int32_t joint) {
     if (!l.end_joint.empty()) {
-      const std::int32_t e = FindJoint(scene, def, path + ".end_joint", l.end_joint);
+      const std::int32_t e = FindJoint(nodes, def, path + ".end_joint", l.end_joint);
       if (scene.skeleton.parents[static_cast<std::size_t>(e)] != joint)
         Fail(def, path + ".end_joint", "\"" + l.end_joint + "\" is not a child of \"" + l.joint + "\"");
       return e;
@@ -261,7 +263,7 @@ struct Builder {
   }
 
   std::int32_t Driver(const DriverDef& d, const std::string& path, const Eigen::Vector3f& default_axis_world) {
-    const std::int32_t j = FindJoint(scene, def, path + ".joint", d.joint);
+    const std::int32_t j = FindJoint(nodes, def, path + ".joint", d.joint);
     rig::Driver out;
     out.joint = j;
     out.measure = d.measure;
@@ -345,7 +347,7 @@ struct Builder {
       if (l.attachments[k].empty()) Fail(def, p, "a control point needs at least one bone");
       for (std::size_t e = 0; e < l.attachments[k].size(); ++e) {
         const auto& [name, w] = l.attachments[k][e];
-        const std::int32_t j = FindJoint(scene, def, p + "[" + std::to_string(e) + "]", name);
+        const std::int32_t j = FindJoint(nodes, def, p + "[" + std::to_string(e) + "]", name);
         if (!(w >= 0.0 && w <= 1.0)) Fail(def, p + "[" + std::to_string(e) + "]", "weight must be in [0, 1]");
         sum += w;
         out[k].push_back({Bone(j, OnlyChild(j)), static_cast<float>(w)});
@@ -431,7 +433,7 @@ struct Builder {
       muscle.name = md.name;
       muscle.value = static_cast<float>(md.value);
       DriverDef dd = md.driver;
-      if (dd.joint.empty()) dd.joint = scene.skeleton.names[static_cast<std::size_t>(default_joint)];
+      if (dd.joint.empty()) dd.joint = nodes.Reference(default_joint);
       // Bending towards +S is a rotation about U × S.
       const Vec3f bend_axis = lattice->axes.col(2).cross(lattice->axes.col(0)).normalized();
       muscle.driver = Driver(dd, p + ".driver", bend_axis);
@@ -467,7 +469,7 @@ struct Builder {
       case LayerDefKind::kJointLattice:
       case LayerDefKind::kBoneLattice: {
         const bool joint = l.kind == LayerDefKind::kJointLattice;
-        const std::int32_t j = FindJoint(scene, def, path + ".joint", l.joint);
+        const std::int32_t j = FindJoint(nodes, def, path + ".joint", l.joint);
         const std::int32_t parent = scene.skeleton.parents[static_cast<std::size_t>(j)];
         if (joint && parent < 0) Fail(def, path + ".joint", "\"" + l.joint + "\" has no parent bone to bend from");
         const std::int32_t end = EndJoint(l, path, j);
@@ -555,7 +557,7 @@ struct Builder {
         if (l.chain.size() < 2) Fail(def, path + ".chain", "a polyline needs at least 2 joints");
         std::vector<std::int32_t> joints;
         for (std::size_t i = 0; i < l.chain.size(); ++i) {
-          joints.push_back(FindJoint(scene, def, path + ".chain[" + std::to_string(i) + "]", l.chain[i]));
+          joints.push_back(FindJoint(nodes, def, path + ".chain[" + std::to_string(i) + "]", l.chain[i]));
           if (i > 0 && scene.skeleton.parents[static_cast<std::size_t>(joints[i])] != joints[i - 1])
             Fail(def, path + ".chain[" + std::to_string(i) + "]", "\"" + l.chain[i] + "\" is not a child of \"" + l.chain[i - 1] + "\"");
         }
@@ -597,7 +599,7 @@ struct Builder {
         break;
       }
       case LayerDefKind::kTravelling: {
-        const std::int32_t j = FindJoint(scene, def, path + ".joint", l.joint);
+        const std::int32_t j = FindJoint(nodes, def, path + ".joint", l.joint);
         const core::FfdLattice lattice = Lattice(l.lattice, path + ".lattice");
         layer.kind = LayerKind::kTravelling;
         layer.carrier = j;

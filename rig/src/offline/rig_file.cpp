@@ -15,6 +15,7 @@
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/spec_node.h"
+#include "exo/rig/offline/node_names.h"
 
 namespace exo::rig {
 
@@ -634,9 +635,10 @@ std::filesystem::path RigCharacterPath(const std::filesystem::path& rig_file, co
 }
 
 void CheckRigJoints(const RigDefinition& d, const Scene& scene) {
+  const NodeNames nodes(scene);
   auto check = [&](const std::string& path, const std::string& name) {
-    if (scene.skeleton.Find(name) < 0)
-      throw core::InputError((d.source.empty() ? std::string("rig") : d.source) + ": " + path + ": no node named \"" + name + "\"");
+    if (std::string why; nodes.Find(name, &why) < 0)
+      throw core::InputError((d.source.empty() ? std::string("rig") : d.source) + ": " + path + ": " + why);
   };
   for (std::size_t i = 0; i < d.layers.size(); ++i) {
     const LayerDef& l = d.layers[i];
@@ -788,15 +790,17 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
     for (const auto& [j, w] : skin.weights[v])
       if (w > 0.5f) owned[static_cast<std::size_t>(j)].push_back(v);
   auto skinned = [&](std::int32_t j) { return j >= 0 && owned[static_cast<std::size_t>(j)].size() >= options.min_vertices; };
-  std::set<std::string> wanted(options.joints.begin(), options.joints.end());
-  for (const std::string& name : options.joints)
-    if (sk.Find(name) < 0) throw core::InputError("--joints: no node named \"" + name + "\"");
-  // A rig file names joints by glTF node name: unnamed and ambiguous nodes get no layer.
-  auto named = [&](std::int32_t j) {
-    const std::string& n = sk.names[static_cast<std::size_t>(j)];
-    return !n.empty() && sk.Find(n) == j;
-  };
-  auto selected = [&](std::int32_t j) { return named(j) && (wanted.empty() || wanted.count(sk.names[static_cast<std::size_t>(j)])); };
+  // Every node has a reference a rig file can use (its unique name, else nodes[N]).
+  const NodeNames nodes(scene);
+  auto ref = [&](std::int32_t j) -> const std::string& { return nodes.Reference(j); };
+  std::set<std::int32_t> wanted;
+  for (const std::string& name : options.joints) {
+    std::string why;
+    const std::int32_t j = nodes.Find(name, &why);
+    if (j < 0) throw core::InputError("--joints: " + why);
+    wanted.insert(j);
+  }
+  auto selected = [&](std::int32_t j) { return wanted.empty() || wanted.count(j); };
   auto say = [&](const std::string& s) {
     if (report) report->push_back(s);
   };
@@ -829,7 +833,7 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
   for (std::size_t j0 = 0; j0 < J; ++j0) {
     const std::int32_t p = sk.parents[j0];
     auto short_bone = [&](std::int32_t j) {
-      if (children[static_cast<std::size_t>(j)].size() != 1 || !skinned(j) || !named(j)) return false;
+      if (children[static_cast<std::size_t>(j)].size() != 1 || !skinned(j)) return false;
       const std::int32_t c = children[static_cast<std::size_t>(j)][0];
       const double L = bone_length(j, c);
       if (!(L > 0)) return false;
@@ -840,13 +844,12 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
     if (!short_bone(j) || (p >= 0 && short_bone(p)) || !selected(j)) continue;  // chains start at their first short bone
     std::vector<std::int32_t> chain{j};
     while (short_bone(chain.back())) chain.push_back(children[static_cast<std::size_t>(chain.back())][0]);
-    if (!named(chain.back())) chain.pop_back();
     if (chain.size() < 4) continue;
     LayerDef l;
     l.kind = LayerDefKind::kPolyline;
-    l.name = sk.names[j0] + "_chain";
+    l.name = ref(j) + "_chain";
     for (std::int32_t k : chain) {
-      l.chain.push_back(sk.names[static_cast<std::size_t>(k)]);
+      l.chain.push_back(ref(k));
       in_chain[static_cast<std::size_t>(k)] = true;
     }
     layers.push_back(std::move(l));
@@ -857,7 +860,7 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
     const std::int32_t p = sk.parents[j0];
     std::int32_t c = skinned_child(j);
     if (c == -1 && children[j0].size() == 1) c = children[j0][0];
-    if (c == -2 || (c >= 0 && children[j0].size() > 1 && !named(c))) continue;
+    if (c == -2) continue;
     const Eigen::Vector3d J0 = at[j0];
     Eigen::Vector3d C;
     if (c >= 0) {
@@ -875,7 +878,7 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
     const double Lc = (C - J0).norm();
     if (!(Lc > 0)) continue;
     const Eigen::Vector3d dc = (C - J0) / Lc;
-    const std::string end = children[j0].size() > 1 && c >= 0 ? sk.names[static_cast<std::size_t>(c)] : std::string();
+    const std::string end = children[j0].size() > 1 && c >= 0 ? ref(c) : std::string();
     // The joint lattice: between a skinned parent bone and this bone.
     if (skinned(p)) {
       const double Lp = (J0 - at[static_cast<std::size_t>(p)]).norm();
@@ -891,8 +894,8 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
         }
         LayerDef l;
         l.kind = LayerDefKind::kJointLattice;
-        l.name = sk.names[j0] + "_joint";
-        l.joint = sk.names[j0];
+        l.name = ref(j) + "_joint";
+        l.joint = ref(j);
         l.end_joint = end;
         if (FitBox(pts, J0, d, dc - dp, -h, h, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
       }
@@ -907,8 +910,8 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
       }
       LayerDef l;
       l.kind = LayerDefKind::kBoneLattice;
-      l.name = sk.names[j0] + "_bone";
-      l.joint = sk.names[j0];
+      l.name = ref(j) + "_bone";
+      l.joint = ref(j);
       l.end_joint = end;
       if (FitBox(pts, J0, dc, Eigen::Vector3d::Zero(), 0.2 * Lc, 0.8 * Lc, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
     }

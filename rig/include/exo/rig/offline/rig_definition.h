@@ -2,7 +2,7 @@
 // holds (docs/rig.md), what `exo rig init` writes and exo-viewer edits, and what BuildRig
 // (rig_build.h) binds into the runtime exo::rig::Rig.
 //
-// Joints are named by glTF node name. Geometry is in the character's rest world space. Every field
+// Joints are referred to by glTF node name, or as nodes[N] (node_names.h). Geometry is in the character's rest world space. Every field
 // has a default, so a definition written by hand may leave most of them out.
 #pragma once
 
@@ -25,7 +25,7 @@ inline constexpr int kRigSchemaVersion = 1;
 
 /// A driver: an angle of a joint's rotation relative to its rest rotation, through a curve.
 struct DriverDef {
-  std::string joint;                              ///< glTF node name of the measured joint
+  std::string joint;                              ///< the measured joint (node_names.h reference)
   DriverMeasure measure = DriverMeasure::kBend;
   /// kSwing: the joint-local axis the swing is measured about; default: the bend axis the builder
   /// derives (perpendicular to the bone, the child's main bend direction at rest).
@@ -78,7 +78,7 @@ struct LayerDef {
   /// joint_lattice: the articulated joint (its bone is the child bone; its parent's bone the parent
   /// bone). bone_lattice: the bone's joint. travelling_lattice: the carrier node.
   std::string joint;
-  /// Where `joint`'s bone ends: a child joint's name; empty: its only skinned child, else the
+  /// Where `joint`'s bone ends: a child joint's reference; empty: its only skinned child, else the
   /// builder's estimate from the skin (docs/rig.md).
   std::string end_joint;
 
@@ -101,7 +101,7 @@ struct LayerDef {
   SecondaryDef secondary;
   /// Rest control point edits (bind-pose drags): one offset per control point, or empty.
   std::vector<Eigen::Vector3d> point_offsets;
-  /// Explicit attachments per control point: (node name, weight) lists, weights summing to 1.
+  /// Explicit attachments per control point: (joint reference, weight) lists, weights summing to 1.
   /// Empty: derived (joint lattice: its planes' parent/child weights; bone lattice: the bone).
   /// Cages: required per cage vertex, or derived from the skin weights of the nearest skin
   /// vertices when empty.

@@ -1,7 +1,7 @@
 // exo/rig/offline/rig_file.h — the rig file `NAME.rig.json` (docs/rig.md): a RigDefinition on disk.
 //
 // The file names its character by a path relative to the rig file and the SHA-256 of that file's
-// bytes, its joints by glTF node name, and holds every field of every layer kind. Reading checks
+// bytes, its joints by glTF node name or nodes[N] (node_names.h), and holds every field of every layer kind. Reading checks
 // everything that can be checked without the character (types, finite numbers, ranges, unknown
 // fields, closed cages, control point counts); LoadRigFile then loads the character, checks its
 // hash and binds the rig, which checks the joints and the skin each layer reaches. Every error is a
@@ -74,7 +74,7 @@ namespace exo::rig {
 
 /// What `exo rig init` builds (docs/rig.md, "An automatic rig").
 struct RigInitOptions {
-  /// Only these joints get layers (glTF node names); empty: every joint.
+  /// Only these joints get layers (references: glTF node names or nodes[N]); empty: every joint.
   std::vector<std::string> joints;
   /// A layer needs at least this many skin vertices it owns (skin weight of its bones > ½).
   std::size_t min_vertices = 8;
