@@ -60,11 +60,11 @@ inline void StoreXyz(float* base, std::size_t stride, const std::uint32_t* order
 //   A_abc = Σ_ijk C⁰_ia C¹_jb C²_kc P_ijk   (C^axis_qp: coefficient p of basis function q in the cell),
 // contracted one axis at a time in double. A depends only on the cell and the control points, so
 // every split of the slots computes the same A. Layout: A[((a·O1 + b)·O2 + c)·3 + xyz].
-template <int ORD>
+template <int R0, int R1, int R2>
 void PrepareCell(const KernelArgs& a, std::uint32_t packed, float* A) {
-  const int O0 = ORD ? ORD : a.order[0];
-  const int O1 = ORD ? ORD : a.order[1];
-  const int O2 = ORD ? ORD : a.order[2];
+  const int O0 = R0 ? R0 : a.order[0];
+  const int O1 = R1 ? R1 : a.order[1];
+  const int O2 = R2 ? R2 : a.order[2];
   const int ci = static_cast<int>(packed & 1023u);
   const int cj = static_cast<int>((packed >> 10) & 1023u);
   const int ck = static_cast<int>((packed >> 20) & 1023u);
@@ -127,11 +127,11 @@ void PrepareCell(const KernelArgs& a, std::uint32_t packed, float* A) {
       }
 }
 
-template <int ORD, bool NORMALS>
+template <int R0, int R1, int R2, bool NORMALS>
 void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t packed, const float* A) {
-  const int O0 = ORD ? ORD : a.order[0];
-  const int O1 = ORD ? ORD : a.order[1];
-  const int O2 = ORD ? ORD : a.order[2];
+  const int O0 = R0 ? R0 : a.order[0];
+  const int O1 = R1 ? R1 : a.order[1];
+  const int O2 = R2 ? R2 : a.order[2];
   const int ci = static_cast<int>(packed & 1023u);
   const int cj = static_cast<int>((packed >> 10) & 1023u);
   const int ck = static_cast<int>((packed >> 20) & 1023u);
@@ -301,7 +301,7 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
   }
 }
 
-template <int ORD, bool NORMALS>
+template <int R0, int R1, int R2, bool NORMALS>
 void RunRange(const KernelArgs& a) {
   alignas(32) float A[kMaxOrder * kMaxOrder * kMaxOrder * 3];
   std::uint32_t prepared = 0xffffffffu;  // no packed cell has all bits set
@@ -317,28 +317,33 @@ void RunRange(const KernelArgs& a) {
       }
     }
     if (c != prepared) {
-      PrepareCell<ORD>(a, c, A);
+      PrepareCell<R0, R1, R2>(a, c, A);
       prepared = c;
     }
-    Group<ORD, NORMALS>(a, i, n, c, A);
+    Group<R0, R1, R2, NORMALS>(a, i, n, c, A);
     i += n;
   }
 }
 
+// Orders known at compile time for the common lattices (the loops unrolled): the same order on
+// every axis, and quadratic across a limb with cubic along it (the rig's lattices, 3×3×4). Any
+// other combination runs the generic loops; every slot of one lattice takes the same instance, so
+// the bits do not depend on the split.
 template <bool NORMALS>
 void RunOrders(const KernelArgs& a) {
-  const int o = a.order[0];
-  if (a.order[1] == o && a.order[2] == o) {
-    switch (o) {
-      case 2: return RunRange<2, NORMALS>(a);
-      case 3: return RunRange<3, NORMALS>(a);
-      case 4: return RunRange<4, NORMALS>(a);
-      case 5: return RunRange<5, NORMALS>(a);
-      case 6: return RunRange<6, NORMALS>(a);
+  const int o0 = a.order[0], o1 = a.order[1], o2 = a.order[2];
+  if (o0 == o1 && o1 == o2) {
+    switch (o0) {
+      case 2: return RunRange<2, 2, 2, NORMALS>(a);
+      case 3: return RunRange<3, 3, 3, NORMALS>(a);
+      case 4: return RunRange<4, 4, 4, NORMALS>(a);
+      case 5: return RunRange<5, 5, 5, NORMALS>(a);
+      case 6: return RunRange<6, 6, 6, NORMALS>(a);
       default: break;
     }
   }
-  RunRange<0, NORMALS>(a);
+  if (o0 == 3 && o1 == 3 && o2 == 4) return RunRange<3, 3, 4, NORMALS>(a);
+  RunRange<0, 0, 0, NORMALS>(a);
 }
 
 inline void RunKernel(const KernelArgs& a) {

@@ -368,6 +368,7 @@ TEST(Ffd, KernelMatchesTheDoubleReferenceForEveryThreadCountAndSplit) {
       {FfdBasis::kBezier, {2, 4, 7}, {2, 4, 7}, FfdOutside::kKeep},
       {FfdBasis::kBSpline, {7, 7, 7}, {3, 3, 3}, FfdOutside::kKeep},
       {FfdBasis::kBSpline, {9, 5, 6}, {2, 3, 1}, FfdOutside::kFalloff},
+      {FfdBasis::kBSpline, {2, 2, 12}, {2, 2, 3}, FfdOutside::kKeep},  // the rig's lattices
       {FfdBasis::kBSpline, {8, 8, 8}, {7, 7, 7}, FfdOutside::kExtrapolate},
   };
   std::vector<FfdKernel> kernels = {FfdKernel::kPortable};
