@@ -688,8 +688,8 @@ bool DeformRigSkin(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
     }
   }
   // The character's own skinning where the layers do not cover: straight into the output for the
-  // vertices no layer reaches (in chunks through a small stack buffer, scattered), into the skin
-  // buffer for those the blend mixes.
+  // vertices no layer reaches (runs of consecutive vertices in place, the rest in chunks through a
+  // small stack buffer, scattered), into the skin buffer for those the blend mixes.
   if (!rig.skin_vertices.empty()) {
     const std::size_t K = static_cast<std::size_t>(rig.influences), direct = rig.skin_direct_count;
     const bool skin_normals = normals && !rig.skin_bind_normals.empty();
@@ -708,7 +708,21 @@ bool DeformRigSkin(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
     runner.ParallelFor(direct, core::kDefaultVertexGrain, [&](std::size_t b, std::size_t e) {
       constexpr std::size_t kChunk = 256;
       Vec3f p[kChunk], n[kChunk];
-      for (std::size_t c = b; c < e; c += kChunk) {
+      for (std::size_t c = b; c < e;) {
+        // Runs of consecutive vertices (a mesh's vertices no layer reaches come in a few long
+        // runs) are skinned in place, scattered stretches through the stack buffer: the same
+        // bits either way, each vertex is skinned on its own.
+        std::size_t r = c + 1;
+        while (r < e && rig.skin_vertices[r] == rig.skin_vertices[r - 1] + 1) ++r;
+        if (r - c >= 32) {
+          const std::uint32_t first = rig.skin_vertices[c];
+          SkinningJob job = job_over(c, r);
+          job.out_positions = buffer.subspan(first, r - c);
+          if (skin_normals) job.out_normals = normal_buffer.subspan(first, r - c);
+          job.Run();
+          c = r;
+          continue;
+        }
         const std::size_t ce = std::min(e, c + kChunk);
         SkinningJob job = job_over(c, ce);
         job.out_positions = std::span<Vec3f>(p, ce - c);
@@ -719,6 +733,7 @@ bool DeformRigSkin(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
           in.buffer[v] = p[i - c];
           if (skin_normals) in.normal_buffer[v] = n[i - c];
         }
+        c = ce;
       }
     });
     if (rig.skin_vertices.size() > direct) {
