@@ -320,6 +320,24 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
   travelling_vertices.assign(travelling_layers ? rig.vertex_count : 0, 0);
   travelling_positions.assign(travelling_layers ? rig.vertex_count : 0, Vec3f::Zero());
   travelling_normals.assign(travelling_layers && normals ? rig.vertex_count : 0, Vec3f::Zero());
+  // The recomputed vertices' triangles, each once (a vertex's one-ring shares its triangles with
+  // its neighbours'), so a frame computes every triangle's normal once.
+  recompute_faces.clear();
+  recompute_face_of.clear();
+  face_normals.clear();
+  if (normals && !rig.recompute_triangles.empty()) {
+    std::vector<std::uint32_t> local(rig.triangles.size() / 3, 0xffffffffu);
+    recompute_face_of.resize(rig.recompute_triangles.size());
+    for (std::size_t i = 0; i < rig.recompute_triangles.size(); ++i) {
+      std::uint32_t& l = local[rig.recompute_triangles[i]];
+      if (l == 0xffffffffu) {
+        l = static_cast<std::uint32_t>(recompute_faces.size());
+        recompute_faces.push_back(rig.recompute_triangles[i]);
+      }
+      recompute_face_of[i] = l;
+    }
+    face_normals.assign(recompute_faces.size(), Vec3f::Zero());
+  }
   // Size each travelling binding for every vertex, so that re-binding never allocates.
   for (std::size_t t = 0, l = 0; l < rig.layers.size(); ++l) {
     if (rig.layers[l].kind != LayerKind::kTravelling) continue;
@@ -347,7 +365,8 @@ bool Sized(const Rig& rig, const RigInstance& in) {
          in.buffer.size() == rig.vertex_count + rig.layer_buffer_size &&
          in.skin_positions.size() == rig.skin_vertices.size() - rig.skin_direct_count &&
          in.driven_points.size() == rig.point_count() &&
-         in.frame_points.size() == rig.point_count() && in.frame_start.size() == rig.point_count();
+         in.frame_points.size() == rig.point_count() && in.frame_start.size() == rig.point_count() &&
+         (in.normal_buffer.empty() || in.recompute_face_of.size() == rig.recompute_triangles.size());
 }
 
 // The rigid-or-not motion of a bone from rest as a dual quaternion joint (what DQS blends).
@@ -575,17 +594,22 @@ bool RigBlendJob::Run() const {
 
 namespace {
 
-// Area-weighted normals of the deformed one-ring of the listed vertices.
+// Area-weighted normals of the deformed one-ring of the listed vertices: every triangle's normal
+// once, then per vertex the sum over its triangles in the table's order.
 void RecomputeNormals(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
   if (in.normal_buffer.empty() || rig.recompute_vertices.empty()) return;
   const Vec3f* x = in.buffer.data();
+  runner.ParallelFor(in.recompute_faces.size(), 4096, [&](std::size_t b, std::size_t e) {
+    for (std::size_t i = b; i < e; ++i) {
+      const std::uint32_t* tri = &rig.triangles[3 * static_cast<std::size_t>(in.recompute_faces[i])];
+      in.face_normals[i] = (x[tri[1]] - x[tri[0]]).cross(x[tri[2]] - x[tri[0]]);
+    }
+  });
   runner.ParallelFor(rig.recompute_vertices.size(), 4096, [&](std::size_t b, std::size_t e) {
     for (std::size_t i = b; i < e; ++i) {
       Vec3f n = Vec3f::Zero();
-      for (std::uint32_t f = rig.recompute_offsets[i]; f < rig.recompute_offsets[i + 1]; ++f) {
-        const std::uint32_t* tri = &rig.triangles[3 * static_cast<std::size_t>(rig.recompute_triangles[f])];
-        n += (x[tri[1]] - x[tri[0]]).cross(x[tri[2]] - x[tri[0]]);
-      }
+      for (std::uint32_t f = rig.recompute_offsets[i]; f < rig.recompute_offsets[i + 1]; ++f)
+        n += in.face_normals[in.recompute_face_of[f]];
       in.normal_buffer[rig.recompute_vertices[i]] = core::SafeNormalized(n);
     }
   });

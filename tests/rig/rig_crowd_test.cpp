@@ -35,7 +35,8 @@ float Smoothstep(float x) {
 // around the elbow whose control points blend the upper arm and forearm bones with the chain
 // correction on, a muscle driven by the elbow's bend, and secondary motion. Vertices in the middle
 // half of the lattice are written by it directly, those towards its ends blended with the skin,
-// the others skinned straight into the output.
+// the others skinned straight into the output; past the wrist, normals are recomputed from the
+// deformed one-ring.
 Rig MakeElbowRig() {
   constexpr float kElbow = 3.0f, kWrist = 5.0f, kEnd = 6.0f, kRadius = 0.5f, kStep = 0.1f;
   constexpr int kSides = 16;
@@ -193,7 +194,17 @@ Rig MakeElbowRig() {
     rig.blend.skin_slot.push_back(skin_slot[v]);
     rig.rest_normal_buffer[V + slot[v]] = rig.rest_normals[v];
   }
+  // Normals recomputed from the deformed one-ring past the wrist (as a cage or polyline layer's
+  // vertices would be).
   rig.recompute_offsets.push_back(0);
+  for (std::size_t v = 0; v < V; ++v) {
+    if (rig.rest_positions[v].x() < kWrist + 0.5f) continue;
+    rig.recompute_vertices.push_back(static_cast<std::uint32_t>(v));
+    for (std::size_t f = 0; f < rig.triangles.size() / 3; ++f)
+      for (int c = 0; c < 3; ++c)
+        if (rig.triangles[3 * f + static_cast<std::size_t>(c)] == v) rig.recompute_triangles.push_back(static_cast<std::uint32_t>(f));
+    rig.recompute_offsets.push_back(static_cast<std::uint32_t>(rig.recompute_triangles.size()));
+  }
   return rig;
 }
 
@@ -241,6 +252,17 @@ TEST(RigCrowd, TheHandBuiltRigIsValidAndBendsTheElbow) {
     moved = std::max(moved, (in.positions()[v] - rig.rest_positions[v]).norm());
   }
   EXPECT_GT(moved, 0.5f);
+  // The recomputed normals: the area-weighted normals of the posed one-ring.
+  ASSERT_FALSE(rig.recompute_vertices.empty());
+  const std::span<const Vec3f> x = in.positions();
+  for (std::size_t i = 0; i < rig.recompute_vertices.size(); ++i) {
+    Vec3f n = Vec3f::Zero();
+    for (std::uint32_t f = rig.recompute_offsets[i]; f < rig.recompute_offsets[i + 1]; ++f) {
+      const std::uint32_t* t = &rig.triangles[3 * static_cast<std::size_t>(rig.recompute_triangles[f])];
+      n += (x[t[1]] - x[t[0]]).cross(x[t[2]] - x[t[0]]);
+    }
+    EXPECT_LT((in.normals()[rig.recompute_vertices[i]] - n.normalized()).norm(), 1e-5f) << "vertex " << rig.recompute_vertices[i];
+  }
 }
 
 // Instances sharing the rig, on std::threads at once (half of them through one shared ThreadPool,

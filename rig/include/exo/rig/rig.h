@@ -295,6 +295,11 @@ struct RigInstance {
   std::vector<std::uint32_t> travelling_vertices;   ///< #V scratch: vertices inside a travelling lattice
   std::vector<core::Vec3f> travelling_positions;    ///< #V scratch
   std::vector<core::Vec3f> travelling_normals;      ///< #V scratch
+  /// Normal recompute (empty: normals off): the triangles of Rig::recompute_triangles once each,
+  /// for each entry of recompute_triangles its index among them, and their scratch normals.
+  std::vector<std::uint32_t> recompute_faces;
+  std::vector<std::uint32_t> recompute_face_of;
+  std::vector<core::Vec3f> face_normals;
 
   void Resize(const Rig& rig, bool with_normals = true);
   /// Sets locals to the rest pose.
