@@ -84,11 +84,20 @@ void Kernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
       const __m128 col0 = _mm256_castps256_ps128(c01), col1 = _mm256_extractf128_ps(c01, 1);
       const __m128 col2 = _mm256_castps256_ps128(c23);
       if (normals) {
+        // cof(A) n = (a1×a2) n_x + (a2×a0) n_y + (a0×a1) n_z. With a×b = (a·b.yzx − a.yzx·b).yzx
+        // the columns are rotated once each and the final .yzx, a lane permutation, is taken
+        // once for the sum (the same bits as rotating each cross product).
         const float* nn = in_n + 3 * v;
-        __m128 o = _mm_mul_ps(Cross(col1, col2), _mm_set1_ps(nn[0]));
-        o = _mm_fmadd_ps(Cross(col2, col0), _mm_set1_ps(nn[1]), o);
-        o = _mm_fmadd_ps(Cross(col0, col1), _mm_set1_ps(nn[2]), o);
-        Store3(out_n + 3 * v, Normalize3(o));
+        const __m128 r0 = _mm_shuffle_ps(col0, col0, _MM_SHUFFLE(3, 0, 2, 1));
+        const __m128 r1 = _mm_shuffle_ps(col1, col1, _MM_SHUFFLE(3, 0, 2, 1));
+        const __m128 r2 = _mm_shuffle_ps(col2, col2, _MM_SHUFFLE(3, 0, 2, 1));
+        const __m128 x12 = _mm_fmsub_ps(col1, r2, _mm_mul_ps(r1, col2));
+        const __m128 x20 = _mm_fmsub_ps(col2, r0, _mm_mul_ps(r2, col0));
+        const __m128 x01 = _mm_fmsub_ps(col0, r1, _mm_mul_ps(r0, col1));
+        __m128 o = _mm_mul_ps(x12, _mm_set1_ps(nn[0]));
+        o = _mm_fmadd_ps(x20, _mm_set1_ps(nn[1]), o);
+        o = _mm_fmadd_ps(x01, _mm_set1_ps(nn[2]), o);
+        Store3(out_n + 3 * v, Normalize3(_mm_shuffle_ps(o, o, _MM_SHUFFLE(3, 0, 2, 1))));
       }
       if (tangents) {
         const float* t = in_t[v].data();
