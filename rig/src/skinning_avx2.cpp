@@ -113,6 +113,92 @@ void Kernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
   }
 }
 
+// Positions and normals (no tangents), two vertices at a time: each vertex's matrix is blended and
+// its position computed as in Kernel, then the two normals share the 256-bit registers (vertex v
+// in the low half, v+1 in the high half) for the cofactor and the renormalisation. A last odd
+// vertex goes through the same instructions paired with itself, so every vertex takes the same
+// path whatever the range it falls in (any split, the same bits).
+inline __m256 Normalize3x2(__m256 v) {
+  const __m256 sq = _mm256_mul_ps(v, v);
+  const __m256 yzx = _mm256_shuffle_ps(sq, sq, _MM_SHUFFLE(3, 0, 2, 1));
+  const __m256 zxy = _mm256_shuffle_ps(sq, sq, _MM_SHUFFLE(3, 1, 0, 2));
+  const __m256 len2 = _mm256_add_ps(_mm256_add_ps(sq, yzx), zxy);
+  const __m256 y = _mm256_rsqrt_ps(len2);
+  const __m256 inv = _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), y),
+                                   _mm256_fnmadd_ps(_mm256_mul_ps(len2, y), y, _mm256_set1_ps(3.0f)));
+  return _mm256_and_ps(_mm256_mul_ps(v, inv), _mm256_cmp_ps(len2, _mm256_set1_ps(1e-30f), _CMP_GT_OQ));
+}
+
+// [*a × 4 | *b × 4].
+inline __m256 BroadcastPair(const float* a, const float* b) { return _mm256_set_m128(_mm_set1_ps(*b), _mm_set1_ps(*a)); }
+
+template <int K>
+void KernelPositionsNormals(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  const int k = K > 0 ? K : job.influences;
+  const std::uint32_t last = static_cast<std::uint32_t>(job.world_from_bind.size() - 1);
+  const float* mats = job.world_from_bind.data()->data();
+  const std::uint16_t* joints = job.joints.data();
+  const float* weights = job.weights.data();
+  const float* in = reinterpret_cast<const float*>(job.in_positions.data());  // packed (skinning_kernels.h)
+  float* out = reinterpret_cast<float*>(job.out_positions.data());
+  const float* in_n = reinterpret_cast<const float*>(job.in_normals.data());
+  float* out_n = reinterpret_cast<float*>(job.out_normals.data());
+  const __m256 ones_hi = _mm256_set_ps(1, 1, 1, 1, 0, 0, 0, 0);
+  // Blends vertex v's matrix (c01 = [col0 | col1], c23 = [col2 | col3]) and writes its position.
+  auto position = [&](std::size_t v, __m256& c01, __m256& c23) {
+    c01 = _mm256_setzero_ps();
+    c23 = _mm256_setzero_ps();
+    const std::uint16_t* jv = joints + v * static_cast<std::size_t>(k);
+    const float* wv = weights + v * static_cast<std::size_t>(k);
+    for (int i = 0; i < k; ++i) {
+      const std::uint32_t j = std::min<std::uint32_t>(jv[i], last);
+      const float* m = mats + 16 * static_cast<std::size_t>(j);
+      const __m256 w = _mm256_broadcast_ss(wv + i);
+      c01 = _mm256_fmadd_ps(w, _mm256_loadu_ps(m), c01);
+      c23 = _mm256_fmadd_ps(w, _mm256_loadu_ps(m + 8), c23);
+    }
+    const float* p = in + 3 * v;
+    const __m256 xy = _mm256_blend_ps(_mm256_broadcast_ss(p), _mm256_broadcast_ss(p + 1), 0xF0);
+    const __m256 z1 = _mm256_blend_ps(_mm256_broadcast_ss(p + 2), ones_hi, 0xF0);
+    const __m256 r = _mm256_fmadd_ps(c01, xy, _mm256_mul_ps(c23, z1));
+    const __m128 q = _mm_add_ps(_mm256_castps256_ps128(r), _mm256_extractf128_ps(r, 1));
+    if (v + 1 < end) _mm_storeu_ps(out + 3 * v, q);  // the 4th float is overwritten by vertex v+1
+    else Store3(out + 3 * v, q);
+  };
+  // cof(A) n = (a1×a2) n_x + (a2×a0) n_y + (a0×a1) n_z, a×b = (a·b.yzx − a.yzx·b).yzx: the columns
+  // rotated once each, the final .yzx (a lane permutation) once for the sum.
+  auto normals = [&](std::size_t a, __m256 a01, __m256 a23, std::size_t b, __m256 b01, __m256 b23) {
+    const __m256 col0 = _mm256_permute2f128_ps(a01, b01, 0x20), col1 = _mm256_permute2f128_ps(a01, b01, 0x31);
+    const __m256 col2 = _mm256_permute2f128_ps(a23, b23, 0x20);
+    const __m256 r0 = _mm256_shuffle_ps(col0, col0, _MM_SHUFFLE(3, 0, 2, 1));
+    const __m256 r1 = _mm256_shuffle_ps(col1, col1, _MM_SHUFFLE(3, 0, 2, 1));
+    const __m256 r2 = _mm256_shuffle_ps(col2, col2, _MM_SHUFFLE(3, 0, 2, 1));
+    const __m256 x12 = _mm256_fmsub_ps(col1, r2, _mm256_mul_ps(r1, col2));
+    const __m256 x20 = _mm256_fmsub_ps(col2, r0, _mm256_mul_ps(r2, col0));
+    const __m256 x01 = _mm256_fmsub_ps(col0, r1, _mm256_mul_ps(r0, col1));
+    const float* na = in_n + 3 * a;
+    const float* nb = in_n + 3 * b;
+    __m256 o = _mm256_mul_ps(x12, BroadcastPair(na, nb));
+    o = _mm256_fmadd_ps(x20, BroadcastPair(na + 1, nb + 1), o);
+    o = _mm256_fmadd_ps(x01, BroadcastPair(na + 2, nb + 2), o);
+    const __m256 n = Normalize3x2(_mm256_shuffle_ps(o, o, _MM_SHUFFLE(3, 0, 2, 1)));
+    Store3(out_n + 3 * a, _mm256_castps256_ps128(n));
+    if (b != a) Store3(out_n + 3 * b, _mm256_extractf128_ps(n, 1));
+  };
+  std::size_t v = begin;
+  for (; v + 1 < end; v += 2) {
+    __m256 a01, a23, b01, b23;
+    position(v, a01, a23);
+    position(v + 1, b01, b23);
+    normals(v, a01, a23, v + 1, b01, b23);
+  }
+  if (v < end) {
+    __m256 a01, a23;
+    position(v, a01, a23);
+    normals(v, a01, a23, v, a01, a23);
+  }
+}
+
 // DQS with the rigid path in SIMD: real and dual parts blended as __m128 (x y z w), the sign of
 // each influence taken from its dot product with the pivot (antipodality), then
 // p' = p + 2 r×(r×p + w p) + t, t = 2 (w d_v − d_w r + r × d_v). Vertices with a stretched
@@ -128,6 +214,13 @@ inline __m128 Load3(const float* p) { return _mm_setr_ps(p[0], p[1], p[2], 0.0f)
 }  // namespace
 
 void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
+  if (!job.in_normals.empty() && job.in_tangents.empty()) {
+    switch (job.influences) {
+      case 4: KernelPositionsNormals<4>(job, begin, end); return;
+      case 8: KernelPositionsNormals<8>(job, begin, end); return;
+      default: KernelPositionsNormals<0>(job, begin, end); return;
+    }
+  }
   switch (job.influences) {
     case 4: Kernel<4>(job, begin, end); break;
     case 8: Kernel<8>(job, begin, end); break;

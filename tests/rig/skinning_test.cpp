@@ -400,6 +400,7 @@ TEST(Skinning, AnySplitGivesTheSameBits) {
     for (SkinningMethod m : {SkinningMethod::kLinear, SkinningMethod::kDualQuaternion}) {
       Fixture f(4, 10007, 16, 7, rigid);
       ExpectAnySplitGivesTheSameBits(f.JobWithTangents(m));
+      ExpectAnySplitGivesTheSameBits(f.Job(m));  // positions and normals (the LBS kernel's paired path)
     }
 }
 
