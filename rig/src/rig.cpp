@@ -434,7 +434,6 @@ bool RigControlPointJob::Run() const {
     } else {
       // Dual quaternion blend of the bones' rigid parts (ScLERP for two), stretches blended linearly.
       Eigen::Vector4f br = Eigen::Vector4f::Zero(), bd = Eigen::Vector4f::Zero();
-      Eigen::Matrix3f stretch = Eigen::Matrix3f::Zero();
       bool rigid = true;
       const Eigen::Vector4f pivot = delta_dual_quats[r.attach_bone[a0]].real.coeffs();
       for (std::uint32_t a = a0; a < a1; ++a) {
@@ -442,7 +441,6 @@ bool RigControlPointJob::Run() const {
         const float w = std::copysign(r.attach_weight[a], pivot.dot(dq.real.coeffs()));
         br += w * dq.real.coeffs();
         bd += w * dq.dual.coeffs();
-        stretch += r.attach_weight[a] * dq.stretch;
         rigid = rigid && dq.rigid;
       }
       const float inv = 1.0f / br.norm();
@@ -450,7 +448,13 @@ bool RigControlPointJob::Run() const {
       const Eigen::Matrix3f rot = real.toRotationMatrix();
       const Eigen::Quaternionf tq = dual * real.conjugate();
       const Vec3f t = 2.0f * tq.vec();
-      linear = rigid ? rot : Eigen::Matrix3f(rot * stretch);
+      if (rigid) {
+        linear = rot;
+      } else {  // the stretches only when a bone has one (they are the identity otherwise)
+        Eigen::Matrix3f stretch = Eigen::Matrix3f::Zero();
+        for (std::uint32_t a = a0; a < a1; ++a) stretch += r.attach_weight[a] * delta_dual_quats[r.attach_bone[a]].stretch;
+        linear = rot * stretch;
+      }
       q = linear * rest + t;
     }
     // Chain correction: keep the point's rest distance to each attached bone's segment, the
