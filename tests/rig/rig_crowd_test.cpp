@@ -158,8 +158,12 @@ Rig MakeElbowRig() {
       rig.skin_weights.push_back(c < 3 ? weights[v][c] : 0.0f);
     }
   };
+  // The vertices no layer reaches: the upper arm's in order (a run, skinned in place), the
+  // forearm's and hand's in reverse (scattered, through the skinning stage's stack buffer).
   for (std::size_t v = 0; v < V; ++v)
-    if (beta[v] <= 0.0f) skin(v);
+    if (beta[v] <= 0.0f && rig.rest_positions[v].x() < kElbow) skin(v);
+  for (std::size_t v = V; v-- > 0;)
+    if (beta[v] <= 0.0f && rig.rest_positions[v].x() > kElbow) skin(v);
   rig.skin_direct_count = rig.skin_vertices.size();
   std::vector<std::uint32_t> slot(V, 0);
   std::vector<Vec3f> bound;
