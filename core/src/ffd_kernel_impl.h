@@ -164,6 +164,7 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
 
   // F(x, y, z) = Σ_abc A_abc x^a y^b z^c by Horner, innermost along z (u), then y (t), then x (s);
   // with normals also ∂F/∂x, ∂F/∂y, ∂F/∂z (Horner's derivative recurrence), scaled to ∂/∂s etc.
+  // The first step of each recurrence starts from zero, so it is a copy, not a multiply-add.
   V Fx = zero, Fy = zero, Fz = zero;
   V Fsx = zero, Fsy = zero, Fsz = zero, Ftx = zero, Fty = zero, Ftz = zero, Fux = zero, Fuy = zero, Fuz = zero;
   for (int i = O0 - 1; i >= 0; --i) {
@@ -176,13 +177,30 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
       V dx = zero, dy = zero, dz = zero;
       for (int k = O2 - 2; k >= 0; --k) {
         if (NORMALS) {
-          dx = Fma(dx, xu, hx);
-          dy = Fma(dy, xu, hy);
-          dz = Fma(dz, xu, hz);
+          if (k == O2 - 2) {
+            dx = hx;
+            dy = hy;
+            dz = hz;
+          } else {
+            dx = Fma(dx, xu, hx);
+            dy = Fma(dy, xu, hy);
+            dz = Fma(dz, xu, hz);
+          }
         }
         hx = Fma(hx, xu, V::Bcast(c + 3 * k));
         hy = Fma(hy, xu, V::Bcast(c + 3 * k + 1));
         hz = Fma(hz, xu, V::Bcast(c + 3 * k + 2));
+      }
+      if (j == O1 - 1) {
+        if (NORMALS) {  // Gt stays zero
+          Gux = dx;
+          Guy = dy;
+          Guz = dz;
+        }
+        Gx = hx;
+        Gy = hy;
+        Gz = hz;
+        continue;
       }
       if (NORMALS) {
         Gtx = Fma(Gtx, xt, Gx);
@@ -195,6 +213,20 @@ void Group(const KernelArgs& a, std::size_t slot, std::size_t n, std::uint32_t p
       Gx = Fma(Gx, xt, hx);
       Gy = Fma(Gy, xt, hy);
       Gz = Fma(Gz, xt, hz);
+    }
+    if (i == O0 - 1) {
+      if (NORMALS) {  // Fs stays zero
+        Ftx = Gtx;
+        Fty = Gty;
+        Ftz = Gtz;
+        Fux = Gux;
+        Fuy = Guy;
+        Fuz = Guz;
+      }
+      Fx = Gx;
+      Fy = Gy;
+      Fz = Gz;
+      continue;
     }
     if (NORMALS) {
       Fsx = Fma(Fsx, xs, Fx);
