@@ -136,6 +136,7 @@ RigDefinition FullDefinition(const TubeFixture& f) {
   LayerDef cage;
   cage.name = "hip";
   cage.kind = LayerDefKind::kCage;
+  cage.joint = "joint1";  // reaches the skin joint1 carries
   cage.cage = BoxCage(Eigen::Vector3f(-0.3f, 0.05f, -0.3f), Eigen::Vector3f(0.3f, 0.45f, 0.3f));
   cage.cage_level = 1;
   cage.margin = 0.1;

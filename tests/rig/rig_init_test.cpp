@@ -6,9 +6,12 @@
 
 #include <Eigen/Geometry>
 
+#include <map>
+
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/node_names.h"
+#include "exo/rig/offline/procedural.h"
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/offline/rig_file.h"
 #include "exo/rig/rig.h"
@@ -40,11 +43,14 @@ std::vector<Vec3f> Evaluate(const Rig& rig, const std::vector<Transform>& locals
 
 // Checks the rig of `scene`: the bind pose gives the rest mesh, a rigid motion of the whole skeleton
 // (every root premultiplied) moves the skin rigidly. Returns the number of layers.
-std::size_t CheckInitRig(const Scene& scene, const std::string& name) {
+std::size_t CheckInitRig(const Scene& scene, const std::string& name, const RigInitOptions& options = {},
+                         std::vector<std::string>* cages = nullptr) {
   SCOPED_TRACE(name);
   core::SerialRunner serial;
   std::vector<std::string> report;
-  RigDefinition def = InitRig(scene, {}, &report, serial);
+  RigDefinition def = InitRig(scene, options, &report, serial);
+  for (const LayerDef& l : def.layers)
+    if (l.kind == LayerDefKind::kCage && cages) cages->push_back(l.joint);
   for (const auto& line : report) EXPECT_EQ(line.find("left out"), std::string::npos) << line;
   def.character = name + ".glb";
   def.character_sha256 = std::string(64, '0');
@@ -117,7 +123,23 @@ TEST(RigInit, EverySkinnedSharedCharacterLoadsBuildsAndKeepsItsShape) {
         file = f["path"];
     const LoadedCharacter character = LoadGltf(::exo::test::SharedDir() / "assets" / file);
     const std::string name = entry["name"];
-    const std::size_t layers = CheckInitRig(character.scene, name);
+    std::vector<std::string> cages, none;
+    const std::size_t layers = CheckInitRig(character.scene, name, {}, &cages);
+    // A cage at every joint with several children that carry skin; --no-cages: none, and the
+    // lattices keep the invariants alone.
+    RigInitOptions no_cages;
+    no_cages.cages = false;
+    const std::size_t without = CheckInitRig(character.scene, name + " without cages", no_cages, &none);
+    EXPECT_TRUE(none.empty()) << name;
+    EXPECT_EQ(layers, without + cages.size()) << name;
+    const std::map<std::string, std::vector<std::string>> expected = {
+        {"Fox", {"b_Hip_01", "b_Spine02_03"}},
+        {"CesiumMan", {"nodes[2]", "nodes[12]"}},
+        {"RiggedFigure", {"torso_joint_1", "torso_joint_3"}},
+        {"RiggedSimple", {}}};
+    if (auto it = expected.find(name); it != expected.end()) {
+      EXPECT_EQ(cages, it->second) << name;
+    }
     // Every character with limbs gets layers, CesiumMan too (its nodes have no names: nodes[N]).
     if (name == "RiggedSimple") {
       EXPECT_GE(layers, 1u);
@@ -128,6 +150,36 @@ TEST(RigInit, EverySkinnedSharedCharacterLoadsBuildsAndKeepsItsShape) {
     ++characters;
   }
   EXPECT_GE(characters, 5);
+}
+
+TEST(RigInit, TheTubeFigureGetsCagesAtThePelvisAndTheChest) {
+  TubeFigureOptions o;
+  o.vertices = 6000;
+  const Scene scene = MakeTubeFigure(o);
+  core::SerialRunner serial;
+  std::vector<std::string> report;
+  const RigDefinition def = InitRig(scene, {}, &report, serial);
+  std::vector<std::string> cages;
+  for (const LayerDef& l : def.layers)
+    if (l.kind == LayerDefKind::kCage) {
+      cages.push_back(l.joint);
+      EXPECT_EQ(l.name, l.joint + "_cage");
+      EXPECT_GE(l.cage_level, 1);
+      EXPECT_LE(l.cage_level, 2);
+      EXPECT_EQ(l.attachments.size(), static_cast<std::size_t>(l.cage.mesh.vertex_count()));
+    }
+  // The pelvis (into the spine, the legs and the tail) and the chest (the neck and the arms).
+  ASSERT_EQ(cages.size(), 2u) << ::testing::PrintToString(report);
+  for (const std::string& c : cages) {
+    const std::int32_t j = scene.skeleton.Find(c);
+    ASSERT_GE(j, 0) << c;
+    std::size_t kids = 0;
+    for (std::int32_t k = 0; k < scene.skeleton.joint_count(); ++k) kids += scene.skeleton.parents[static_cast<std::size_t>(k)] == j;
+    EXPECT_GE(kids, 3u) << c;
+  }
+  std::vector<std::string> again;
+  CheckInitRig(scene, "figure", {}, &again);
+  EXPECT_EQ(again, cages);
 }
 
 TEST(RigInit, CesiumMansUnnamedJointsAreReferredToByNodeIndex) {

@@ -539,6 +539,59 @@ TEST(Rig, ACageRidingOneBoneMovesItsSkinWithThatBone) {
     }
 }
 
+TEST(Rig, ACageWithAJointReachesOnlyTheSkinThatJointCarries) {
+  // The same cage with `joint`: β is scaled by the skin weight on the elbow (smoothstep over
+  // [0, ½]), so the shoulder's own skin inside the cage stays the character's, and the skin the
+  // elbow carries (weight ≥ ½) still moves with the elbow.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  LayerDef l;
+  l.name = "elbow_cage";
+  l.kind = LayerDefKind::kCage;
+  l.joint = "elbow";
+  l.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
+  l.cage_level = 1;
+  l.margin = 0.02;
+  l.attachments.assign(8, {{"elbow", 1.0}});
+  def.layers.push_back(l);
+  const Rig rig = BuildRig(scene, def, {}, serial);
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(60) * AboutX(30);
+  const Posed p = Evaluate(rig, locals, serial);
+  ScenePose pose;
+  pose.Resize(scene);
+  pose.locals = locals;
+  UpdatePose(scene, pose);
+  const Eigen::Matrix4f d = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
+  RigDefinition none;
+  const Posed lbs = Evaluate(BuildRig(scene, none, {}, serial), locals, serial);
+  std::size_t shoulder = 0, elbow = 0;
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) {
+    const Vec3f& x = rig.rest_positions[v];
+    if (x.x() < arm.elbow - arm.blend) {  // the shoulder's alone (weight 0 on the elbow)
+      ASSERT_EQ(p.positions[v], lbs.positions[v]) << v;
+      shoulder += x.x() > arm.elbow - 0.7f;
+    } else if (x.x() >= arm.elbow && x.x() < arm.elbow + 0.3f) {  // weight ≥ ½, deep inside
+      const Vec3f expected = d.topLeftCorner<3, 3>() * x + d.topRightCorner<3, 1>();
+      ASSERT_LE((p.positions[v] - expected).norm(), 1e-4f) << "vertex " << v;
+      ++elbow;
+    }
+  }
+  EXPECT_GE(shoulder, 64u);  // inside the cage, yet left alone
+  EXPECT_GT(elbow, 100u);
+  // A joint the character lacks is an error naming the field.
+  l.joint = "forearm_L";
+  def.layers[0] = l;
+  try {
+    (void)BuildRig(scene, def, {}, serial);
+    ADD_FAILURE() << "no error";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("layers[0].joint: no node named \"forearm_L\""), std::string::npos) << e.what();
+  }
+}
+
 TEST(Rig, APolylineChainCarriesEachVertexWithItsSegmentsBone) {
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);

@@ -235,5 +235,39 @@ TEST(RigCli, InitWritesARigThatLoadsAndIsTheRestMeshAtRest) {
   for (const auto& l : written["layers"]) EXPECT_EQ(l["joint"], "joint2");
 }
 
+TEST(RigCli, InitBuildsCagesWhereAJointHasSeveralSkinnedChildrenUnlessNoCages) {
+  EXO_NEED_SHARED();
+  const fs::path dir = TempDir("rig_cli_init_cages");
+  const fs::path glb = SharedDir() / "assets/RiggedFigure/glTF-Binary/RiggedFigure.glb";
+  const fs::path with = dir / "with.rig.json", without = dir / "without.rig.json";
+  auto r = Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(with));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("torso_joint_1_cage: cage of 26 vertices, 24 faces, level 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("torso_joint_3_cage: cage of"), std::string::npos) << r.output;
+  auto cages = [](const fs::path& rig) {
+    std::vector<std::string> joints;
+    const json j = json::parse(ReadText(rig));  // (a temporary would die before the loop)
+    for (const auto& l : j["layers"])
+      if (l["kind"] == "cage") joints.push_back(l["joint"]);
+    return joints;
+  };
+  EXPECT_EQ(cages(with), (std::vector<std::string>{"torso_joint_1", "torso_joint_3"}));
+  r = Exo("rig init " + ShellQuote(glb) + " --no-cages -o " + ShellQuote(without));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(r.output.find(": cage"), std::string::npos) << r.output;
+  EXPECT_TRUE(cages(without).empty());
+  // Both load, and at rest both are the rest mesh.
+  const fs::path plain = dir / "plain.obj";
+  ASSERT_EQ(Exo("pose " + ShellQuote(glb) + " -o " + ShellQuote(plain)).exit_code, 0);
+  for (const fs::path& rig : {with, without}) {
+    r = Exo("rig info " + ShellQuote(rig));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const fs::path rigged = dir / (rig.stem().string() + ".obj");
+    r = Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " -o " + ShellQuote(rigged));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_LT(MaxDistance(Obj(plain), Obj(rigged)), 1e-5f) << rig;
+  }
+}
+
 }  // namespace
 }  // namespace exo::test

@@ -1,5 +1,5 @@
 // exo rig info R.rig.json [--json] — bind a rig file to its character and report what it built.
-// exo rig init CHAR.glb -o CHAR.rig.json [--joints NAMES] — write an automatic rig.
+// exo rig init CHAR.glb -o CHAR.rig.json [--joints NAMES] [--no-cages] — write an automatic rig.
 #include <cstdio>
 #include <filesystem>
 #include <iomanip>
@@ -119,14 +119,16 @@ void AddRigInfo(CLI::App& rig, int* exit_code) {
 void AddRigInit(CLI::App& rig, int* exit_code) {
   struct Options {
     std::string file, out, joints;
+    bool no_cages = false;
     int threads = 0;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = rig.add_subcommand("init", "Write an automatic rig of a character: joint lattices, bone lattices on long bones, "
-                                             "polylines on chains of short bones");
+                                             "polylines on chains of short bones, cages where a joint has several skinned children");
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   cmd->add_option("-o,--output", opt->out, "rig file to write (NAME.rig.json), atomically")->required();
   cmd->add_option("--joints", opt->joints, "only these joints get layers (comma-separated glTF node names)");
+  cmd->add_flag("--no-cages", opt->no_cages, "build no cages (only lattices and polylines)");
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {
@@ -134,6 +136,7 @@ void AddRigInit(CLI::App& rig, int* exit_code) {
       const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
       for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
       rig::RigInitOptions options;
+      options.cages = !opt->no_cages;
       std::stringstream names(opt->joints);
       for (std::string name; std::getline(names, name, ',');)
         if (!name.empty()) options.joints.push_back(name);

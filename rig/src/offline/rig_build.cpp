@@ -538,12 +538,17 @@ struct Builder {
         // Keep the rows of points inside (a nonzero row) and rebind only them.
         std::vector<Vec3f> kept;
         const double size = (refined.points.colwise().maxCoeff() - refined.points.colwise().minCoeff()).norm();
+        // With a joint, the cage reaches the skin that joint carries: β scaled by the vertex's skin
+        // weight on it, smoothstep over [0, ½].
+        std::set<std::int32_t> owner;
+        if (!l.joint.empty()) owner.insert(FindJoint(nodes, def, path + ".joint", l.joint));
         for (std::size_t i = 0; i < candidates.size(); ++i) {
           bool nonzero = false;
           for (std::size_t k = 0; k < probe.cage_point_count() && !nonzero; ++k) nonzero = probe.Weight(i, k) != 0.0f;
           if (!nonzero) continue;
           const double d = core::DistanceToTriangles(refined.points, refined.triangles, inside[i].cast<double>());
-          const double b = Smoothstep(d / (l.margin * size));
+          double b = Smoothstep(d / (l.margin * size));
+          if (!owner.empty()) b *= Smoothstep(Owned(candidates[i], owner) / 0.5);
           if (b <= 0.0) continue;
           beta.push_back({candidates[i], static_cast<float>(b)});
           kept.push_back(inside[i]);

@@ -1,5 +1,6 @@
 #include "exo/rig/offline/rig_file.h"
 
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 #include <array>
@@ -183,6 +184,7 @@ OJson LayerJson(const LayerDef& l) {
     j["length_out"] = l.length_out;
   }
   if (l.kind == LayerDefKind::kCage) {
+    if (!l.joint.empty()) j["joint"] = l.joint;
     j["cage"] = CageJson(l.cage);
     j["level"] = l.cage_level;
   }
@@ -451,7 +453,7 @@ const std::set<std::string>& FieldsOf(LayerDefKind k) {
   static const std::map<LayerDefKind, std::set<std::string>> kFields = {
       {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kBoneLattice, {"joint", "end_joint", "lattice", "length_in", "length_out", "correction", "muscles", "point_offsets", "attachments"}},
-      {LayerDefKind::kCage, {"cage", "level", "correction", "point_offsets", "attachments"}},
+      {LayerDefKind::kCage, {"joint", "cage", "level", "correction", "point_offsets", "attachments"}},
       {LayerDefKind::kPolyline, {"chain", "polyline_radius"}},
       {LayerDefKind::kTravelling, {"joint", "lattice", "displacements"}},
   };
@@ -485,7 +487,13 @@ LayerDef ReadLayer(const SpecNode& n) {
     s->Finish();
   }
   std::size_t points = 0;
-  if (fields.count("joint")) l.joint = n["joint"].String();
+  if (fields.count("joint")) {
+    if (l.kind == LayerDefKind::kCage) {
+      if (auto j = n.Find("joint")) l.joint = j->String();
+    } else {
+      l.joint = n["joint"].String();
+    }
+  }
   if (auto e = n.Find("end_joint")) l.end_joint = e->String();
   if (fields.count("lattice")) {
     l.lattice = ReadLattice(n["lattice"]);
@@ -767,6 +775,54 @@ bool FitBox(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& h
   return true;
 }
 
+// A joint's cage reaches this far down each child's bone (fraction of its length).
+constexpr double kCageChildFraction = 0.3;
+
+// A closed box cage of `n` × `n` × `n` quads a side, in the frame (centre, axes) over [lo, hi],
+// its faces counter-clockwise seen from outside.
+core::Cage GridBoxCage(const Eigen::Vector3d& centre, const Eigen::Matrix3d& axes, const Eigen::Vector3d& lo,
+                       const Eigen::Vector3d& hi, int n) {
+  core::Cage cage;
+  std::map<std::array<int, 3>, std::int32_t> index;
+  std::vector<Eigen::Vector3d> points;
+  auto vertex = [&](std::array<int, 3> g) {
+    auto [it, added] = index.emplace(g, static_cast<std::int32_t>(points.size()));
+    if (added) {
+      Eigen::Vector3d local;
+      for (int a = 0; a < 3; ++a) local[a] = lo[a] + (hi[a] - lo[a]) * g[static_cast<std::size_t>(a)] / n;
+      points.push_back(centre + axes * local);
+    }
+    return it->second;
+  };
+  std::vector<std::array<std::int32_t, 4>> faces;
+  for (int a = 0; a < 3; ++a)
+    for (int side = 0; side <= n; side += n) {
+      const int b = (a + 1) % 3, c = (a + 2) % 3;
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < n; ++k) {
+          std::array<std::array<int, 3>, 4> g{};
+          const int corner[4][2] = {{i, k}, {i + 1, k}, {i + 1, k + 1}, {i, k + 1}};
+          for (int q = 0; q < 4; ++q) {
+            g[static_cast<std::size_t>(q)][static_cast<std::size_t>(a)] = side;
+            g[static_cast<std::size_t>(q)][static_cast<std::size_t>(b)] = corner[q][0];
+            g[static_cast<std::size_t>(q)][static_cast<std::size_t>(c)] = corner[q][1];
+          }
+          // (b, c, a) is a cyclic frame: the quad turns about +a, outward on the hi side.
+          if (side == 0) std::swap(g[1], g[3]);
+          faces.push_back({vertex(g[0]), vertex(g[1]), vertex(g[2]), vertex(g[3])});
+        }
+    }
+  // A left-handed frame turns every face inside out.
+  const bool flip = axes.determinant() < 0;
+  cage.mesh.positions.resize(static_cast<Eigen::Index>(points.size()), 3);
+  for (std::size_t v = 0; v < points.size(); ++v) cage.mesh.positions.row(static_cast<Eigen::Index>(v)) = points[v].cast<float>().transpose();
+  for (auto f : faces) {
+    if (flip) std::swap(f[1], f[3]);
+    cage.mesh.AddFace(f);
+  }
+  return cage;
+}
+
 }  // namespace
 
 RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::vector<std::string>* report,
@@ -916,6 +972,117 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
       if (FitBox(pts, J0, dc, Eigen::Vector3d::Zero(), 0.2 * Lc, 0.8 * Lc, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
     }
   }
+  // Cages at the joints with several skinned children (hips into the legs, the chest into the
+  // shoulders and the neck): a box around the skin the joint and the first part of each child's
+  // bone dominate, with a margin, its vertices riding the bones of the skin around them.
+  std::vector<std::size_t> subtree_owned(J, 0);  // vertices owned by a joint and its descendants
+  for (std::size_t j0 = J; j0-- > 0;) {
+    subtree_owned[j0] += owned[j0].size();
+    if (sk.parents[j0] >= 0) subtree_owned[static_cast<std::size_t>(sk.parents[j0])] += subtree_owned[j0];
+  }
+  if (options.cages)
+    for (std::size_t j0 = 0; j0 < J; ++j0) {
+      const std::int32_t j = static_cast<std::int32_t>(j0);
+      if (in_chain[j0] || !selected(j)) continue;
+      // Several children carry skin below them (Fox's legs own nothing themselves: their skin
+      // starts further down, or the hip owns it).
+      std::size_t branches = 0;
+      for (std::int32_t k : children[j0]) branches += subtree_owned[static_cast<std::size_t>(k)] >= options.min_vertices;
+      if (branches < 2) continue;
+      std::vector<std::int32_t> kids;
+      for (std::int32_t k : children[j0])
+        if (skinned(k)) kids.push_back(k);
+      // Each child's bone: its direction and length (to its only child, its children's mean, or a
+      // leaf's reach along the bone from the joint).
+      std::map<std::int32_t, std::pair<Eigen::Vector3d, double>> bone;
+      for (std::int32_t k : kids) {
+        const Eigen::Vector3d head = at[static_cast<std::size_t>(k)];
+        const auto& gk = children[static_cast<std::size_t>(k)];
+        Eigen::Vector3d tail = Eigen::Vector3d::Zero();
+        for (std::int32_t g : gk) tail += at[static_cast<std::size_t>(g)] / static_cast<double>(gk.size());
+        Eigen::Vector3d d = gk.empty() ? Eigen::Vector3d(head - at[j0]) : Eigen::Vector3d(tail - head);
+        if (!(d.norm() > 0)) continue;
+        d.normalize();
+        double L = gk.empty() ? 0.0 : (tail - head).norm();
+        if (gk.empty())
+          for (std::uint32_t v : owned[static_cast<std::size_t>(k)]) L = std::max(L, (skin.positions[v].cast<double>() - head).dot(d));
+        if (L > 0) bone[k] = {d, L};
+      }
+      std::vector<std::uint32_t> region, own;  // the box's skin; the part the joint dominates
+      for (std::uint32_t v = 0; v < skin.positions.size(); ++v) {
+        std::int32_t best = -1;
+        float bw = 0.0f;
+        for (const auto& [b, w] : skin.weights[v])
+          if (w > bw) best = b, bw = w;
+        if (best == j) {
+          region.push_back(v);
+          own.push_back(v);
+        } else if (auto it = bone.find(best); it != bone.end()) {
+          const double u = (skin.positions[v].cast<double>() - at[static_cast<std::size_t>(best)]).dot(it->second.first);
+          if (u <= kCageChildFraction * it->second.second) region.push_back(v);
+        }
+      }
+      if (region.size() < options.min_vertices) continue;
+      // The box: principal axes of the region, its extents with a margin on every side.
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (std::uint32_t v : region) mean += skin.positions[v].cast<double>();
+      mean /= static_cast<double>(region.size());
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (std::uint32_t v : region) {
+        const Eigen::Vector3d x = skin.positions[v].cast<double>() - mean;
+        cov += x * x.transpose();
+      }
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      Eigen::Matrix3d axes = eig.eigenvectors();
+      axes.col(2) = axes.col(0).cross(axes.col(1));
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = Eigen::Vector3d::Constant(-1e300);
+      for (std::uint32_t v : region) {
+        const Eigen::Vector3d x = axes.transpose() * (skin.positions[v].cast<double>() - mean);
+        lo = lo.cwiseMin(x);
+        hi = hi.cwiseMax(x);
+      }
+      const double largest = (hi - lo).maxCoeff();
+      if (!(largest > 0)) continue;
+      const Eigen::Vector3d pad = 0.1 * (hi - lo) + Eigen::Vector3d::Constant(0.05 * largest);
+      lo -= pad;
+      hi += pad;
+      LayerDef l;
+      l.kind = LayerDefKind::kCage;
+      l.name = ref(j) + "_cage";
+      // It reaches the skin the joint carries (the children's skin stays with their lattices):
+      // without this the chest's cage pulled the shoulders in and the hips' lost volume.
+      l.joint = ref(j);
+      l.cage = GridBoxCage(mean, axes, lo, hi, 2);
+      l.cage_level = 1;
+      // No chain correction: pulling a vertex that rides several bones back to its rest distance
+      // from each of them pinched the hips (exo quality, docs/rig.md).
+      l.correction = 0.0;
+      // Each cage vertex rides the bones of the skin the cage moves around it: the skin weights of
+      // its 8 nearest vertices the joint dominates (inverse distance), the 4 largest kept,
+      // renormalised. (Riding the children's skin too, the torso's end of the tube figure followed
+      // its legs.)
+      if (own.empty()) continue;
+      for (Eigen::Index c = 0; c < l.cage.mesh.positions.rows(); ++c) {
+        const Eigen::Vector3d p = l.cage.mesh.positions.row(c).transpose().cast<double>();
+        std::vector<std::pair<double, std::uint32_t>> near;
+        for (std::uint32_t v : own) near.push_back({(skin.positions[v].cast<double>() - p).squaredNorm(), v});
+        const std::size_t n = std::min<std::size_t>(8, near.size());
+        std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(n), near.end());
+        std::map<std::int32_t, double> w;
+        for (std::size_t i = 0; i < n; ++i)
+          for (const auto& [b, x] : skin.weights[near[i].second]) w[b] += x / (std::sqrt(near[i].first) + 1e-9);
+        std::vector<std::pair<double, std::int32_t>> sorted;
+        for (const auto& [b, x] : w) sorted.push_back({x, b});
+        std::sort(sorted.rbegin(), sorted.rend());
+        sorted.resize(std::min<std::size_t>(sorted.size(), 4));
+        double sum = 0.0;
+        for (const auto& e : sorted) sum += e.first;
+        std::vector<std::pair<std::string, double>> list;
+        for (const auto& [x, b] : sorted) list.push_back({ref(b), x / sum});
+        l.attachments.push_back(std::move(list));
+      }
+      layers.push_back(std::move(l));
+    }
   // Keep the layers the builder accepts.
   for (LayerDef& l : layers) {
     RigDefinition one;
@@ -927,6 +1094,8 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
       std::ostringstream s;
       s << l.name << ": " << ToString(l.kind);
       if (l.kind == LayerDefKind::kPolyline) s << " of " << l.chain.size() << " joints";
+      else if (l.kind == LayerDefKind::kCage)
+        s << " of " << l.cage.mesh.vertex_count() << " vertices, " << l.cage.mesh.face_count() << " faces, level " << l.cage_level;
       else s << " " << l.lattice.divisions[0] + 1 << "×" << l.lattice.divisions[1] + 1 << "×" << l.lattice.divisions[2] + 1;
       s << ", " << summary.layers[0].vertices << " vertices";
       say(s.str());

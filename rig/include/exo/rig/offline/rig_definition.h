@@ -76,7 +76,9 @@ struct LayerDef {
   bool enabled = true;
 
   /// joint_lattice: the articulated joint (its bone is the child bone; its parent's bone the parent
-  /// bone). bone_lattice: the bone's joint. travelling_lattice: the carrier node.
+  /// bone). bone_lattice: the bone's joint. travelling_lattice: the carrier node. cage (optional):
+  /// the joint whose skin it reaches, β scaled by the vertex's skin weight on it (smoothstep over
+  /// [0, ½]); empty: every skin vertex inside the cage.
   std::string joint;
   /// Where `joint`'s bone ends: a child joint's reference; empty: its only skinned child, else the
   /// builder's estimate from the skin (docs/rig.md).

@@ -78,12 +78,17 @@ struct RigInitOptions {
   std::vector<std::string> joints;
   /// A layer needs at least this many skin vertices it owns (skin weight of its bones > ½).
   std::size_t min_vertices = 8;
+  /// A Catmull-Clark cage at every joint with several skinned children (`exo rig init --no-cages`:
+  /// false).
+  bool cages = true;
 };
 
 /// An automatic rig of a character: a joint lattice at every joint between a skinned parent bone and
 /// one skinned child bone, a bone lattice on every long bone (the middle of the bone; oriented
 /// boxes around the vertices the bone dominates, with a margin), a polyline on every chain of ≥ 4
-/// short bones (tails); resolution from the local vertex spacing. Layers the builder refuses are
+/// short bones (tails), and a cage (an oriented box, level 1) at every joint with several skinned children
+/// around the skin the joint and the first part of its children dominate; resolution from the local
+/// vertex spacing. Layers the builder refuses are
 /// left out, each with a line in `report`. The character path and hash are left to the caller.
 RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::vector<std::string>* report,
                       core::TaskRunner& runner);
