@@ -214,6 +214,12 @@ TEST(ViewerDocument, AGltfIsPosedThroughTheLibrarysPosedMesh) {
   expect_library_pose("open");
   const int tip = doc.FindJoint("tip");
   ASSERT_GE(tip, 0);
+  // Joints as rig files refer to them: the name, nodes[N] (the glTF node index), #N (the joint).
+  EXPECT_EQ(doc.JointName(tip), "tip");
+  const std::string by_index = "nodes[" + std::to_string(scene.node_of_joint[static_cast<std::size_t>(tip)]) + "]";
+  EXPECT_EQ(doc.FindJoint(by_index), tip);
+  EXPECT_EQ(doc.FindJoint("#" + std::to_string(tip)), tip);
+  EXPECT_EQ(doc.FindJoint("nodes[999]"), -1);
   const Snapshot s0(doc);
   std::string error;
   ASSERT_TRUE(doc.Execute(std::make_unique<viewer::SetJointRotation>(

@@ -10,6 +10,7 @@
 #include "exo/core/offline/obj.h"
 #include "exo/core/offline/spec_node.h"
 #include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/node_names.h"
 
 namespace exo::viewer {
 
@@ -208,6 +209,7 @@ void Document::OpenModel(const fs::path& path) {
     throw;
   }
   // Commit.
+  node_names_ = scene_ ? std::make_unique<rig::NodeNames>(*scene_) : nullptr;
   stack_ = std::move(stack);
   rest_ = core::WithObjAttributes(layout.mesh, attributes);
   posed_ = std::move(layout);
@@ -271,9 +273,8 @@ Eigen::Vector3f Document::JointPosition(int j) const {
 }
 
 std::string Document::JointName(int j) const {
-  if (!scene_ || j < 0 || j >= scene_->skeleton.joint_count()) return "";
-  const std::string& n = scene_->skeleton.names[static_cast<std::size_t>(j)];
-  return n.empty() ? "#" + std::to_string(j) : n;
+  if (!scene_ || !node_names_ || j < 0 || j >= scene_->skeleton.joint_count()) return "";
+  return node_names_->Reference(j);
 }
 
 int Document::FindJoint(const std::string& name) const {
@@ -283,7 +284,7 @@ int Document::FindJoint(const std::string& name) const {
     const long j = std::strtol(name.c_str() + 1, &end, 10);
     return end && !*end && j >= 0 && j < scene_->skeleton.joint_count() ? static_cast<int>(j) : -1;
   }
-  return scene_->skeleton.Find(name);
+  return node_names_ ? node_names_->Find(name) : -1;
 }
 
 void Document::SetAnimation(int animation) {

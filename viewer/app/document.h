@@ -33,6 +33,7 @@
 #include "exo/core/offline/deformer.h"
 #include "exo/core/offline/obj.h"
 #include "exo/core/parallel.h"
+#include "exo/rig/offline/node_names.h"
 #include "exo/rig/scene.h"
 
 namespace exo::viewer {
@@ -100,8 +101,10 @@ class Document {
   const std::vector<std::pair<int, int>>& bones() const { return bones_; }
   /// World position of joint j at the current pose.
   Eigen::Vector3f JointPosition(int j) const;
+  /// Joint j as rig files refer to it (node_names.h): its unique glTF name, or nodes[N].
   std::string JointName(int j) const;
-  /// A joint by name, or "#N" for joint N; -1 if none.
+  /// A joint by its reference (a unique glTF node name, or nodes[N] as in rig files), or "#N" for
+  /// skeleton joint N; -1 if none.
   int FindJoint(const std::string& name) const;
 
   int animation() const { return animation_; }
@@ -208,6 +211,7 @@ class Document {
   bool output_normals_ = false;  // the stack's output had normals (else deformed_'s are for display)
 
   std::unique_ptr<rig::Scene> scene_;
+  std::unique_ptr<rig::NodeNames> node_names_;  // of scene_
   rig::ScenePose pose_;
   std::vector<int> bone_joints_;
   std::vector<std::pair<int, int>> bones_;
