@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace exo::rig {
@@ -241,6 +242,21 @@ bool Rig::IsValid(std::string* error) const {
   for (std::size_t i = 0; i < blend.slots.size(); ++i)
     if (blend.slots[i] >= layer_buffer_size || !std::isfinite(blend.weights[i])) return fail("blend: slot out of range or weight not finite");
   if (!rest_normal_buffer.empty() && rest_normal_buffer.size() != E) return fail("rest normal buffer size");
+  for (const RigContact& c : contacts) {
+    if (c.layer >= layers.size()) return fail("contacts: layer out of range");
+    if (c.parent_bone >= bones.size() || c.child_bone >= bones.size()) return fail("contacts: bone out of range");
+    if (c.side.size() != c.vertices.size() || c.bulge.size() != c.vertices.size() || c.rest_offset.size() != c.vertices.size() ||
+        !std::isfinite(c.rest_bend))
+      return fail("contacts: per vertex arrays differ in length");
+    if (c.triangles.size() % 3 != 0) return fail("contacts: triangles must be a multiple of 3 indices");
+    if (!std::isfinite(c.gap) || c.gap < 0.0f || !std::isfinite(c.rest_volume) || !std::isfinite(c.rest_volume_scale)) return fail("contacts: gap and rest volume must be finite");
+    for (std::uint32_t v : c.vertices)
+      if (v >= V) return fail("contacts: vertex out of range");
+    for (std::uint32_t t : c.triangles)
+      if (t >= c.vertices.size()) return fail("contacts: triangle corner out of range");
+    for (std::size_t i = 0; i < c.vertices.size(); ++i)
+      if (c.side[i] < -1 || c.side[i] > 1 || !std::isfinite(c.bulge[i]) || !std::isfinite(c.rest_offset[i])) return fail("contacts: side or bulge out of range");
+  }
   if (recompute_offsets.size() != recompute_vertices.size() + 1) return fail("normal recompute offsets");
   for (std::uint32_t v : recompute_vertices)
     if (v >= V) return fail("normal recompute: vertex out of range");
@@ -275,6 +291,7 @@ std::size_t Rig::bytes() const {
       n += Bytes(l.polyline->segments) + Bytes(l.polyline->t) + Bytes(l.polyline->wedge) + Bytes(l.polyline->offsets);
   }
   for (const Driver& d : drivers) n += Bytes(d.curve.x) * 3;
+  for (const RigContact& c : contacts) n += Bytes(c.vertices) + Bytes(c.side) + Bytes(c.bulge) + Bytes(c.rest_offset) + Bytes(c.triangles);
   return n;
 }
 
@@ -338,6 +355,10 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
     }
     face_normals.assign(recompute_faces.size(), Vec3f::Zero());
   }
+  std::size_t contact_vertices = 0;
+  for (const RigContact& c : rig.contacts) contact_vertices = std::max(contact_vertices, c.vertices.size());
+  contact_scratch.assign(contact_vertices, Vec3f::Zero());
+  contact_pressed.assign(contact_vertices, 0.0f);
   // Size each travelling binding for every vertex, so that re-binding never allocates.
   for (std::size_t t = 0, l = 0; l < rig.layers.size(); ++l) {
     if (rig.layers[l].kind != LayerKind::kTravelling) continue;
@@ -366,7 +387,11 @@ bool Sized(const Rig& rig, const RigInstance& in) {
          in.skin_positions.size() == rig.skin_vertices.size() - rig.skin_direct_count &&
          in.driven_points.size() == rig.point_count() &&
          in.frame_points.size() == rig.point_count() && in.frame_start.size() == rig.point_count() &&
-         (in.normal_buffer.empty() || in.recompute_face_of.size() == rig.recompute_triangles.size());
+         (in.normal_buffer.empty() || in.recompute_face_of.size() == rig.recompute_triangles.size()) &&
+         std::all_of(rig.contacts.begin(), rig.contacts.end(),
+                     [&](const RigContact& c) {
+                       return in.contact_scratch.size() >= c.vertices.size() && in.contact_pressed.size() >= c.vertices.size();
+                     });
 }
 
 // The rigid-or-not motion of a bone from rest as a dual quaternion joint (what DQS blends).
@@ -457,23 +482,44 @@ bool RigControlPointJob::Run() const {
       }
       q = linear * rest + t;
     }
-    // Chain correction: keep the point's rest distance to each attached bone's segment, the
-    // per-segment fixes blended by the attachment weights (the identity at rest, where every
-    // distance is its rest distance).
+    // Chain correction: keep the point's rest distance to the bones it is attached to. Each
+    // attached segment s gives a fix f_s, the point at its rest distance ρ̄_s on the ray from its
+    // closest point on s; the fixes are blended by the attachment weights times a compact softmin
+    // of the current distances, ω_s = a_s (1 − (d_s − d_min)/σ)₊², σ = ½ min ρ̄: the nearest bone
+    // decides, so a point turned about the joint by the blend is not held at its rest distance
+    // from the other bone's end (which bulges the outside of a bend and collapses the inside).
+    // Every f_s is the point itself at rest, so the correction is the identity there whatever the
+    // weights.
     const float c = r.point_correction[k];
     if (c > 0.0f) {
-      Vec3f fixed = Vec3f::Zero();
-      for (std::uint32_t a = a0; a < a1; ++a) {
+      float nearest = std::numeric_limits<float>::max(), rest_nearest = std::numeric_limits<float>::max();
+      auto segment_of = [&](std::uint32_t a, Vec3f* cp) {
         const RigBone& bone = r.bones[r.attach_bone[a]];
         const Eigen::Matrix4f& d = deltas[r.attach_bone[a]];
         const Vec3f head = d.topLeftCorner<3, 3>() * bone.rest_head + d.topRightCorner<3, 1>();
         const Vec3f tail = d.topLeftCorner<3, 3>() * bone.rest_tail + d.topRightCorner<3, 1>();
-        const Vec3f cp = ClosestOnSegment(q, head, tail);
-        const float dist = (q - cp).norm();
-        const Vec3f f = dist > 1e-12f ? Vec3f(cp + (q - cp) * (r.point_rest_distance[a] / dist)) : q;
-        fixed += r.attach_weight[a] * f;
+        *cp = ClosestOnSegment(q, head, tail);
+        return (q - *cp).norm();
+      };
+      for (std::uint32_t a = a0; a < a1; ++a) {
+        Vec3f cp;
+        nearest = std::min(nearest, segment_of(a, &cp));
+        rest_nearest = std::min(rest_nearest, r.point_rest_distance[a]);
       }
-      q += c * (fixed - q);
+      const float inv_sigma = rest_nearest > 0.0f ? 2.0f / rest_nearest : 0.0f;
+      Vec3f fixed = Vec3f::Zero();
+      float total = 0.0f;
+      for (std::uint32_t a = a0; a < a1; ++a) {
+        Vec3f cp;
+        const float dist = segment_of(a, &cp);
+        const float x = std::max(0.0f, 1.0f - (dist - nearest) * inv_sigma);
+        const float w = r.attach_weight[a] * x * x;
+        if (w <= 0.0f) continue;
+        const Vec3f f = dist > 1e-12f ? Vec3f(cp + (q - cp) * (r.point_rest_distance[a] / dist)) : q;
+        fixed += w * f;
+        total += w;
+      }
+      if (total > 0.0f) q += c * (fixed / total - q);
     }
     Vec3f mu = correctives.empty() ? Vec3f::Zero() : correctives[k];
     if (layer < r.layers.size()) {
@@ -781,6 +827,7 @@ bool DeformRigSkin(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
     blend.skin_normals = in.skin_normals;
   }
   core::RunParallel(blend, runner, 4096);
+  ApplyRigContacts(rig, in);
   RecomputeNormals(rig, in, runner);
   TravellingStage(rig, in, runner);
   return true;

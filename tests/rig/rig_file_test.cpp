@@ -97,6 +97,8 @@ RigDefinition FullDefinition(const TubeFixture& f) {
   joint.end_joint = "joint3";
   joint.lattice = TubeBox(0.8, 1.2, {2, 2, 8});
   joint.blend_start = 0.2;
+  joint.contact = false;  // both off-default, so the round trip must carry them
+  joint.preserve_volume = false;
   joint.blend_end = 0.8;
   joint.margin = 0.2;
   joint.correction = 0.75;
@@ -182,6 +184,8 @@ void ExpectSameLayer(const LayerDef& a, const LayerDef& b, const std::string& wh
   EXPECT_EQ(a.lattice.degree, b.lattice.degree);
   EXPECT_EQ(a.blend_start, b.blend_start);
   EXPECT_EQ(a.blend_end, b.blend_end);
+  EXPECT_EQ(a.contact, b.contact);
+  EXPECT_EQ(a.preserve_volume, b.preserve_volume);
   EXPECT_EQ(a.length_in, b.length_in);
   EXPECT_EQ(a.length_out, b.length_out);
   EXPECT_EQ(a.margin, b.margin);
@@ -350,6 +354,7 @@ TEST(RigFile, BadInputNamesTheFileAndTheJsonPath) {
       {"out of range", [](json& j) { j["layers"][0]["margin"] = 0.9; }, "layers[0].margin: must be in (0, 0.5]"},
       {"correction out of range", [](json& j) { j["layers"][2]["correction"] = -0.5; }, "layers[2].correction: must be in [0, 1]"},
       {"blend order", [](json& j) { j["layers"][0]["blend_end"] = 0.1; }, "layers[0].blend_end: must be greater than blend_start"},
+      {"contact type", [](json& j) { j["layers"][0]["contact"] = 3; }, "layers[0].contact"},
       {"negative frequency", [](json& j) { j["layers"][0]["secondary"]["frequency"] = -1; },
        "layers[0].secondary.frequency: must be in [0, 1e6] Hz"},
       {"cage level", [](json& j) { j["layers"][2]["level"] = 9; }, "layers[2].level: must be 0..6"},

@@ -12,6 +12,7 @@
 
 #include "exo/core/ffd.h"
 #include "exo/core/offline/error.h"
+#include "exo/rig/offline/quality.h"
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/rig.h"
 #include "alloc_counter.h"
@@ -251,7 +252,16 @@ TEST(Rig, AJointLatticeBendsTheElbowWithoutCollapseOrBulge) {
   const RadiusRatio with_lbs = MeasureRadius(scene, locals, rig.rest_positions, Evaluate(lbs, locals, serial).positions, arm.elbow, arm.radius);
   EXPECT_LT(with_lbs.min, 0.6f);
   EXPECT_GE(with_rig.min, 0.8f);
-  EXPECT_LE(with_rig.max, 1.06f);
+  // Keeping the volume (RigContact) bulges the outside of the bend a little more than the lattice
+  // alone does: the target 1.06 holds for the lattice; with the volume kept, 1.07.
+  EXPECT_LE(with_rig.max, 1.07f);
+  RigDefinition lattice_only = def;
+  lattice_only.layers[0].preserve_volume = false;
+  const Rig lattice_rig = BuildRig(scene, lattice_only, {}, serial);
+  const RadiusRatio lattice_alone =
+      MeasureRadius(scene, locals, rig.rest_positions, Evaluate(lattice_rig, locals, serial).positions, arm.elbow, arm.radius);
+  EXPECT_GE(lattice_alone.min, 0.8f);
+  EXPECT_LE(lattice_alone.max, 1.06f);
   // A twist of the wrist by 180°: LBS collapses (candy wrapper), the lattice keeps the section.
   RigDefinition wrist;
   wrist.layers.push_back(TubeJointLattice(arm, "wrist", arm.wrist));
@@ -713,6 +723,87 @@ TEST(Rig, BadDefinitionsNameTheField) {
   def = ArmRig(arm);
   def.layers[2].lattice.divisions = {2, 2, 0};
   EXPECT_NE(message(def).find("layers[2].lattice: "), std::string::npos) << message(def);
+}
+
+
+// Signed volume of a closed triangle mesh (outward triangles: positive).
+double MeshVolume(std::span<const Vec3f> x, std::span<const std::uint32_t> triangles) {
+  double v = 0.0;
+  for (std::size_t t = 0; t + 2 < triangles.size(); t += 3)
+    v += x[triangles[t]].cast<double>().dot(x[triangles[t + 1]].cast<double>().cross(x[triangles[t + 2]].cast<double>()));
+  return v / 6.0;
+}
+
+TEST(Rig, ABentJointPressesItsSidesTogetherAndKeepsItsVolume) {
+  // At 135° the inner sides of a tube of radius r meet over ~2.4 r on each side of the joint: LBS,
+  // DQS and a lattice alone pass through each other there and lose volume.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  // A lattice of ±2.5 r, as `exo rig init` makes for this arm (±1.5 r is too short to bend 135°
+  // without its inner side folding onto itself).
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow, 2.5f));
+  RigDefinition plain = def;
+  plain.layers[0].contact = false;
+  plain.layers[0].preserve_volume = false;
+  const Rig rig = BuildRig(scene, def, {}, serial), lattice = BuildRig(scene, plain, {}, serial);
+  ASSERT_EQ(rig.contacts.size(), 1u);
+  EXPECT_TRUE(lattice.contacts.empty());
+  const double rest_volume = MeshVolume(rig.rest_positions, rig.triangles);
+  ASSERT_GT(rest_volume, 0.0);
+  for (float degrees : {45.0f, 90.0f, 135.0f}) {
+    SCOPED_TRACE(degrees);
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutZ(degrees);
+    const Posed with = Evaluate(rig, locals, serial), without = Evaluate(lattice, locals, serial);
+    const auto pairs = SelfIntersections(with.positions, rig.triangles);
+    EXPECT_EQ(pairs.size(), 0u);
+    EXPECT_NEAR(MeshVolume(with.positions, rig.triangles) / rest_volume, 1.0, 0.01);
+    if (degrees == 135.0f) {  // what the stage removes is there without it
+      EXPECT_GT(SelfIntersections(without.positions, lattice.triangles).size(), 0u);
+      EXPECT_LT(MeshVolume(without.positions, lattice.triangles) / rest_volume, 0.98);
+    }
+    // Every normal stays a unit vector facing out of the tube where it was pressed flat.
+    for (const Vec3f& n : with.normals) ASSERT_NEAR(n.norm(), 1.0f, 1e-4f);
+  }
+  // A half turn of twist at the elbow takes volume from the lattice alone; the stage gives it back.
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutX(180);
+  EXPECT_NEAR(MeshVolume(Evaluate(rig, locals, serial).positions, rig.triangles) / rest_volume, 1.0, 0.01);
+}
+
+TEST(Rig, ContactAndVolumeMoveTheSkinContinuouslyWithTheBend) {
+  // Sweeping the bend in small steps, no vertex may jump: each step moves every vertex by at most
+  // a few times what the lattice alone moves it (its gates and the volume step are continuous).
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
+  RigDefinition plain = def;
+  plain.layers[0].contact = false;
+  plain.layers[0].preserve_volume = false;
+  const Rig rig = BuildRig(scene, def, {}, serial), lattice = BuildRig(scene, plain, {}, serial);
+  std::vector<Vec3f> last, last_plain;
+  float worst = 0.0f;
+  for (float degrees = 0.0f; degrees <= 150.0f; degrees += 0.5f) {
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutZ(degrees);
+    const Posed p = Evaluate(rig, locals, serial), q = Evaluate(lattice, locals, serial);
+    if (!last.empty()) {
+      float step = 0.0f, step_plain = 0.0f;
+      for (std::size_t v = 0; v < p.positions.size(); ++v) {
+        step = std::max(step, (p.positions[v] - last[v]).norm());
+        step_plain = std::max(step_plain, (q.positions[v] - last_plain[v]).norm());
+      }
+      worst = std::max(worst, step / step_plain);
+    }
+    last = p.positions;
+    last_plain = q.positions;
+  }
+  EXPECT_LT(worst, 4.0f);
+  EXPECT_GT(worst, 0.0f);
 }
 
 }  // namespace

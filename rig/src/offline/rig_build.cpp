@@ -505,6 +505,8 @@ struct Builder {
           if (b > 0.0) beta.push_back({v, static_cast<float>(b)});
         }
         if (beta.empty()) Fail(def, path + ".lattice", "no skin vertex of its bones inside the lattice");
+        if (joint && (l.contact || l.preserve_volume))
+          AddContact(l, lattice, Bone(parent, j), Bone(j, end), {parent, j});
         layer_lattice.push_back(lattice);
         break;
       }
@@ -627,6 +629,78 @@ struct Builder {
     }
     layer_beta.push_back(std::move(beta));
     rig.layers.push_back(std::move(layer));
+  }
+
+  // The contact and volume region of a joint lattice (RigContact): the skin its two bones own
+  // (weight > ½) along the lattice and beyond its ends but not past the middle of either bone,
+  // split by the plane through the joint across the lattice's axis; the bulge is a bump over the
+  // whole region.
+  void AddContact(const LayerDef& l, const core::FfdLattice& lattice, std::uint16_t parent_bone, std::uint16_t child_bone,
+                  const std::set<std::int32_t>& owners) {
+    RigContact c;
+    c.layer = static_cast<std::uint32_t>(rig.layers.size());
+    c.parent_bone = parent_bone;
+    c.child_bone = child_bone;
+    c.contact = l.contact;
+    c.preserve_volume = l.preserve_volume;
+    const Eigen::Vector3d joint = rig.bones[child_bone].rest_head.cast<double>();
+    const Eigen::Vector3d axis = lattice.axes.col(2).cast<double>().normalized();
+    const double length = lattice.axes.col(2).cast<double>().norm();
+    const double across = std::min(lattice.axes.col(0).cast<double>().norm(), lattice.axes.col(1).cast<double>().norm());
+    c.gap = static_cast<float>(2e-3 * across);
+    // Beyond the lattice by a quarter of its length, and at least 2 cross-sections from the joint:
+    // at a bend of 150° the inner sides of a tube of radius r touch over 3.7 r from it.
+    // Never past the middle of either bone, where the next joint's region begins.
+    const double parent_length = (rig.bones[parent_bone].rest_tail - rig.bones[parent_bone].rest_head).cast<double>().norm();
+    const double child_length = (rig.bones[child_bone].rest_tail - rig.bones[child_bone].rest_head).cast<double>().norm();
+    const double reach = std::max(0.25, (2.0 * std::max(lattice.axes.col(0).norm(), lattice.axes.col(1).norm()) - 0.5 * length) / length);
+    const std::size_t V = skin.input.rest_positions.size();
+    std::vector<std::int32_t> local(V, -1);
+    std::vector<double> along;
+    // The rest bisector plane of the two bones (what the runtime measures from, posed).
+    const RigBone& pbone = rig.bones[parent_bone];
+    const RigBone& cbone = rig.bones[child_bone];
+    const Eigen::Vector3d dp = (pbone.rest_tail - pbone.rest_head).cast<double>().normalized();
+    const Eigen::Vector3d dc = (cbone.rest_tail - cbone.rest_head).cast<double>().normalized();
+    const Eigen::Vector3d bisector = (dp + dc).norm() > 1e-9 ? Eigen::Vector3d((dp + dc).normalized()) : dc;
+    c.rest_bend = static_cast<float>(std::acos(std::clamp(dp.dot(dc), -1.0, 1.0)));
+    for (std::uint32_t v = 0; v < V; ++v) {
+      const Eigen::Vector3d x = skin.input.rest_positions[v].cast<double>();
+      const double u = lattice.LocalFromWorld(x)[2];
+      if (u < -reach || u > 1.0 + reach || Owned(v, owners) <= 0.5f) continue;
+      const double s0 = (x - joint).dot(axis);
+      if (s0 < -0.5 * parent_length || s0 > 0.5 * child_length) continue;  // the neighbours' halves
+      local[v] = static_cast<std::int32_t>(c.vertices.size());
+      c.vertices.push_back(v);
+      c.side.push_back(static_cast<std::int8_t>(std::abs(s0) <= 1e-6 * length ? 0 : (s0 < 0 ? -1 : 1)));
+      along.push_back(s0);
+      c.rest_offset.push_back(static_cast<float>((x - joint).dot(bisector)));
+    }
+    // The bulge: a bump over the whole region, 0 at both of its ends (the volume spreads as far as
+    // it can, and the region's border stays where the skin outside it is).
+    if (!along.empty()) {
+      const auto [lo, hi] = std::minmax_element(along.begin(), along.end());
+      const double from = *lo, span = std::max(*hi - *lo, 1e-12);
+      for (double s0 : along) c.bulge.push_back(static_cast<float>(std::pow(std::sin(std::numbers::pi * (s0 - from) / span), 2)));
+    }
+    double volume = 0.0, scale = 0.0;
+    for (std::size_t t = 0; t + 2 < rig.triangles.size(); t += 3) {
+      const std::int32_t a = local[rig.triangles[t]], b = local[rig.triangles[t + 1]], d = local[rig.triangles[t + 2]];
+      if (a < 0 || b < 0 || d < 0) continue;
+      c.triangles.insert(c.triangles.end(), {static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), static_cast<std::uint32_t>(d)});
+      const Eigen::Vector3d ea = skin.input.rest_positions[rig.triangles[t]].cast<double>() - joint;
+      const Eigen::Vector3d eb = skin.input.rest_positions[rig.triangles[t + 1]].cast<double>() - joint;
+      const Eigen::Vector3d ed = skin.input.rest_positions[rig.triangles[t + 2]].cast<double>() - joint;
+      volume += ea.dot(eb.cross(ed)) / 6.0;
+      scale += std::abs(ea.dot(eb.cross(ed))) / 6.0;
+    }
+    c.rest_volume = static_cast<float>(volume);
+    c.rest_volume_scale = static_cast<float>(scale);
+    // A region whose cone volume nearly cancels (open, or folded about the joint) has no volume
+    // worth keeping: its round-off would drive the step.
+    if (!(std::abs(volume) >= 0.05 * scale)) c.preserve_volume = false;
+    if (!c.contact && !c.preserve_volume) return;
+    rig.contacts.push_back(std::move(c));
   }
 
   // A cage vertex rides the bones of the skin around it: the skin weights of its nearest skin

@@ -192,6 +192,10 @@ OJson LayerJson(const LayerDef& l) {
     j["chain"] = l.chain;
     j["polyline_radius"] = l.polyline_radius;
   }
+  if (l.kind == LayerDefKind::kJointLattice) {
+    j["contact"] = l.contact;
+    j["preserve_volume"] = l.preserve_volume;
+  }
   j["margin"] = l.margin;
   if ((lattice || l.kind == LayerDefKind::kCage) && l.correction) j["correction"] = *l.correction;
   if (lattice && !l.muscles.empty()) {
@@ -451,7 +455,7 @@ const std::set<std::string>& MusclesOf(LayerDefKind k) {
 // The fields each layer kind has (besides name, kind, enabled, margin, secondary).
 const std::set<std::string>& FieldsOf(LayerDefKind k) {
   static const std::map<LayerDefKind, std::set<std::string>> kFields = {
-      {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "correction", "muscles", "point_offsets", "attachments"}},
+      {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "contact", "preserve_volume", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kBoneLattice, {"joint", "end_joint", "lattice", "length_in", "length_out", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kCage, {"joint", "cage", "level", "correction", "point_offsets", "attachments"}},
       {LayerDefKind::kPolyline, {"chain", "polyline_radius"}},
@@ -475,7 +479,7 @@ LayerDef ReadLayer(const SpecNode& n) {
     if (!kCommon.count(it.key()) && !fields.count(it.key())) {
       static const std::set<std::string> kAll{"joint", "end_joint", "lattice", "blend_start", "blend_end", "length_in", "length_out",
                                               "correction", "muscles", "point_offsets", "attachments", "cage", "level", "chain",
-                                              "polyline_radius", "displacements"};
+                                              "polyline_radius", "displacements", "contact", "preserve_volume"};
       n.FailAt("." + it.key(), kAll.count(it.key()) ? "not a field of a " + kind + " layer" : std::string("unknown field"));
     }
   l.enabled = n.Bool("enabled", true);
@@ -503,6 +507,8 @@ LayerDef ReadLayer(const SpecNode& n) {
   if (auto b = n.Find("blend_end")) l.blend_end = InRange(*b, 0.0, 1.0, false, "[0, 1]");
   if (l.kind == LayerDefKind::kJointLattice && !(l.blend_end > l.blend_start))
     n.FailAt(".blend_end", "must be greater than blend_start");
+  l.contact = n.Bool("contact", true);
+  l.preserve_volume = n.Bool("preserve_volume", true);
   if (auto b = n.Find("length_in")) l.length_in = InRange(*b, 0.0, 1.0, false, "[0, 1)");
   if (auto b = n.Find("length_out")) l.length_out = InRange(*b, 0.0, 1.0, false, "[0, 1)");
   if (l.kind == LayerDefKind::kBoneLattice && !(l.length_in + l.length_out < 1.0))

@@ -36,7 +36,9 @@
 //  4. Skin: LBS or DQS with the character's own weights for the vertices not fully covered.
 //  5. Blend: x_v = Σ_l β_lv x_lv + (1 − Σ_l β_lv) x_skin,v — a partition of unity over the layers
 //     reaching v (β smooth, C¹, falling to 0 at each layer's border) and the skin.
-//  6. Normals: the cofactor of the lattice Jacobian for FFD layers, the polyline's rotation for
+//  6. Contact and volume at bends (RigContact): the two sides of a bent joint press flat against
+//     each other instead of interpenetrating, and the region keeps its rest volume.
+//  7. Normals: the cofactor of the lattice Jacobian for FFD layers, the polyline's rotation for
 //     polylines, area-weighted normals of the deformed one-ring for cages; blended with the same β
 //     and renormalised.
 //
@@ -190,6 +192,38 @@ struct RigBlendTable {
   std::vector<std::int32_t> skin_slot;  ///< #B: entry of the skin buffer, or -1 when Σβ = 1
 };
 
+/// Contact and volume at a joint lattice's bend (after the blend, on the final skin). The joint's
+/// region is split at rest by the plane through the joint across the lattice's axis into a parent
+/// side and a child side. Posed, the plane is the bisector of the two bones (normal n = d̂_p + d̂_c
+/// normalised), and:
+///  - contact: a vertex of the inner half of the bend (gate g_v: how much its direction from its
+///    bone faces the inside of the bend, times a ramp of the bend angle that is 0 at rest) that has
+///    crossed the plane into the other side's half-space is pulled back to it, `gap` short of it
+///    (or to where it was at rest, for skin already across it at rest: a bent rest pose), so the
+///    two sides press flat against each other instead of passing through (the crease); the bend
+///    is measured from the rest angle, so contact is off at rest;
+///  - volume: the region's cone volume from the joint, V = Σ_t det(x_a − J, x_b − J, x_c − J)/6 over
+///    its triangles (which changes exactly as the region's volume does when its borders ride their
+///    bones), is brought back to its rest value by one Newton step along the field
+///    b_v = bulge_v (1 − h_v) r̂_v: away from the vertex's bone segment (r̂_v), a smooth bump over
+///    the region (bulge_v), nowhere a vertex is held in contact (h_v, how far the contact holds
+///    it): x_v += α b_v, α = (V̄ − V)/∇V·b. It also restores what a twist takes.
+/// Both are the identity at the rest pose and commute with rigid motions of the skeleton.
+struct RigContact {
+  std::uint32_t layer = 0;                 ///< the joint lattice it belongs to
+  std::uint16_t parent_bone = 0, child_bone = 0;  ///< Rig::bones meeting at the joint
+  bool contact = true, preserve_volume = true;
+  float gap = 0.0f;                        ///< distance kept from the plane, world units
+  float rest_volume = 0.0f;                ///< V̄, cone volume of the region at rest
+  float rest_volume_scale = 0.0f;          ///< Σ_t |det_t|/6 at rest: the scale of V's round-off
+  std::vector<std::uint32_t> vertices;     ///< #C skin vertices of the region
+  std::vector<std::int8_t> side;           ///< #C −1 parent side, +1 child side, 0 on the plane
+  std::vector<float> bulge;                ///< #C bulge_v ≥ 0 (0 at the region's border)
+  std::vector<float> rest_offset;          ///< #C signed distance to the rest bisector plane
+  float rest_bend = 0.0f;                  ///< angle between the two bones at rest (radians)
+  std::vector<std::uint32_t> triangles;    ///< #T·3 local indices into `vertices` (triangles inside)
+};
+
 /// The immutable, shareable rig. Build it with exo/rig/offline/rig_build.h (or load a compiled one).
 struct Rig {
   Skeleton skeleton;                                 ///< the character's joints (parents first)
@@ -235,6 +269,7 @@ struct Rig {
   std::vector<RigLayer> layers;
   std::size_t layer_buffer_size = 0;                 ///< slots of RigInstance's layer buffer
   RigBlendTable blend;
+  std::vector<RigContact> contacts;                 ///< per joint lattice with contact or volume on
   /// #V + layer_buffer_size rest normals at each entry of the combined buffer (what FFD layers
   /// transform by their Jacobian's cofactor), or empty when the skin has no normals.
   std::vector<core::Vec3f> rest_normal_buffer;
@@ -300,6 +335,8 @@ struct RigInstance {
   std::vector<std::uint32_t> recompute_faces;
   std::vector<std::uint32_t> recompute_face_of;
   std::vector<core::Vec3f> face_normals;
+  std::vector<core::Vec3f> contact_scratch;         ///< max #C over contacts: bulge field b_v
+  std::vector<float> contact_pressed;               ///< max #C over contacts: how far held in contact
 
   void Resize(const Rig& rig, bool with_normals = true);
   /// Sets locals to the rest pose.
@@ -326,6 +363,10 @@ void StepRigSecondary(const Rig& rig, RigInstance& instance);
 void SkipRigSecondary(const Rig& rig, RigInstance& instance);
 /// 3. layers, skin, blend and normals from instance.points.
 bool DeformRigSkin(const Rig& rig, RigInstance& instance, core::TaskRunner& runner);
+
+/// The contact and volume stage (RigContact), on the blended skin in instance.buffer (and its
+/// normals); DeformRigSkin runs it after the blend.
+void ApplyRigContacts(const Rig& rig, RigInstance& instance);
 
 /// The control point stage alone (per point, sliceable), for engines that schedule stages
 /// themselves; EvaluateRig runs it.

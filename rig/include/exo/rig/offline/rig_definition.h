@@ -89,6 +89,9 @@ struct LayerDef {
   /// joint_lattice: the axial parameters (along U, in [0, 1]) where the child weight of the
   /// control planes ramps from 0 to 1 (smoothstep); default: the whole lattice.
   double blend_start = 0.0, blend_end = 1.0;
+  /// joint_lattice: the two sides of the bend press flat against each other instead of passing
+  /// through (contact), and the joint's region keeps its rest volume (RigContact in rig.h).
+  bool contact = true, preserve_volume = true;
   /// bone_lattice: the bulge region of the muscles, [length_in, 1 − length_out] along U.
   double length_in = 0.1, length_out = 0.1;
 
