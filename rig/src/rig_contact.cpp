@@ -105,7 +105,7 @@ void Volume(const RigContact& c, const Posed& p, const RigInstance& in, const Ve
 }
 
 // Closest point of the segment [a, b] to x.
-Vec3f Closest(const Vec3f& x, const Vec3f& a, const Vec3f& b) {
+__attribute__((always_inline)) inline Vec3f Closest(const Vec3f& x, const Vec3f& a, const Vec3f& b) {
   const Vec3f ab = b - a;
   const float len2 = ab.squaredNorm();
   const float t = len2 > 0.0f ? std::clamp((x - a).dot(ab) / len2, 0.0f, 1.0f) : 0.0f;
