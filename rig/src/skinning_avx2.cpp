@@ -1,4 +1,4 @@
-// The AVX2 + FMA builds of LBS and DQS (exo/core/cpu.h: the code between EXO_AVX2_BEGIN and
+// The AVX2 + FMA builds of LBS and of DQS one vertex at a time (exo/core/cpu.h: the code between EXO_AVX2_BEGIN and
 // EXO_AVX2_END is compiled for those instructions; skinning.cpp calls it only when
 // core::CpuHasAvx2Fma()).
 //
@@ -228,7 +228,7 @@ void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
   }
 }
 
-void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
+void RunDqsAvx2PerVertex(const SkinningJob& job, std::size_t begin, std::size_t end) {
   const std::size_t k = static_cast<std::size_t>(job.influences);
   const std::uint32_t last = static_cast<std::uint32_t>(job.dual_quats.size() - 1);
   const DualQuatJoint* dqs = job.dual_quats.data();
@@ -293,7 +293,7 @@ EXO_AVX2_END
 
 namespace exo::rig::detail {
 void RunLbsAvx2(const SkinningJob&, std::size_t, std::size_t) {}  // never called: no AVX2 build here
-void RunDqsAvx2(const SkinningJob&, std::size_t, std::size_t) {}
+void RunDqsAvx2PerVertex(const SkinningJob&, std::size_t, std::size_t) {}
 }  // namespace exo::rig::detail
 
 #endif

@@ -3,7 +3,9 @@
 // strided (interleaved) buffers bit for bit like packed ones, and no allocation.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -570,6 +572,100 @@ TEST(Skinning, Avx2DqsMatchesThePortableOne) {
         ASSERT_LT((pa[v] - f.out_p[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
         ASSERT_LT((na[v] - f.out_n[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
         ASSERT_LT((ta[v] - tb[v]).norm(), 2e-5) << rigid << " " << k << " " << v;
+      }
+    }
+}
+
+}  // namespace
+}  // namespace exo::rig
+
+// The 8-lane DQS kernel (jobs without tangents) against the portable one: 1..8 influences, all
+// joints rigid, all stretched, or some stretched (blocks mixing both), some weights 0 (also the
+// first, so the pivot is a later influence), vertex counts that leave every remainder, positions
+// alone and with normals.
+namespace exo::rig {
+namespace {
+
+enum class Stretch { kNone, kAll, kSome };
+
+Fixture DqsFixture(int k, std::size_t n, std::uint32_t seed, Stretch stretch) {
+  Fixture f(k, n, 9, seed, stretch != Stretch::kAll);
+  if (stretch == Stretch::kSome) {
+    for (std::size_t j = 0; j < f.mats.size(); j += 3) f.mats[j].topLeftCorner<3, 3>() *= Eigen::Vector3f(1.3f, 1.0f, 0.8f).asDiagonal();
+    ToDualQuatJoints(f.mats, f.dqs);
+  }
+  for (std::size_t i = 0; i < f.weights.size(); i += 5) f.weights[i] = 0.0f;  // some unused slots, some first ones
+  for (std::size_t v = 3; v < f.n; v += 11)  // and some vertices with no weight at all
+    for (int i = 0; i < k; ++i) f.weights[v * static_cast<std::size_t>(k) + static_cast<std::size_t>(i)] = 0.0f;
+  return f;
+}
+
+TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
+  if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  float worst_p = 0, worst_n = 0;
+  for (Stretch stretch : {Stretch::kNone, Stretch::kAll, Stretch::kSome})
+    for (int k = 1; k <= 8; ++k)
+      for (std::size_t n : {1u, 5u, 8u, 13u, 1001u})
+        for (bool normals : {false, true}) {
+          Fixture f = DqsFixture(k, n, 80 + static_cast<std::uint32_t>(k * 31 + n), stretch);
+          if (stretch == Stretch::kNone) {
+            for (const DualQuatJoint& d : f.dqs) ASSERT_TRUE(d.rigid);
+          } else {
+            ASSERT_FALSE(f.dqs[0].rigid);
+          }
+          SkinningJob a = f.Job(SkinningMethod::kDualQuaternion);
+          if (!normals) {
+            a.in_normals = {};
+            a.out_normals = {};
+          }
+          f.ResetOutputs();
+          detail::RunDqsAvx2(a, 0, f.n);
+          const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+          f.ResetOutputs();
+          detail::DqsKernel<0>(a, 0, f.n);
+          const std::string what = "stretch " + std::to_string(static_cast<int>(stretch)) + " k=" + std::to_string(k) +
+                                   " n=" + std::to_string(n) + " normals=" + std::to_string(normals);
+          for (std::size_t v = 0; v < f.n; ++v) {
+            const float dp = (pa[v] - f.out_p[v]).norm();
+            ASSERT_LE(dp, 1e-6f) << what << " v=" << v << " " << pa[v].transpose() << " / " << f.out_p[v].transpose();
+            worst_p = std::max(worst_p, dp);
+            if (!normals) continue;
+            const float dn = (na[v] - f.out_n[v]).norm();
+            ASSERT_LE(dn, 1e-6f) << what << " v=" << v << " " << na[v].transpose() << " / " << f.out_n[v].transpose();
+            worst_n = std::max(worst_n, dn);
+          }
+        }
+  std::printf("largest difference: positions %.3g, normals %.3g\n", worst_p, worst_n);
+}
+
+TEST(Skinning, DqsLanesGiveTheSameBitsForAnySplitAndStride) {
+  for (Stretch stretch : {Stretch::kNone, Stretch::kAll, Stretch::kSome})
+    for (int k : {3, 4, 8}) {
+      Fixture f = DqsFixture(k, 1003, 90 + static_cast<std::uint32_t>(k), stretch);
+      ExpectAnySplitGivesTheSameBits(f.Job(SkinningMethod::kDualQuaternion));
+      // Strided (interleaved) attributes: the packed bits, positions with normals and alone.
+      f.ResetOutputs();
+      ASSERT_TRUE(f.Job(SkinningMethod::kDualQuaternion).Run());
+      const std::vector<Vec3f> packed_p = f.out_p, packed_n = f.out_n;
+      std::vector<EngineVertex> in(f.n), out(f.n);
+      for (std::size_t v = 0; v < f.n; ++v) in[v] = {f.pos[v], {0, 0}, f.nrm[v], f.tan[v], 0};
+      for (bool normals : {true, false}) {
+        SkinningJob j = f.Job(SkinningMethod::kDualQuaternion);
+        j.in_positions = Attribute<Vec3f>(in, &EngineVertex::position);
+        j.out_positions = Attribute<Vec3f>(out, &EngineVertex::position);
+        j.in_normals = {};
+        j.out_normals = {};
+        if (normals) {
+          j.in_normals = Attribute<Vec3f>(in, &EngineVertex::normal);
+          j.out_normals = Attribute<Vec3f>(out, &EngineVertex::normal);
+        }
+        ASSERT_TRUE(j.Run());
+        for (std::size_t v = 0; v < f.n; ++v) {
+          ASSERT_TRUE(test::SameBits(out[v].position, packed_p[v])) << k << " " << v;
+          if (normals) {
+            ASSERT_TRUE(test::SameBits(out[v].normal, packed_n[v])) << k << " " << v;
+          }
+        }
       }
     }
 }
