@@ -1,5 +1,6 @@
 // exo pose FILE.gltf [--animation NAME|INDEX] [--time SECONDS] [--skinning lbs|dqs] [--rig R.rig.json]
 //          [--pose POSE.json] -o OUT.obj
+// exo pose CHAR.exo [--animation NAME|INDEX] [--time SECONDS] [--pose POSE.json] -o OUT.obj
 #include <algorithm>
 #include <iostream>
 
@@ -9,20 +10,24 @@
 #include "exo/core/offline/obj.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/pose_file.h"
+#include "exo/rig/offline/rig_asset_write.h"
 #include "exo/rig/offline/rig_file.h"
 #include "exo/rig/rig.h"
 
 namespace exo::cli {
 
 std::int32_t ResolveAnimation(const rig::LoadedCharacter& character, const std::string& key, bool given) {
-  const rig::Scene& scene = character.scene;
+  return ResolveAnimation(character.scene, character.file.string(), key, given);
+}
+
+std::int32_t ResolveAnimation(const rig::Scene& scene, const std::string& file, const std::string& key, bool given) {
   if (!given) return scene.animations.empty() ? -1 : 0;
   const std::int32_t a = scene.FindAnimation(key);
   if (a < 0) {
     std::string names;
     for (std::size_t i = 0; i < scene.animations.size(); ++i)
       names += (i ? ", " : "") + std::to_string(i) + (scene.animations[i].name.empty() ? "" : " \"" + scene.animations[i].name + "\"");
-    throw core::InputError(character.file.string() + ": no animation \"" + key + "\" (animations: " +
+    throw core::InputError(file + ": no animation \"" + key + "\" (animations: " +
                            (names.empty() ? "none" : names) + ")");
   }
   return a;
@@ -82,7 +87,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
   };
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand("pose", "Write every mesh of a glTF's default scene, posed at a time, as one OBJ (world space)");
-  cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
+  cmd->add_option("file", opt->file, "glTF file (.gltf or .glb), or compiled rig (.exo, docs/asset.md)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation,
                                       "animation name or index (default with --time: the first; with neither: the rest pose)");
   CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
@@ -100,11 +105,31 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
       // The pose file first: a bad one fails before the binding.
       rig::PoseFile pose_file;
       if (!opt->pose.empty()) pose_file = rig::ReadPoseFile(opt->pose);
+      const bool animated = anim->count() > 0 || time->count() > 0;
+      if (IsCompiledRig(opt->file)) {
+        if (!opt->rig.empty()) throw core::InputError(opt->file + ": a compiled rig holds its rig; --rig is for glTF files");
+        const rig::RigAsset asset = rig::ReadRigAssetFile(opt->file);
+        const rig::Scene scene = rig::RigAssetScene(asset);
+        const std::int32_t a = animated ? ResolveAnimation(scene, opt->file, opt->animation, anim->count() > 0) : -1;
+        rig::ScenePose pose;
+        pose.Resize(scene);
+        rig::EvaluatePose(scene, a >= 0 ? &scene.animations[static_cast<std::size_t>(a)] : nullptr,
+                          static_cast<float>(std::clamp(opt->time, -1e30, 1e30)), pose);
+        if (!opt->pose.empty()) {
+          rig::ApplyPose(pose_file, scene, pose.locals);
+          rig::UpdatePose(scene, pose);
+        }
+        rig::RigInstance instance;
+        instance.Resize(asset.rig);
+        instance.locals = pose.locals;
+        if (!rig::EvaluateRig(asset.rig, instance, 0.0, pool)) throw core::InputError(opt->file + ": the rig could not be evaluated");
+        core::WriteObj(RigMesh(asset.rig, instance), std::filesystem::path(opt->out));
+        return 0;
+      }
       const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
       const rig::Scene& scene = character.scene;
       // No --animation and no --time: the rest pose. --time alone: the first animation.
-      const bool animated = anim->count() > 0 || time->count() > 0;
       const std::int32_t a = animated ? ResolveAnimation(character, opt->animation, anim->count() > 0) : -1;
       rig::ScenePose pose;
       pose.Resize(scene);

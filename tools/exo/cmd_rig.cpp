@@ -1,5 +1,8 @@
 // exo rig info R.rig.json [--json] — bind a rig file to its character and report what it built.
+// exo rig info CHAR.exo [--json] — load a compiled rig and report its tables.
 // exo rig init CHAR.glb -o CHAR.rig.json [--joints NAMES] [--no-cages] — write an automatic rig.
+// exo rig compile R.rig.json|CHAR.glb -o CHAR.exo [--skinning lbs|dqs] — write the compiled runtime rig.
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iomanip>
@@ -8,8 +11,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "character_args.h"
 #include "commands.h"
+#include "exo/core/offline/error.h"
 #include "exo/core/parallel.h"
+#include "exo/rig/offline/rig_asset_write.h"
 #include "exo/rig/offline/rig_file.h"
 
 namespace exo::cli {
@@ -24,6 +30,65 @@ std::string Bytes(std::size_t b) {
   return s.str();
 }
 
+// `exo rig info CHAR.exo`: what the compiled rig holds.
+int CompiledRigInfo(const std::string& file, bool json) {
+  const auto start = std::chrono::steady_clock::now();
+  const rig::RigAsset a = rig::ReadRigAssetFile(file);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const rig::Rig& r = a.rig;
+  std::size_t tables = 0;
+  for (const rig::RigLayer& l : r.layers) {
+    if (l.ffd) tables += (l.ffd->s.size() + l.ffd->t.size() + l.ffd->u.size()) * sizeof(float) + (l.ffd->cell.size() + l.ffd->order.size()) * 4;
+    if (l.cage) tables += l.cage->bytes();
+    if (l.polyline) tables += l.polyline->vertex_count() * (4 + 4 + 4 + 12);
+  }
+  const std::size_t file_bytes = std::filesystem::file_size(file);
+  if (json) {
+    nlohmann::ordered_json j;
+    j["file"] = file;
+    j["format_version"] = rig::kRigAssetVersion;
+    j["file_bytes"] = file_bytes;
+    j["joints"] = r.skeleton.joint_count();
+    j["vertices"] = r.vertex_count;
+    j["triangles"] = r.triangles.size() / 3;
+    j["skinning"] = rig::ToString(r.skinning);
+    j["control_points"] = r.point_count();
+    j["drivers"] = r.drivers.size();
+    j["muscles"] = r.muscles.size();
+    j["contacts"] = r.contacts.size();
+    j["blended"] = r.blend.vertices.size();
+    j["rig_bytes"] = r.bytes();
+    j["load_seconds"] = seconds;
+    nlohmann::ordered_json layers = nlohmann::ordered_json::array();
+    for (std::size_t i = 0; i < r.layers.size(); ++i) {
+      const rig::RigLayer& l = r.layers[i];
+      layers.push_back({{"index", i}, {"name", l.name}, {"kind", rig::ToString(l.kind)}, {"control_points", l.point_end - l.point_begin}});
+    }
+    j["layers"] = layers;
+    nlohmann::ordered_json anims = nlohmann::ordered_json::array();
+    for (const rig::Animation& an : a.animations) anims.push_back({{"name", an.name}, {"duration", an.duration}, {"channels", an.channels.size()}});
+    j["animations"] = anims;
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::cout << file << ": compiled rig, format version " << rig::kRigAssetVersion << ", " << Bytes(file_bytes) << ", loaded in "
+            << std::fixed << std::setprecision(2) << seconds * 1e3 << " ms\n";
+  std::cout.unsetf(std::ios::floatfield);
+  std::cout << "skeleton: " << r.skeleton.joint_count() << " joints; skin: " << r.vertex_count << " vertices, " << r.triangles.size() / 3
+            << " triangles, skinning " << rig::ToString(r.skinning) << "\n";
+  std::cout << "layers: " << r.layers.size() << ", " << r.point_count() << " control points, " << r.drivers.size() << " drivers, "
+            << r.muscles.size() << " muscles, " << r.contacts.size() << " contacts\n";
+  for (std::size_t i = 0; i < r.layers.size(); ++i) {
+    const rig::RigLayer& l = r.layers[i];
+    std::cout << "  [" << i << "] " << l.name << "  " << rig::ToString(l.kind) << "  " << l.point_end - l.point_begin << " points\n";
+  }
+  std::cout << "animations: " << a.animations.size();
+  for (std::size_t i = 0; i < a.animations.size(); ++i) std::cout << (i ? ", " : " (") << '"' << a.animations[i].name << '"';
+  std::cout << (a.animations.empty() ? "" : ")") << "\n";
+  std::cout << "memory: " << Bytes(tables) << " of bound tables, " << Bytes(r.bytes()) << " for the whole rig\n";
+  return 0;
+}
+
 void AddRigInfo(CLI::App& rig, int* exit_code) {
   struct Options {
     std::string file;
@@ -33,12 +98,13 @@ void AddRigInfo(CLI::App& rig, int* exit_code) {
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = rig.add_subcommand("info", "Bind a rig file to its character and report its layers, control points, "
                                              "vertices reached, memory and bind time");
-  cmd->add_option("file", opt->file, "rig file (NAME.rig.json)")->required();
+  cmd->add_option("file", opt->file, "rig file (NAME.rig.json) or compiled rig (NAME.exo)")->required();
   cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
   cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {
+      if (IsCompiledRig(opt->file)) return CompiledRigInfo(opt->file, opt->json);
       core::ThreadPool pool(opt->threads);
       rig::RigFileOptions options;
       options.allow_changed_character = opt->allow_changed;
@@ -153,13 +219,59 @@ void AddRigInit(CLI::App& rig, int* exit_code) {
   });
 }
 
+void AddRigCompile(CLI::App& rig, int* exit_code) {
+  struct Options {
+    std::string file, out, skinning = "lbs";
+    bool allow_changed = false;
+    int threads = 0;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* cmd = rig.add_subcommand("compile", "Write the compiled runtime rig (NAME.exo, docs/asset.md) of a rig file, or of a "
+                                                "character with no rig (skeleton, skin, animations)");
+  cmd->add_option("file", opt->file, "rig file (NAME.rig.json), or glTF file (.gltf or .glb)")->required();
+  cmd->add_option("-o,--output", opt->out, "compiled rig to write (NAME.exo), atomically")->required();
+  CLI::Option* skinning = cmd->add_option("--skinning", opt->skinning, "for a glTF: lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
+  cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs from the rig file's");
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->callback([opt, skinning, exit_code] {
+    *exit_code = RunGuarded([&] {
+      core::ThreadPool pool(opt->threads);
+      const std::string ext = std::filesystem::path(opt->file).extension().string();
+      rig::RigAsset asset;
+      if (ext == ".gltf" || ext == ".glb") {
+        const rig::LoadedCharacter character = rig::LoadGltf(opt->file);
+        for (const auto& w : character.warnings) std::cerr << "exo: warning: " << w << "\n";
+        rig::RigDefinition def;
+        def.source = opt->file;
+        def.skinning = opt->skinning == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear;
+        asset = rig::MakeRigAsset(character.scene, rig::BuildRig(character.scene, def, rig::RigBuildOptions{}, pool));
+      } else {
+        if (skinning->count() > 0) throw core::InputError(opt->file + ": --skinning is the rig file's own (\"skinning\") for a rig file");
+        rig::RigFileOptions options;
+        options.allow_changed_character = opt->allow_changed;
+        rig::LoadedRig loaded = rig::LoadRigFile(opt->file, options, pool);
+        for (const auto& w : loaded.warnings) std::cerr << "exo: warning: " << w << "\n";
+        asset = rig::MakeRigAsset(loaded.character.scene, std::move(loaded.rig));
+      }
+      rig::WriteRigAsset(opt->out, asset);
+      std::cout << opt->out << ": " << asset.rig.skeleton.joint_count() << " joints, " << asset.rig.vertex_count << " vertices, "
+                << asset.rig.layers.size() << " layers, " << asset.animations.size() << " animations, "
+                << Bytes(std::filesystem::file_size(opt->out)) << "\n";
+      return 0;
+    });
+  });
+}
+
 }  // namespace
+
+bool IsCompiledRig(const std::string& file) { return std::filesystem::path(file).extension() == ".exo"; }
 
 void AddRigCommand(CLI::App& app, int* exit_code) {
   CLI::App* rig = app.add_subcommand("rig", "Rig files (NAME.rig.json, docs/rig.md)");
   rig->require_subcommand(1);
   AddRigInfo(*rig, exit_code);
   AddRigInit(*rig, exit_code);
+  AddRigCompile(*rig, exit_code);
 }
 
 }  // namespace exo::cli

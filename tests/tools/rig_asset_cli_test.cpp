@@ -1,0 +1,129 @@
+// End-to-end tests of the compiled rig: `exo rig compile`, `exo pose CHAR.exo` and `exo rig info
+// CHAR.exo`. A compiled rig and its JSON + glTF source give byte-identical OBJs (arm.glb and the
+// Fox with `exo rig init`'s rig, every animation, a pose file); bad files exit 2 with a reason.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstring>
+
+#include "exo/rig/rig_asset.h"
+#include "test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// `exo pose` of the source (glTF + rig JSON, or the glTF alone) and of the compiled rig, with the
+// same arguments, must write the same bytes.
+void ExpectSamePose(const fs::path& dir, const fs::path& glb, const fs::path& rig, const fs::path& exo, const std::string& args,
+                    const std::string& tag) {
+  const fs::path a = dir / (tag + "-source.obj"), b = dir / (tag + "-compiled.obj");
+  const std::string source = "pose " + ShellQuote(glb) + (rig.empty() ? std::string() : " --rig " + ShellQuote(rig));
+  auto r = Exo(source + " " + args + " -o " + ShellQuote(a));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = Exo("pose " + ShellQuote(exo) + " " + args + " -o " + ShellQuote(b));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string ta = ReadText(a), tb = ReadText(b);
+  ASSERT_GT(ta.size(), 1000u) << tag;
+  EXPECT_TRUE(ta == tb) << tag << " (" << args << "): the compiled rig's OBJ differs from its source's";
+}
+
+TEST(RigAssetCli, TheCompiledArmPosesByteForByteLikeItsSource) {
+  const fs::path dir = TempDir("rig_asset_cli_arm");
+  const fs::path glb = dir / "arm.glb", rig = dir / "arm.rig.json", exo = dir / "arm.exo";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  ASSERT_EQ(Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig)).exit_code, 0);
+  auto r = Exo("rig compile " + ShellQuote(rig) + " -o " + ShellQuote(exo));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  WriteText(dir / "bend.pose.json", json{{"joints", {{"nodes[2]", {{"rotation", {0, 0, std::sin(0.6), std::cos(0.6)}}}}}}}.dump());
+  ExpectSamePose(dir, glb, rig, exo, "", "rest");
+  for (const std::string anim : {"bend", "step", "cubic"})
+    for (const double t : {0.25, 0.5, 0.9}) ExpectSamePose(dir, glb, rig, exo, "--animation " + anim + " --time " + std::to_string(t), anim);
+  ExpectSamePose(dir, glb, rig, exo, "--pose " + ShellQuote(dir / "bend.pose.json"), "pose");
+  ExpectSamePose(dir, glb, rig, exo, "--animation 0 --time 1.5 --pose " + ShellQuote(dir / "bend.pose.json"), "anim-pose");
+  // exo rig info reads it.
+  r = Exo("rig info " + ShellQuote(exo));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("compiled rig, format version 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("animations: 3 (\"bend\", \"step\", \"cubic\")"), std::string::npos) << r.output;
+  r = Exo("rig info --json " + ShellQuote(exo));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const json j = json::parse(r.output);
+  EXPECT_EQ(j["vertices"], 658);
+  EXPECT_EQ(j["layers"].size(), 4u);
+  // A character with no rig: skeleton, skin and animations; poses like `exo pose CHAR.glb`.
+  const fs::path plain = dir / "arm-plain.exo";
+  r = Exo("rig compile " + ShellQuote(glb) + " -o " + ShellQuote(plain));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  ExpectSamePose(dir, glb, "", plain, "--animation bend --time 0.7", "plain");
+}
+
+TEST(RigAssetCli, TheCompiledFoxPosesByteForByteLikeItsSource) {
+  EXO_NEED_SHARED();
+  const fs::path dir = TempDir("rig_asset_cli_fox");
+  const fs::path glb = dir / "Fox.glb", rig = dir / "Fox.rig.json", exo = dir / "Fox.exo";
+  fs::copy_file(SharedDir() / "assets/Fox/glTF-Binary/Fox.glb", glb);
+  ASSERT_EQ(Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig)).exit_code, 0);
+  auto r = Exo("rig compile " + ShellQuote(rig) + " -o " + ShellQuote(exo));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  ExpectSamePose(dir, glb, rig, exo, "", "rest");
+  for (const std::string anim : {"Survey", "Walk", "Run"}) ExpectSamePose(dir, glb, rig, exo, "--animation " + anim + " --time 0.45", anim);
+  const fs::path plain = dir / "Fox-plain.exo";
+  ASSERT_EQ(Exo("rig compile " + ShellQuote(glb) + " -o " + ShellQuote(plain)).exit_code, 0);
+  ExpectSamePose(dir, glb, "", plain, "--animation Walk --time 0.3", "plain");
+}
+
+TEST(RigAssetCli, BadCompiledRigsExitTwoWithAReasonAndCompileKeepsTheOldFile) {
+  const fs::path dir = TempDir("rig_asset_cli_bad");
+  const fs::path glb = dir / "arm.glb", exo = dir / "arm.exo", out = dir / "out.obj";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  ASSERT_EQ(Exo("rig compile " + ShellQuote(glb) + " -o " + ShellQuote(exo)).exit_code, 0);
+  const std::string good = ReadText(exo);
+  // A corrupt byte.
+  std::string bytes = good;
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x20);
+  WriteText(dir / "corrupt.exo", bytes);
+  auto r = Exo("pose " + ShellQuote(dir / "corrupt.exo") + " -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("corrupt.exo: header: checksum mismatch"), std::string::npos) << r.output;
+  // Truncated.
+  WriteText(dir / "short.exo", good.substr(0, good.size() - 9));
+  r = Exo("rig info " + ShellQuote(dir / "short.exo"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("short.exo: header: truncated"), std::string::npos) << r.output;
+  // Another format version (resealed so that only the version differs) names both versions.
+  bytes = good;
+  const std::uint32_t v = 7;
+  std::memcpy(bytes.data() + 8, &v, 4);
+  const std::uint64_t sum = rig::RigAssetChecksum(std::as_bytes(std::span<const char>(bytes.data(), bytes.size())));
+  std::memcpy(bytes.data() + 56, &sum, 8);
+  WriteText(dir / "v7.exo", bytes);
+  r = Exo("pose " + ShellQuote(dir / "v7.exo") + " -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("v7.exo: header: format version 7, this build reads version 1"), std::string::npos) << r.output;
+  // Not a compiled rig at all.
+  r = Exo("pose " + ShellQuote(dir / "missing.exo") + " -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_FALSE(fs::exists(out));
+  // An unknown animation lists the compiled rig's.
+  r = Exo("pose " + ShellQuote(exo) + " --animation dance -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("no animation \"dance\" (animations: 0 \"bend\", 1 \"step\", 2 \"cubic\")"), std::string::npos) << r.output;
+  // A failed compile (a rig file naming a joint the character lacks) keeps the old output.
+  WriteText(dir / "bad.rig.json", json{{"schema_version", 1},
+                                       {"character", "arm.glb"},
+                                       {"character_sha256", std::string(64, '0')},
+                                       {"layers", json::array()}}
+                                      .dump());
+  r = Exo("rig compile " + ShellQuote(dir / "bad.rig.json") + " -o " + ShellQuote(exo));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("character_sha256"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(exo), good);
+}
+
+}  // namespace
+}  // namespace exo::test
