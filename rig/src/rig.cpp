@@ -249,7 +249,7 @@ bool Rig::IsValid(std::string* error) const {
         !std::isfinite(c.rest_bend))
       return fail("contacts: per vertex arrays differ in length");
     if (c.triangles.size() % 3 != 0) return fail("contacts: triangles must be a multiple of 3 indices");
-    if (!std::isfinite(c.gap) || c.gap < 0.0f || !std::isfinite(c.rest_volume) || !std::isfinite(c.rest_volume_scale)) return fail("contacts: gap and rest volume must be finite");
+    if (!std::isfinite(c.gap) || c.gap < 0.0f || !std::isfinite(c.rest_volume) || !std::isfinite(c.rest_area) || !std::isfinite(c.rest_radius)) return fail("contacts: gap and rest volume must be finite");
     for (std::uint32_t v : c.vertices)
       if (v >= V) return fail("contacts: vertex out of range");
     for (std::uint32_t t : c.triangles)

@@ -132,11 +132,15 @@ void PreserveVolume(const Rig& rig, const RigContact& c, const Posed& p, RigInst
   }
   double v = 0.0, dv = 0.0;
   Volume(c, p, in, b, &v, &dv);
-  const double rest = c.rest_volume, change = (rest - v) / std::max(std::abs(rest), static_cast<double>(c.rest_volume_scale));
-  if (!(std::abs(dv) > 1e-12 * std::abs(rest))) return;
-  // Off within float round-off of the rest pose (|ΔV| ≲ 1e-6 of the volume's scale), fully on from
-  // 1e-4 of it: continuous.
-  const float on = Smoothstep(static_cast<float>(std::abs(change) / 1e-4));
+  const double rest = c.rest_volume;
+  // The field must let the region grow (an outward bulge); otherwise there is nothing to do.
+  if (!(dv > 1e-12 * std::abs(rest))) return;
+  // Off within the round-off of the skin's float positions (a layer of 4e-6 of their magnitude
+  // over the region's area), fully on from ten times it: continuous, and the rest pose and rigid
+  // motions of it stay exactly what they are.
+  const double noise = static_cast<double>(c.rest_area) * 4e-6 * (static_cast<double>(p.joint.norm()) + c.rest_radius);
+  const float on = noise > 0.0 ? Smoothstep(static_cast<float>((std::abs(rest - v) - noise) / (9.0 * noise))) : 1.0f;
+  if (on <= 0.0f) return;
   const double alpha = on * (rest - v) / dv;
   if (!std::isfinite(alpha)) return;
   const float a = static_cast<float>(alpha);

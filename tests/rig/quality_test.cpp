@@ -178,16 +178,25 @@ TEST(Quality, ARigidMotionKeepsEveryRatioAtOne) {
   auto exact = [](const core::Vec3f& p) { return core::Vec3f(-p.y(), p.x(), p.z()); };
   for (Eigen::Index v = 0; v < d.posed.rows(); ++v) d.posed.row(v) = exact(d.rest.row(v).transpose()).transpose();
   for (std::size_t j = 0; j < d.posed_joints.size(); ++j) d.posed_joints[j] = exact(d.rest_joints[j]);
+  Eigen::Matrix4f quarter = Eigen::Matrix4f::Identity();
+  quarter.topLeftCorner<3, 3>() << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  for (Eigen::Matrix4f& m : d.motions) m = quarter;
   QualitySummary q = MeasureQuality(d.Input(d.posed));
   ASSERT_EQ(q.components.size(), 1u);
   EXPECT_TRUE(q.components[0].closed);
   EXPECT_EQ(q.components[0].ratio, 1.0);
-  ASSERT_EQ(q.joints.size(), 1u);  // the elbow: the only joint with a parent bone and a child bone
+  // The elbow (a parent bone and a child bone) and the wrist (a leaf: its bone goes on along the
+  // forearm as far as the skin it dominates).
+  ASSERT_EQ(q.joints.size(), 2u);
   EXPECT_EQ(q.joints[0].name, "elbow");
+  EXPECT_EQ(q.joints[1].name, "wrist");
   EXPECT_GT(q.joints[0].vertices, 100u);
-  EXPECT_EQ(q.joints[0].min, 1.0);
-  EXPECT_EQ(q.joints[0].p05, 1.0);
-  EXPECT_EQ(q.joints[0].max, 1.0);
+  for (const JointDistanceRatio& j : q.joints) {
+    EXPECT_GT(j.vertices, 0u) << j.name;
+    EXPECT_EQ(j.min, 1.0) << j.name;
+    EXPECT_EQ(j.p05, 1.0) << j.name;
+    EXPECT_EQ(j.max, 1.0) << j.name;
+  }
   EXPECT_EQ(q.intersecting_pairs, 0u);
   EXPECT_EQ(q.max_dihedral_change, 0.0);
   // A general rotation and translation: 1 to float precision.
@@ -195,10 +204,16 @@ TEST(Quality, ARigidMotionKeepsEveryRatioAtOne) {
   const core::Vec3f t(0.3f, -1.2f, 0.8f);
   for (Eigen::Index v = 0; v < d.posed.rows(); ++v) d.posed.row(v) = (r * d.rest.row(v).transpose() + t).transpose();
   for (std::size_t j = 0; j < d.posed_joints.size(); ++j) d.posed_joints[j] = r * d.rest_joints[j] + t;
+  Eigen::Matrix4f rigid = Eigen::Matrix4f::Identity();
+  rigid.topLeftCorner<3, 3>() = r;
+  rigid.topRightCorner<3, 1>() = t;
+  for (Eigen::Matrix4f& m : d.motions) m = rigid;
   q = MeasureQuality(d.Input(d.posed));
   EXPECT_NEAR(q.components[0].ratio, 1.0, 1e-6);
-  EXPECT_NEAR(q.joints[0].min, 1.0, 1e-4);
-  EXPECT_NEAR(q.joints[0].max, 1.0, 1e-4);
+  for (const JointDistanceRatio& j : q.joints) {
+    EXPECT_NEAR(j.min, 1.0, 1e-4) << j.name;
+    EXPECT_NEAR(j.max, 1.0, 1e-4) << j.name;
+  }
   EXPECT_EQ(q.intersecting_pairs, 0u);
   EXPECT_LT(q.max_dihedral_change, 1e-5);
 }
@@ -209,8 +224,13 @@ TEST(Quality, ARigidMotionKeepsEveryRatioAtOne) {
 TEST(Quality, TheArmBentNinetyDegreesCollapsesUnderLbsMoreThanUnderDqs) {
   const SceneQualityData lbs = Arm(1.0f, SkinningMethod::kLinear), dqs = Arm(1.0f, SkinningMethod::kDualQuaternion);
   const QualitySummary ql = MeasureQuality(lbs.Input(lbs.posed)), qd = MeasureQuality(dqs.Input(dqs.posed));
-  ASSERT_EQ(ql.joints.size(), 1u);
-  ASSERT_EQ(qd.joints.size(), 1u);
+  ASSERT_EQ(ql.joints.size(), 2u);  // the elbow, then the wrist
+  ASSERT_EQ(qd.joints.size(), 2u);
+  ASSERT_EQ(ql.joints[0].name, "elbow");
+  // "bend" also twists the wrist by 120° at t = 1: LBS keeps cos 60° = 0.5 of the section halfway
+  // through the twist ramp, DQS all of it.
+  EXPECT_NEAR(ql.joints[1].min, 0.5, 0.02);
+  EXPECT_GT(qd.joints[1].min, 0.95);
   std::cout << "LBS elbow min " << ql.joints[0].min << " p05 " << ql.joints[0].p05 << " max " << ql.joints[0].max
             << " volume " << ql.min_volume_ratio << " dihedral " << ql.max_dihedral_change << " pairs " << ql.intersecting_pairs << "\n"
             << "DQS elbow min " << qd.joints[0].min << " p05 " << qd.joints[0].p05 << " max " << qd.joints[0].max

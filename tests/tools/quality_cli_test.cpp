@@ -34,8 +34,9 @@ TEST(QualityCli, TheBentArmCollapsesMoreUnderLbsThanUnderDqs) {
   EXPECT_EQ(q["triangles"], 40 * 16 * 2 + 2 * 16);
   for (const char* m : {"lbs", "dqs"}) {
     EXPECT_EQ(q[m]["volume"]["closed_components"], 1) << m;
-    ASSERT_EQ(q[m]["distance"]["joints"].size(), 1u) << m;
+    ASSERT_EQ(q[m]["distance"]["joints"].size(), 2u) << m;
     EXPECT_EQ(q[m]["distance"]["joints"][0]["joint"], "elbow") << m;
+    EXPECT_EQ(q[m]["distance"]["joints"][1]["joint"], "wrist") << m;
     EXPECT_LT(q[m]["volume"]["min_ratio"].get<double>(), 1.0) << m;
   }
   const double lbs_min = q["lbs"]["distance"]["min_ratio"].get<double>(), dqs_min = q["dqs"]["distance"]["min_ratio"].get<double>();
@@ -150,6 +151,31 @@ TEST(QualityCli, ARigFileAddsARigBlock) {
   r = Exo("quality " + ShellQuote(glb) + " --pose " + ShellQuote(unknown));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("forearm_L"), std::string::npos) << r.output;
+}
+
+// A half turn of the wrist about the forearm: the wrist (a leaf joint) is measured along its bone
+// carried by its own motion. LBS collapses the section to nothing (candy wrapper), DQS keeps it,
+// and the automatic rig keeps at least 0.9 of it.
+TEST(QualityCli, AWristTwistCollapsesUnderLbsAndNotUnderTheRig) {
+  const fs::path dir = TempDir("quality_twist");
+  const fs::path glb = dir / "arm.glb";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  const fs::path rig = dir / "arm.rig.json";
+  const auto init = Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig));
+  ASSERT_EQ(init.exit_code, 0) << init.output;
+  const fs::path pose = Write(dir / "twist.pose.json", json{{"joints", {{"wrist", {{"rotation", {1, 0, 0, 0}}}}}}});
+  const json q = QualityJson("--rig " + ShellQuote(rig) + " --pose " + ShellQuote(pose), glb);
+  auto wrist = [&](const char* m) {
+    for (const json& j : q[m]["distance"]["joints"])
+      if (j["joint"] == "wrist") return j;
+    ADD_FAILURE() << m << ": no wrist in " << q.dump();
+    return json();
+  };
+  EXPECT_LT(wrist("lbs")["min"].get<double>(), 0.1);
+  EXPECT_GT(wrist("dqs")["min"].get<double>(), 0.99);
+  EXPECT_GE(wrist("rig")["min"].get<double>(), 0.9);
+  EXPECT_LE(wrist("rig")["max"].get<double>(), 1.1);
+  EXPECT_NEAR(q["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 0.02);
 }
 
 }  // namespace

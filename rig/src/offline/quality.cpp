@@ -92,6 +92,8 @@ QualitySummary MeasureQuality(const QualityInput& in, const QualityOptions& opti
                              " is not a vertex (" + std::to_string(nv) + ")");
   if (in.rest_joints.size() != nj || in.posed_joints.size() != nj)
     throw core::InputError("quality: joint positions do not match the " + std::to_string(nj) + " joints");
+  if (!in.joint_motions.empty() && in.joint_motions.size() != nj)
+    throw core::InputError("quality: joint motions do not match the " + std::to_string(nj) + " joints");
   if (in.joints.size() != nv * k || in.weights.size() != nv * k)
     throw core::InputError("quality: skin weights are not #V × " + std::to_string(k));
   for (std::size_t j = 0; j < nj; ++j)
@@ -199,18 +201,37 @@ QualitySummary MeasureQuality(const QualityInput& in, const QualityOptions& opti
       if (in.joints[v * k + i] >= 0 && in.weights[v * k + i] > best) best = in.weights[v * k + i], dominant[v] = in.joints[v * k + i];
   }
   bool any_ratio = false;
+  const bool leaves = in.joint_motions.size() == nj;
   for (std::size_t j = 0; j < nj; ++j) {
     const std::int32_t p = in.joint_parents[j];
-    if (p < 0 || children[j].empty()) continue;
-    const Vec3d rj = D(in.rest_joints[j]), pj = D(in.posed_joints[j]);
+    if (p < 0 || (children[j].empty() && !leaves)) continue;
+    const Vec3d rj = D(in.rest_joints[j]);
     const double parent_length = (rj - D(in.rest_joints[static_cast<std::size_t>(p)])).norm();
+    // The ends of the joint's bones, at rest and posed: its children, or for a leaf the end of the
+    // skin it dominates along its parent's direction, carried by the joint's motion.
+    std::vector<Vec3d> rest_ends, posed_ends;
+    for (const std::int32_t c : children[j]) {
+      rest_ends.push_back(D(in.rest_joints[static_cast<std::size_t>(c)]));
+      posed_ends.push_back(D(in.posed_joints[static_cast<std::size_t>(c)]));
+    }
+    if (children[j].empty() && parent_length > 0) {
+      const Vec3d dp = (rj - D(in.rest_joints[static_cast<std::size_t>(p)])) / parent_length;
+      double reach = 0;
+      for (std::size_t v = 0; v < nv; ++v)
+        if (dominant[v] == static_cast<std::int32_t>(j)) reach = std::max(reach, (D(in.rest_positions[v]) - rj).dot(dp));
+      if (!(reach > 0)) continue;
+      rest_ends.push_back(rj + reach * dp);
+      const Eigen::Matrix4d m = in.joint_motions[j].cast<double>();
+      posed_ends.push_back(m.topLeftCorner<3, 3>() * rest_ends.back() + m.topRightCorner<3, 1>());
+    }
+    if (rest_ends.empty()) continue;
     double child_length = 0;
-    for (const std::int32_t c : children[j]) child_length = std::max(child_length, (D(in.rest_joints[static_cast<std::size_t>(c)]) - rj).norm());
+    for (const Vec3d& e : rest_ends) child_length = std::max(child_length, (e - rj).norm());
     const double radius = options.radius > 0 ? options.radius : options.radius_fraction * std::min(parent_length, child_length);
     if (!(radius > 0)) continue;
-    auto chain = [&](std::span<const core::Vec3f> joints, const Vec3d& x) {
+    auto chain = [&](std::span<const core::Vec3f> joints, const std::vector<Vec3d>& ends, const Vec3d& x) {
       double d = SegmentDistance(x, D(joints[static_cast<std::size_t>(p)]), D(joints[j]));
-      for (const std::int32_t c : children[j]) d = std::min(d, SegmentDistance(x, D(joints[j]), D(joints[static_cast<std::size_t>(c)])));
+      for (const Vec3d& e : ends) d = std::min(d, SegmentDistance(x, D(joints[j]), e));
       return d;
     };
     JointDistanceRatio r;
@@ -221,11 +242,10 @@ QualitySummary MeasureQuality(const QualityInput& in, const QualityOptions& opti
       if (dominant[v] != p && dominant[v] != static_cast<std::int32_t>(j)) continue;
       const Vec3d x = D(in.rest_positions[v]);
       if ((x - rj).norm() > radius) continue;
-      const double rest = chain(in.rest_joints, x);
+      const double rest = chain(in.rest_joints, rest_ends, x);
       if (rest <= options.min_rest_distance_fraction * radius) continue;
-      ratios.push_back({chain(in.posed_joints, D(in.posed_positions[v])) / rest, static_cast<std::int32_t>(v)});
+      ratios.push_back({chain(in.posed_joints, posed_ends, D(in.posed_positions[v])) / rest, static_cast<std::int32_t>(v)});
     }
-    (void)pj;
     if (ratios.empty()) continue;
     std::sort(ratios.begin(), ratios.end());
     r.vertices = ratios.size();
@@ -259,6 +279,7 @@ QualityInput SceneQualityData::Input(const core::Points3f& posed_mesh) const {
   in.joint_parents = parents;
   in.rest_joints = rest_joints;
   in.posed_joints = posed_joints;
+  in.joint_motions = motions;
   in.joint_names = names;
   in.influences = influences;
   in.joints = joints;
@@ -334,6 +355,7 @@ SceneQualityData GatherSceneQuality(const Scene& scene, const ScenePose& pose, S
     q.parents[j] = used[j] ? a : -1;
     q.rest_joints[j] = rest.world_from_joint[j].block<3, 1>(0, 3);
     q.posed_joints[j] = pose.world_from_joint[j].block<3, 1>(0, 3);
+    q.motions.push_back(pose.world_from_joint[j] * rest.world_from_joint[j].inverse());
   }
   return q;
 }

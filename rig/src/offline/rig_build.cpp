@@ -683,7 +683,7 @@ struct Builder {
       const double from = *lo, span = std::max(*hi - *lo, 1e-12);
       for (double s0 : along) c.bulge.push_back(static_cast<float>(std::pow(std::sin(std::numbers::pi * (s0 - from) / span), 2)));
     }
-    double volume = 0.0, scale = 0.0;
+    double volume = 0.0, scale = 0.0, area = 0.0;
     for (std::size_t t = 0; t + 2 < rig.triangles.size(); t += 3) {
       const std::int32_t a = local[rig.triangles[t]], b = local[rig.triangles[t + 1]], d = local[rig.triangles[t + 2]];
       if (a < 0 || b < 0 || d < 0) continue;
@@ -693,9 +693,12 @@ struct Builder {
       const Eigen::Vector3d ed = skin.input.rest_positions[rig.triangles[t + 2]].cast<double>() - joint;
       volume += ea.dot(eb.cross(ed)) / 6.0;
       scale += std::abs(ea.dot(eb.cross(ed))) / 6.0;
+      area += 0.5 * (eb - ea).cross(ed - ea).norm();
     }
     c.rest_volume = static_cast<float>(volume);
-    c.rest_volume_scale = static_cast<float>(scale);
+    c.rest_area = static_cast<float>(area);
+    for (std::uint32_t v : c.vertices)
+      c.rest_radius = std::max(c.rest_radius, static_cast<float>((skin.input.rest_positions[v].cast<double>() - joint).norm()));
     // A region whose cone volume nearly cancels (open, or folded about the joint) has no volume
     // worth keeping: its round-off would drive the step.
     if (!(std::abs(volume) >= 0.05 * scale)) c.preserve_volume = false;

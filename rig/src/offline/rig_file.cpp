@@ -749,7 +749,7 @@ Eigen::Vector3d Perpendicular(const Eigen::Vector3d& d, const Eigen::Vector3d& h
 // An oriented box around `points` along `d` over [lo, hi] (U), S and T from the points' extents
 // across with a margin; divisions from the spacing of the points. False when too few points.
 bool FitBox(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& head, const Eigen::Vector3d& d,
-            const Eigen::Vector3d& s_hint, double lo, double hi, std::size_t min_points, LatticeBox& box) {
+            const Eigen::Vector3d& s_hint, double lo, double hi, std::size_t min_points, int min_along, LatticeBox& box) {
   if (points.size() < min_points || !(hi > lo)) return false;
   const Eigen::Vector3d S = Perpendicular(d, s_hint), T = d.cross(S);
   double smin = 1e300, smax = -1e300, tmin = 1e300, tmax = -1e300;
@@ -770,7 +770,7 @@ bool FitBox(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& h
   // Spacing of the skin: the points cover about the box's side surface.
   const double area = 2.0 * ((smax - smin) + (tmax - tmin)) * length;
   const double spacing = std::sqrt(area / static_cast<double>(points.size()));
-  const int along = std::clamp(static_cast<int>(std::lround(length / spacing)), 3, 16);
+  const int along = std::clamp(static_cast<int>(std::lround(length / spacing)), min_along, 16);
   const int across = std::clamp(static_cast<int>(std::lround(std::max(smax - smin, tmax - tmin) / spacing)), 2, 4);
   box.origin = head + smin * S + tmin * T + lo * d;
   box.axes.col(0) = (smax - smin) * S;
@@ -959,7 +959,10 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
         l.name = ref(j) + "_joint";
         l.joint = ref(j);
         l.end_joint = end;
-        if (FitBox(pts, J0, d, dc - dp, -h, h, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
+        // At least 12 divisions along a joint: its planes turn by fractions of the joint's twist,
+        // and the skin between two planes turned apart shrinks towards the chord (a half turn over
+        // 6 divisions keeps 0.89 of the radius, over 12, 0.97).
+        if (FitBox(pts, J0, d, dc - dp, -h, h, options.min_vertices, 12, l.lattice)) layers.push_back(std::move(l));
       }
     }
     // The bone lattice: the middle of a long bone.
@@ -975,7 +978,7 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
       l.name = ref(j) + "_bone";
       l.joint = ref(j);
       l.end_joint = end;
-      if (FitBox(pts, J0, dc, Eigen::Vector3d::Zero(), 0.2 * Lc, 0.8 * Lc, options.min_vertices, l.lattice)) layers.push_back(std::move(l));
+      if (FitBox(pts, J0, dc, Eigen::Vector3d::Zero(), 0.2 * Lc, 0.8 * Lc, options.min_vertices, 3, l.lattice)) layers.push_back(std::move(l));
     }
   }
   // Cages at the joints with several skinned children (hips into the legs, the chest into the

@@ -215,7 +215,8 @@ struct RigContact {
   bool contact = true, preserve_volume = true;
   float gap = 0.0f;                        ///< distance kept from the plane, world units
   float rest_volume = 0.0f;                ///< V̄, cone volume of the region at rest
-  float rest_volume_scale = 0.0f;          ///< Σ_t |det_t|/6 at rest: the scale of V's round-off
+  float rest_area = 0.0f;                  ///< area of the region's triangles at rest
+  float rest_radius = 0.0f;                ///< largest distance of a region vertex from the rest joint
   std::vector<std::uint32_t> vertices;     ///< #C skin vertices of the region
   std::vector<std::int8_t> side;           ///< #C −1 parent side, +1 child side, 0 on the plane
   std::vector<float> bulge;                ///< #C bulge_v ≥ 0 (0 at the region's border)

@@ -38,6 +38,10 @@ struct QualityInput {
   std::span<const core::Vec3f> rest_joints;      ///< #J
   std::span<const core::Vec3f> posed_joints;     ///< #J
   std::vector<std::string> joint_names;          ///< #J, or empty
+  /// #J posed world_from_joint · rest joint_from_world (each joint's motion from rest), or empty.
+  /// With them a joint with no child (a wrist, an ankle) is measured too: its bone goes on along
+  /// its parent's direction as far as the skin it dominates, and moves with the joint.
+  std::span<const Eigen::Matrix4f> joint_motions;
   /// Skin weights: #V·K joint indices (into the #J joints, -1 for none) and weights.
   std::int32_t influences = 0;                   ///< K
   std::span<const std::int32_t> joints;
@@ -102,6 +106,7 @@ struct SceneQualityData {
   std::vector<std::uint32_t> triangles;
   std::vector<std::int32_t> parents;
   std::vector<core::Vec3f> rest_joints, posed_joints;
+  std::vector<Eigen::Matrix4f> motions;
   std::vector<std::string> names;
   std::int32_t influences = 0;
   std::vector<std::int32_t> joints;
