@@ -404,7 +404,8 @@ void IoContacts(A& a, RigAsset& x) {
     a.Bool(c.preserve_volume, "contacts.preserve_volume");
     a.Pod(c.gap, "contacts.gap");
     a.Pod(c.rest_volume, "contacts.rest_volume");
-    a.Pod(c.rest_volume_scale, "contacts.rest_volume_scale");
+    a.Pod(c.rest_area, "contacts.rest_area");
+    a.Pod(c.rest_radius, "contacts.rest_radius");
     a.Pod(c.rest_bend, "contacts.rest_bend");
     a.Array(c.vertices, "contacts.vertices");
     a.Array(c.side, "contacts.side");

@@ -183,7 +183,8 @@ void ExpectSameAsset(const RigAsset& x, const RigAsset& y) {
       SAME(contacts[i].preserve_volume);
       SAME(contacts[i].gap);
       SAME(contacts[i].rest_volume);
-      SAME(contacts[i].rest_volume_scale);
+      SAME(contacts[i].rest_area);
+      SAME(contacts[i].rest_radius);
       SAME_V(contacts[i].vertices);
       SAME_V(contacts[i].side);
       SAME_V(contacts[i].bulge);
