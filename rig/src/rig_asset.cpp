@@ -268,9 +268,37 @@ bool RigAsset::IsValid(std::string* error) const {
 }
 
 std::uint64_t RigAssetChecksum(std::span<const std::byte> file) {
+  // FNV-1a 64 over the file's little-endian 64-bit words except word 7 (the checksum itself), the
+  // last one padded with zeros, in 4 interleaved lanes; then the lanes and the length (docs/asset.md).
   if (file.size() < kRigAssetHeaderSize) return 0;
-  std::uint64_t h = asset::Fnv1a(asset::kFnvBasis, file.data(), 56);
-  return asset::Fnv1a(h, file.data() + kRigAssetHeaderSize, file.size() - kRigAssetHeaderSize);
+  constexpr std::uint64_t kPrime = 0x100000001b3ull;
+  const std::byte* d = file.data();
+  const std::size_t n = file.size(), words = (n + 7) / 8;
+  auto word = [&](std::size_t w) {  // word w of the stream (file word w, or w + 1 from 7 on)
+    const std::size_t at = (w < 7 ? w : w + 1) * 8;
+    std::uint64_t v = 0;
+    std::memcpy(&v, d + at, std::min<std::size_t>(8, n - at));
+    return v;
+  };
+  const std::size_t count = words - 1;
+  std::uint64_t lane[4] = {asset::kFnvBasis, asset::kFnvBasis, asset::kFnvBasis, asset::kFnvBasis};
+  std::size_t w = 0;
+  for (; w < 7 && w < count; ++w) lane[w % 4] = (lane[w % 4] ^ word(w)) * kPrime;
+  // From word 7 of the stream (file byte 64) on, whole words straight from the file.
+  const std::byte* p = d + 64;
+  for (; w + 4 <= count && (w % 4) != 0; ++w, p += 8) lane[w % 4] = (lane[w % 4] ^ word(w)) * kPrime;
+  for (; w + 4 <= count - (n % 8 != 0); w += 4, p += 32) {
+    std::uint64_t v[4];
+    std::memcpy(v, p, 32);
+    lane[0] = (lane[0] ^ v[0]) * kPrime;
+    lane[1] = (lane[1] ^ v[1]) * kPrime;
+    lane[2] = (lane[2] ^ v[2]) * kPrime;
+    lane[3] = (lane[3] ^ v[3]) * kPrime;
+  }
+  for (; w < count; ++w) lane[w % 4] = (lane[w % 4] ^ word(w)) * kPrime;
+  std::uint64_t h = asset::kFnvBasis;
+  for (std::uint64_t l : lane) h = (h ^ l) * kPrime;
+  return (h ^ static_cast<std::uint64_t>(n)) * kPrime;
 }
 
 std::uint32_t RigAssetFileVersion(std::span<const std::byte> file) {

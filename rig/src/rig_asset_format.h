@@ -43,13 +43,6 @@ inline std::uint32_t TagValue(const char* t) {
          static_cast<std::uint32_t>(static_cast<unsigned char>(t[3])) << 24;
 }
 
-inline std::uint64_t Fnv1a(std::uint64_t h, const std::byte* p, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) {
-    h ^= static_cast<std::uint64_t>(p[i]);
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 inline constexpr std::uint64_t kFnvBasis = 0xcbf29ce484222325ull;
 
 // Element types of counted arrays: their scalar (what finiteness is checked on) and their size.

@@ -21,6 +21,7 @@ struct BenchOptions {
   std::vector<int> threads;        ///< thread counts to measure (default: 1 and all cores)
   std::string filter;              ///< only kernels whose name contains this (empty: all)
   bool verbose = true;             ///< print a human-readable line per record on stderr
+  std::string character;           ///< rig-load: the glTF whose rig is loaded (empty: the suite is skipped)
 };
 
 using BenchSuite = void (*)(const BenchOptions& options, std::vector<nlohmann::json>& results);
@@ -36,6 +37,7 @@ void RunCageBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>&
 void RunSkinningBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // rig and crowd
+void RunRigLoadBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_load.cpp
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
 double MedianSeconds(int repeats, const std::function<void()>& run);

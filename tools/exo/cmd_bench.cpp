@@ -21,6 +21,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"skinning", RunSkinningBenchmarks},
     {"ffd", RunFfdBenchmarks},
     {"rig+crowd", RunRigBenchmarks},  // --filter rig: both; --filter crowd: the crowd alone
+    {"rig-load", RunRigLoadBenchmarks},  // needs --character
 };
 
 double MedianSeconds(int repeats, const std::function<void()>& run) {
@@ -44,6 +45,7 @@ void AddBenchCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--repeats", opt->repeats, "timed runs per configuration")->check(CLI::PositiveNumber);
   cmd->add_option("--threads", opt->threads, "thread counts to measure (default: 1 and all cores)");
   cmd->add_option("--filter", opt->filter, "only kernels whose name contains this");
+  cmd->add_option("--character", opt->character, "rig-load: a glTF character whose automatic rig is loaded from its sources and compiled");
   cmd->callback([opt, json, exit_code] {
     *exit_code = RunGuarded([&] {
       if (opt->threads.empty()) {

@@ -53,8 +53,11 @@ struct RigAsset {
   bool IsValid(std::string* error) const;
 };
 
-/// FNV-1a 64 (offset basis 0xcbf29ce484222325, prime 0x100000001b3) of bytes [0, 56) and
-/// [64, size) of a file: what header bytes 56..63 hold. Needs size ≥ 64.
+/// The checksum header bytes 56..63 hold (0 when size < 64): FNV-1a 64 (offset basis
+/// 0xcbf29ce484222325, prime 0x100000001b3) over the file's little-endian 64-bit words except
+/// word 7 (the checksum itself), the last word padded with zeros, in 4 interleaved lanes (stream
+/// word w goes to lane w mod 4), then the 4 lane values and the file's length folded into one
+/// hash the same way (docs/asset.md). Any change confined to one 64-bit word is detected.
 std::uint64_t RigAssetChecksum(std::span<const std::byte> file);
 
 /// The format version a file's header names (0 when the span is shorter than a header or the
