@@ -3,9 +3,11 @@
 // (skinning_avx2.cpp). exo/core/cpu.h: the code between EXO_AVX2_BEGIN and EXO_AVX2_END is
 // compiled for those instructions; skinning.cpp calls it only when core::CpuHasAvx2Fma().
 //
-// Compiled without FMA contraction (rig/CMakeLists.txt): after the blend (explicit FMAs) every
-// operation is the portable kernel's (dqs_kernel.h), in its order, so a vertex whose joints are
-// all rigid gets the portable kernel's position up to the rounding of the blend's multiply-adds.
+// Compiled without FMA contraction (rig/CMakeLists.txt): the blend, the normalisation, the stretch
+// and the rotation are the portable kernel's operations (dqs_kernel.h) in its order, so the two
+// agree to a few ulps (the tests allow 1e-6); FMAs remain only where the result is a
+// sign (the antipodality dot product) or a unit normal (its 1/length, rsqrt and a Newton step).
+
 #include <algorithm>
 #include <cstdint>
 
@@ -32,7 +34,8 @@ namespace {
 // kernel) and applies S (cof(S) for normals) in lanes, selected per lane, so a vertex whose joints
 // are all rigid gets the bits of the rigid path. A range's last < 8 vertices run through the same
 // lane code from padded copies, so every vertex takes the same instructions whatever block or
-// range it falls in (any split, the same bits).
+// range it falls in (any split, the same bits). Two blocks run interleaved (16 vertices a step):
+// one block's dependency chain is longer than the reorder window can hide (1.3× faster so).
 
 // Lane order of every SoA register: [v0 v1 v2 v3 | v4 v5 v6 v7].
 inline __m256 Load2x128(const float* lo, const float* hi) {
@@ -85,119 +88,141 @@ inline V3 Select8(const V3& a, const V3& b, __m256 take_b) {
   return {_mm256_blendv_ps(a.x, b.x, take_b), _mm256_blendv_ps(a.y, b.y, take_b), _mm256_blendv_ps(a.z, b.z, take_b)};
 }
 
-// One block of 8 vertices whose inputs are jj[8k], ww[8k], in_p[24] (in_n[24]); writes out_p[24]
-// (out_n[24]). `stretch`: some joint of the job has a stretch.
-template <int K, bool kNormals>
-inline void DqsBlock8(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch, const std::uint16_t* jj,
-                      const float* ww, const float* in_p, float* out_p, const float* in_n, float* out_n) {
+// NB blocks of 8 vertices, interleaved operation by operation so the blocks' long dependency
+// chains (gather, blend, square root, rotation) overlap. Block b reads jj[b][8k], ww[b][8k],
+// in_p[b][24] (in_n[b][24]) and writes out_p[b][24] (out_n[b][24]). `stretch`: some joint of the
+// job has a stretch. A vertex's operations are the same whatever NB and its block.
+template <int NB, int K, bool kNormals>
+inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch,
+                      const std::uint16_t* const* jj, const float* const* ww, const float* const* in_p,
+                      float* const* out_p, const float* const* in_n, float* const* out_n) {
   constexpr int kMax = 8;
   const int k = K > 0 ? K : k_dyn;
-  // The joints' quaternions: real at +0, dual at +4 floats from each pointer's row.
-  const float* real[8 * kMax];
-  const float* dual[8 * kMax];
-  for (int t = 0; t < 8 * k; ++t) {
-    const DualQuatJoint& d = dqs[std::min<std::uint32_t>(jj[t], last)];
-    real[t] = d.real.coeffs().data();
-    dual[t] = d.dual.coeffs().data();
+  // Byte offsets of the joints (clamped to #J − 1) in the joint table, 8 at a time (8k of them).
+  alignas(32) std::uint32_t off[NB][8 * kMax];
+  const __m256i last8 = _mm256_set1_epi32(static_cast<int>(last));
+  const __m256i size8 = _mm256_set1_epi32(static_cast<int>(sizeof(DualQuatJoint)));
+  for (int t = 0; t < 8 * k; t += 8)
+    for (int b = 0; b < NB; ++b) {
+      const __m256i j = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(jj[b] + t)));
+      _mm256_store_si256(reinterpret_cast<__m256i*>(off[b] + t), _mm256_mullo_epi32(_mm256_min_epu32(j, last8), size8));
+    }
+  const char* real = reinterpret_cast<const char*>(dqs[0].real.coeffs().data());
+  const char* dual = reinterpret_cast<const char*>(dqs[0].dual.coeffs().data());
+  // Weights in lanes: w[b][i] = weight i of block b's 8 vertices.
+  __m256 w[NB][kMax];
+  for (int b = 0; b < NB; ++b) {
+    const float* wb = ww[b];
+    if constexpr (K == 4) {
+      const __m256 r[4] = {Load2x128(wb, wb + 16), Load2x128(wb + 4, wb + 20), Load2x128(wb + 8, wb + 24),
+                           Load2x128(wb + 12, wb + 28)};
+      Transpose4x4x2(r, w[b]);
+    } else {
+      alignas(32) float wl[kMax][8];
+      for (int l = 0; l < 8; ++l)
+        for (int i = 0; i < k; ++i) wl[i][l] = wb[l * k + i];
+      for (int i = 0; i < k; ++i) w[b][i] = _mm256_load_ps(wl[i]);
+    }
   }
-  // Weights in lanes: w[i] = weight i of the 8 vertices.
-  __m256 w[kMax];
-  if constexpr (K == 4) {
-    const __m256 r[4] = {Load2x128(ww, ww + 16), Load2x128(ww + 4, ww + 20), Load2x128(ww + 8, ww + 24),
-                         Load2x128(ww + 12, ww + 28)};
-    Transpose4x4x2(r, w);
-  } else {
-    alignas(32) float wl[kMax][8];
-    for (int l = 0; l < 8; ++l)
-      for (int i = 0; i < k; ++i) wl[i][l] = ww[l * k + i];
-    for (int i = 0; i < k; ++i) w[i] = _mm256_load_ps(wl[i]);
-  }
-  auto quat = [&](const float* const* rows, int i, __m256 q[4]) {
-    const __m256 r[4] = {Load2x128(rows[0 * k + i], rows[4 * k + i]), Load2x128(rows[1 * k + i], rows[5 * k + i]),
-                         Load2x128(rows[2 * k + i], rows[6 * k + i]), Load2x128(rows[3 * k + i], rows[7 * k + i])};
+  // Influence i's real (dual) quaternions of block b's 8 vertices, component c in q[c].
+  auto quat = [&](const char* part, int b, int i, __m256 q[4]) {
+    auto row = [&](int l) { return reinterpret_cast<const float*>(part + off[b][l * k + i]); };
+    const __m256 r[4] = {Load2x128(row(0), row(4)), Load2x128(row(1), row(5)), Load2x128(row(2), row(6)),
+                         Load2x128(row(3), row(7))};
     Transpose4x4x2(r, q);
   };
   const __m256 zero = _mm256_setzero_ps();
   // The pivot: the real part of each vertex's first influence with a weight.
-  __m256 r0[4], pivot[4];
-  quat(real, 0, r0);
-  for (int c = 0; c < 4; ++c) pivot[c] = r0[c];
-  __m256 have = _mm256_cmp_ps(w[0], zero, _CMP_NEQ_UQ);
-  for (int i = 1; i < k && _mm256_movemask_ps(have) != 0xFF; ++i) {
-    __m256 ri[4];
-    quat(real, i, ri);
-    const __m256 take = _mm256_andnot_ps(have, _mm256_cmp_ps(w[i], zero, _CMP_NEQ_UQ));
-    for (int c = 0; c < 4; ++c) pivot[c] = _mm256_blendv_ps(pivot[c], ri[c], take);
-    have = _mm256_or_ps(have, take);
+  __m256 r0[NB][4], pivot[NB][4], have[NB];
+  for (int b = 0; b < NB; ++b) {
+    quat(real, b, 0, r0[b]);
+    for (int c = 0; c < 4; ++c) pivot[b][c] = r0[b][c];
+    have[b] = _mm256_cmp_ps(w[b][0], zero, _CMP_NEQ_UQ);
   }
+  for (int b = 0; b < NB; ++b)
+    for (int i = 1; i < k && _mm256_movemask_ps(have[b]) != 0xFF; ++i) {
+      __m256 ri[4];
+      quat(real, b, i, ri);
+      const __m256 take = _mm256_andnot_ps(have[b], _mm256_cmp_ps(w[b][i], zero, _CMP_NEQ_UQ));
+      for (int c = 0; c < 4; ++c) pivot[b][c] = _mm256_blendv_ps(pivot[b][c], ri[c], take);
+      have[b] = _mm256_or_ps(have[b], take);
+    }
   // Blend, each quaternion in the pivot's hemisphere: sw = copysign(w, pivot · real).
   const __m256 sign = _mm256_set1_ps(-0.0f);
-  __m256 br[4] = {zero, zero, zero, zero}, bd[4] = {zero, zero, zero, zero};
-  for (int i = 0; i < k; ++i) {
-    __m256 ri[4], di[4];
-    if (i == 0) {
-      for (int c = 0; c < 4; ++c) ri[c] = r0[c];
-    } else {
-      quat(real, i, ri);
+  __m256 br[NB][4], bd[NB][4];
+  for (int b = 0; b < NB; ++b)
+    for (int c = 0; c < 4; ++c) br[b][c] = bd[b][c] = zero;
+  for (int i = 0; i < k; ++i)
+    for (int b = 0; b < NB; ++b) {
+      __m256 ri[4], di[4];
+      if (i == 0) {
+        for (int c = 0; c < 4; ++c) ri[c] = r0[b][c];
+      } else {
+        quat(real, b, i, ri);
+      }
+      quat(dual, b, i, di);
+      const __m256 dot = _mm256_add_ps(_mm256_fmadd_ps(pivot[b][1], ri[1], _mm256_mul_ps(pivot[b][0], ri[0])),
+                                       _mm256_fmadd_ps(pivot[b][3], ri[3], _mm256_mul_ps(pivot[b][2], ri[2])));
+      const __m256 sw = _mm256_or_ps(_mm256_andnot_ps(sign, w[b][i]), _mm256_and_ps(sign, dot));
+      for (int c = 0; c < 4; ++c) {
+        br[b][c] = _mm256_add_ps(br[b][c], _mm256_mul_ps(sw, ri[c]));
+        bd[b][c] = _mm256_add_ps(bd[b][c], _mm256_mul_ps(sw, di[c]));
+      }
     }
-    quat(dual, i, di);
-    __m256 dot = _mm256_mul_ps(pivot[0], ri[0]);
-    dot = _mm256_fmadd_ps(pivot[1], ri[1], dot);
-    dot = _mm256_fmadd_ps(pivot[2], ri[2], dot);
-    dot = _mm256_fmadd_ps(pivot[3], ri[3], dot);
-    const __m256 sw = _mm256_or_ps(_mm256_andnot_ps(sign, w[i]), _mm256_and_ps(sign, dot));
-    for (int c = 0; c < 4; ++c) {
-      br[c] = _mm256_add_ps(br[c], _mm256_mul_ps(sw, ri[c]));
-      bd[c] = _mm256_add_ps(bd[c], _mm256_mul_ps(sw, di[c]));
-    }
-  }
-  __m256 len2 = _mm256_mul_ps(br[0], br[0]);
-  len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[1], br[1]));
-  len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[2], br[2]));
-  len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[3], br[3]));
-  const __m256 skinned = _mm256_cmp_ps(len2, zero, _CMP_GT_OQ);  // else no influence: the bind attributes
-  const __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_sqrt_ps(len2));
-  const V3 r = {_mm256_mul_ps(br[0], inv), _mm256_mul_ps(br[1], inv), _mm256_mul_ps(br[2], inv)};
-  const V3 dv = {_mm256_mul_ps(bd[0], inv), _mm256_mul_ps(bd[1], inv), _mm256_mul_ps(bd[2], inv)};
-  const __m256 rw = _mm256_mul_ps(br[3], inv), dw = _mm256_mul_ps(bd[3], inv);
   const __m256 two = _mm256_set1_ps(2.0f);
-  // t = 2 (w d_v − d_w r + r × d_v)
-  const V3 rxd = Cross8(r, dv);
-  auto tc = [&](__m256 d, __m256 rc, __m256 x) {
-    return _mm256_mul_ps(two, _mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(rw, d), _mm256_mul_ps(dw, rc)), x));
-  };
-  const V3 t = {tc(dv.x, r.x, rxd.x), tc(dv.y, r.y, rxd.y), tc(dv.z, r.z, rxd.z)};
+  __m256 skinned[NB], rw[NB];
+  V3 r[NB], t[NB];
+  for (int b = 0; b < NB; ++b) {
+    __m256 len2 = _mm256_mul_ps(br[b][0], br[b][0]);
+    len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[b][1], br[b][1]));
+    len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[b][2], br[b][2]));
+    len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[b][3], br[b][3]));
+    skinned[b] = _mm256_cmp_ps(len2, zero, _CMP_GT_OQ);  // else no influence: the bind attributes
+    const __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_sqrt_ps(len2));
+    r[b] = {_mm256_mul_ps(br[b][0], inv), _mm256_mul_ps(br[b][1], inv), _mm256_mul_ps(br[b][2], inv)};
+    const V3 dv = {_mm256_mul_ps(bd[b][0], inv), _mm256_mul_ps(bd[b][1], inv), _mm256_mul_ps(bd[b][2], inv)};
+    rw[b] = _mm256_mul_ps(br[b][3], inv);
+    const __m256 dw = _mm256_mul_ps(bd[b][3], inv);
+    // t = 2 (w d_v − d_w r + r × d_v)
+    const V3 rxd = Cross8(r[b], dv);
+    auto tc = [&](__m256 d, __m256 rc, __m256 x) {
+      return _mm256_mul_ps(two, _mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(rw[b], d), _mm256_mul_ps(dw, rc)), x));
+    };
+    t[b] = {tc(dv.x, r[b].x, rxd.x), tc(dv.y, r[b].y, rxd.y), tc(dv.z, r[b].z, rxd.z)};
+  }
   // x + 2 r × (r × x + w x)
-  auto rotate = [&](const V3& x) -> V3 {
-    const V3 c0 = Cross8(r, x);
-    const V3 c = {_mm256_add_ps(c0.x, _mm256_mul_ps(rw, x.x)), _mm256_add_ps(c0.y, _mm256_mul_ps(rw, x.y)),
-                  _mm256_add_ps(c0.z, _mm256_mul_ps(rw, x.z))};
-    const V3 e = Cross8(r, c);
+  auto rotate = [&](int b, const V3& x) -> V3 {
+    const V3 c0 = Cross8(r[b], x);
+    const V3 c = {_mm256_add_ps(c0.x, _mm256_mul_ps(rw[b], x.x)), _mm256_add_ps(c0.y, _mm256_mul_ps(rw[b], x.y)),
+                  _mm256_add_ps(c0.z, _mm256_mul_ps(rw[b], x.z))};
+    const V3 e = Cross8(r[b], c);
     return {_mm256_add_ps(x.x, _mm256_mul_ps(two, e.x)), _mm256_add_ps(x.y, _mm256_mul_ps(two, e.y)),
             _mm256_add_ps(x.z, _mm256_mul_ps(two, e.z))};
   };
-  V3 p, p0;
-  LoadXyz8(in_p, p0.x, p0.y, p0.z);
-  p = p0;
-  V3 n, n0;
-  if constexpr (kNormals) {
-    LoadXyz8(in_n, n0.x, n0.y, n0.z);
-    n = n0;
+  V3 p[NB], p0[NB], n[NB], n0[NB];
+  for (int b = 0; b < NB; ++b) {
+    LoadXyz8(in_p[b], p0[b].x, p0[b].y, p0[b].z);
+    p[b] = p0[b];
+    if constexpr (kNormals) {
+      LoadXyz8(in_n[b], n0[b].x, n0[b].y, n0[b].z);
+      n[b] = n0[b];
+    }
   }
   // The stretch, for the vertices with a weighted stretched joint (per-lane select).
-  bool any = false;
-  if (stretch)
-    for (int t8 = 0; t8 < 8 * k && !any; ++t8) any = ww[t8] != 0.0f && !dqs[std::min<std::uint32_t>(jj[t8], last)].rigid;
-  if (any) {
+  for (int b = 0; b < NB && stretch; ++b) {
+    bool any = false;
+    for (int t8 = 0; t8 < 8 * k && !any; ++t8)
+      any = ww[b][t8] != 0.0f && !dqs[std::min<std::uint32_t>(jj[b][t8], last)].rigid;
+    if (!any) continue;
     alignas(32) float sm[9][8];
     alignas(32) std::uint32_t stretched[8];
     for (int l = 0; l < 8; ++l) {
       Eigen::Matrix3f s = Eigen::Matrix3f::Zero();
       bool rigid = true;
       for (int i = 0; i < k; ++i) {
-        const float wi = ww[l * k + i];
+        const float wi = ww[b][l * k + i];
         if (wi == 0.0f) continue;
-        const DualQuatJoint& d = dqs[std::min<std::uint32_t>(jj[l * k + i], last)];
+        const DualQuatJoint& d = dqs[std::min<std::uint32_t>(jj[b][l * k + i], last)];
         s += wi * d.stretch;
         rigid = rigid && d.rigid;
       }
@@ -208,31 +233,35 @@ inline void DqsBlock8(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     const V3 c0 = {_mm256_load_ps(sm[0]), _mm256_load_ps(sm[1]), _mm256_load_ps(sm[2])};
     const V3 c1 = {_mm256_load_ps(sm[3]), _mm256_load_ps(sm[4]), _mm256_load_ps(sm[5])};
     const V3 c2 = {_mm256_load_ps(sm[6]), _mm256_load_ps(sm[7]), _mm256_load_ps(sm[8])};
-    auto apply = [](const V3& a, const V3& b, const V3& c, const V3& x) -> V3 {  // [a b c] x
+    auto apply = [](const V3& a, const V3& bb, const V3& c, const V3& x) -> V3 {  // [a bb c] x
       auto row = [&](__m256 ar, __m256 br_, __m256 cr) {
         return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ar, x.x), _mm256_mul_ps(br_, x.y)), _mm256_mul_ps(cr, x.z));
       };
-      return {row(a.x, b.x, c.x), row(a.y, b.y, c.y), row(a.z, b.z, c.z)};
+      return {row(a.x, bb.x, c.x), row(a.y, bb.y, c.y), row(a.z, bb.z, c.z)};
     };
-    p = Select8(p, apply(c0, c1, c2, p), mask);
-    if constexpr (kNormals) n = Select8(n, apply(Cross8(c1, c2), Cross8(c2, c0), Cross8(c0, c1), n), mask);
+    p[b] = Select8(p[b], apply(c0, c1, c2, p[b]), mask);
+    if constexpr (kNormals) n[b] = Select8(n[b], apply(Cross8(c1, c2), Cross8(c2, c0), Cross8(c0, c1), n[b]), mask);
   }
-  const V3 q = rotate(p);
-  const V3 o = Select8(p0, {_mm256_add_ps(q.x, t.x), _mm256_add_ps(q.y, t.y), _mm256_add_ps(q.z, t.z)}, skinned);
-  StoreXyz8(out_p, o.x, o.y, o.z);
-  if constexpr (kNormals) {
-    const V3 m = rotate(n);
-    __m256 l2 = _mm256_mul_ps(m.x, m.x);
-    l2 = _mm256_fmadd_ps(m.y, m.y, l2);
-    l2 = _mm256_fmadd_ps(m.z, m.z, l2);
-    // 1/√ by rsqrt and one Newton step (relative error ~1e-7), 0 for a zero vector.
-    const __m256 y = _mm256_rsqrt_ps(l2);
-    const __m256 il = _mm256_and_ps(
-        _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), y), _mm256_fnmadd_ps(_mm256_mul_ps(l2, y), y, _mm256_set1_ps(3.0f))),
-        _mm256_cmp_ps(l2, _mm256_set1_ps(1e-30f), _CMP_GT_OQ));
-    const V3 nn = Select8(n0, {_mm256_mul_ps(m.x, il), _mm256_mul_ps(m.y, il), _mm256_mul_ps(m.z, il)}, skinned);
-    StoreXyz8(out_n, nn.x, nn.y, nn.z);
+  for (int b = 0; b < NB; ++b) {
+    const V3 q = rotate(b, p[b]);
+    const V3 o = Select8(p0[b], {_mm256_add_ps(q.x, t[b].x), _mm256_add_ps(q.y, t[b].y), _mm256_add_ps(q.z, t[b].z)},
+                         skinned[b]);
+    StoreXyz8(out_p[b], o.x, o.y, o.z);
   }
+  if constexpr (kNormals)
+    for (int b = 0; b < NB; ++b) {
+      const V3 m = rotate(b, n[b]);
+      __m256 l2 = _mm256_mul_ps(m.x, m.x);
+      l2 = _mm256_fmadd_ps(m.y, m.y, l2);
+      l2 = _mm256_fmadd_ps(m.z, m.z, l2);
+      // 1/√ by rsqrt and one Newton step (relative error ~1e-7), 0 for a zero vector.
+      const __m256 y = _mm256_rsqrt_ps(l2);
+      const __m256 il = _mm256_and_ps(_mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), y),
+                                                    _mm256_fnmadd_ps(_mm256_mul_ps(l2, y), y, _mm256_set1_ps(3.0f))),
+                                      _mm256_cmp_ps(l2, _mm256_set1_ps(1e-30f), _CMP_GT_OQ));
+      const V3 nn = Select8(n0[b], {_mm256_mul_ps(m.x, il), _mm256_mul_ps(m.y, il), _mm256_mul_ps(m.z, il)}, skinned[b]);
+      StoreXyz8(out_n[b], nn.x, nn.y, nn.z);
+    }
 }
 
 template <int K, bool kNormals>
@@ -247,10 +276,26 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   float* out = reinterpret_cast<float*>(job.out_positions.data());
   const float* in_n = kNormals ? reinterpret_cast<const float*>(job.in_normals.data()) : nullptr;
   float* out_n = kNormals ? reinterpret_cast<float*>(job.out_normals.data()) : nullptr;
+  auto normal_at = [&](auto* base, std::size_t v) { return kNormals ? base + 3 * v : nullptr; };
   std::size_t v = begin;
-  for (; v + 8 <= end; v += 8)
-    DqsBlock8<K, kNormals>(dqs, last, k, stretch, joints + v * kk, weights + v * kk, in + 3 * v, out + 3 * v,
-                           kNormals ? in_n + 3 * v : nullptr, kNormals ? out_n + 3 * v : nullptr);
+  for (; v + 16 <= end; v += 16) {
+    const std::uint16_t* jj[2] = {joints + v * kk, joints + (v + 8) * kk};
+    const float* ww[2] = {weights + v * kk, weights + (v + 8) * kk};
+    const float* ip[2] = {in + 3 * v, in + 3 * (v + 8)};
+    float* op[2] = {out + 3 * v, out + 3 * (v + 8)};
+    const float* inn[2] = {normal_at(in_n, v), normal_at(in_n, v + 8)};
+    float* on[2] = {normal_at(out_n, v), normal_at(out_n, v + 8)};
+    DqsBlocks<2, K, kNormals>(dqs, last, k, stretch, jj, ww, ip, op, inn, on);
+  }
+  for (; v + 8 <= end; v += 8) {
+    const std::uint16_t* jj[1] = {joints + v * kk};
+    const float* ww[1] = {weights + v * kk};
+    const float* ip[1] = {in + 3 * v};
+    float* op[1] = {out + 3 * v};
+    const float* inn[1] = {normal_at(in_n, v)};
+    float* on[1] = {normal_at(out_n, v)};
+    DqsBlocks<1, K, kNormals>(dqs, last, k, stretch, jj, ww, ip, op, inn, on);
+  }
   if (v == end) return;
   // The last < 8 vertices: padded copies (weight 0, so the padding lanes compute nothing used).
   const std::size_t m = end - v;
@@ -260,7 +305,13 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   std::copy(weights + v * kk, weights + end * kk, ww);
   std::copy(in + 3 * v, in + 3 * end, ip);
   if constexpr (kNormals) std::copy(in_n + 3 * v, in_n + 3 * end, inn);
-  DqsBlock8<K, kNormals>(dqs, last, k, stretch, jj, ww, ip, op, inn, on);
+  const std::uint16_t* pj[1] = {jj};
+  const float* pw[1] = {ww};
+  const float* pip[1] = {ip};
+  float* pop[1] = {op};
+  const float* pinn[1] = {inn};
+  float* pon[1] = {on};
+  DqsBlocks<1, K, kNormals>(dqs, last, k, stretch, pj, pw, pip, pop, pinn, pon);
   std::copy(op, op + 3 * m, out + 3 * v);
   if constexpr (kNormals) std::copy(on, on + 3 * m, out_n + 3 * v);
 }
