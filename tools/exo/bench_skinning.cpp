@@ -1,7 +1,9 @@
 // The skinning suite of `exo bench`: LBS and DQS, the baselines of every deformer's speed.
 // 4 influences per vertex with random weights over 64 joints (random rigid transforms), positions
 // only and with normals. Records {"kernel": "lbs" | "dqs", "influences": 4, "normals": ...,
-// "threads": ..., "vertices": ..., "mverts_per_s": ...}.
+// "threads": ..., "vertices": ..., "mverts_per_s": ...}, and {"kernel": "lbs-loop", ...}: a plain
+// Eigen loop over the same data (positions only, one thread; the blended Matrix4f, then the
+// transform), compiled here with the project's flags, the yardstick of the LBS kernel.
 #include <cstdio>
 #include <random>
 
@@ -38,6 +40,21 @@ void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
     for (int i = 0; i < kInfluences; ++i) weights[v * kInfluences + static_cast<std::size_t>(i)] /= sum;
     pos[v] = {u(rng), u(rng), u(rng)};
     nrm[v] = core::Vec3f(u(rng), u(rng), u(rng)).normalized();
+  }
+  if (o.filter.empty() || std::string("skinning").find(o.filter) != std::string::npos ||
+      std::string("lbs-loop").find(o.filter) != std::string::npos) {
+    const double s = MedianSeconds(o.repeats, [&] {
+      for (std::size_t v = 0; v < n; ++v) {
+        const std::size_t b = v * kInfluences;
+        Eigen::Matrix4f m = weights[b] * mats[joints[b]];
+        for (std::size_t i = 1; i < kInfluences; ++i) m += weights[b + i] * mats[joints[b + i]];
+        out_p[v] = (m * pos[v].homogeneous()).head<3>();
+      }
+    });
+    nlohmann::json r = {{"kernel", "lbs-loop"}, {"influences", kInfluences}, {"normals", false}, {"threads", 1},
+                        {"vertices", n}, {"mverts_per_s", static_cast<double>(n) / s / 1e6}};
+    if (o.verbose) std::fprintf(stderr, "%-40s %8.1f M vertices/s\n", "lbs-loop influences=4 normals=no threads=1", r["mverts_per_s"].get<double>());
+    results.push_back(r);
   }
   for (rig::SkinningMethod method : {rig::SkinningMethod::kLinear, rig::SkinningMethod::kDualQuaternion}) {
     const std::string kernel = rig::ToString(method);
