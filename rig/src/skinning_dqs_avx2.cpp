@@ -108,7 +108,6 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
       _mm256_store_si256(reinterpret_cast<__m256i*>(off[b] + t), _mm256_mullo_epi32(_mm256_min_epu32(j, last8), size8));
     }
   const char* real = reinterpret_cast<const char*>(dqs[0].real.coeffs().data());
-  const char* dual = reinterpret_cast<const char*>(dqs[0].dual.coeffs().data());
   // Weights in lanes: w[b][i] = weight i of block b's 8 vertices.
   __m256 w[NB][kMax];
   for (int b = 0; b < NB; ++b) {
@@ -124,25 +123,31 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
       for (int i = 0; i < k; ++i) w[b][i] = _mm256_load_ps(wl[i]);
     }
   }
-  // Influence i's real (dual) quaternions of block b's 8 vertices, component c in q[c].
-  auto quat = [&](const char* part, int b, int i, __m256 q[4]) {
-    auto row = [&](int l) { return reinterpret_cast<const float*>(part + off[b][l * k + i]); };
-    const __m256 r[4] = {Load2x128(row(0), row(4)), Load2x128(row(1), row(5)), Load2x128(row(2), row(6)),
-                         Load2x128(row(3), row(7))};
-    Transpose4x4x2(r, q);
+  // Influence i's real and dual quaternions of block b's 8 vertices, component c in q[c] (real)
+  // and d[c] (dual): the 8 rows [real | dual] (adjacent in DualQuatJoint) transposed 8×8.
+  auto quat = [&](int b, int i, __m256 q[4], __m256 d[4]) {
+    auto row = [&](int l) { return _mm256_loadu_ps(reinterpret_cast<const float*>(real + off[b][l * k + i])); };
+    const __m256 lo[4] = {row(0), row(1), row(2), row(3)}, hi[4] = {row(4), row(5), row(6), row(7)};
+    __m256 u[4], v[4];
+    Transpose4x4x2(lo, u);  // u[c] = [c of v0..v3 | dual c of v0..v3]
+    Transpose4x4x2(hi, v);
+    for (int c = 0; c < 4; ++c) {
+      q[c] = _mm256_permute2f128_ps(u[c], v[c], 0x20);
+      d[c] = _mm256_permute2f128_ps(u[c], v[c], 0x31);
+    }
   };
   const __m256 zero = _mm256_setzero_ps();
   // The pivot: the real part of each vertex's first influence with a weight.
-  __m256 r0[NB][4], pivot[NB][4], have[NB];
+  __m256 r0[NB][4], d0[NB][4], pivot[NB][4], have[NB];
   for (int b = 0; b < NB; ++b) {
-    quat(real, b, 0, r0[b]);
+    quat(b, 0, r0[b], d0[b]);
     for (int c = 0; c < 4; ++c) pivot[b][c] = r0[b][c];
     have[b] = _mm256_cmp_ps(w[b][0], zero, _CMP_NEQ_UQ);
   }
   for (int b = 0; b < NB; ++b)
     for (int i = 1; i < k && _mm256_movemask_ps(have[b]) != 0xFF; ++i) {
-      __m256 ri[4];
-      quat(real, b, i, ri);
+      __m256 ri[4], di[4];
+      quat(b, i, ri, di);
       const __m256 take = _mm256_andnot_ps(have[b], _mm256_cmp_ps(w[b][i], zero, _CMP_NEQ_UQ));
       for (int c = 0; c < 4; ++c) pivot[b][c] = _mm256_blendv_ps(pivot[b][c], ri[c], take);
       have[b] = _mm256_or_ps(have[b], take);
@@ -156,11 +161,10 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     for (int b = 0; b < NB; ++b) {
       __m256 ri[4], di[4];
       if (i == 0) {
-        for (int c = 0; c < 4; ++c) ri[c] = r0[b][c];
+        for (int c = 0; c < 4; ++c) ri[c] = r0[b][c], di[c] = d0[b][c];
       } else {
-        quat(real, b, i, ri);
+        quat(b, i, ri, di);
       }
-      quat(dual, b, i, di);
       const __m256 dot = _mm256_add_ps(_mm256_fmadd_ps(pivot[b][1], ri[1], _mm256_mul_ps(pivot[b][0], ri[0])),
                                        _mm256_fmadd_ps(pivot[b][3], ri[3], _mm256_mul_ps(pivot[b][2], ri[2])));
       const __m256 sw = _mm256_or_ps(_mm256_andnot_ps(sign, w[b][i]), _mm256_and_ps(sign, dot));
@@ -328,7 +332,8 @@ void DqsLanesFor(const SkinningJob& job, std::size_t begin, std::size_t end, boo
 }  // namespace
 
 void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
-  if (!job.in_tangents.empty()) {  // tangents: one vertex at a time
+  const DualQuatJoint& j0 = job.dual_quats[0];
+  if (!job.in_tangents.empty() || j0.dual.coeffs().data() != j0.real.coeffs().data() + 4) {  // tangents: one vertex at a time
     RunDqsAvx2PerVertex(job, begin, end);
     return;
   }
