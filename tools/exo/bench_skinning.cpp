@@ -41,8 +41,9 @@ void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
     pos[v] = {u(rng), u(rng), u(rng)};
     nrm[v] = core::Vec3f(u(rng), u(rng), u(rng)).normalized();
   }
+  // With LBS: --filter skinning (or a part of it), skinning-lbs, lbs-loop.
   if (o.filter.empty() || std::string("skinning").find(o.filter) != std::string::npos ||
-      std::string("lbs-loop").find(o.filter) != std::string::npos) {
+      o.filter.find("lbs") != std::string::npos) {
     const double s = MedianSeconds(o.repeats, [&] {
       for (std::size_t v = 0; v < n; ++v) {
         const std::size_t b = v * kInfluences;
