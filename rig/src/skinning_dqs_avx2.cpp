@@ -3,10 +3,10 @@
 // (skinning_avx2.cpp). exo/core/cpu.h: the code between EXO_AVX2_BEGIN and EXO_AVX2_END is
 // compiled for those instructions; skinning.cpp calls it only when core::CpuHasAvx2Fma().
 //
-// Compiled without FMA contraction (rig/CMakeLists.txt): the blend, the normalisation, the stretch
-// and the rotation are the portable kernel's operations (dqs_kernel.h) in its order, so the two
-// agree to a few ulps (the tests allow 1e-6); FMAs remain only where the result is a
-// sign (the antipodality dot product) or a unit normal (its 1/length, rsqrt and a Newton step).
+// Compiled without FMA contraction (rig/CMakeLists.txt): the blend, the normalisation, the stretch,
+// the rotation and the normals' renormalisation are the portable kernel's operations (dqs_kernel.h)
+// in its order (Eigen's where it uses Eigen), so the two give the same bits here (GCC, this Eigen;
+// the tests ask for 1e-6).
 
 #include <algorithm>
 #include <cstdint>
@@ -165,8 +165,8 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
       } else {
         quat(b, i, ri, di);
       }
-      const __m256 dot = _mm256_add_ps(_mm256_fmadd_ps(pivot[b][1], ri[1], _mm256_mul_ps(pivot[b][0], ri[0])),
-                                       _mm256_fmadd_ps(pivot[b][3], ri[3], _mm256_mul_ps(pivot[b][2], ri[2])));
+      __m256 dot = _mm256_mul_ps(pivot[b][0], ri[0]);  // in the portable kernel's order, for the same sign
+      for (int c = 1; c < 4; ++c) dot = _mm256_add_ps(dot, _mm256_mul_ps(pivot[b][c], ri[c]));
       const __m256 sw = _mm256_or_ps(_mm256_andnot_ps(sign, w[b][i]), _mm256_and_ps(sign, dot));
       for (int c = 0; c < 4; ++c) {
         br[b][c] = _mm256_add_ps(br[b][c], _mm256_mul_ps(sw, ri[c]));
@@ -239,7 +239,7 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     const V3 c2 = {_mm256_load_ps(sm[6]), _mm256_load_ps(sm[7]), _mm256_load_ps(sm[8])};
     auto apply = [](const V3& a, const V3& bb, const V3& c, const V3& x) -> V3 {  // [a bb c] x
       auto row = [&](__m256 ar, __m256 br_, __m256 cr) {
-        return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ar, x.x), _mm256_mul_ps(br_, x.y)), _mm256_mul_ps(cr, x.z));
+        return _mm256_add_ps(_mm256_mul_ps(ar, x.x), _mm256_add_ps(_mm256_mul_ps(br_, x.y), _mm256_mul_ps(cr, x.z)));
       };
       return {row(a.x, bb.x, c.x), row(a.y, bb.y, c.y), row(a.z, bb.z, c.z)};
     };
@@ -255,15 +255,14 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
   if constexpr (kNormals)
     for (int b = 0; b < NB; ++b) {
       const V3 m = rotate(b, n[b]);
-      __m256 l2 = _mm256_mul_ps(m.x, m.x);
-      l2 = _mm256_fmadd_ps(m.y, m.y, l2);
-      l2 = _mm256_fmadd_ps(m.z, m.z, l2);
-      // 1/√ by rsqrt and one Newton step (relative error ~1e-7), 0 for a zero vector.
-      const __m256 y = _mm256_rsqrt_ps(l2);
-      const __m256 il = _mm256_and_ps(_mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), y),
-                                                    _mm256_fnmadd_ps(_mm256_mul_ps(l2, y), y, _mm256_set1_ps(3.0f))),
-                                      _mm256_cmp_ps(l2, _mm256_set1_ps(1e-30f), _CMP_GT_OQ));
-      const V3 nn = Select8(n0[b], {_mm256_mul_ps(m.x, il), _mm256_mul_ps(m.y, il), _mm256_mul_ps(m.z, il)}, skinned[b]);
+      // core::SafeNormalized: v / |v| (|v|² summed as Eigen's unrolled sum: x² + (y² + z²)), 0 for a
+      // zero vector.
+      const __m256 len = _mm256_sqrt_ps(
+          _mm256_add_ps(_mm256_mul_ps(m.x, m.x), _mm256_add_ps(_mm256_mul_ps(m.y, m.y), _mm256_mul_ps(m.z, m.z))));
+      const __m256 nonzero = _mm256_cmp_ps(len, zero, _CMP_GT_OQ);
+      const V3 unit = {_mm256_and_ps(_mm256_div_ps(m.x, len), nonzero), _mm256_and_ps(_mm256_div_ps(m.y, len), nonzero),
+                       _mm256_and_ps(_mm256_div_ps(m.z, len), nonzero)};
+      const V3 nn = Select8(n0[b], unit, skinned[b]);
       StoreXyz8(out_n[b], nn.x, nn.y, nn.z);
     }
 }
