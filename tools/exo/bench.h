@@ -39,7 +39,8 @@ void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& 
 void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // rig and crowd
 void RunRigLoadBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_load.cpp
 
-/// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds.
+/// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds (wall
+/// clock; the process's CPU time under `exo bench --cpu-time`).
 double MedianSeconds(int repeats, const std::function<void()>& run);
 
 }  // namespace exo::cli

@@ -1,6 +1,7 @@
 // exo bench [--json] — medians of repeated runs of the runtime kernels (see bench.h).
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <iostream>
 #include <thread>
 
@@ -24,13 +25,23 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"rig-load", RunRigLoadBenchmarks},  // needs --character
 };
 
+// --cpu-time: runs are timed by the process's CPU time (every thread's) instead of the wall clock.
+static bool g_cpu_time = false;
+
+static double Now() {
+  if (!g_cpu_time) return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 double MedianSeconds(int repeats, const std::function<void()>& run) {
   run();  // warm-up: page in buffers, spin up the pool
   std::vector<double> t;
   for (int i = 0; i < std::max(1, repeats); ++i) {
-    const auto a = std::chrono::steady_clock::now();
+    const double a = Now();
     run();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count());
+    t.push_back(Now() - a);
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];
@@ -45,6 +56,9 @@ void AddBenchCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--repeats", opt->repeats, "timed runs per configuration")->check(CLI::PositiveNumber);
   cmd->add_option("--threads", opt->threads, "thread counts to measure (default: 1 and all cores)");
   cmd->add_option("--filter", opt->filter, "only kernels whose name contains this");
+  cmd->add_flag("--cpu-time", g_cpu_time,
+                "time runs by the process's CPU time (all threads together), not the wall clock: steadier on a "
+                "loaded machine; with several threads it measures the work, not the speed-up");
   cmd->add_option("--character", opt->character, "rig-load: a glTF character whose automatic rig is loaded from its sources and compiled");
   cmd->callback([opt, json, exit_code] {
     *exit_code = RunGuarded([&] {
