@@ -633,5 +633,36 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
   }
 }
 
+// The compiled rig must hold every field of the tables it stores. A field added to one of them
+// changes its size (on the x86-64 libstdc++ build CI runs), which fails here: store the field in
+// rig/src/rig_asset_format.h (and the round trip above), list it in docs/asset.md, then update
+// the size.
+TEST(RigAsset, TheStoredStructuresHaveTheFieldsTheFormatKnows) {
+#if defined(__x86_64__) && defined(__GLIBCXX__)
+  const char* kMessage = "a stored structure changed: update rig/src/rig_asset_format.h and docs/asset.md, then this size";
+  EXPECT_EQ(sizeof(rig::Rig), 928u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigLayer), 224u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigContact), 160u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigBlendTable), 120u) << kMessage;
+  EXPECT_EQ(sizeof(rig::Driver), 104u) << kMessage;
+  EXPECT_EQ(sizeof(rig::DriverCurve), 72u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigBone), 28u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigMuscle), 48u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigPrimitive), 56u) << kMessage;
+  EXPECT_EQ(sizeof(rig::RigSecondary), 28u) << kMessage;
+  EXPECT_EQ(sizeof(core::FfdBinding), 312u) << kMessage;
+  EXPECT_EQ(sizeof(core::FfdLattice), 84u) << kMessage;
+  EXPECT_EQ(sizeof(core::CageTable), 128u) << kMessage;
+  EXPECT_EQ(sizeof(core::PolylineBinding), 104u) << kMessage;
+  EXPECT_EQ(sizeof(rig::Skeleton), 72u) << kMessage;
+  EXPECT_EQ(sizeof(rig::Transform), 48u) << kMessage;
+  EXPECT_EQ(sizeof(rig::Animation), 88u) << kMessage;
+  EXPECT_EQ(sizeof(rig::AnimationSampler), 64u) << kMessage;
+  EXPECT_EQ(sizeof(rig::AnimationChannel), 16u) << kMessage;
+#else
+  GTEST_SKIP() << "sizes are checked on x86-64 with libstdc++";
+#endif
+}
+
 }  // namespace
 }  // namespace exo::rig
