@@ -551,6 +551,35 @@ TEST(RigAsset, HandCraftedHostileFilesAreRejectedNamingTheSectionAndThePlace) {
   EXPECT_REJECTED(a.animations[0].samplers[0].times[1] = 0.0f, "sampler 0: key times must increase strictly");
 }
 
+// Unusual but consistent files (tables left out that the runtime treats as optional) are read
+// and evaluate.
+TEST(RigAsset, FilesWithoutTheOptionalTablesReadAndEvaluate) {
+  const std::vector<std::function<void(RigAsset&)>> edits = {
+      [](RigAsset& a) { a.rig.skin_bind_normals.clear(); },
+      [](RigAsset& a) { a.rig.rest_normal_buffer.clear(); },
+      [](RigAsset& a) {
+        a.rig.rest_normals.clear();
+        a.rig.skin_bind_normals.clear();
+        a.rig.rest_normal_buffer.clear();
+      },
+      [](RigAsset& a) { a.animations.clear(); },
+      [](RigAsset& a) { a.rig.contacts.clear(); },
+  };
+  core::SerialRunner serial;
+  for (std::size_t i = 0; i < edits.size(); ++i) {
+    RigAsset a = EverythingAsset();
+    edits[i](a);
+    RigAsset b;
+    std::string why;
+    ASSERT_TRUE(ReadRigAsset(Span(RigAssetBytes(a)), &b, &why)) << i << ": " << why;
+    RigInstance instance;
+    instance.Resize(b.rig);
+    instance.locals[1].rotation = Eigen::Quaternionf(Eigen::AngleAxisf(1.0f, Eigen::Vector3f::UnitZ()));
+    ASSERT_TRUE(EvaluateRig(b.rig, instance, 1.0 / 60.0, serial)) << i;
+    for (const Vec3f& p : instance.positions()) ASSERT_TRUE(p.allFinite()) << i;
+  }
+}
+
 // Raw edits of a valid file, resealed.
 struct RawFile {
   std::vector<std::byte> bytes = RigAssetBytes(EverythingAsset());
