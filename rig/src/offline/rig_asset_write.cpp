@@ -4,6 +4,11 @@
 #include <algorithm>
 #include <cstring>
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "../rig_asset_format.h"
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
@@ -62,9 +67,25 @@ void WriteRigAsset(const std::filesystem::path& file, const RigAsset& asset) {
 }
 
 RigAsset ReadRigAssetFile(const std::filesystem::path& file) {
-  const std::string bytes = core::ReadFile(file);
   RigAsset a;
   std::string why;
+  // Memory-mapped (what an engine would do); read into a buffer when the file cannot be mapped.
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  struct stat st {};
+  if (fd >= 0 && ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode) && st.st_size > 0) {
+    const std::size_t n = static_cast<std::size_t>(st.st_size);
+    void* map = ::mmap(nullptr, n, PROT_READ, MAP_PRIVATE, fd, 0);
+    ::close(fd);
+    if (map != MAP_FAILED) {
+      const bool ok = ReadRigAsset(std::span<const std::byte>(static_cast<const std::byte*>(map), n), &a, &why);
+      ::munmap(map, n);
+      if (!ok) throw core::InputError(file.string() + ": " + why);
+      return a;
+    }
+  } else if (fd >= 0) {
+    ::close(fd);
+  }
+  const std::string bytes = core::ReadFile(file);
   if (!ReadRigAsset(std::as_bytes(std::span<const char>(bytes.data(), bytes.size())), &a, &why))
     throw core::InputError(file.string() + ": " + why);
   return a;

@@ -24,7 +24,8 @@ std::vector<std::byte> RigAssetBytes(const RigAsset& asset);
 /// @throws core::InputError naming the file (an invalid asset, or a failed write).
 void WriteRigAsset(const std::filesystem::path& file, const RigAsset& asset);
 
-/// Reads a compiled rig file (ReadRigAsset over its bytes).
+/// Reads a compiled rig file: ReadRigAsset over the file memory-mapped (its bytes read into a
+/// buffer when it cannot be mapped).
 /// @throws core::InputError "file: section \"blend\": ..." when it is not a valid compiled rig.
 RigAsset ReadRigAssetFile(const std::filesystem::path& file);
 
