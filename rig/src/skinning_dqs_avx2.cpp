@@ -1,7 +1,7 @@
 // The AVX2 + FMA build of DQS, 8 vertices in the lanes of 256-bit registers (structure of
-// arrays), for jobs without tangents; jobs with tangents take RunDqsAvx2PerVertex
-// (skinning_avx2.cpp). exo/core/cpu.h: the code between EXO_AVX2_BEGIN and EXO_AVX2_END is
-// compiled for those instructions; skinning.cpp calls it only when core::CpuHasAvx2Fma().
+// arrays): positions, normals and tangents. exo/core/cpu.h: the code between EXO_AVX2_BEGIN and
+// EXO_AVX2_END is compiled for those instructions; skinning.cpp calls it only when
+// core::CpuHasAvx2Fma().
 //
 // Compiled without FMA contraction (rig/CMakeLists.txt): the blend, the normalisation, the stretch,
 // the rotation and the normals' renormalisation are the portable kernel's operations (dqs_kernel.h)
@@ -29,13 +29,14 @@ namespace {
 // vertices' joints are transposed into lanes (register c holds component c of 8 vertices), blended
 // with the sign of their dot product with the pivot (the first influence with a weight, as the
 // portable kernel takes it), normalised (sqrt and divide, as the portable kernel), and the
-// positions (normals) rotated and translated in lanes. Stretch: a block where some vertex has a
-// weighted joint with a stretch blends S = Σ w_i S_i per vertex in scalar code (as the portable
-// kernel) and applies S (cof(S) for normals) in lanes, selected per lane, so a vertex whose joints
-// are all rigid gets the bits of the rigid path. A range's last < 8 vertices run through the same
-// lane code from padded copies, so every vertex takes the same instructions whatever block or
-// range it falls in (any split, the same bits). Two blocks run interleaved (16 vertices a step):
-// one block's dependency chain is longer than the reorder window can hide (1.3× faster so).
+// positions rotated and translated, normals and tangents rotated and renormalised, in lanes.
+// Stretch: a block where some vertex has a weighted joint with a stretch blends S = Σ w_i S_i per
+// vertex in scalar code (as the portable kernel) and applies S (cof(S) for normals) in lanes,
+// selected per lane, so a vertex whose joints are all rigid gets the bits of the rigid path. A
+// range's last < 8 vertices run through the same lane code from padded copies, so every vertex
+// takes the same instructions whatever block or range it falls in (any split, the same bits). Two
+// blocks run interleaved (16 vertices a step): one block's dependency chain is longer than the
+// reorder window can hide (1.3× faster so).
 
 // Lane order of every SoA register: [v0 v1 v2 v3 | v4 v5 v6 v7].
 inline __m256 Load2x128(const float* lo, const float* hi) {
@@ -90,12 +91,14 @@ inline V3 Select8(const V3& a, const V3& b, __m256 take_b) {
 
 // NB blocks of 8 vertices, interleaved operation by operation so the blocks' long dependency
 // chains (gather, blend, square root, rotation) overlap. Block b reads jj[b][8k], ww[b][8k],
-// in_p[b][24] (in_n[b][24]) and writes out_p[b][24] (out_n[b][24]). `stretch`: some joint of the
-// job has a stretch. A vertex's operations are the same whatever NB and its block.
-template <int NB, int K, bool kNormals>
+// in_p[b][24] (in_n[b][24], in_t[b][32]) and writes out_p[b][24] (out_n[b][24], out_t[b][32]).
+// `stretch`: some joint of the job has a stretch. A vertex's operations are the same whatever NB
+// and its block.
+template <int NB, int K, bool kNormals, bool kTangents>
 inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch,
                       const std::uint16_t* const* jj, const float* const* ww, const float* const* in_p,
-                      float* const* out_p, const float* const* in_n, float* const* out_n) {
+                      float* const* out_p, const float* const* in_n, float* const* out_n,
+                      const float* const* in_t, float* const* out_t) {
   constexpr int kMax = 8;
   const int k = K > 0 ? K : k_dyn;
   // Byte offsets of the joints (clamped to #J − 1) in the joint table, 8 at a time (8k of them).
@@ -203,13 +206,24 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     return {_mm256_add_ps(x.x, _mm256_mul_ps(two, e.x)), _mm256_add_ps(x.y, _mm256_mul_ps(two, e.y)),
             _mm256_add_ps(x.z, _mm256_mul_ps(two, e.z))};
   };
-  V3 p[NB], p0[NB], n[NB], n0[NB];
+  V3 p[NB], p0[NB], n[NB], n0[NB], g[NB], g0[NB];
+  __m256 gw[NB];  // the tangents' w (handedness), copied
   for (int b = 0; b < NB; ++b) {
     LoadXyz8(in_p[b], p0[b].x, p0[b].y, p0[b].z);
     p[b] = p0[b];
     if constexpr (kNormals) {
       LoadXyz8(in_n[b], n0[b].x, n0[b].y, n0[b].z);
       n[b] = n0[b];
+    }
+    if constexpr (kTangents) {
+      const float* tb = in_t[b];
+      const __m256 rows[4] = {Load2x128(tb, tb + 16), Load2x128(tb + 4, tb + 20), Load2x128(tb + 8, tb + 24),
+                              Load2x128(tb + 12, tb + 28)};
+      __m256 c[4];
+      Transpose4x4x2(rows, c);
+      g0[b] = {c[0], c[1], c[2]};
+      gw[b] = c[3];
+      g[b] = g0[b];
     }
   }
   // The stretch, for the vertices with a weighted stretched joint (per-lane select).
@@ -245,6 +259,7 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     };
     p[b] = Select8(p[b], apply(c0, c1, c2, p[b]), mask);
     if constexpr (kNormals) n[b] = Select8(n[b], apply(Cross8(c1, c2), Cross8(c2, c0), Cross8(c0, c1), n[b]), mask);
+    if constexpr (kTangents) g[b] = Select8(g[b], apply(c0, c1, c2, g[b]), mask);
   }
   for (int b = 0; b < NB; ++b) {
     const V3 q = rotate(b, p[b]);
@@ -252,22 +267,35 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
                          skinned[b]);
     StoreXyz8(out_p[b], o.x, o.y, o.z);
   }
+  // core::SafeNormalized: v / |v| (|v|² summed as Eigen's unrolled sum: x² + (y² + z²)), 0 for a
+  // zero vector.
+  auto normalized = [&](const V3& m) -> V3 {
+    const __m256 len = _mm256_sqrt_ps(
+        _mm256_add_ps(_mm256_mul_ps(m.x, m.x), _mm256_add_ps(_mm256_mul_ps(m.y, m.y), _mm256_mul_ps(m.z, m.z))));
+    const __m256 nonzero = _mm256_cmp_ps(len, zero, _CMP_GT_OQ);
+    return {_mm256_and_ps(_mm256_div_ps(m.x, len), nonzero), _mm256_and_ps(_mm256_div_ps(m.y, len), nonzero),
+            _mm256_and_ps(_mm256_div_ps(m.z, len), nonzero)};
+  };
   if constexpr (kNormals)
     for (int b = 0; b < NB; ++b) {
-      const V3 m = rotate(b, n[b]);
-      // core::SafeNormalized: v / |v| (|v|² summed as Eigen's unrolled sum: x² + (y² + z²)), 0 for a
-      // zero vector.
-      const __m256 len = _mm256_sqrt_ps(
-          _mm256_add_ps(_mm256_mul_ps(m.x, m.x), _mm256_add_ps(_mm256_mul_ps(m.y, m.y), _mm256_mul_ps(m.z, m.z))));
-      const __m256 nonzero = _mm256_cmp_ps(len, zero, _CMP_GT_OQ);
-      const V3 unit = {_mm256_and_ps(_mm256_div_ps(m.x, len), nonzero), _mm256_and_ps(_mm256_div_ps(m.y, len), nonzero),
-                       _mm256_and_ps(_mm256_div_ps(m.z, len), nonzero)};
-      const V3 nn = Select8(n0[b], unit, skinned[b]);
+      const V3 nn = Select8(n0[b], normalized(rotate(b, n[b])), skinned[b]);
       StoreXyz8(out_n[b], nn.x, nn.y, nn.z);
+    }
+  if constexpr (kTangents)
+    for (int b = 0; b < NB; ++b) {
+      const V3 u = Select8(g0[b], normalized(rotate(b, g[b])), skinned[b]);
+      const __m256 rows[4] = {u.x, u.y, u.z, gw[b]};
+      __m256 c[4];  // c[l] = [vertex l | vertex l + 4]
+      Transpose4x4x2(rows, c);
+      float* tb = out_t[b];
+      for (int l = 0; l < 4; ++l) {
+        _mm_storeu_ps(tb + 4 * l, _mm256_castps256_ps128(c[l]));
+        _mm_storeu_ps(tb + 16 + 4 * l, _mm256_extractf128_ps(c[l], 1));
+      }
     }
 }
 
-template <int K, bool kNormals>
+template <int K, bool kNormals, bool kTangents>
 void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool stretch) {
   const int k = K > 0 ? K : job.influences;
   const std::size_t kk = static_cast<std::size_t>(k);
@@ -279,7 +307,10 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   float* out = reinterpret_cast<float*>(job.out_positions.data());
   const float* in_n = kNormals ? reinterpret_cast<const float*>(job.in_normals.data()) : nullptr;
   float* out_n = kNormals ? reinterpret_cast<float*>(job.out_normals.data()) : nullptr;
+  const float* in_t = kTangents ? job.in_tangents.data()->data() : nullptr;
+  float* out_t = kTangents ? job.out_tangents.data()->data() : nullptr;
   auto normal_at = [&](auto* base, std::size_t v) { return kNormals ? base + 3 * v : nullptr; };
+  auto tangent_at = [&](auto* base, std::size_t v) { return kTangents ? base + 4 * v : nullptr; };
   std::size_t v = begin;
   for (; v + 16 <= end; v += 16) {
     const std::uint16_t* jj[2] = {joints + v * kk, joints + (v + 8) * kk};
@@ -288,7 +319,9 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
     float* op[2] = {out + 3 * v, out + 3 * (v + 8)};
     const float* inn[2] = {normal_at(in_n, v), normal_at(in_n, v + 8)};
     float* on[2] = {normal_at(out_n, v), normal_at(out_n, v + 8)};
-    DqsBlocks<2, K, kNormals>(dqs, last, k, stretch, jj, ww, ip, op, inn, on);
+    const float* it[2] = {tangent_at(in_t, v), tangent_at(in_t, v + 8)};
+    float* ot[2] = {tangent_at(out_t, v), tangent_at(out_t, v + 8)};
+    DqsBlocks<2, K, kNormals, kTangents>(dqs, last, k, stretch, jj, ww, ip, op, inn, on, it, ot);
   }
   for (; v + 8 <= end; v += 8) {
     const std::uint16_t* jj[1] = {joints + v * kk};
@@ -297,34 +330,40 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
     float* op[1] = {out + 3 * v};
     const float* inn[1] = {normal_at(in_n, v)};
     float* on[1] = {normal_at(out_n, v)};
-    DqsBlocks<1, K, kNormals>(dqs, last, k, stretch, jj, ww, ip, op, inn, on);
+    const float* it[1] = {tangent_at(in_t, v)};
+    float* ot[1] = {tangent_at(out_t, v)};
+    DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, jj, ww, ip, op, inn, on, it, ot);
   }
   if (v == end) return;
   // The last < 8 vertices: padded copies (weight 0, so the padding lanes compute nothing used).
   const std::size_t m = end - v;
   std::uint16_t jj[8 * 8] = {};
-  float ww[8 * 8] = {}, ip[24] = {}, op[24], inn[24] = {}, on[24];
+  float ww[8 * 8] = {}, ip[24] = {}, op[24], inn[24] = {}, on[24], itt[32] = {}, ott[32];
   std::copy(joints + v * kk, joints + end * kk, jj);
   std::copy(weights + v * kk, weights + end * kk, ww);
   std::copy(in + 3 * v, in + 3 * end, ip);
   if constexpr (kNormals) std::copy(in_n + 3 * v, in_n + 3 * end, inn);
+  if constexpr (kTangents) std::copy(in_t + 4 * v, in_t + 4 * end, itt);
   const std::uint16_t* pj[1] = {jj};
   const float* pw[1] = {ww};
   const float* pip[1] = {ip};
   float* pop[1] = {op};
   const float* pinn[1] = {inn};
   float* pon[1] = {on};
-  DqsBlocks<1, K, kNormals>(dqs, last, k, stretch, pj, pw, pip, pop, pinn, pon);
+  const float* pit[1] = {itt};
+  float* pot[1] = {ott};
+  DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, pj, pw, pip, pop, pinn, pon, pit, pot);
   std::copy(op, op + 3 * m, out + 3 * v);
   if constexpr (kNormals) std::copy(on, on + 3 * m, out_n + 3 * v);
+  if constexpr (kTangents) std::copy(ott, ott + 4 * m, out_t + 4 * v);
 }
 
-template <bool kNormals>
+template <bool kNormals, bool kTangents>
 void DqsLanesFor(const SkinningJob& job, std::size_t begin, std::size_t end, bool stretch) {
   switch (job.influences) {
-    case 4: DqsLanes<4, kNormals>(job, begin, end, stretch); break;
-    case 8: DqsLanes<8, kNormals>(job, begin, end, stretch); break;
-    default: DqsLanes<0, kNormals>(job, begin, end, stretch); break;
+    case 4: DqsLanes<4, kNormals, kTangents>(job, begin, end, stretch); break;
+    case 8: DqsLanes<8, kNormals, kTangents>(job, begin, end, stretch); break;
+    default: DqsLanes<0, kNormals, kTangents>(job, begin, end, stretch); break;
   }
 }
 
@@ -332,14 +371,21 @@ void DqsLanesFor(const SkinningJob& job, std::size_t begin, std::size_t end, boo
 
 void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end) {
   const DualQuatJoint& j0 = job.dual_quats[0];
-  if (!job.in_tangents.empty() || j0.dual.coeffs().data() != j0.real.coeffs().data() + 4) {  // tangents: one vertex at a time
+  if (j0.dual.coeffs().data() != j0.real.coeffs().data() + 4) {  // never with this DualQuatJoint
     RunDqsAvx2PerVertex(job, begin, end);
     return;
   }
   bool stretch = false;  // some joint has a stretch: the blocks then look for it per vertex
   for (const DualQuatJoint& d : job.dual_quats) stretch = stretch || !d.rigid;
-  if (job.in_normals.empty()) DqsLanesFor<false>(job, begin, end, stretch);
-  else DqsLanesFor<true>(job, begin, end, stretch);
+  const bool normals = !job.in_normals.empty(), tangents = !job.in_tangents.empty();
+  if (tangents) {
+    if (normals) DqsLanesFor<true, true>(job, begin, end, stretch);
+    else DqsLanesFor<false, true>(job, begin, end, stretch);
+  } else if (normals) {
+    DqsLanesFor<true, false>(job, begin, end, stretch);
+  } else {
+    DqsLanesFor<false, false>(job, begin, end, stretch);
+  }
 }
 
 }  // namespace exo::rig::detail

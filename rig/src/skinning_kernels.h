@@ -15,11 +15,12 @@ namespace exo::rig::detail {
 void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// LBS in portable C++ (Eigen); the fallback, and the reference the AVX2 kernel is tested against.
 void RunLbsPortable(const SkinningJob& job, std::size_t begin, std::size_t end);
-/// DQS with AVX2 + FMA (skinning_dqs_avx2.cpp): 8 vertices in the lanes of 256-bit registers;
-/// jobs with tangents go through RunDqsAvx2PerVertex. Agrees with the portable DqsKernel to 1e-6.
+/// DQS with AVX2 + FMA (skinning_dqs_avx2.cpp): 8 vertices in the lanes of 256-bit registers.
+/// Agrees with the portable DqsKernel to 1e-6 (the same bits with GCC and this Eigen).
 void RunDqsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// DQS with AVX2 + FMA one vertex at a time (skinning_avx2.cpp), vertices with a stretched joint
-/// through the scalar DqsKernel.
+/// through the scalar DqsKernel; RunDqsAvx2's fallback should DualQuatJoint's real and dual parts
+/// ever not be adjacent.
 void RunDqsAvx2PerVertex(const SkinningJob& job, std::size_t begin, std::size_t end);
 
 }  // namespace exo::rig::detail

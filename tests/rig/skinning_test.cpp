@@ -579,10 +579,10 @@ TEST(Skinning, Avx2DqsMatchesThePortableOne) {
 }  // namespace
 }  // namespace exo::rig
 
-// The 8-lane DQS kernel (jobs without tangents) against the portable one: 1..8 influences, all
-// joints rigid, all stretched, or some stretched (blocks mixing both), some weights 0 (also the
-// first, so the pivot is a later influence), vertex counts that leave every remainder, positions
-// alone and with normals.
+// The 8-lane DQS kernel against the portable one: 1..8 influences, all joints rigid, all
+// stretched, or some stretched (blocks mixing both), some weights 0 (also the first, so the pivot
+// is a later influence), vertex counts that leave every remainder, positions alone, with normals,
+// tangents, or both.
 namespace exo::rig {
 namespace {
 
@@ -602,18 +602,19 @@ Fixture DqsFixture(int k, std::size_t n, std::uint32_t seed, Stretch stretch) {
 
 TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
   if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
-  float worst_p = 0, worst_n = 0;
+  float worst_p = 0, worst_n = 0, worst_t = 0;
   for (Stretch stretch : {Stretch::kNone, Stretch::kAll, Stretch::kSome})
     for (int k = 1; k <= 8; ++k)
       for (std::size_t n : {1u, 5u, 8u, 13u, 1001u})
-        for (bool normals : {false, true}) {
+        for (int attributes = 0; attributes < 4; ++attributes) {
+          const bool normals = attributes & 1, tangents = attributes & 2;
           Fixture f = DqsFixture(k, n, 80 + static_cast<std::uint32_t>(k * 31 + n), stretch);
           if (stretch == Stretch::kNone) {
             for (const DualQuatJoint& d : f.dqs) ASSERT_TRUE(d.rigid);
           } else {
             ASSERT_FALSE(f.dqs[0].rigid);
           }
-          SkinningJob a = f.Job(SkinningMethod::kDualQuaternion);
+          SkinningJob a = tangents ? f.JobWithTangents(SkinningMethod::kDualQuaternion) : f.Job(SkinningMethod::kDualQuaternion);
           if (!normals) {
             a.in_normals = {};
             a.out_normals = {};
@@ -621,21 +622,28 @@ TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
           f.ResetOutputs();
           detail::RunDqsAvx2(a, 0, f.n);
           const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+          const std::vector<Vec4f> ta = f.out_t;
           f.ResetOutputs();
           detail::DqsKernel<0>(a, 0, f.n);
           const std::string what = "stretch " + std::to_string(static_cast<int>(stretch)) + " k=" + std::to_string(k) +
-                                   " n=" + std::to_string(n) + " normals=" + std::to_string(normals);
+                                   " n=" + std::to_string(n) + " normals=" + std::to_string(normals) +
+                                   " tangents=" + std::to_string(tangents);
           for (std::size_t v = 0; v < f.n; ++v) {
             const float dp = (pa[v] - f.out_p[v]).norm();
             ASSERT_LE(dp, 1e-6f) << what << " v=" << v << " " << pa[v].transpose() << " / " << f.out_p[v].transpose();
             worst_p = std::max(worst_p, dp);
+            if (tangents) {
+              const float dt = (ta[v] - f.out_t[v]).norm();
+              ASSERT_LE(dt, 1e-6f) << what << " v=" << v << " " << ta[v].transpose() << " / " << f.out_t[v].transpose();
+              worst_t = std::max(worst_t, dt);
+            }
             if (!normals) continue;
             const float dn = (na[v] - f.out_n[v]).norm();
             ASSERT_LE(dn, 1e-6f) << what << " v=" << v << " " << na[v].transpose() << " / " << f.out_n[v].transpose();
             worst_n = std::max(worst_n, dn);
           }
         }
-  std::printf("largest difference: positions %.3g, normals %.3g\n", worst_p, worst_n);
+  std::printf("largest difference: positions %.3g, normals %.3g, tangents %.3g\n", worst_p, worst_n, worst_t);
 }
 
 TEST(Skinning, DqsLanesGiveTheSameBitsForAnySplitAndStride) {
