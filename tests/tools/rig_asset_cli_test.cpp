@@ -109,6 +109,13 @@ TEST(RigAssetCli, BadCompiledRigsExitTwoWithAReasonAndCompileKeepsTheOldFile) {
   r = Exo("pose " + ShellQuote(dir / "missing.exo") + " -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_FALSE(fs::exists(out));
+  // --rig and --skinning belong to glTF files.
+  r = Exo("pose " + ShellQuote(exo) + " --skinning dqs -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("a compiled rig holds its skinning"), std::string::npos) << r.output;
+  r = Exo("pose " + ShellQuote(exo) + " --rig " + ShellQuote(dir / "x.rig.json") + " -o " + ShellQuote(out));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("a compiled rig holds its rig"), std::string::npos) << r.output;
   // An unknown animation lists the compiled rig's.
   r = Exo("pose " + ShellQuote(exo) + " --animation dance -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;

@@ -99,7 +99,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
                 "with --rig: bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_option("-o,--output", opt->out, "output mesh (.obj), written atomically")->required();
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  cmd->callback([opt, anim, time, exit_code] {
+  cmd->callback([opt, anim, time, skinning, exit_code] {
     *exit_code = RunGuarded([&] {
       core::ThreadPool pool(opt->threads);
       // The pose file first: a bad one fails before the binding.
@@ -108,6 +108,8 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
       const bool animated = anim->count() > 0 || time->count() > 0;
       if (IsCompiledRig(opt->file)) {
         if (!opt->rig.empty()) throw core::InputError(opt->file + ": a compiled rig holds its rig; --rig is for glTF files");
+        if (skinning->count() > 0)
+          throw core::InputError(opt->file + ": a compiled rig holds its skinning (exo rig compile --skinning); --skinning is for glTF files");
         const rig::RigAsset asset = rig::ReadRigAssetFile(opt->file);
         const rig::Scene scene = rig::RigAssetScene(asset);
         const std::int32_t a = animated ? ResolveAnimation(scene, opt->file, opt->animation, anim->count() > 0) : -1;
