@@ -358,7 +358,7 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
   std::size_t contact_vertices = 0;
   for (const RigContact& c : rig.contacts) contact_vertices = std::max(contact_vertices, c.vertices.size());
   contact_scratch.assign(contact_vertices, Vec3f::Zero());
-  contact_pressed.assign(contact_vertices, 0.0f);
+  contact_positions.assign(contact_vertices, Vec3f::Zero());
   // Size each travelling binding for every vertex, so that re-binding never allocates.
   for (std::size_t t = 0, l = 0; l < rig.layers.size(); ++l) {
     if (rig.layers[l].kind != LayerKind::kTravelling) continue;
@@ -390,7 +390,7 @@ bool Sized(const Rig& rig, const RigInstance& in) {
          (in.normal_buffer.empty() || in.recompute_face_of.size() == rig.recompute_triangles.size()) &&
          std::all_of(rig.contacts.begin(), rig.contacts.end(),
                      [&](const RigContact& c) {
-                       return in.contact_scratch.size() >= c.vertices.size() && in.contact_pressed.size() >= c.vertices.size();
+                       return in.contact_scratch.size() >= c.vertices.size() && in.contact_positions.size() >= c.vertices.size();
                      });
 }
 

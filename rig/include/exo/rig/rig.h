@@ -337,7 +337,7 @@ struct RigInstance {
   std::vector<std::uint32_t> recompute_face_of;
   std::vector<core::Vec3f> face_normals;
   std::vector<core::Vec3f> contact_scratch;         ///< max #C over contacts: bulge field b_v
-  std::vector<float> contact_pressed;               ///< max #C over contacts: how far held in contact
+  std::vector<core::Vec3f> contact_positions;       ///< max #C over contacts: x_v − J, gathered
 
   void Resize(const Rig& rig, bool with_normals = true);
   /// Sets locals to the rest pose.
