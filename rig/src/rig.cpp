@@ -76,6 +76,23 @@ const char* ToString(LayerKind k) {
   return "?";
 }
 
+const char* ToString(RbfKernel k) {
+  switch (k) {
+    case RbfKernel::kLinear: return "linear";
+    case RbfKernel::kCubic: return "cubic";
+    case RbfKernel::kGaussian: return "gaussian";
+  }
+  return "?";
+}
+
+Eigen::Vector3f RotationLog(const Eigen::Quaternionf& rotation) {
+  Eigen::Quaternionf q = rotation;
+  if (q.w() < 0.0f) q.coeffs() = -q.coeffs();  // the shorter way round
+  const Vec3f v = q.vec();
+  const float n = v.norm();
+  return n > 0.0f ? Vec3f((2.0f * std::atan2(n, q.w()) / n) * v) : Vec3f(2.0f * v);
+}
+
 float DriverAngle(const Driver& driver, const Eigen::Quaternionf& rotation) {
   Eigen::Quaternionf q = rotation;
   if (q.w() < 0.0f) q.coeffs() = -q.coeffs();  // the shorter way round
@@ -257,6 +274,23 @@ bool Rig::IsValid(std::string* error) const {
     for (std::size_t i = 0; i < c.vertices.size(); ++i)
       if (c.side[i] < -1 || c.side[i] > 1 || !std::isfinite(c.bulge[i]) || !std::isfinite(c.rest_offset[i])) return fail("contacts: side or bulge out of range");
   }
+  for (const RigCorrective& c : correctives) {
+    if (c.layer >= layers.size()) return fail("correctives: layer out of range");
+    if (c.joints.empty()) return fail("correctives: no feature joints");
+    for (std::int32_t j : c.joints)
+      if (j < 0 || static_cast<std::size_t>(j) >= J) return fail("correctives: joint out of range");
+    const std::size_t F = 3 * c.joints.size(), n = layers[c.layer].point_end - layers[c.layer].point_begin;
+    if (c.centers.size() % F != 0) return fail("correctives: centers are not whole feature vectors");
+    const std::size_t E = c.example_count();
+    if (c.weights.size() != E * n || c.linear.size() != (1 + F) * n) return fail("correctives: weights disagree with the examples and points");
+    if (!(c.radius > 0.0f) || !std::isfinite(c.radius)) return fail("correctives: radius must be positive");
+    for (float x : c.centers)
+      if (!std::isfinite(x)) return fail("correctives: centers must be finite");
+    for (const Vec3f& w : c.weights)
+      if (!w.allFinite()) return fail("correctives: weights must be finite");
+    for (const Vec3f& w : c.linear)
+      if (!w.allFinite()) return fail("correctives: weights must be finite");
+  }
   if (recompute_offsets.size() != recompute_vertices.size() + 1) return fail("normal recompute offsets");
   for (std::uint32_t v : recompute_vertices)
     if (v >= V) return fail("normal recompute: vertex out of range");
@@ -291,6 +325,7 @@ std::size_t Rig::bytes() const {
       n += Bytes(l.polyline->segments) + Bytes(l.polyline->t) + Bytes(l.polyline->wedge) + Bytes(l.polyline->offsets);
   }
   for (const Driver& d : drivers) n += Bytes(d.curve.x) * 3;
+  for (const RigCorrective& c : correctives) n += Bytes(c.joints) + Bytes(c.centers) + Bytes(c.weights) + Bytes(c.linear);
   for (const RigContact& c : contacts) n += Bytes(c.vertices) + Bytes(c.side) + Bytes(c.bulge) + Bytes(c.rest_offset) + Bytes(c.triangles);
   return n;
 }
@@ -307,7 +342,17 @@ void RigInstance::Resize(const Rig& rig, bool with_normals) {
   deltas.assign(rig.bones.size(), Eigen::Matrix4f::Identity());
   delta_dual_quats.assign(rig.bones.size(), DualQuatJoint{});
   drives.assign(rig.drivers.size(), 0.0f);
-  correctives.clear();
+  std::size_t features = 0, examples = 0;
+  for (const RigCorrective& c : rig.correctives) {
+    features = std::max(features, 3 * c.joints.size());
+    examples = std::max(examples, c.example_count());
+  }
+  if (rig.correctives.empty())
+    correctives.clear();
+  else
+    correctives.assign(K, Vec3f::Zero());
+  corrective_features.assign(features, 0.0f);
+  corrective_phi.assign(examples, 0.0f);
   points.assign(rig.point_rest.begin(), rig.point_rest.end());
   driven_points = points;
   velocity.assign(K, Vec3f::Zero());
@@ -386,6 +431,11 @@ bool Sized(const Rig& rig, const RigInstance& in) {
          in.buffer.size() == rig.vertex_count + rig.layer_buffer_size &&
          in.skin_positions.size() == rig.skin_vertices.size() - rig.skin_direct_count &&
          in.driven_points.size() == rig.point_count() &&
+         (rig.correctives.empty() || in.correctives.size() == rig.point_count()) &&
+         std::all_of(rig.correctives.begin(), rig.correctives.end(),
+                     [&](const RigCorrective& c) {
+                       return in.corrective_features.size() >= 3 * c.joints.size() && in.corrective_phi.size() >= c.example_count();
+                     }) &&
          in.frame_points.size() == rig.point_count() && in.frame_start.size() == rig.point_count() &&
          (in.normal_buffer.empty() || in.recompute_face_of.size() == rig.recompute_triangles.size()) &&
          std::all_of(rig.contacts.begin(), rig.contacts.end(),
@@ -579,9 +629,46 @@ void SkipRigSecondary(const Rig& rig, RigInstance& in) {
             in.points.begin());
 }
 
+void EvaluateRigCorrectives(const Rig& rig, RigInstance& in) {
+  if (rig.correctives.empty() || in.correctives.size() != rig.point_count()) return;
+  std::fill(in.correctives.begin(), in.correctives.end(), Vec3f::Zero());
+  for (const RigCorrective& c : rig.correctives) {
+    const std::size_t F = 3 * c.joints.size(), E = c.example_count();
+    if (in.corrective_features.size() < F || in.corrective_phi.size() < E) continue;
+    float* q = in.corrective_features.data();
+    for (std::size_t i = 0; i < c.joints.size(); ++i) {
+      const auto j = static_cast<std::size_t>(c.joints[i]);
+      const Vec3f l = RotationLog(rig.skeleton.rest[j].rotation.conjugate() * in.locals[j].rotation);
+      q[3 * i] = l.x();
+      q[3 * i + 1] = l.y();
+      q[3 * i + 2] = l.z();
+    }
+    float* phi = in.corrective_phi.data();
+    const float inv_r2 = 1.0f / (c.radius * c.radius);
+    for (std::size_t e = 0; e < E; ++e) {
+      float d2 = 0.0f;
+      for (std::size_t i = 0; i < F; ++i) {
+        const float d = q[i] - c.centers[e * F + i];
+        d2 += d * d;
+      }
+      const float r = std::sqrt(d2);
+      phi[e] = c.kernel == RbfKernel::kLinear ? r : c.kernel == RbfKernel::kCubic ? r * r * r : std::exp(-d2 * inv_r2);
+    }
+    const RigLayer& l = rig.layers[c.layer];
+    const std::size_t n = l.point_end - l.point_begin;
+    for (std::size_t k = 0; k < n; ++k) {
+      Vec3f g = c.linear[k];
+      for (std::size_t i = 0; i < F; ++i) g += q[i] * c.linear[(1 + i) * n + k];
+      for (std::size_t e = 0; e < E; ++e) g += phi[e] * c.weights[e * n + k];
+      in.correctives[l.point_begin + k] += g;
+    }
+  }
+}
+
 bool PoseRigPoints(const Rig& rig, RigInstance& in, core::TaskRunner& runner) {
   if (!Sized(rig, in)) return false;
   PoseStage(rig, in);
+  EvaluateRigCorrectives(rig, in);
   RigControlPointJob job;
   job.rig = &rig;
   job.deltas = in.deltas;

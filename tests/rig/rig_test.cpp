@@ -358,7 +358,16 @@ TEST(Rig, AFrameAllocatesNothing) {
   RigDefinition def = ArmRig(arm);
   def.layers[2].secondary.frequency = 2.0;
   def.layers[2].muscles.push_back({"bicep", 0.2, {}});
+  // A pose-space corrective set over the elbow: the rest and a bent example.
+  CorrectiveDef corrective;
+  corrective.layer = def.layers[0].name;
+  corrective.joints = {"elbow"};
+  corrective.features = {{0.0, 0.0, 0.0}, {0.0, 0.0, 1.0}};
+  corrective.offsets.assign(2, std::vector<Eigen::Vector3d>(3 * 3 * 13, Eigen::Vector3d::Zero()));
+  for (auto& g : corrective.offsets[1]) g = Eigen::Vector3d(0.01, -0.02, 0.0);
+  def.correctives.push_back(corrective);
   const Rig rig = BuildRig(scene, def, {}, serial);
+  ASSERT_EQ(rig.correctives.size(), 1u);
   RigInstance in;
   in.Resize(rig);
   ASSERT_TRUE(EvaluateRig(rig, in, 0.0, pool));  // the first frame

@@ -1,6 +1,7 @@
 #include "exo/rig/offline/rig_build.h"
 
 #include <Eigen/LU>
+#include <Eigen/QR>
 
 #include <algorithm>
 #include <chrono>
@@ -841,6 +842,71 @@ struct Builder {
   }
 };
 
+// A corrective set's RBF weights: [Φ P; Pᵀ 0] [w; c] = [Δ; 0] with Φ_ef = φ(‖q_e − q_f‖) and
+// P_e = [1, q_e], solved per offset coordinate in double (complete orthogonal decomposition: with
+// fewer examples than polynomial terms the system is consistent but not unique, and it returns the
+// least-norm solution, which still interpolates every example).
+RigCorrective BuildCorrective(const RigDefinition& def, std::size_t index, const Rig& rig, const NodeNames& nodes) {
+  const CorrectiveDef& c = def.correctives[index];
+  const std::string path = "correctives[" + std::to_string(index) + "]";
+  RigCorrective out;
+  auto layer = std::find_if(rig.layers.begin(), rig.layers.end(), [&](const RigLayer& l) { return l.name == c.layer; });
+  if (layer == rig.layers.end()) Fail(def, path + ".layer", "no enabled layer named \"" + c.layer + "\"");
+  out.layer = static_cast<std::uint32_t>(layer - rig.layers.begin());
+  if (c.joints.empty()) Fail(def, path + ".joints", "a corrective needs at least one joint");
+  for (std::size_t j = 0; j < c.joints.size(); ++j)
+    out.joints.push_back(FindJoint(nodes, def, path + ".joints[" + std::to_string(j) + "]", c.joints[j]));
+  out.kernel = c.kernel;
+  if (!(c.radius > 0.0) || !std::isfinite(c.radius)) Fail(def, path + ".radius", "must be a positive number");
+  out.radius = static_cast<float>(c.radius);
+  const std::size_t F = 3 * c.joints.size(), E = c.features.size(), n = layer->point_end - layer->point_begin;
+  if (c.offsets.size() != E) Fail(def, path + ".offsets", "one list of offsets per feature vector");
+  for (std::size_t e = 0; e < E; ++e) {
+    if (c.features[e].size() != F) Fail(def, path + ".features[" + std::to_string(e) + "]", "expected " + std::to_string(F) + " numbers");
+    if (c.offsets[e].size() != n)
+      Fail(def, path + ".offsets[" + std::to_string(e) + "]", "expected " + std::to_string(n) + " offsets (one per control point)");
+  }
+  auto phi = [&](double r) {
+    switch (c.kernel) {
+      case RbfKernel::kLinear: return r;
+      case RbfKernel::kCubic: return r * r * r;
+      case RbfKernel::kGaussian: return std::exp(-(r * r) / (c.radius * c.radius));
+    }
+    return r;
+  };
+  const Eigen::Index M = static_cast<Eigen::Index>(E + 1 + F);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(M, M);
+  for (std::size_t e = 0; e < E; ++e) {
+    const Eigen::Map<const Eigen::VectorXd> qe(c.features[e].data(), static_cast<Eigen::Index>(F));
+    for (std::size_t f = 0; f < E; ++f) {
+      const Eigen::Map<const Eigen::VectorXd> qf(c.features[f].data(), static_cast<Eigen::Index>(F));
+      A(static_cast<Eigen::Index>(e), static_cast<Eigen::Index>(f)) = phi((qe - qf).norm());
+    }
+    const Eigen::Index row = static_cast<Eigen::Index>(e), col = static_cast<Eigen::Index>(E);
+    A(row, col) = A(col, row) = 1.0;
+    for (std::size_t i = 0; i < F; ++i) A(row, col + 1 + static_cast<Eigen::Index>(i)) = A(col + 1 + static_cast<Eigen::Index>(i), row) = qe[static_cast<Eigen::Index>(i)];
+  }
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(M, static_cast<Eigen::Index>(3 * n));
+  for (std::size_t e = 0; e < E; ++e)
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!c.offsets[e][k].allFinite()) Fail(def, path + ".offsets[" + std::to_string(e) + "]", "offsets must be finite");
+      rhs.block<1, 3>(static_cast<Eigen::Index>(e), static_cast<Eigen::Index>(3 * k)) = c.offsets[e][k].transpose();
+    }
+  const Eigen::MatrixXd x = A.completeOrthogonalDecomposition().solve(rhs);
+  out.centers.reserve(E * F);
+  for (const auto& q : c.features)
+    for (double v : q) out.centers.push_back(static_cast<float>(v));
+  out.weights.resize(E * n);
+  out.linear.resize((1 + F) * n);
+  for (std::size_t k = 0; k < n; ++k) {
+    for (std::size_t e = 0; e < E; ++e)
+      out.weights[e * n + k] = x.block<1, 3>(static_cast<Eigen::Index>(e), static_cast<Eigen::Index>(3 * k)).transpose().cast<float>();
+    for (std::size_t i = 0; i <= F; ++i)
+      out.linear[i * n + k] = x.block<1, 3>(static_cast<Eigen::Index>(E + i), static_cast<Eigen::Index>(3 * k)).transpose().cast<float>();
+  }
+  return out;
+}
+
 }  // namespace
 
 RigSkinInput GatherRigSkin(const Scene& scene) { return GatherSkin(scene).input; }
@@ -884,6 +950,7 @@ Rig BuildRig(const Scene& scene, const RigDefinition& def, const RigBuildOptions
   }
   if (rig.bones.size() > 65535) throw core::InputError(def.source + ": more than 65535 rig bones");
   b.Blend();
+  for (std::size_t i = 0; i < def.correctives.size(); ++i) rig.correctives.push_back(BuildCorrective(def, i, rig, b.nodes));
   std::string why;
   if (!rig.IsValid(&why)) throw core::InputError(def.source + ": the built rig is inconsistent: " + why);
   if (summary) {

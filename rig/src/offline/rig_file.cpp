@@ -299,6 +299,8 @@ std::string RigDefinitionToJson(const RigDefinition& d) {
       OJson offsets = OJson::array();
       for (const auto& example : c.offsets) offsets.push_back(Points(example));
       o["offsets"] = offsets;
+      if (c.kernel != RbfKernel::kLinear) o["kernel"] = ToString(c.kernel);
+      if (c.kernel == RbfKernel::kGaussian) o["radius"] = c.radius;
       cs.push_back(o);
     }
     j["correctives"] = cs;
@@ -632,6 +634,9 @@ RigDefinition ParseRigDefinition(std::string_view text, const std::string& sourc
         offsets.Fail("expected " + std::to_string(c.features.size()) + " examples (one per feature vector), got " +
                      std::to_string(offsets.ArraySize()));
       for (std::size_t e = 0; e < offsets.ArraySize(); ++e) c.offsets.push_back(PointList(offsets.At(e), points, "offsets"));
+      const std::string kernel = n.Choice("kernel", {"linear", "cubic", "gaussian"}, "linear");
+      c.kernel = kernel == "cubic" ? RbfKernel::kCubic : kernel == "gaussian" ? RbfKernel::kGaussian : RbfKernel::kLinear;
+      if (auto r = n.Find("radius")) c.radius = InRange(*r, 0.0, 1e30, true, "a positive number");
       n.Finish();
       d.correctives.push_back(std::move(c));
     }

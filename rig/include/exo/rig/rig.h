@@ -225,6 +225,34 @@ struct RigContact {
   std::vector<std::uint32_t> triangles;    ///< #T·3 local indices into `vertices` (triangles inside)
 };
 
+/// The radial basis of a corrective set: φ(r) of the distance between pose features.
+enum class RbfKernel : std::uint8_t {
+  kLinear,    ///< φ(r) = r, polyharmonic of order 1 (the default)
+  kCubic,     ///< φ(r) = r³, polyharmonic of order 3
+  kGaussian,  ///< φ(r) = exp(−(r/σ)²), σ = RigCorrective::radius
+};
+const char* ToString(RbfKernel k);  ///< "linear", "cubic", "gaussian"
+
+/// A pose-space corrective set (Lewis, Cordner and Fong 2000): offsets γ_k of one layer's control
+/// points (rest frame) interpolated over pose features q = [log(R̄_j⁻¹ R_j)] of its joints (3 per
+/// joint, the local rotation relative to the rest one as a rotation vector) by radial basis
+/// functions plus a linear polynomial, solved offline so that it reproduces each example:
+///   γ_k(q) = Σ_e w_ek φ(‖q − q_e‖) + c_0k + Σ_i q_i c_ik.
+/// Several sets add up.
+struct RigCorrective {
+  std::uint32_t layer = 0;                  ///< Rig::layers index; its points get the offsets
+  std::vector<std::int32_t> joints;         ///< #F skeleton joints of the features
+  RbfKernel kernel = RbfKernel::kLinear;
+  float radius = 1.0f;                      ///< σ of kGaussian
+  std::vector<float> centers;               ///< #E·3F example features q_e
+  std::vector<core::Vec3f> weights;         ///< #E·#points w_ek (example-major)
+  std::vector<core::Vec3f> linear;          ///< (1 + 3F)·#points c_ik (term-major)
+  std::size_t example_count() const { return joints.empty() ? 0 : centers.size() / (3 * joints.size()); }
+};
+
+/// The rotation vector log(q) (angle · axis, the shorter way round).
+Eigen::Vector3f RotationLog(const Eigen::Quaternionf& q);
+
 /// The immutable, shareable rig. Build it with exo/rig/offline/rig_build.h (or load a compiled one).
 struct Rig {
   Skeleton skeleton;                                 ///< the character's joints (parents first)
@@ -271,6 +299,7 @@ struct Rig {
   std::size_t layer_buffer_size = 0;                 ///< slots of RigInstance's layer buffer
   RigBlendTable blend;
   std::vector<RigContact> contacts;                 ///< per joint lattice with contact or volume on
+  std::vector<RigCorrective> correctives;           ///< pose-space corrective sets (evaluated in the pose stage)
   /// #V + layer_buffer_size rest normals at each entry of the combined buffer (what FFD layers
   /// transform by their Jacobian's cofactor), or empty when the skin has no normals.
   std::vector<core::Vec3f> rest_normal_buffer;
@@ -301,8 +330,11 @@ struct RigInstance {
   std::vector<Eigen::Matrix4f> deltas;              ///< #bones D_j of each rig bone
   std::vector<DualQuatJoint> delta_dual_quats;      ///< #bones
   std::vector<float> drives;                        ///< #drivers d = f(angle)
-  /// #K pose-space corrective offsets γ_k of this frame (rest frame; zero without correctives).
+  /// #K pose-space corrective offsets γ_k of this frame (rest frame). A rig with corrective sets
+  /// writes them in the pose stage; without, they are the caller's (empty: none).
   std::vector<core::Vec3f> correctives;
+  std::vector<float> corrective_features;           ///< max 3F over the corrective sets (scratch)
+  std::vector<float> corrective_phi;                ///< max #E over the corrective sets (scratch)
   std::vector<core::Vec3f> points;                  ///< #K posed control points
   std::vector<core::Vec3f> driven_points;           ///< #K points before secondary motion
   std::vector<core::Vec3f> velocity;                ///< #K secondary-motion offset velocities
@@ -357,6 +389,7 @@ bool EvaluateRig(const Rig& rig, RigInstance& instance, double dt, core::TaskRun
 /// animation at every kRigSecondaryStep, so any frame rate visits the same states):
 /// 1. the pose of instance.locals and the driven control points (into driven_points);
 bool PoseRigPoints(const Rig& rig, RigInstance& instance, core::TaskRunner& runner);
+///    (the rig's corrective sets, when it has any, are evaluated first: EvaluateRigCorrectives);
 /// 2. one kRigSecondaryStep of secondary motion towards the current driven_points (the first step
 ///    after a reset starts at them), writing points = driven + offset;
 void StepRigSecondary(const Rig& rig, RigInstance& instance);
@@ -364,6 +397,10 @@ void StepRigSecondary(const Rig& rig, RigInstance& instance);
 void SkipRigSecondary(const Rig& rig, RigInstance& instance);
 /// 3. layers, skin, blend and normals from instance.points.
 bool DeformRigSkin(const Rig& rig, RigInstance& instance, core::TaskRunner& runner);
+
+/// The corrective sets at instance.locals into instance.correctives (zero where no set reaches);
+/// nothing when the rig has none. PoseRigPoints runs it.
+void EvaluateRigCorrectives(const Rig& rig, RigInstance& instance);
 
 /// The contact and volume stage (RigContact), on the blended skin in instance.buffer (and its
 /// normals); DeformRigSkin runs it after the blend.

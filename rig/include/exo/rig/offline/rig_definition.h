@@ -135,6 +135,8 @@ struct CorrectiveDef {
   std::vector<std::string> joints;            ///< the joints whose rotations are the pose features
   std::vector<std::vector<double>> features;  ///< #E feature vectors (3 per joint)
   std::vector<std::vector<Eigen::Vector3d>> offsets;  ///< #E × #points offsets
+  RbfKernel kernel = RbfKernel::kLinear;      ///< the radial basis φ
+  double radius = 1.0;                        ///< σ of the Gaussian kernel (radians)
 };
 
 struct RigDefinition {
