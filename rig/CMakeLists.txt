@@ -18,6 +18,7 @@ endif()
 # exo_rig_offline: glTF import/export (nlohmann-json; Draco and meshoptimizer decode compressed
 # files), rig files.
 file(GLOB EXO_RIG_OFFLINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/*.cpp)
+list(REMOVE_ITEM EXO_RIG_OFFLINE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/fit.cpp)
 add_library(exo_rig_offline ${EXO_RIG_OFFLINE_SOURCES})
 target_link_libraries(exo_rig_offline PUBLIC exo_rig exo_core_offline)
 target_link_libraries(exo_rig_offline PRIVATE draco::draco meshoptimizer::meshoptimizer)
@@ -32,3 +33,14 @@ target_include_directories(exo_rig_offline_cgal PRIVATE ${CMAKE_CURRENT_SOURCE_D
 exo_use_warnings(exo_rig_offline_cgal)
 target_sources(exo_rig_offline PRIVATE $<TARGET_OBJECTS:exo_rig_offline_cgal>)
 target_link_libraries(exo_rig_offline PRIVATE $<LINK_ONLY:CGAL::CGAL>)
+
+# The one Ceres translation unit (fitting, exo/rig/offline/fit.h), apart like CGAL's so that Ceres'
+# and glog's usage requirements stay out of the other sources. Debian 12 ships the static libceres.a
+# with glog; its CMake config brings both.
+find_package(Ceres REQUIRED)
+add_library(exo_rig_offline_ceres OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/fit.cpp)
+target_link_libraries(exo_rig_offline_ceres PRIVATE exo_rig exo_core_offline Ceres::ceres)
+target_include_directories(exo_rig_offline_ceres PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+exo_use_warnings(exo_rig_offline_ceres)
+target_sources(exo_rig_offline PRIVATE $<TARGET_OBJECTS:exo_rig_offline_ceres>)
+target_link_libraries(exo_rig_offline PRIVATE $<LINK_ONLY:Ceres::ceres>)
