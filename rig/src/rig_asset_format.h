@@ -31,7 +31,7 @@ struct SectionInfo {
 inline constexpr SectionInfo kSections[] = {
     {"SKEL", "skeleton"}, {"SKIN", "skin"},     {"DRIV", "drivers"},  {"PNTS", "points"},
     {"MUSC", "muscles"},  {"LAYR", "layers"},   {"BLND", "blend"},    {"CONT", "contacts"},
-    {"NRML", "normals"},  {"ANIM", "animations"},
+    {"NRML", "normals"},  {"ANIM", "animations"}, {"CORR", "correctives"},
 };
 inline constexpr std::size_t kSectionCount = sizeof(kSections) / sizeof(kSections[0]);
 inline constexpr std::size_t kSectionEntrySize = 24;  // u32 tag, u32 reserved, u64 offset, u64 size
@@ -438,6 +438,19 @@ void IoAnimations(A& a, RigAsset& x) {
   });
 }
 
+template <class A>
+void IoCorrectives(A& a, RigAsset& x) {
+  List(a, x.rig.correctives, "correctives", 41, [&](RigCorrective& c) {
+    a.Pod(c.layer, "correctives.layer");
+    a.Array(c.joints, "correctives.joints");
+    a.Enum(c.kernel, 2, "correctives.kernel");
+    a.Pod(c.radius, "correctives.radius");
+    a.Array(c.centers, "correctives.centers");
+    a.Array(c.weights, "correctives.weights");
+    a.Array(c.linear, "correctives.linear");
+  });
+}
+
 /// Section i's fields.
 template <class A>
 void IoSection(A& a, std::size_t i, RigAsset& x) {
@@ -451,7 +464,8 @@ void IoSection(A& a, std::size_t i, RigAsset& x) {
     case 6: return IoBlend(a, x);
     case 7: return IoContacts(a, x);
     case 8: return IoNormals(a, x);
-    default: return IoAnimations(a, x);
+    case 9: return IoAnimations(a, x);
+    default: return IoCorrectives(a, x);
   }
 }
 

@@ -192,6 +192,16 @@ void ExpectSameAsset(const RigAsset& x, const RigAsset& y) {
       SAME(contacts[i].rest_bend);
       SAME_V(contacts[i].triangles);
     }
+    ASSERT_EQ(a.correctives.size(), b.correctives.size());
+    for (std::size_t i = 0; i < a.correctives.size(); ++i) {
+      SAME(correctives[i].layer);
+      SAME_V(correctives[i].joints);
+      SAME(correctives[i].kernel);
+      SAME(correctives[i].radius);
+      SAME_V(correctives[i].centers);
+      SAME_V(correctives[i].weights);
+      SAME_V(correctives[i].linear);
+    }
     SAME_V(rest_normal_buffer);
     SAME_V(recompute_vertices);
     SAME_V(recompute_offsets);
@@ -321,6 +331,15 @@ Everything MakeEverything() {
   mouse.displacements.assign(27, Eigen::Vector3d::Zero());
   mouse.displacements[13] = Eigen::Vector3d(0, 0.2, 0);
   def.layers.push_back(mouse);
+  CorrectiveDef corrective;  // a pose-space corrective set over the elbow: the rest and one bent example
+  corrective.layer = elbow.name;
+  corrective.joints = {"elbow"};
+  corrective.kernel = RbfKernel::kGaussian;
+  corrective.radius = 0.7;
+  corrective.features = {{0.0, 0.0, 0.0}, {0.0, 0.0, 1.2}};
+  corrective.offsets.assign(2, std::vector<Eigen::Vector3d>(3 * 3 * 13, Eigen::Vector3d::Zero()));
+  for (auto& g : corrective.offsets[1]) g = Eigen::Vector3d(0.01, 0.02, -0.03);
+  def.correctives.push_back(corrective);
   core::SerialRunner serial;
   Rig rig = BuildRig(e.scene, def, {}, serial);
   // Animations: one sampler of each interpolation and path.
@@ -361,6 +380,7 @@ TEST(RigAsset, EveryTableRoundTripsFieldByField) {
   EXPECT_FALSE(a.rig.drivers.empty());
   EXPECT_FALSE(a.rig.muscles.empty());
   EXPECT_FALSE(a.rig.contacts.empty());
+  EXPECT_FALSE(a.rig.correctives.empty());
   EXPECT_FALSE(a.rig.blend.vertices.empty());
   EXPECT_FALSE(a.rig.recompute_vertices.empty());
   EXPECT_FALSE(a.rig.rest_normal_buffer.empty());
@@ -419,7 +439,7 @@ TEST(RigAsset, SingleBitFlipsAreRejected) {
   std::vector<std::byte> f = bytes;
   auto flip = [&](std::size_t at, int bit) { f[at] ^= static_cast<std::byte>(1u << bit); };
   // Every bit of the header and the section table, and a sample of the payload.
-  const std::size_t table_end = kRigAssetHeaderSize + 10 * 24;
+  const std::size_t table_end = kRigAssetHeaderSize + 11 * 24;
   std::vector<std::size_t> where;
   for (std::size_t i = 0; i < table_end; ++i) where.push_back(i);
   for (std::size_t i = table_end; i < bytes.size(); i += 61) where.push_back(i);
@@ -641,9 +661,9 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
   }
   {  // another format version names both
     RawFile f;
-    f.Set<std::uint32_t>(8, 2);
-    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 1");
-    EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 2u);
+    f.Set<std::uint32_t>(8, 3);
+    EXPECT_EQ(f.Rejected(), "header: format version 3, this build reads version 2");
+    EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 3u);
   }
   {  // the other byte order
     RawFile f;
