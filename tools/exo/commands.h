@@ -16,6 +16,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code);
 void AddBakeCommand(CLI::App& app, int* exit_code);
 void AddRigCommand(CLI::App& app, int* exit_code);
 void AddQualityCommand(CLI::App& app, int* exit_code);
+void AddFitCommand(CLI::App& app, int* exit_code);
 
 /// Runs `body` and maps errors to exit codes: InputError → message on stderr, 2; other exceptions
 /// → "internal error", 1.

@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
   exo::cli::AddBakeCommand(app, &exit_code);
   exo::cli::AddRigCommand(app, &exit_code);
   exo::cli::AddQualityCommand(app, &exit_code);
+  exo::cli::AddFitCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -56,9 +56,9 @@ struct FitOptions {
   FitLinearSolver linear_solver = FitLinearSolver::kSparseNormalCholesky;
   int max_iterations = 100;             ///< Levenberg–Marquardt iterations per outer iteration
   int outer_iterations = 3;             ///< re-linearisations of the rig (contacts); 1: none
-  double function_tolerance = 1e-14;    ///< Ceres' relative cost change
-  double gradient_tolerance = 1e-16;    ///< Ceres' max-norm of the gradient, relative
-  double parameter_tolerance = 1e-14;   ///< Ceres' relative step
+  double function_tolerance = 1e-12;    ///< Ceres' relative cost change
+  double gradient_tolerance = 1e-12;    ///< Ceres' max-norm of the gradient, relative
+  double parameter_tolerance = 1e-10;   ///< Ceres' relative step
   int threads = 1;
   /// Layers (by name) whose control points are fitted; empty: every lattice layer.
   std::vector<std::string> layers;

@@ -1,0 +1,120 @@
+// End-to-end test of `exo fit`: a target the lattices can reach (the rig's own result with a
+// stronger muscle) is fitted at two example poses; `exo pose --rig` with the fitted rig then
+// reproduces the targets at those poses far better than before; bad targets exit 2 naming the
+// file and the place.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <iostream>
+
+#include "exo/core/offline/obj.h"
+#include "exo/rig/offline/rig_file.h"
+#include "gltf_builder.h"
+#include "test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json Box(double y0, double y1, std::vector<int> divisions) {
+  return {{"origin", {-0.25, y0, -0.25}}, {"axes", {{0, 0, 0.5}, {0.5, 0, 0}, {0, y1 - y0, 0}}}, {"divisions", divisions}};
+}
+
+json TubeRig(const fs::path& glb, double creasing) {
+  json knee = {{"name", "knee"},
+               {"kind", "joint_lattice"},
+               {"joint", "joint2"},
+               {"contact", false},
+               {"preserve_volume", false},
+               {"lattice", Box(0.75, 1.25, {2, 2, 8})},
+               {"muscles", json::array({json{{"name", "creasing"}, {"value", creasing}}})}};
+  return {{"schema_version", 1}, {"character", "tube.glb"}, {"character_sha256", rig::Sha256FileHex(glb)}, {"layers", json::array({knee})}};
+}
+
+fs::path Write(const fs::path& p, const json& j) {
+  WriteText(p, j.dump(2));
+  return p;
+}
+
+double Rms(const fs::path& a, const fs::path& b) {
+  const core::ObjMesh x = core::ReadObj(a), y = core::ReadObj(b);
+  EXPECT_EQ(x.positions.rows(), y.positions.rows());
+  if (x.positions.rows() != y.positions.rows()) return 1e30;
+  return std::sqrt((x.positions - y.positions).rowwise().squaredNorm().mean());
+}
+
+TEST(FitCli, FittedCorrectivesReproduceTheTargetsAtTheExamplePoses) {
+  const fs::path dir = TempDir("fit_cli");
+  const fs::path glb = dir / "tube.glb";
+  TubeOptions o;
+  o.rings = 41;
+  o.around = 16;
+  TubeCharacter(o).Write(glb);
+  const fs::path rig = Write(dir / "tube.rig.json", TubeRig(glb, 0.0));
+  const fs::path strong = Write(dir / "strong.rig.json", TubeRig(glb, 0.8));
+  json examples = json::array();
+  std::vector<fs::path> poses, targets;
+  for (double degrees : {40.0, 80.0}) {
+    const double h = degrees * 3.14159265358979 / 360.0;
+    const std::string name = "bend" + std::to_string(static_cast<int>(degrees));
+    poses.push_back(Write(dir / (name + ".pose.json"), {{"joints", {{"joint2", {{"rotation", {std::sin(h), 0, 0, std::cos(h)}}}}}}}));
+    targets.push_back(dir / (name + ".obj"));
+    auto r = Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(strong) + " --pose " + ShellQuote(poses.back()) + " -o " +
+                 ShellQuote(targets.back()));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    examples.push_back({{"name", name}, {"pose", poses.back().filename().string()}, {"target", targets.back().filename().string()}});
+  }
+  const fs::path spec = Write(dir / "targets.json", {{"examples", examples}});
+  const fs::path fitted = dir / "fitted.rig.json", report = dir / "fit.json";
+  auto r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(spec) + " -o " + ShellQuote(fitted) +
+               " --report " + ShellQuote(report));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const json j = json::parse(ReadText(report));
+  ASSERT_EQ(j["examples"].size(), 2u);
+  for (const json& e : j["examples"]) {
+    EXPECT_LT(e["after"]["rms"].get<double>(), 0.01 * e["before"]["rms"].get<double>()) << e.dump();
+    EXPECT_TRUE(e["ceres"]["converged"].get<bool>());
+    EXPECT_GT(e["ceres"]["iterations"].get<int>(), 0);
+  }
+  // exo pose with the fitted rig, at each example pose, against the target.
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const fs::path before = dir / ("before" + std::to_string(i) + ".obj"), after = dir / ("after" + std::to_string(i) + ".obj");
+    ASSERT_EQ(Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --pose " + ShellQuote(poses[i]) + " -o " + ShellQuote(before)).exit_code, 0);
+    r = Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(fitted) + " --pose " + ShellQuote(poses[i]) + " -o " + ShellQuote(after));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const double b = Rms(before, targets[i]), a = Rms(after, targets[i]);
+    std::cout << "exo pose at example " << i << ": rms to the target " << b << " before the fit, " << a << " after\n";
+    EXPECT_LT(a, 0.01 * b);
+  }
+  // The rest pose is an example (added): the fitted rig's rest is the rest mesh.
+  const fs::path rest_plain = dir / "rest_plain.obj", rest_fitted = dir / "rest_fitted.obj";
+  ASSERT_EQ(Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " -o " + ShellQuote(rest_plain)).exit_code, 0);
+  ASSERT_EQ(Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(fitted) + " -o " + ShellQuote(rest_fitted)).exit_code, 0);
+  EXPECT_LT(Rms(rest_plain, rest_fitted), 1e-5);
+
+  // Bad targets: exit 2 naming the file and the place; the output stays as it was.
+  const std::string kept = ReadText(fitted);
+  const core::ObjMesh full = core::ReadObj(targets[0]);
+  std::string text;
+  for (Eigen::Index v = 0; v + 1 < full.positions.rows(); ++v)
+    text += "v " + std::to_string(full.positions(v, 0)) + " " + std::to_string(full.positions(v, 1)) + " " + std::to_string(full.positions(v, 2)) + "\n";
+  WriteText(dir / "short.obj", text);
+  json bad = {{"examples", {{{"pose", poses[0].filename().string()}, {"target", "short.obj"}}}}};
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(Write(dir / "bad.json", bad)) + " -o " +
+          ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.json: examples[0].target"), std::string::npos) << r.output;
+  bad = {{"examples", {{{"pose", poses[0].filename().string()}, {"target", "short.obj"}, {"tiem", 1}}}}};
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(Write(dir / "bad2.json", bad)) + " -o " +
+          ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("tiem"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(fitted), kept);
+}
+
+}  // namespace
+}  // namespace exo::test
