@@ -36,8 +36,7 @@ target_link_libraries(exo_rig_offline PRIVATE $<LINK_ONLY:CGAL::CGAL>)
 
 # The one Ceres translation unit (fitting, exo/rig/offline/fit.h), apart like CGAL's so that Ceres'
 # and glog's usage requirements stay out of the other sources. Debian 12 ships the static libceres.a
-# with glog; its CMake config brings both.
-find_package(Ceres REQUIRED)
+# with glog; its CMake config brings both (found in cmake/exoskinOfflineDependencies.cmake).
 add_library(exo_rig_offline_ceres OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/fit.cpp)
 target_link_libraries(exo_rig_offline_ceres PRIVATE exo_rig exo_core_offline Ceres::ceres)
 target_include_directories(exo_rig_offline_ceres PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
