@@ -5,4 +5,4 @@ target_link_libraries(exo PRIVATE exo_rig_offline exo_core_offline CLI11::CLI11 
 
 # Asset generator: writes the bundled procedural characters in assets/.
 add_executable(exo-gen-assets ${CMAKE_CURRENT_SOURCE_DIR}/gen/gen_assets.cpp)
-target_link_libraries(exo-gen-assets PRIVATE exo_core_offline exo_warnings)
+target_link_libraries(exo-gen-assets PRIVATE exo_rig_offline exo_core_offline exo_warnings)

@@ -20,7 +20,7 @@ TEST(GenAssets, ARunReproducesTheCommittedFilesByteForByte) {
     if (e.is_regular_file()) written.insert(fs::relative(e.path(), dir / "out").generic_string());
   // Every bundled asset the recipe makes, glTF characters included.
   for (const char* f : {"arm.obj", "sphere.obj", "arm_cage.obj", "arm_cage.cage.json", "arm_cage_bent.obj", "gltf/arm.glb",
-                        "gltf/morph_blob.gltf", "gltf/two_skins.glb"})
+                        "gltf/morph_blob.gltf", "gltf/two_skins.glb", "gltf/figure.glb"})
     EXPECT_EQ(written.count(f), 1u) << f << " was not written";
   for (const std::string& f : written) {
     SCOPED_TRACE(f);

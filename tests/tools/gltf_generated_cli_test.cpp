@@ -147,7 +147,7 @@ TEST(GeneratedBakeCli, EveryCharacterBakesToFramesThatEqualThePose) {
 }
 
 TEST(GeneratedBakeCli, TheCommittedCharactersValidate) {
-  for (const char* f : {"arm.glb", "morph_blob.gltf", "two_skins.glb"}) {
+  for (const char* f : {"arm.glb", "morph_blob.gltf", "two_skins.glb", "figure.glb"}) {
     SCOPED_TRACE(f);
     EXO_VALIDATE_GLTF(GltfAsset(f));
   }

@@ -178,5 +178,25 @@ TEST(QualityCli, AWristTwistCollapsesUnderLbsAndNotUnderTheRig) {
   EXPECT_NEAR(q["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 0.02);
 }
 
+// The generated tube figure walking (elbows at 90°, knees at 110° at t = 1): the automatic rig
+// (joint and bone lattices, cages at the pelvis and the chest, the tail's chain) keeps every limb's
+// volume within 1 % and passes far fewer triangles through each other than LBS.
+TEST(QualityCli, TheWalkingFigureKeepsItsVolumeWithTheAutomaticRig) {
+  const fs::path dir = TempDir("quality_figure");
+  const fs::path glb = dir / "figure.glb";
+  fs::copy_file(GltfAsset("figure.glb"), glb);
+  const fs::path rig = dir / "figure.rig.json";
+  const auto init = Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig));
+  ASSERT_EQ(init.exit_code, 0) << init.output;
+  EXPECT_NE(init.output.find("cage"), std::string::npos) << init.output;
+  EXPECT_NE(init.output.find("polyline"), std::string::npos) << init.output;
+  const json q = QualityJson("--rig " + ShellQuote(rig) + " --animation walk --time 1", glb);
+  EXPECT_EQ(q["rig"]["volume"]["closed_components"], 6);
+  EXPECT_NEAR(q["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 0.01);
+  EXPECT_NEAR(q["rig"]["volume"]["max_ratio"].get<double>(), 1.0, 0.01);
+  EXPECT_LT(q["lbs"]["volume"]["min_ratio"].get<double>(), 0.98);
+  EXPECT_LT(4 * q["rig"]["self_intersections"]["pairs"].get<int>(), q["lbs"]["self_intersections"]["pairs"].get<int>());
+}
+
 }  // namespace
 }  // namespace exo::test

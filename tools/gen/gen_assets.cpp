@@ -10,6 +10,7 @@
 //   gltf/arm.glb        a skinned, animated arm (docs/testing.md, "Bundled glTF characters").
 //   gltf/morph_blob.gltf a sphere with two morph targets and a morph-weight animation.
 //   gltf/two_skins.glb  two legs, each with its own skin, three primitives and three materials.
+//   gltf/figure.glb     the tube figure (spine, neck, arms, legs, a tail), skinned and walking.
 // Every file depends only on this recipe: the same build writes the same bytes (a test checks the
 // committed copies against a fresh run).
 #include <algorithm>
@@ -23,6 +24,7 @@
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
+#include "exo/rig/offline/procedural.h"
 #include "gltf_writer.h"
 
 namespace {
@@ -520,6 +522,84 @@ std::string TwoSkinsGlb() {
   return w.Bytes(true);
 }
 
+// figure.glb: the tube figure of exo/rig/offline/procedural.h (pelvis, spine, neck and head, two
+// arms, two legs, a tail; closed tubes, weights ramped over ±1 radius across every interior
+// joint) at about 6,000 vertices. Nodes 0.. are its joints (as MakeTubeFigure orders them), the
+// last node "figure" holds the mesh and the skin. Animation "walk" (LINEAR, keys at 0, 0.5, 1,
+// 1.5, 2 s): elbows bend forwards (about ±y) by 0, 60, 90, 60, 0°, knees by 0, −70, −110, −70, 0°, the left
+// hip swings about +x by 0, 30, 0, −30, 0° and the right one the other way, the neck nods by
+// 0, 20, 0, −20, 0° and the tail's first joint swings about +y by 0, 40, 0, −40, 0°.
+std::string FigureGlb() {
+  exo::rig::TubeFigureOptions options;
+  options.vertices = 6000;
+  const exo::rig::Scene scene = exo::rig::MakeTubeFigure(options);
+  const exo::rig::Skeleton& sk = scene.skeleton;
+  const exo::rig::Primitive& prim = scene.meshes.at(0).primitives.at(0);
+  Surface s;
+  for (Eigen::Index v = 0; v < prim.positions.rows(); ++v) {
+    const double p[3] = {prim.positions(v, 0), prim.positions(v, 1), prim.positions(v, 2)};
+    const double n[3] = {prim.normals(v, 0), prim.normals(v, 1), prim.normals(v, 2)};
+    const double tg[3] = {1, 0, 0};
+    s.Add(p, n, tg, 0.0, 0.0);
+    const std::size_t k = static_cast<std::size_t>(prim.influences) * static_cast<std::size_t>(v);
+    // A slot with no weight names joint 0 (what the validator asks of unused influences).
+    s.t.back() = prim.weights[k + 1];
+    s.j0.back() = s.t.back() < 1.0 ? prim.joints[k] : 0;
+    s.j1.back() = s.t.back() > 0.0 ? prim.joints[k + 1] : 0;
+  }
+  s.tri = prim.triangles;
+  AttributeSet a;
+  a.short_indices = s.vertices() < 65536;
+  GltfWriter w("exo-gen-assets");
+  w.doc["meshes"] = json::array({json{{"name", "figure"}, {"primitives", json::array({Primitive(w, s, a, 0)})}}});
+  w.doc["materials"] = json::array({Material("skin", {0.55, 0.65, 0.8, 1.0}, 0.0, 0.6)});
+  const std::size_t J = static_cast<std::size_t>(sk.joint_count());
+  json nodes = json::array(), roots = json::array(), joints = json::array();
+  for (std::size_t j = 0; j < J; ++j) {
+    json node = {{"name", sk.names[j]}};
+    const Eigen::Vector3f t = sk.rest[j].translation;
+    if (!t.isZero()) node["translation"] = {t.x(), t.y(), t.z()};
+    json kids = json::array();
+    for (std::size_t c = 0; c < J; ++c)
+      if (sk.parents[c] == static_cast<std::int32_t>(j)) kids.push_back(c);
+    if (!kids.empty()) node["children"] = kids;
+    if (sk.parents[j] < 0) roots.push_back(j);
+    nodes.push_back(node);
+    joints.push_back(j);
+  }
+  nodes.push_back(json{{"name", "figure"}, {"mesh", 0}, {"skin", 0}});
+  json scene_nodes = json::array({J});
+  for (const auto& r : roots) scene_nodes.push_back(r);
+  w.doc["nodes"] = nodes;
+  w.doc["scenes"] = json::array({json{{"name", "figure"}, {"nodes", scene_nodes}}});
+  w.doc["scene"] = 0;
+  std::vector<std::array<double, 3>> at;
+  for (const Eigen::Matrix4f& ibm : scene.skins.at(0).joint_from_bind) at.push_back({-ibm(0, 3), -ibm(1, 3), -ibm(2, 3)});
+  w.doc["skins"] = json::array({json{{"name", "figure"}, {"joints", joints}, {"skeleton", roots[0]}, {"inverseBindMatrices", TranslationIbms(w, at)}}});
+  json walk = {{"name", "walk"}};
+  const int t5 = Times(w, {0.0, 0.5, 1.0, 1.5, 2.0});
+  auto channel = [&](const std::string& joint, double x, double y, double z, std::initializer_list<double> degrees) {
+    const std::int32_t node = sk.Find(joint);
+    if (node < 0) throw exo::core::InputError("figure: no joint " + joint);
+    std::vector<double> keys;
+    for (const double d : degrees) {
+      const auto q = AxisAngle(x, y, z, d);
+      keys.insert(keys.end(), q.begin(), q.end());
+    }
+    Channel(w, walk, t5, keys, "VEC4", 4, "LINEAR", node, "rotation");
+  };
+  channel("elbow_L", 0, 1, 0, {0, 60, 90, 60, 0});
+  channel("elbow_R", 0, -1, 0, {0, 60, 90, 60, 0});
+  channel("knee_L", 1, 0, 0, {0, -70, -110, -70, 0});
+  channel("knee_R", 1, 0, 0, {0, -70, -110, -70, 0});
+  channel("hip_L", 1, 0, 0, {0, 30, 0, -30, 0});
+  channel("hip_R", 1, 0, 0, {0, -30, 0, 30, 0});
+  channel("neck", 1, 0, 0, {0, 20, 0, -20, 0});
+  channel("tail_0", 0, 1, 0, {0, 40, 0, -40, 0});
+  w.doc["animations"] = json::array({walk});
+  return w.Bytes(true);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -540,6 +620,7 @@ int main(int argc, char** argv) {
     exo::core::WriteFileAtomically(dir / "gltf" / "arm.glb", ArmGlb());
     exo::core::WriteFileAtomically(dir / "gltf" / "morph_blob.gltf", MorphBlobGltf());
     exo::core::WriteFileAtomically(dir / "gltf" / "two_skins.glb", TwoSkinsGlb());
+    exo::core::WriteFileAtomically(dir / "gltf" / "figure.glb", FigureGlb());
   } catch (const exo::core::InputError& e) {
     std::fprintf(stderr, "exo-gen-assets: %s\n", e.what());
     return 2;

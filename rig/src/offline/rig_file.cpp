@@ -894,7 +894,9 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
   };
   auto bone_length = [&](std::int32_t j, std::int32_t c) { return (at[static_cast<std::size_t>(c)] - at[static_cast<std::size_t>(j)]).norm(); };
 
-  // Chains of ≥ 4 short bones (length below the bone's diameter), each joint with one child.
+  // Chains: runs of bones each joint of which has one child, of at least 3 short bones (length
+  // below the bone's diameter: 4 joints) or of at least 5 bones of any length (6 joints: a tail;
+  // limbs have 3 bones between branches).
   std::vector<bool> in_chain(J, false);
   std::vector<LayerDef> layers;
   for (std::size_t j0 = 0; j0 < J; ++j0) {
@@ -907,10 +909,22 @@ RigDefinition InitRig(const Scene& scene, const RigInitOptions& options, std::ve
       const Eigen::Vector3d d = (at[static_cast<std::size_t>(c)] - at[j]) / L;
       return L < 2.0 * radius(j, d);
     };
+    auto chain_bone = [&](std::int32_t j) {
+      return children[static_cast<std::size_t>(j)].size() == 1 && skinned(j) &&
+             bone_length(j, children[static_cast<std::size_t>(j)][0]) > 0;
+    };
     const std::int32_t j = static_cast<std::int32_t>(j0);
-    if (!short_bone(j) || (p >= 0 && short_bone(p)) || !selected(j)) continue;  // chains start at their first short bone
-    std::vector<std::int32_t> chain{j};
-    while (short_bone(chain.back())) chain.push_back(children[static_cast<std::size_t>(chain.back())][0]);
+    if (!selected(j) || in_chain[j0]) continue;
+    std::vector<std::int32_t> chain;
+    if (short_bone(j) && !(p >= 0 && short_bone(p))) {  // short chains start at their first short bone
+      chain = {j};
+      while (short_bone(chain.back())) chain.push_back(children[static_cast<std::size_t>(chain.back())][0]);
+    }
+    if (chain.size() < 4 && chain_bone(j) && !(p >= 0 && chain_bone(p))) {  // long ones at their first bone
+      chain = {j};
+      while (chain_bone(chain.back())) chain.push_back(children[static_cast<std::size_t>(chain.back())][0]);
+      if (chain.size() < 6) chain.clear();
+    }
     if (chain.size() < 4) continue;
     LayerDef l;
     l.kind = LayerDefKind::kPolyline;
