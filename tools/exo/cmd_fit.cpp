@@ -222,14 +222,29 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
         c.kernel = targets.kernel;
         c.radius = targets.radius;
         auto f = targets.features.find(name);
-        c.joints = f != targets.features.end() ? f->second : std::vector<std::string>{def->joint};
         std::vector<std::int32_t> joints;
-        for (std::size_t j = 0; j < c.joints.size(); ++j) {
-          std::string why;
-          const std::int32_t index = nodes.Find(c.joints[j], &why);
-          if (index < 0) throw core::InputError(opt->targets + ": features." + name + "[" + std::to_string(j) + "]: " + why);
-          joints.push_back(index);
+        if (f != targets.features.end()) {
+          c.joints = f->second;
+          for (std::size_t j = 0; j < c.joints.size(); ++j) {
+            std::string why;
+            const std::int32_t index = nodes.Find(c.joints[j], &why);
+            if (index < 0) throw core::InputError(opt->targets + ": features." + name + "[" + std::to_string(j) + "]: " + why);
+            joints.push_back(index);
+          }
+        } else {
+          // By default the layer's joint, its parent and its children: the rotations that bend the
+          // skin around it (a joint that never moves only adds constant features).
+          const std::int32_t j = nodes.Find(def->joint);
+          if (j >= 0) {
+            const auto& parents = rig.skeleton.parents;
+            if (parents[static_cast<std::size_t>(j)] >= 0) joints.push_back(parents[static_cast<std::size_t>(j)]);
+            joints.push_back(j);
+            for (std::size_t k = 0; k < parents.size(); ++k)
+              if (parents[k] == j) joints.push_back(static_cast<std::int32_t>(k));
+          }
+          for (std::int32_t k : joints) c.joints.push_back(nodes.Reference(k));
         }
+        if (joints.empty()) continue;
         bool has_rest = false;
         for (std::size_t e = 0; e < offsets.size(); ++e) {
           c.features.push_back(rig::PoseFeatures(rig.skeleton, poses[e], joints));
