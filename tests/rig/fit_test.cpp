@@ -201,6 +201,46 @@ TEST(Fit, RegularisersShrinkAndSmoothTheOffsets) {
   EXPECT_GE(b.after.rms, a.after.rms - 1e-12);
 }
 
+// A target made by known offsets, with a few vertices thrown far off (a scan's outliers): Huber's
+// loss keeps the rest of the skin close to the truth, the squared loss does not.
+TEST(Fit, HuberLossIgnoresOutliers) {
+  const Case c = SmallCase(false, false);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  const std::vector<Transform> locals = Bent(c.scene, 50.0f, 0.0f);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-0.03, 0.03);
+  std::vector<Vector3d> truth(rig.point_count());
+  for (Vector3d& g : truth) g = Vector3d(u(rng), u(rng), u(rng));
+  RigLinearization m, made;
+  ASSERT_TRUE(LinearizeRig(rig, locals, {}, serial, &m));
+  ASSERT_TRUE(LinearizeRig(rig, locals, truth, serial, &made));
+  std::vector<Vector3d> target = made.positions;
+  std::vector<char> outlier(target.size(), 0);
+  for (std::size_t v = 0; v < target.size(); ++v) {
+    if (m.jacobian.row(static_cast<Eigen::Index>(3 * v)).norm() == 0.0 || v % 37 != 0) continue;
+    target[v] += Vector3d(0.5, -0.4, 0.3);
+    outlier[v] = 1;
+  }
+  FitOptions squared, huber;
+  huber.huber = 0.01;
+  auto inlier_rms = [&](const FitOptions& o) {
+    const FitResult fit = FitCorrectives(rig, locals, target, o, serial);
+    RigLinearization at;
+    EXPECT_TRUE(LinearizeRig(rig, locals, fit.offsets, serial, &at));
+    double sum = 0.0;
+    std::size_t n = 0;
+    for (std::size_t v = 0; v < target.size(); ++v)
+      if (!outlier[v]) {
+        sum += (at.positions[v] - made.positions[v]).squaredNorm();
+        ++n;
+      }
+    return std::sqrt(sum / static_cast<double>(n));
+  };
+  const double plain = inlier_rms(squared), robust = inlier_rms(huber);
+  EXPECT_LT(robust, 0.1 * plain) << "squared loss " << plain << ", Huber " << robust;
+}
+
 TEST(Fit, BadTargetsAreInputErrors) {
   const Case c = SmallCase(false, false);
   core::SerialRunner serial;
