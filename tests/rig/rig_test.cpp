@@ -516,32 +516,50 @@ core::Cage BoxCage(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
   return cage;
 }
 
+// A box cage around the elbow riding the elbow (each of its 8 vertices attached to it), limited to
+// the skin of `joint` when not empty, posed with the elbow turned 60° about z and 30° about x:
+// the rig's result, the character's own skinning and the elbow's motion from rest.
+struct ElbowCage {
+  RigDefinition def;
+  Rig rig;
+  Posed posed, lbs;
+  Eigen::Matrix4f elbow_motion;
+  ElbowCage(const TubeArm& arm, const Scene& scene, const std::string& joint) {
+    core::SerialRunner serial;
+    LayerDef l;
+    l.name = "elbow_cage";
+    l.kind = LayerDefKind::kCage;
+    l.joint = joint;
+    l.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
+    l.cage_level = 1;
+    l.margin = 0.02;
+    l.attachments.assign(8, {{"elbow", 1.0}});
+    def.layers.push_back(l);
+    rig = BuildRig(scene, def, {}, serial);
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutZ(60) * AboutX(30);
+    posed = Evaluate(rig, locals, serial);
+    ScenePose pose;
+    pose.Resize(scene);
+    pose.locals = locals;
+    UpdatePose(scene, pose);
+    elbow_motion = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
+    RigDefinition none;
+    lbs = Evaluate(BuildRig(scene, none, {}, serial), locals, serial);
+  }
+};
+
 TEST(Rig, ACageRidingOneBoneMovesItsSkinWithThatBone) {
   // Mean value coordinates reproduce affine maps: a cage whose every vertex rides the forearm moves
   // the skin inside it exactly as the forearm moves.
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);
   core::SerialRunner serial;
-  RigDefinition def;
-  LayerDef l;
-  l.name = "elbow_cage";
-  l.kind = LayerDefKind::kCage;
-  l.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
-  l.cage_level = 1;
-  l.margin = 0.02;
-  l.attachments.assign(8, {{"elbow", 1.0}});
-  def.layers.push_back(l);
-  const Rig rig = BuildRig(scene, def, {}, serial);
-  std::vector<Transform> locals = Rest(scene);
-  locals[1].rotation = AboutZ(60) * AboutX(30);
-  const Posed p = Evaluate(rig, locals, serial);
-  ScenePose pose;
-  pose.Resize(scene);
-  pose.locals = locals;
-  UpdatePose(scene, pose);
-  const Eigen::Matrix4f d = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
-  RigDefinition none;
-  const Posed lbs = Evaluate(BuildRig(scene, none, {}, serial), locals, serial);
+  const ElbowCage c(arm, scene, "");
+  const Rig& rig = c.rig;
+  const Posed& p = c.posed;
+  const Posed& lbs = c.lbs;
+  const Eigen::Matrix4f& d = c.elbow_motion;
   std::size_t inside = 0;
   for (std::size_t v = 0; v < rig.vertex_count; ++v) {
     const Vec3f& x = rig.rest_positions[v];
@@ -565,27 +583,11 @@ TEST(Rig, ACageWithAJointReachesOnlyTheSkinThatJointCarries) {
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);
   core::SerialRunner serial;
-  RigDefinition def;
-  LayerDef l;
-  l.name = "elbow_cage";
-  l.kind = LayerDefKind::kCage;
-  l.joint = "elbow";
-  l.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
-  l.cage_level = 1;
-  l.margin = 0.02;
-  l.attachments.assign(8, {{"elbow", 1.0}});
-  def.layers.push_back(l);
-  const Rig rig = BuildRig(scene, def, {}, serial);
-  std::vector<Transform> locals = Rest(scene);
-  locals[1].rotation = AboutZ(60) * AboutX(30);
-  const Posed p = Evaluate(rig, locals, serial);
-  ScenePose pose;
-  pose.Resize(scene);
-  pose.locals = locals;
-  UpdatePose(scene, pose);
-  const Eigen::Matrix4f d = pose.world_from_joint[1] * rig.rest_joint_from_world[1];
-  RigDefinition none;
-  const Posed lbs = Evaluate(BuildRig(scene, none, {}, serial), locals, serial);
+  const ElbowCage c(arm, scene, "elbow");
+  const Rig& rig = c.rig;
+  const Posed& p = c.posed;
+  const Posed& lbs = c.lbs;
+  const Eigen::Matrix4f& d = c.elbow_motion;
   std::size_t shoulder = 0, elbow = 0;
   for (std::size_t v = 0; v < rig.vertex_count; ++v) {
     const Vec3f& x = rig.rest_positions[v];
@@ -601,8 +603,8 @@ TEST(Rig, ACageWithAJointReachesOnlyTheSkinThatJointCarries) {
   EXPECT_GE(shoulder, 64u);  // inside the cage, yet left alone
   EXPECT_GT(elbow, 100u);
   // A joint the character lacks is an error naming the field.
-  l.joint = "forearm_L";
-  def.layers[0] = l;
+  RigDefinition def = c.def;
+  def.layers[0].joint = "forearm_L";
   try {
     (void)BuildRig(scene, def, {}, serial);
     ADD_FAILURE() << "no error";
@@ -743,20 +745,26 @@ double MeshVolume(std::span<const Vec3f> x, std::span<const std::uint32_t> trian
   return v / 6.0;
 }
 
+// An elbow joint lattice of ±half_length radii, with contact and volume (the default) and without.
+std::pair<Rig, Rig> ElbowLatticeWithAndWithoutContact(const TubeArm& arm, const Scene& scene, float half_length) {
+  core::SerialRunner serial;
+  RigDefinition def;
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow, half_length));
+  RigDefinition plain = def;
+  plain.layers[0].contact = false;
+  plain.layers[0].preserve_volume = false;
+  return {BuildRig(scene, def, {}, serial), BuildRig(scene, plain, {}, serial)};
+}
+
 TEST(Rig, ABentJointPressesItsSidesTogetherAndKeepsItsVolume) {
   // At 135° the inner sides of a tube of radius r meet over ~2.4 r on each side of the joint: LBS,
   // DQS and a lattice alone pass through each other there and lose volume.
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);
   core::SerialRunner serial;
-  RigDefinition def;
   // A lattice of ±2.5 r, as `exo rig init` makes for this arm (±1.5 r is too short to bend 135°
   // without its inner side folding onto itself).
-  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow, 2.5f));
-  RigDefinition plain = def;
-  plain.layers[0].contact = false;
-  plain.layers[0].preserve_volume = false;
-  const Rig rig = BuildRig(scene, def, {}, serial), lattice = BuildRig(scene, plain, {}, serial);
+  const auto [rig, lattice] = ElbowLatticeWithAndWithoutContact(arm, scene, 2.5f);
   ASSERT_EQ(rig.contacts.size(), 1u);
   EXPECT_TRUE(lattice.contacts.empty());
   const double rest_volume = MeshVolume(rig.rest_positions, rig.triangles);
@@ -788,12 +796,7 @@ TEST(Rig, ContactAndVolumeMoveTheSkinContinuouslyWithTheBend) {
   const TubeArm arm;
   const Scene scene = MakeTubeArmScene(arm);
   core::SerialRunner serial;
-  RigDefinition def;
-  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
-  RigDefinition plain = def;
-  plain.layers[0].contact = false;
-  plain.layers[0].preserve_volume = false;
-  const Rig rig = BuildRig(scene, def, {}, serial), lattice = BuildRig(scene, plain, {}, serial);
+  const auto [rig, lattice] = ElbowLatticeWithAndWithoutContact(arm, scene, 1.5f);
   std::vector<Vec3f> last, last_plain;
   float worst = 0.0f;
   for (float degrees = 0.0f; degrees <= 150.0f; degrees += 0.5f) {
