@@ -125,7 +125,9 @@ void ExpectLeastNorm(const Case& c, bool expect_unreached) {
     EXPECT_EQ(unreached, 0u);
   Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(B);
   const Eigen::VectorXd delta = cod.solve(Flat(target) - Flat(m.positions));
-  if (expect_unreached) EXPECT_LT(cod.rank(), B.cols()) << "rank deficient";
+  if (expect_unreached) {
+    EXPECT_LT(cod.rank(), B.cols()) << "rank deficient";
+  }
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(B);
   std::cout << "B " << B.rows() << " x " << B.cols() << ", rank " << cod.rank() << ", σ max " << svd.singularValues()(0)
             << ", smallest non-zero σ " << svd.singularValues()(cod.rank() - 1) << "\n";
