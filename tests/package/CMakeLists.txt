@@ -1,5 +1,6 @@
 # The installed package used by a project outside the tree (tests/package/consumer), runtime only
-# and with the offline libraries. Each test installs into its own prefix under
+# and with the offline libraries; and the embedding examples (tools/examples) built against the
+# installed runtime, run on characters the installed exo compiles. Each test installs into its own prefix under
 # ${CMAKE_BINARY_DIR}/scratch. Not in the sanitizer builds: they test the package.
 if(EXO_SANITIZE OR EXO_SANITIZE_THREAD)
   return()
@@ -10,11 +11,16 @@ set(modes runtime)
 if(EXO_BUILD_OFFLINE)
   list(APPEND modes offline)
 endif()
+if(TARGET exo)
+  list(APPEND modes examples)
+endif()
 foreach(mode IN LISTS modes)
   if(mode STREQUAL "runtime")
     set(name Package.RuntimeConsumer)
-  else()
+  elseif(mode STREQUAL "offline")
     set(name Package.OfflineConsumer)
+  else()
+    set(name Package.Examples)
   endif()
   add_test(NAME ${name}
     COMMAND ${CMAKE_COMMAND} -DMODE=${mode}

@@ -6,6 +6,10 @@
 #                 Draco or meshoptimizer code and the consumer's link line must name none of them.
 #   MODE=offline  install the runtime and offline components; the consumer finds every component and
 #                 runs an OBJ + spec + glTF program.
+#   MODE=examples install the runtime and exo (tools); build tools/examples/minimal against the
+#                 runtime alone, compile characters with the installed `exo rig init` + `exo rig
+#                 compile` (arm.glb, figure.glb), and check that minimal's positions are `exo pose
+#                 CHAR.exo`'s for the same animation and time, bit for bit (examples_test.cmake).
 #   cmake -DMODE=... -DBUILD_DIR=... -DSOURCE_DIR=... -DWORK_DIR=... -DGENERATOR=...
 #         -DCXX_COMPILER=... -DBUILD_TYPE=... -P consumer_test.cmake
 foreach(v MODE BUILD_DIR SOURCE_DIR WORK_DIR GENERATOR CXX_COMPILER BUILD_TYPE)
@@ -37,6 +41,8 @@ file(REMOVE ${consumer_build}/CMakeCache.txt)
 set(components runtime)
 if(MODE STREQUAL "offline")
   list(APPEND components offline)
+elseif(MODE STREQUAL "examples")
+  list(APPEND components tools)
 endif()
 foreach(c IN LISTS components)
   run(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix} --component ${c})
@@ -50,7 +56,7 @@ if(NOT config OR NOT pc OR NOT runtime_libs OR NOT EXISTS ${prefix}/include/exo/
    OR NOT EXISTS ${prefix}/include/exo/rig/skinning.h)
   message(FATAL_ERROR "the install is missing the package config, exoskin.pc, the runtime libraries or headers")
 endif()
-if(MODE STREQUAL "runtime" AND offline_headers)
+if(NOT MODE STREQUAL "offline" AND offline_headers)
   message(FATAL_ERROR "the runtime component installed offline headers: ${offline_headers}")
 endif()
 if(MODE STREQUAL "offline" AND NOT offline_headers)
@@ -73,17 +79,39 @@ endif()
 
 get_filename_component(pc_dir ${pc} DIRECTORY)
 set(ENV{PKG_CONFIG_PATH} ${pc_dir})
-set(configure_args -S ${SOURCE_DIR}/tests/package/consumer -B ${consumer_build} -G ${GENERATOR}
-  -DCMAKE_CXX_COMPILER=${CXX_COMPILER} -DCMAKE_BUILD_TYPE=${BUILD_TYPE} -DCMAKE_PREFIX_PATH=${prefix})
+# What every project configured here is given (the source and build folders apart).
+set(project_args -G ${GENERATOR} -DCMAKE_CXX_COMPILER=${CXX_COMPILER} -DCMAKE_BUILD_TYPE=${BUILD_TYPE}
+  -DCMAKE_PREFIX_PATH=${prefix})
 find_program(ccache ccache)
 if(ccache)
-  list(APPEND configure_args -DCMAKE_CXX_COMPILER_LAUNCHER=${ccache})
+  list(APPEND project_args -DCMAKE_CXX_COMPILER_LAUNCHER=${ccache})
 endif()
+if(NOT MODE STREQUAL "offline")
+  foreach(p CGAL nlohmann_json draco meshoptimizer Ceres OpenSubdiv)
+    list(APPEND project_args -DCMAKE_DISABLE_FIND_PACKAGE_${p}=ON)
+  endforeach()
+endif()
+set(configure_args -S ${SOURCE_DIR}/tests/package/consumer -B ${consumer_build} ${project_args})
+
+# Fails unless the Ninja link line of `exe` in `build` names only the runtime and its dependencies.
+function(check_link_line build exe)
+  if(GENERATOR STREQUAL "Ninja")
+    run(COMMAND ninja -C ${build} -t commands ${exe} OUTPUT commands QUIET)
+    string(REGEX MATCH "[^\n]*-o [^\n]*${exe}[^\n]*$" link_line "${commands}")
+    if(link_line MATCHES "(${forbidden}|gmp|mpfr|boost|osdCPU|exo_core_offline|exo_rig_offline)")
+      message(FATAL_ERROR "${exe}'s link line names ${CMAKE_MATCH_1}: ${link_line}")
+    endif()
+  endif()
+endfunction()
+
+if(MODE STREQUAL "examples")
+  include(${CMAKE_CURRENT_LIST_DIR}/examples_test.cmake)
+  message(STATUS "examples built and ran against ${prefix}")
+  return()
+endif()
+
 if(MODE STREQUAL "runtime")
   list(APPEND configure_args -DCONSUMER_OFFLINE=OFF)
-  foreach(p CGAL nlohmann_json draco meshoptimizer Ceres OpenSubdiv)
-    list(APPEND configure_args -DCMAKE_DISABLE_FIND_PACKAGE_${p}=ON)
-  endforeach()
 else()
   list(APPEND configure_args -DCONSUMER_OFFLINE=ON)
 endif()
@@ -92,13 +120,7 @@ run(COMMAND ${CMAKE_COMMAND} --build ${consumer_build})
 
 if(MODE STREQUAL "runtime")
   foreach(exe runtime_consumer runtime_consumer_pkgconfig)
-    if(GENERATOR STREQUAL "Ninja")
-      run(COMMAND ninja -C ${consumer_build} -t commands ${exe} OUTPUT commands QUIET)
-      string(REGEX MATCH "[^\n]*-o [^\n]*${exe}[^\n]*$" link_line "${commands}")
-      if(link_line MATCHES "(${forbidden}|gmp|mpfr|boost|osdCPU|exo_core_offline|exo_rig_offline)")
-        message(FATAL_ERROR "${exe}'s link line names ${CMAKE_MATCH_1}: ${link_line}")
-      endif()
-    endif()
+    check_link_line(${consumer_build} ${exe})
     run(COMMAND ${consumer_build}/${exe})
   endforeach()
 else()
