@@ -6,10 +6,11 @@
 #                 Draco or meshoptimizer code and the consumer's link line must name none of them.
 #   MODE=offline  install the runtime and offline components; the consumer finds every component and
 #                 runs an OBJ + spec + glTF program.
-#   MODE=examples install the runtime and exo (tools); build tools/examples/minimal against the
-#                 runtime alone, compile characters with the installed `exo rig init` + `exo rig
-#                 compile` (arm.glb, figure.glb), and check that minimal's positions are `exo pose
-#                 CHAR.exo`'s for the same animation and time, bit for bit (examples_test.cmake).
+#   MODE=examples install the runtime and exo (tools); build tools/examples/minimal and
+#                 tools/examples/crowd against the runtime alone, compile characters with the
+#                 installed `exo rig init` + `exo rig compile` (arm.glb, figure.glb), and check that
+#                 minimal's positions are `exo pose CHAR.exo`'s for the same animation and time, bit
+#                 for bit, and that crowd's final positions are the same on 1 and 2 threads.
 #   cmake -DMODE=... -DBUILD_DIR=... -DSOURCE_DIR=... -DWORK_DIR=... -DGENERATOR=...
 #         -DCXX_COMPILER=... -DBUILD_TYPE=... -P consumer_test.cmake
 foreach(v MODE BUILD_DIR SOURCE_DIR WORK_DIR GENERATOR CXX_COMPILER BUILD_TYPE)

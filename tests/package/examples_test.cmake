@@ -1,16 +1,18 @@
 # Included by consumer_test.cmake (MODE=examples) once the runtime and exo are installed in
-# ${prefix}: builds tools/examples/minimal against the runtime alone, compiles two characters with
-# the installed exo, and checks what the example prints.
+# ${prefix}: builds tools/examples/minimal and tools/examples/crowd against the runtime alone,
+# compiles two characters with the installed exo, and checks what the examples print.
 #   minimal: every position it computes for an animation at a time is the one `exo pose CHAR.exo`
 #            writes for the same animation and time (their OBJ `v` lines are identical: both write
 #            the shortest form that reads back to the same float); an animated frame differs from
 #            the rest pose.
+#   crowd:   the instances' final positions (their checksum) are the same on 1 and 2 threads, it
+#            writes one timing per frame, and the checksum depends on the frames run.
 set(exo ${prefix}/bin/exo)
 if(NOT EXISTS ${exo})
   message(FATAL_ERROR "the tools component installed no ${exo}")
 endif()
 
-foreach(example minimal)
+foreach(example minimal crowd)
   set(build ${WORK_DIR}/${example}-build)
   file(REMOVE ${build}/CMakeCache.txt)
   run(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tools/examples/${example} -B ${build} ${project_args})
@@ -72,3 +74,29 @@ if(NOT out MATCHES "checksum ([0-9a-f]+)\n" OR CMAKE_MATCH_1 STREQUAL checksum_a
   message(FATAL_ERROR "minimal: the rest pose has the bent arm's checksum:\n${out}")
 endif()
 
+# crowd: 1 and 2 threads give the same final positions, for both characters (the arm's instances
+# play its three animations in turn).
+foreach(character arm figure)
+  foreach(threads 1 2)
+    run(COMMAND ${crowd} ${assets}/${character}.exo 6 24 ${threads} ${assets}/${character}-${threads}.csv OUTPUT out QUIET)
+    message(STATUS "crowd ${character}, ${threads} threads:\n${out}")
+    if(NOT out MATCHES "ms per frame: min [0-9.]+ median [0-9.]+ max [0-9.]+\nchecksum ([0-9a-f]+)\n")
+      message(FATAL_ERROR "crowd ${character} on ${threads} threads: unexpected output:\n${out}")
+    endif()
+    set(checksum_${threads} ${CMAKE_MATCH_1})
+    file(STRINGS ${assets}/${character}-${threads}.csv rows)
+    list(LENGTH rows row_count)
+    list(GET rows 0 header)
+    if(NOT row_count EQUAL 25 OR NOT header STREQUAL "frame,ms")
+      message(FATAL_ERROR "crowd ${character}: ${row_count} rows in the timings, not a header and 24 frames")
+    endif()
+  endforeach()
+  if(NOT checksum_1 STREQUAL checksum_2)
+    message(FATAL_ERROR "crowd ${character}: the final positions differ on 1 (${checksum_1}) and 2 (${checksum_2}) threads")
+  endif()
+  # One frame fewer: other positions (the checksum is of the frame, not a constant).
+  run(COMMAND ${crowd} ${assets}/${character}.exo 6 23 2 OUTPUT out QUIET)
+  if(NOT out MATCHES "checksum ([0-9a-f]+)\n" OR CMAKE_MATCH_1 STREQUAL checksum_1)
+    message(FATAL_ERROR "crowd ${character}: 23 frames end with the positions of 24:\n${out}")
+  endif()
+endforeach()
