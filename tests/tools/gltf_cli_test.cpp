@@ -225,11 +225,12 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
     c.edit(d);
     WriteText(dir / "bad.gltf", d.dump(1));
     for (const char* cmd : {"info", "pose", "bake"}) {
-      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / (std::string(cmd) + ".out"));
+      const std::string name = std::string(cmd) + (std::string(cmd) == "bake" ? ".glb" : ".out");
+      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / name);
       const auto r = Exo(std::string(cmd) + " " + ShellQuote(dir / "bad.gltf") + out);
       EXPECT_EQ(r.exit_code, 2) << cmd << ": " << r.output;
       EXPECT_NE(r.output.find(c.expected), std::string::npos) << cmd << ": " << r.output;
-      EXPECT_FALSE(fs::exists(dir / (std::string(cmd) + ".out")));
+      EXPECT_FALSE(fs::exists(dir / name));
     }
   }
   // Bad JSON and a truncated .glb.

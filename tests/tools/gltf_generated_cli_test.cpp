@@ -146,6 +146,115 @@ TEST(GeneratedBakeCli, EveryCharacterBakesToFramesThatEqualThePose) {
   for (const auto& c : cases) EXO_VALIDATE_GLTF(dir / c.out);
 }
 
+// The bytes of a base64 data URI's payload (empty when `uri` is not one).
+std::string DataUriBytes(const std::string& uri) {
+  const std::string marker = ";base64,";
+  const auto at = uri.find(marker);
+  if (uri.rfind("data:", 0) != 0 || at == std::string::npos) return {};
+  std::string out;
+  std::uint32_t acc = 0;
+  int bits = 0;
+  for (std::size_t i = at + marker.size(); i < uri.size() && uri[i] != '='; ++i) {
+    const char c = uri[i];
+    const int v = c >= 'A' && c <= 'Z' ? c - 'A' : c >= 'a' && c <= 'z' ? c - 'a' + 26 : c >= '0' && c <= '9' ? c - '0' + 52
+                  : c == '+' ? 62 : c == '/' ? 63 : -1;
+    if (v < 0) return {};
+    acc = acc << 6 | static_cast<std::uint32_t>(v);
+    bits += 6;
+    if (bits >= 8) {
+      bits -= 8;
+      out.push_back(static_cast<char>((acc >> bits) & 0xff));
+    }
+  }
+  return out;
+}
+
+// The output format follows the name: .glb is binary, .gltf is JSON with the same buffer embedded
+// (any case); both validate, and they hold the same document and the same bytes. A bake writes
+// ⌈duration·fps⌉ + 1 frames, the last at the duration (docs/gltf.md).
+TEST(GeneratedBakeCli, GltfAndGlbOutputsHoldTheSameFrames) {
+  const auto dir = TempDir("generated_bake_formats");
+  const std::string arm = ShellQuote(GltfAsset("arm.glb"));
+  for (const char* out : {"a.glb", "a.gltf", "b.GLB", "b.GlTf"}) {
+    const auto r = Exo("bake " + arm + " --animation bend --fps 24 -q -o " + ShellQuote(dir / out));
+    ASSERT_EQ(r.exit_code, 0) << out << ": " << r.output;
+    EXPECT_NE(r.output.find("baked 49 frames"), std::string::npos) << r.output;  // 2 s at 24 fps: 0 … 48
+  }
+  const std::string glb = ReadText(dir / "a.glb"), gltf = ReadText(dir / "a.gltf");
+  EXPECT_EQ(glb.substr(0, 4), "glTF");
+  EXPECT_TRUE(ReadText(dir / "b.GLB") == glb) << "b.GLB differs from a.glb";
+  EXPECT_TRUE(ReadText(dir / "b.GlTf") == gltf) << "b.GlTf differs from a.gltf";
+  const GlbChunks chunks = SplitGlb(glb);
+  ASSERT_FALSE(chunks.bin.empty());
+  nlohmann::json binary = nlohmann::json::parse(chunks.json), text = nlohmann::json::parse(gltf);
+  ASSERT_TRUE(text["buffers"][0].contains("uri"));
+  EXPECT_TRUE(DataUriBytes(text["buffers"][0]["uri"]) == chunks.bin) << "the .gltf's buffer differs from the .glb's";
+  text["buffers"][0].erase("uri");
+  EXPECT_TRUE(text == binary) << "the .gltf's JSON differs from the .glb's";
+  // The frame rule: the shared time accessor of the STEP channels has ⌈duration·fps⌉ + 1 keys from 0
+  // to the duration (1 s of "step" at 2.5 fps: 0, 0.4, 0.8, 1).
+  const struct {
+    const char* args;
+    int frames;
+    double last;
+  } rules[] = {{"--animation bend --fps 24", 49, 2.0}, {"--animation step --fps 2.5", 4, 1.0}, {"--animation step --fps 3", 4, 1.0}};
+  for (const auto& c : rules) {
+    SCOPED_TRACE(c.args);
+    ASSERT_EQ(Exo("bake " + arm + " " + c.args + " -q -o " + ShellQuote(dir / "rule.gltf")).exit_code, 0);
+    const auto d = nlohmann::json::parse(ReadText(dir / "rule.gltf"));
+    const auto& times = d["accessors"][d["animations"][0]["samplers"][0]["input"].get<std::size_t>()];
+    EXPECT_EQ(times["count"], c.frames);
+    EXPECT_NEAR(times["min"][0].get<double>(), 0.0, 0.0);
+    EXPECT_NEAR(times["max"][0].get<double>(), c.last, 1e-6);
+  }
+  for (const char* out : {"a.glb", "a.gltf"}) EXO_VALIDATE_GLTF(dir / out);
+}
+
+// Bad numbers and names on the command line: exit 2 with a short message that names the option,
+// nothing written.
+TEST(GeneratedCli, BadArgumentsExitTwoNamingTheOption) {
+  const auto dir = TempDir("generated_cli_args");
+  const std::string arm = ShellQuote(GltfAsset("arm.glb"));
+  const std::string glb = " -o " + ShellQuote(dir / "out.glb"), obj = " -o " + ShellQuote(dir / "out.obj");
+  const struct {
+    std::string args, expected;
+  } cases[] = {
+      {"bake " + arm + " --fps 0" + glb, "--fps: expected a number in (0, 10000], got 0"},
+      {"bake " + arm + " --fps -30" + glb, "--fps: expected a number in (0, 10000], got -30"},
+      {"bake " + arm + " --fps nan" + glb, "--fps: expected a number in (0, 10000], got nan"},
+      {"bake " + arm + " --fps inf" + glb, "--fps: expected a number in (0, 10000], got inf"},
+      {"bake " + arm + " --fps 1e9" + glb, "--fps: expected a number in (0, 10000], got 1e9"},
+      {"bake " + arm + " --threads -1" + glb, "--threads: expected an integer in [0, 1024], got -1"},
+      {"bake " + arm + " --threads 99999999999" + glb, "--threads: expected an integer in [0, 1024], got 99999999999"},
+      {"bake " + arm + " -o " + ShellQuote(dir / "x.txt"), "--output: expected a .glb or .gltf file name, got \""},
+      {"bake " + arm + " -o " + ShellQuote(dir / "x"), "--output: expected a .glb or .gltf file name"},
+      {"pose " + arm + " --time nan" + obj, "--time: expected a finite number, got nan"},
+      {"pose " + arm + " --time inf" + obj, "--time: expected a finite number, got inf"},
+      {"pose " + arm + " --time -inf" + obj, "--time: expected a finite number, got -inf"},
+      {"pose " + arm + " --time 1e400" + obj, "--time: expected a finite number, got 1e400"},
+      {"pose " + arm + " --time 2s" + obj, "--time: expected a finite number, got 2s"},
+      {"pose " + arm + " --threads 1.5" + obj, "--threads: expected an integer in [0, 1024], got 1.5"},
+      {"quality " + arm + " --time nan", "--time: expected a finite number, got nan"},
+      {"bench --vertices 0", "--vertices: expected an integer in [1, 100000000], got 0"},
+      {"bench --repeats -2", "--repeats: expected an integer in [1, 1000], got -2"},
+      {"bench --threads 0", "--threads: expected an integer in [1, 1024], got 0"},
+  };
+  for (const auto& c : cases) {
+    const auto r = Exo(c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args << ": " << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << ": " << r.output;
+    EXPECT_LT(r.output.size(), 200u) << c.args << ": " << r.output;  // short: no 300-digit numbers
+  }
+  EXPECT_TRUE(fs::is_empty(dir)) << "a refused command wrote a file";
+  // A negative time is meaningful (it clamps to the first key) and stays accepted.
+  EXPECT_EQ(Exo("pose " + arm + " --time -1" + obj).exit_code, 0);
+  // --help shows the defaults.
+  const auto help = Exo("bake --help");
+  EXPECT_EQ(help.exit_code, 0) << help.output;
+  EXPECT_NE(help.output.find("=30"), std::string::npos) << help.output;
+  EXPECT_NE(help.output.find("=lbs"), std::string::npos) << help.output;
+}
+
 TEST(GeneratedBakeCli, TheCommittedCharactersValidate) {
   for (const char* f : {"arm.glb", "morph_blob.gltf", "two_skins.glb", "figure.glb"}) {
     SCOPED_TRACE(f);
@@ -181,11 +290,12 @@ TEST(GeneratedGltfCli, MalformedFilesExitTwoNamingTheElement) {
     c.edit(d);
     WriteText(dir / "bad.gltf", d.dump(1));
     for (const char* cmd : {"info", "pose", "bake"}) {
-      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / (std::string(cmd) + ".out"));
+      const std::string name = std::string(cmd) + (std::string(cmd) == "bake" ? ".glb" : ".out");
+      const std::string out = std::string(cmd) == "info" ? "" : std::string(" -o ") + ShellQuote(dir / name);
       const auto r = Exo(std::string(cmd) + " " + ShellQuote(dir / "bad.gltf") + out);
       EXPECT_EQ(r.exit_code, 2) << cmd << ": " << r.output;
       EXPECT_NE(r.output.find(c.expected), std::string::npos) << cmd << ": " << c.expected << " | " << r.output;
-      EXPECT_FALSE(fs::exists(dir / (std::string(cmd) + ".out")));
+      EXPECT_FALSE(fs::exists(dir / name));
     }
   }
   // Bad JSON (cut inside the first line of a pretty-printed copy: line and column named) and a

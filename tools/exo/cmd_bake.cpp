@@ -7,6 +7,7 @@
 
 #include "character_args.h"
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/gltf_export.h"
 
@@ -24,15 +25,21 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       "bake", "Bake an animation into a glTF that plays without skinning (one morph target per frame, STEP weights)");
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default: the first)");
-  cmd->add_option("--fps", opt->fps, "frames per second")->check(CLI::PositiveNumber);
+  cmd->add_option("--fps", opt->fps, "frames per second")->check(NumberIn(0.0, 10000.0, true));
   CLI::Option* skinning = cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
   CLI::Option* rig_option = cmd->add_option(
       "--rig", opt->rig, "rig file (NAME.rig.json, docs/rig.md): bake the rig's result, secondary motion simulated at its own step");
   skinning->excludes(rig_option);
   cmd->add_flag("--allow-changed-character", opt->allow_changed,
                 "with --rig: bind even when the character's SHA-256 differs from the rig file's");
-  cmd->add_option("-o,--output", opt->out, "output (.glb binary, .gltf with an embedded buffer), written atomically")->required();
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("-o,--output", opt->out, "output (.glb binary, .gltf with an embedded buffer), written atomically")
+      ->required()
+      ->check(CLI::Validator(
+          [](std::string& name) -> std::string {
+            return rig::IsBakeOutputName(name) ? std::string() : "expected a .glb or .gltf file name, got \"" + name + "\"";
+          },
+          "", "GLTF_NAME"));
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
   cmd->callback([opt, anim, exit_code] {
     *exit_code = RunGuarded([&] {

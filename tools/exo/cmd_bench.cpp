@@ -7,6 +7,7 @@
 
 #include "bench.h"
 #include "commands.h"
+#include "number_checks.h"
 
 namespace exo::cli {
 
@@ -52,9 +53,11 @@ void AddBenchCommand(CLI::App& app, int* exit_code) {
   auto json = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("bench", "Benchmark the runtime kernels (median of repeated runs)");
   cmd->add_flag("--json", *json, "print one JSON object {\"results\": [...]} on stdout");
-  cmd->add_option("--vertices", opt->vertices, "vertices per run")->check(CLI::PositiveNumber);
-  cmd->add_option("--repeats", opt->repeats, "timed runs per configuration")->check(CLI::PositiveNumber);
-  cmd->add_option("--threads", opt->threads, "thread counts to measure (default: 1 and all cores)");
+  cmd->add_option("--vertices", opt->vertices, "vertices per run")->check(IntegerIn(1, 100000000));
+  cmd->add_option("--repeats", opt->repeats, "timed runs per configuration")->check(IntegerIn(1, 1000));
+  cmd->add_option("--threads", opt->threads, "thread counts to measure (default: 1 and all cores)")
+      ->check(IntegerIn(1, 1024))
+      ->default_str("");
   cmd->add_option("--filter", opt->filter, "only kernels whose name contains this");
   cmd->add_flag("--cpu-time", g_cpu_time,
                 "time runs by the process's CPU time (all threads together), not the wall clock: steadier on a "

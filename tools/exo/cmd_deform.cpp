@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/deformer.h"
 #include "exo/core/offline/obj.h"
@@ -19,7 +20,7 @@ void AddDeformCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--spec", opt->spec, "deformer spec (JSON)")->required();
   cmd->add_option("input", opt->in, "input mesh (.obj)")->required();
   cmd->add_option("output", opt->out, "output mesh (.obj), written atomically")->required();
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_option("--report", opt->report, "write a JSON report of timings and statistics ('-' for stdout)");
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {

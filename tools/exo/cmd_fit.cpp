@@ -10,6 +10,7 @@
 
 #include "character_args.h"
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
@@ -145,7 +146,7 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--targets", opt->targets, "examples: poses and target OBJs (docs/fit.md)")->required();
   cmd->add_option("-o,--output", opt->out, "the fitted rig file, written atomically")->required();
   cmd->add_option("--report", opt->report, "JSON report: per example the error before and after and the solver summary");
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs");
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {

@@ -6,6 +6,7 @@
 
 #include "character_args.h"
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
 #include "exo/rig/offline/gltf.h"
@@ -90,7 +91,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb), or compiled rig (.exo, docs/asset.md)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation,
                                       "animation name or index (default with --time: the first; with neither: the rest pose)");
-  CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
+  CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(FiniteNumber());
   CLI::Option* skinning = cmd->add_option("--skinning", opt->skinning, "lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
   CLI::Option* rig_option = cmd->add_option("--rig", opt->rig, "rig file (NAME.rig.json, docs/rig.md): write the rig's result");
   skinning->excludes(rig_option);
@@ -98,7 +99,7 @@ void AddPoseCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--allow-changed-character", opt->allow_changed,
                 "with --rig: bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_option("-o,--output", opt->out, "output mesh (.obj), written atomically")->required();
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->callback([opt, anim, time, skinning, exit_code] {
     *exit_code = RunGuarded([&] {
       core::ThreadPool pool(opt->threads);

@@ -11,6 +11,7 @@
 
 #include "character_args.h"
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/pose_file.h"
@@ -74,13 +75,13 @@ void AddQualityCommand(CLI::App& app, int* exit_code) {
                                                  "distance to the bones, self-intersections, dihedral angles");
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default with --time: the first)");
-  CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(CLI::Number);
+  CLI::Option* time = cmd->add_option("--time", opt->time, "seconds into the animation (clamped to its keys)")->check(FiniteNumber());
   cmd->add_option("--pose", opt->pose, "pose file: joint transforms applied over the rest pose or the animation");
   cmd->add_option("--rig", opt->rig, "rig file (NAME.rig.json, docs/rig.md): measure the rig too");
   cmd->add_flag("--allow-changed-character", opt->allow_changed,
                 "with --rig: bind even when the character's SHA-256 differs from the rig file's");
   cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->callback([opt, anim, time, exit_code] {
     *exit_code = RunGuarded([&] {
       core::ThreadPool pool(opt->threads);

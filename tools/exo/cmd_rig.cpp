@@ -13,6 +13,7 @@
 
 #include "character_args.h"
 #include "commands.h"
+#include "number_checks.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/parallel.h"
 #include "exo/rig/offline/rig_asset_write.h"
@@ -101,7 +102,7 @@ void AddRigInfo(CLI::App& rig, int* exit_code) {
   cmd->add_option("file", opt->file, "rig file (NAME.rig.json) or compiled rig (NAME.exo)")->required();
   cmd->add_flag("--json", opt->json, "print one JSON object on stdout");
   cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs from the rig file's");
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {
       if (IsCompiledRig(opt->file)) return CompiledRigInfo(opt->file, opt->json);
@@ -195,7 +196,7 @@ void AddRigInit(CLI::App& rig, int* exit_code) {
   cmd->add_option("-o,--output", opt->out, "rig file to write (NAME.rig.json), atomically")->required();
   cmd->add_option("--joints", opt->joints, "only these joints get layers (comma-separated glTF node names)");
   cmd->add_flag("--no-cages", opt->no_cages, "build no cages (only lattices and polylines)");
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->callback([opt, exit_code] {
     *exit_code = RunGuarded([&] {
       core::ThreadPool pool(opt->threads);
@@ -232,7 +233,7 @@ void AddRigCompile(CLI::App& rig, int* exit_code) {
   cmd->add_option("-o,--output", opt->out, "compiled rig to write (NAME.exo), atomically")->required();
   CLI::Option* skinning = cmd->add_option("--skinning", opt->skinning, "for a glTF: lbs or dqs")->check(CLI::IsMember({"lbs", "dqs"}));
   cmd->add_flag("--allow-changed-character", opt->allow_changed, "bind even when the character's SHA-256 differs from the rig file's");
-  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->callback([opt, skinning, exit_code] {
     *exit_code = RunGuarded([&] {
       core::ThreadPool pool(opt->threads);

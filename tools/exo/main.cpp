@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   CLI::App app{"exoskin: skeleton → lattices → skin. Deform, pose, bake and benchmark characters.", "exo"};
   app.set_version_flag("--version", std::string("exo ") + exo::kVersion);
   app.require_subcommand(1);
+  app.option_defaults()->always_capture_default();  // --help shows each option's default
   int exit_code = 0;
   exo::cli::AddDeformCommand(app, &exit_code);
   exo::cli::AddBenchCommand(app, &exit_code);

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <span>
@@ -25,6 +26,19 @@ bool BakeOptions::IsValid(std::string* error) const {
     return false;
   }
   return true;
+}
+
+namespace {
+std::string LowerExtension(const std::filesystem::path& p) {
+  std::string e = p.extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+}  // namespace
+
+bool IsBakeOutputName(const std::filesystem::path& out) {
+  const std::string e = LowerExtension(out);
+  return e == ".glb" || e == ".gltf";
 }
 
 int BakeFrameCount(double duration, double fps) {
@@ -275,6 +289,8 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   const Scene& scene = character.scene;
   std::string why;
   if (!options.IsValid(&why)) throw core::InputError(out.string() + ": " + why);
+  if (!IsBakeOutputName(out))
+    throw core::InputError(out.string() + ": a bake is written as .glb (binary) or .gltf (JSON with an embedded buffer)");
   if (options.animation >= static_cast<std::int32_t>(scene.animations.size()))
     throw core::InputError(character.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
   const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
@@ -404,8 +420,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   }
   std::vector<unsigned char>& data = bin.bin();
   while (data.size() % 4) data.push_back(0);
-  const std::string ext = out.extension().string();
-  const bool glb = ext != ".gltf";
+  const bool glb = LowerExtension(out) == ".glb";
   if (!data.empty()) {
     doc["bufferViews"] = bin.views();
     doc["accessors"] = bin.accessors();

@@ -48,10 +48,14 @@ struct BakeSummary {
 };
 
 /// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an
-/// embedded buffer), written atomically. Materials, textures and images are copied from
-/// character.file when it can be read again. @throws core::InputError.
+/// embedded buffer; any other name is refused before any work), written atomically. Materials,
+/// textures and images are copied from character.file when it can be read again.
+/// @throws core::InputError.
 BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
                      core::TaskRunner& runner);
+
+/// True when `out` ends in .glb or .gltf (in any case): the names BakeGltf writes.
+bool IsBakeOutputName(const std::filesystem::path& out);
 
 /// The time of frame k of a bake: min(k / fps, duration), and the number of frames:
 /// ⌈duration·fps⌉ + 1 (1 for a zero duration).
