@@ -16,6 +16,7 @@
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/offline/rig_file.h"
 #include "exo/rig/rig_asset.h"
+#include "alloc_counter.h"
 #include "rig/rig_test_util.h"
 #include "test_util.h"
 
@@ -272,10 +273,10 @@ struct Everything {
   RigAsset asset;
 };
 
-Everything MakeEverything() {
+Everything MakeEverything(float ring_step = 0.25f, int sides = 8) {
   TubeArm arm;
-  arm.ring_step = 0.25f;
-  arm.sides = 8;
+  arm.ring_step = ring_step;
+  arm.sides = sides;
   Everything e;
   e.scene = MakeTubeArmScene(arm);
   RigDefinition def;
@@ -393,6 +394,26 @@ TEST(RigAsset, EveryTableRoundTripsFieldByField) {
   const RigAsset b = Read(bytes);
   ExpectSameAsset(a, b);
   EXPECT_EQ(RigAssetBytes(b), bytes);  // and writing it again gives the same bytes
+}
+
+// Loading allocates per table, not per vertex or per entry: the same rig (a layer of every kind)
+// on a skin of 10 times the vertices loads with the same number of allocations (112 for this rig of
+// 5 layers, one contact and one animation; docs/runtime.md gives the example characters').
+TEST(RigAsset, LoadingAllocatesPerTableNotPerVertex) {
+  std::size_t vertices[2] = {0, 0}, allocations[2] = {0, 0};
+  for (int fine = 0; fine < 2; ++fine) {
+    const Everything e = fine ? MakeEverything(0.05f, 24) : MakeEverything();
+    const std::vector<std::byte> bytes = RigAssetBytes(e.asset);
+    RigAsset a;
+    std::string why;
+    const exo::test::AllocationCounter counter;
+    ASSERT_TRUE(ReadRigAsset(Span(bytes), &a, &why)) << why;
+    allocations[fine] = counter.allocations();
+    vertices[fine] = a.rig.vertex_count;
+  }
+  EXPECT_GE(vertices[1], 10 * vertices[0]);
+  EXPECT_EQ(allocations[1], allocations[0]) << vertices[0] << " and " << vertices[1] << " vertices";
+  EXPECT_LE(allocations[0], 200u) << "allocations: " << allocations[0];
 }
 
 TEST(RigAsset, AutomaticRigsOfTheArmAndTheFoxRoundTrip) {
