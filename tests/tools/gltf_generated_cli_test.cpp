@@ -11,6 +11,7 @@
 #include <functional>
 
 #include "exo/core/offline/obj.h"
+#include "gltf_builder.h"
 #include "test_util.h"
 
 namespace exo::test {
@@ -208,6 +209,69 @@ TEST(GeneratedBakeCli, GltfAndGlbOutputsHoldTheSameFrames) {
     EXPECT_NEAR(times["max"][0].get<double>(), c.last, 1e-6);
   }
   for (const char* out : {"a.glb", "a.gltf"}) EXO_VALIDATE_GLTF(dir / out);
+}
+
+// The names in a glTF's extensionsUsed or extensionsRequired, in file order.
+std::vector<std::string> Declared(const nlohmann::json& doc, const char* key) {
+  std::vector<std::string> out;
+  if (doc.contains(key))
+    for (const auto& e : doc[key]) out.push_back(e.get<std::string>());
+  return out;
+}
+
+nlohmann::json BakedJson(const fs::path& file) {
+  const std::string bytes = ReadText(file);
+  return nlohmann::json::parse(file.extension() == ".glb" ? SplitGlb(bytes).json : bytes);
+}
+
+// A bake declares every extension it carries: the tube's two materials use
+// KHR_materials_emissive_strength and KHR_materials_clearcoat, its base colour texture
+// KHR_texture_transform; the bake copies the materials and lists those three in extensionsUsed,
+// keeps extensionsRequired for what the source required and the bake still carries, and drops
+// the compression and quantisation extensions it decoded. Every bake passes the Khronos
+// glTF-Validator with no errors or warnings.
+TEST(GeneratedBakeCli, ABakeDeclaresEveryExtensionItCarries) {
+  const auto dir = TempDir("generated_bake_extensions");
+  const std::vector<std::string> materials = {"KHR_materials_clearcoat", "KHR_materials_emissive_strength", "KHR_texture_transform"};
+  TubeOptions o;
+  o.morph = true;
+  TubeCharacter(o).Write(dir / "tube.glb");
+  auto required = TubeCharacter(o);
+  required.Use("KHR_texture_transform", true);  // a texture transform the source requires
+  required.Write(dir / "required.gltf");
+  TubeOptions q = o;
+  q.quantized = true;
+  TubeCharacter(q).Write(dir / "quantized.glb");
+  auto draco = TubeCharacter(o);
+  draco.CompressWithDraco();
+  draco.Write(dir / "draco.glb");
+  auto meshopt = TubeCharacter(o);
+  meshopt.CompressWithMeshopt();
+  meshopt.Write(dir / "meshopt.glb");
+  const struct {
+    const char* in;
+    const char* out;
+    std::vector<std::string> required;
+  } cases[] = {{"tube.glb", "tube-baked.glb", {}},
+               {"tube.glb", "tube-baked.gltf", {}},
+               {"required.gltf", "required-baked.glb", {"KHR_texture_transform"}},
+               {"quantized.glb", "quantized-baked.glb", {}},
+               {"draco.glb", "draco-baked.glb", {}},
+               {"meshopt.glb", "meshopt-baked.glb", {}}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.out);
+    const auto r = Exo("bake " + ShellQuote(dir / c.in) + " --fps 8 -q -o " + ShellQuote(dir / c.out));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const nlohmann::json d = BakedJson(dir / c.out);
+    ASSERT_EQ(d["materials"].size(), 2u);
+    EXPECT_TRUE(d["materials"][0]["extensions"].contains("KHR_materials_emissive_strength"));
+    EXPECT_TRUE(d["materials"][1]["extensions"].contains("KHR_materials_clearcoat"));
+    EXPECT_TRUE(d["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"].contains("KHR_texture_transform"));
+    EXPECT_EQ(Declared(d, "extensionsUsed"), materials);
+    EXPECT_EQ(Declared(d, "extensionsRequired"), c.required);
+    EXPECT_EQ(d.contains("extensionsRequired"), !c.required.empty());  // no empty list (the validator refuses one)
+  }
+  for (const auto& c : cases) EXO_VALIDATE_GLTF(dir / c.out);
 }
 
 // Bad numbers and names on the command line: exit 2 with a short message that names the option,

@@ -9,6 +9,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <set>
 #include <span>
 #include <sstream>
 #include <string>
@@ -138,11 +139,46 @@ void UnitNormals(core::Points3f& n) {
   }
 }
 
-// Materials, textures, samplers and images of the source, or nothing when they cannot be copied.
+// Materials, textures, samplers and images of the source, or nothing when they cannot be copied;
+// `required`: the source's extensionsRequired.
 struct CopiedMaterials {
-  json materials, textures, samplers, images;
+  json materials, textures, samplers, images, required = json::array();
   bool ok = false;
 };
+
+// The names of every extension `j` carries: the keys of each "extensions" object anywhere in it
+// (extensions inside extensions too, like a texture transform in a clearcoat texture), outside
+// "extras", whose content is free-form.
+void CollectExtensions(const json& j, std::set<std::string>& names) {
+  if (j.is_array()) {
+    for (const json& e : j) CollectExtensions(e, names);
+    return;
+  }
+  if (!j.is_object()) return;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (it.key() == "extras") continue;
+    if (it.key() == "extensions" && it->is_object())
+      for (auto e = it->begin(); e != it->end(); ++e) names.insert(e.key());
+    CollectExtensions(it.value(), names);
+  }
+}
+
+// extensionsUsed lists every extension the document carries and extensionsRequired those of them
+// the source required (an extension the bake decoded, like Draco or quantisation, is neither);
+// empty lists are left out, as the spec asks.
+void DeclareExtensions(json& doc, const json& source_required) {
+  std::set<std::string> used;
+  CollectExtensions(doc, used);
+  doc.erase("extensionsUsed");
+  doc.erase("extensionsRequired");
+  if (used.empty()) return;
+  doc["extensionsUsed"] = used;
+  json required = json::array();
+  for (const json& r : source_required)
+    if (r.is_string() && used.count(r.get<std::string>()) && std::find(required.begin(), required.end(), r) == required.end())
+      required.push_back(r);
+  if (!required.empty()) doc["extensionsRequired"] = std::move(required);
+}
 
 CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter& bin) {
   CopiedMaterials out;
@@ -173,6 +209,8 @@ CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter&
     out.textures = doc.json.value("textures", json::array());
     out.samplers = doc.json.value("samplers", json::array());
     out.images = std::move(images);
+    if (doc.json.contains("extensionsRequired") && doc.json["extensionsRequired"].is_array())
+      out.required = doc.json["extensionsRequired"];
     out.ok = true;
   } catch (const std::exception&) {
     out.ok = false;  // materials are a courtesy: bake without them
@@ -418,6 +456,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     if (!mats.samplers.empty()) doc["samplers"] = mats.samplers;
     if (!mats.images.empty()) doc["images"] = mats.images;
   }
+  DeclareExtensions(doc, mats.required);
   std::vector<unsigned char>& data = bin.bin();
   while (data.size() % 4) data.push_back(0);
   const bool glb = LowerExtension(out) == ".glb";

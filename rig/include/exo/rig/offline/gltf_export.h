@@ -49,8 +49,9 @@ struct BakeSummary {
 
 /// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an
 /// embedded buffer; any other name is refused before any work), written atomically. Materials,
-/// textures and images are copied from character.file when it can be read again.
-/// @throws core::InputError.
+/// textures and images are copied from character.file when it can be read again, with their
+/// extensions; extensionsUsed lists every extension the output carries and extensionsRequired
+/// those of them the source required. @throws core::InputError.
 BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
                      core::TaskRunner& runner);
 
