@@ -1,7 +1,7 @@
 // The smallest engine integration of the exoskin runtime (exoskin::rig alone: no glTF, no JSON):
 // load a compiled rig (`exo rig compile`, docs/asset.md), make one instance, sample an animation
 // at a time, evaluate the frame, print a few positions and a checksum of all of them.
-//   minimal CHAR.exo [ANIMATION_INDEX [SECONDS [POSITIONS.obj]]]
+//   minimal CHAR.exo [ANIMATION_INDEX [SECONDS [POSITIONS.obj]]]   (an index past the last: the rest pose)
 // POSITIONS.obj gets every position as an OBJ `v` line, as `exo pose CHAR.exo` writes them.
 #include <exo/core/parallel.h>
 #include <exo/rig/rig_asset.h>
