@@ -38,9 +38,10 @@ namespace {
 
 // A fork-join job system: ParallelFor opens a group of chunks (on the caller's stack, linked into
 // the system's list of open groups), the workers and the caller claim chunks from any open group,
-// and a caller waiting for its group runs other groups' chunks meanwhile, so a job may start jobs
-// (nested ParallelFor) without ever blocking a thread the system needs. One mutex guards the list
-// and the counters; chunks run outside it.
+// and a caller waiting for its group runs chunks of groups opened after it meanwhile, so a job may
+// start jobs (nested ParallelFor) without ever blocking a thread the system needs, and a thread
+// waiting inside an instance's frame never starts another instance's (the stack stays as deep as
+// the nesting). One mutex guards the list and the counters; chunks run outside it.
 class JobSystem final : public exo::core::TaskRunner {
  public:
   explicit JobSystem(int threads) {
@@ -66,12 +67,15 @@ class JobSystem final : public exo::core::TaskRunner {
     group.grain = grain;
     group.chunks = (count + grain - 1) / grain;
     std::unique_lock<std::mutex> lock(mutex_);
+    group.sequence = next_sequence_++;
     group.next_open = open_;
     open_ = &group;
     wake_.notify_all();
-    // Help until every chunk of this group has run: our own chunks first, then anyone's.
+    // Help until every chunk of this group has run: our own chunks first, then those of groups
+    // opened since (work nested in chunks that are running).
     while (group.done < group.chunks) {
-      if (!RunOneChunk(lock, &group) && !RunOneChunk(lock, nullptr) && group.done < group.chunks) wake_.wait(lock);
+      if (!RunOneChunk(lock, &group) && !RunOneChunk(lock, nullptr, group.sequence + 1) && group.done < group.chunks)
+        wake_.wait(lock);
     }
     if (group.error) std::rethrow_exception(group.error);
   }
@@ -81,17 +85,18 @@ class JobSystem final : public exo::core::TaskRunner {
     exo::core::FunctionRef<void(std::size_t, std::size_t)>* fn = nullptr;
     std::size_t count = 0, grain = 1, chunks = 0;
     std::size_t claimed = 0, done = 0;
+    std::uint64_t sequence = 0;  // groups are numbered as they open
     bool failed = false;
     std::exception_ptr error;
     Group* next_open = nullptr;
   };
 
-  // Claims and runs one chunk of `only` (or of the first open group with chunks left); false when
-  // there is none. Called and returns with the lock held.
-  bool RunOneChunk(std::unique_lock<std::mutex>& lock, Group* only) {
+  // Claims and runs one chunk of `only`, or of the newest open group with chunks left numbered at
+  // least `first`; false when there is none. Called and returns with the lock held.
+  bool RunOneChunk(std::unique_lock<std::mutex>& lock, Group* only, std::uint64_t first = 0) {
     Group* g = only;
     if (!g)
-      for (g = open_; g && g->claimed == g->chunks; g = g->next_open) {
+      for (g = open_; g && (g->claimed == g->chunks || g->sequence < first); g = g->next_open) {
       }
     if (!g || g->claimed == g->chunks) return false;
     const std::size_t c = g->claimed++;
@@ -134,7 +139,8 @@ class JobSystem final : public exo::core::TaskRunner {
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable wake_;
-  Group* open_ = nullptr;
+  Group* open_ = nullptr;  // newest first
+  std::uint64_t next_sequence_ = 0;
   bool stop_ = false;
 };
 
