@@ -416,6 +416,38 @@ TEST(RigAsset, LoadingAllocatesPerTableNotPerVertex) {
   EXPECT_LE(allocations[0], 200u) << "allocations: " << allocations[0];
 }
 
+// The frame docs/runtime.md and tools/examples give, on a loaded rig with a layer of every kind
+// (a travelling lattice too), contacts, correctives, secondary motion and an animation of every
+// interpolation: SetRest, SamplingJob with a cursor, EvaluateRig — allocates nothing after the
+// instance and the cursor are sized, on a pool or serially.
+TEST(RigAsset, TheDocumentedFrameOfALoadedRigAllocatesNothing) {
+  const RigAsset a = Read(RigAssetBytes(EverythingAsset()));
+  ASSERT_FALSE(a.animations.empty());
+  const Animation& animation = a.animations[0];
+  RigInstance in;
+  in.Resize(a.rig);
+  std::vector<float> weights = a.rest_weights;
+  SamplingCursor cursor;
+  cursor.Resize(animation);
+  core::ThreadPool pool(2);
+  core::SerialRunner serial;
+  std::vector<Vec3f> first;
+  for (int frame = 0; frame < 30; ++frame) {
+    const exo::test::AllocationCounter counter;
+    in.SetRest(a.rig);
+    const bool sampled = SamplingJob{&animation, 0.05f * static_cast<float>(frame), &cursor, in.locals, weights}.Run();
+    const bool evaluated = EvaluateRig(a.rig, in, 1.0 / 60, frame % 2 ? static_cast<core::TaskRunner&>(pool) : serial);
+    const std::size_t allocations = counter.allocations();
+    ASSERT_TRUE(sampled && evaluated) << "frame " << frame;
+    EXPECT_EQ(allocations, 0u) << "frame " << frame;
+    if (frame == 0) first.assign(in.positions().begin(), in.positions().end());
+  }
+  // The animation moved the skin (the frames were not all the rest pose).
+  float moved = 0.0f;
+  for (std::size_t v = 0; v < first.size(); ++v) moved = std::max(moved, (in.positions()[v] - first[v]).norm());
+  EXPECT_GT(moved, 1e-3f);
+}
+
 TEST(RigAsset, AutomaticRigsOfTheArmAndTheFoxRoundTrip) {
   std::vector<std::filesystem::path> files = {exo::test::GltfAsset("arm.glb")};
   if (!exo::test::SharedDir().empty()) files.push_back(exo::test::SharedDir() / "assets/Fox/glTF-Binary/Fox.glb");
