@@ -2,9 +2,11 @@
 //            [--size WxH] [--camera front|side|top|three-quarter] [--ui] [--no-grid]] [--script FILE]
 // A thin main over platform/viewer.h; the command line is parsed with CLI11 (`exo-viewer --help`).
 // Exit codes: 0 ok (and --help), 1 a scripted action did not do what was expected, 2 bad command
-// line, script or (with --screenshot) input file, 3 no OpenGL 3.3 context.
+// line (an --animation the model does not have too), script or (with --screenshot) input file,
+// 3 no OpenGL 3.3 context.
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -52,6 +54,7 @@ int main(int argc, char** argv) {
     return Usage(e.what());
   }
 
+  if (!std::isfinite(time)) return Usage("--time: expected a finite number, got " + std::to_string(time));
   options.model = model;
   options.spec = spec;
   options.animation = animation;
@@ -89,6 +92,7 @@ int main(int argc, char** argv) {
     std::cerr << "exo-viewer: " << error << "\n";
     return 3;
   }
+  if (viewer.had_argument_error()) return 2;  // the message is printed
   if (!batch) return viewer.Run();
 
   int code = 0;

@@ -30,6 +30,37 @@ TEST(ViewerGenerated, TheArmIsFramedAndItsAnimationMovesIt) {
   EXPECT_GT(DifferentPixels(shots[0], shots[1]), 300);  // the elbow bent 90°
 }
 
+// An --animation the model does not have is a bad command line, as for exo: exit 2 with a message
+// naming the file and listing the animations, and no screenshot; a name or an index it has works.
+TEST(ViewerGenerated, AnUnknownAnimationExitsTwoListingTheAnimations) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_generated_animation");
+  const std::string arm = ShellQuote(GltfAsset("arm.glb"));
+  const std::string shot = " --size 64x48 --screenshot " + ShellQuote(dir / "x.png");
+  const struct {
+    std::string args, expected;
+  } cases[] = {
+      {arm + " --animation dance" + shot,
+       "arm.glb: no animation \"dance\" (animations: 0 \"bend\", 1 \"step\", 2 \"cubic\")"},
+      {arm + " --animation 3" + shot, "arm.glb: no animation \"3\""},
+      {ShellQuote(AssetsDir() / "arm.obj") + " --animation bend" + shot, "arm.obj: --animation \"bend\": this model has no animations"},
+      {"--animation bend" + shot, "--animation \"bend\": no model given"},
+      {arm + " --animation bend --time nan" + shot, "--time: expected a finite number, got nan"},
+  };
+  for (const auto& c : cases) {
+    const auto r = Viewer(c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.png")) << c.args;
+  }
+  for (const char* good : {"step", "1"}) {
+    const auto r = Viewer(arm + " --animation " + good + shot);
+    EXPECT_EQ(r.exit_code, 0) << good << "\n" << r.output;
+    EXPECT_TRUE(std::filesystem::exists(dir / "x.png")) << good;
+    std::filesystem::remove(dir / "x.png");
+  }
+}
+
 TEST(ViewerGenerated, LbsAndDqsDifferAtTheTwistedWristAndUndoRestoresThePicture) {
   EXO_NEED_XVFB();
   const auto dir = TempDir("viewer_generated_dqs");

@@ -43,12 +43,30 @@ bool Viewer::Init(std::string* error) {
   KeepLoadedLibrariesForLeakReports();  // sanitizer builds only: see sanitizer_support.h
   if (!options_.model.empty()) Open(options_.model);
   if (!options_.spec.empty()) Open(options_.spec);
-  if (doc_.scene()) {
-    if (!options_.animation.empty()) {
-      const int a = doc_.scene()->FindAnimation(options_.animation);
-      if (a < 0) ReportError(doc_.model_path().string() + ": no animation \"" + options_.animation + "\"");
-      else doc_.SetAnimation(a);
+  if (!options_.animation.empty() && !had_load_error_) {
+    // An --animation that names nothing is a bad command line, as for exo (exit 2), not a
+    // silent fall back to the first animation.
+    const rig::Scene* scene = doc_.scene();
+    const int a = scene ? scene->FindAnimation(options_.animation) : -1;
+    if (a >= 0) {
+      doc_.SetAnimation(a);
+    } else {
+      had_argument_error_ = true;
+      if (options_.model.empty()) {
+        ReportError("--animation \"" + options_.animation + "\": no model given");
+      } else if (!scene) {
+        ReportError(options_.model.string() + ": --animation \"" + options_.animation + "\": this model has no animations");
+      } else {
+        std::string names;
+        for (std::size_t i = 0; i < scene->animations.size(); ++i)
+          names += (i ? ", " : "") + std::to_string(i) +
+                   (scene->animations[i].name.empty() ? "" : " \"" + scene->animations[i].name + "\"");
+        ReportError(options_.model.string() + ": no animation \"" + options_.animation + "\" (animations: " +
+                    (names.empty() ? "none" : names) + ")");
+      }
     }
+  }
+  if (doc_.scene()) {
     if (options_.time != 0.0) doc_.SetTime(static_cast<float>(options_.time));
     playing_ = options_.visible && doc_.animation() >= 0;
   }

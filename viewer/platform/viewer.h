@@ -45,6 +45,8 @@ class Viewer {
   /// Opens a model or (.json) a spec; errors go to the error list and stderr. True on success.
   bool Open(const std::filesystem::path& path);
   bool had_load_error() const { return had_load_error_; }
+  /// True when Init found the options wrong for the model (an --animation it does not have).
+  bool had_argument_error() const { return had_argument_error_; }
 
  private:
   enum class Pending { kNone, kQuit, kOpen };
@@ -120,6 +122,7 @@ class Viewer {
   std::size_t warnings_printed_ = 0, warnings_dismissed_ = 0;
   std::string last_error_;
   bool had_load_error_ = false;
+  bool had_argument_error_ = false;
   Pending pending_ = Pending::kNone;
   std::filesystem::path pending_path_;
   bool open_prompt_ = false, open_dialog_ = false, save_as_dialog_ = false;
