@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
 #include <new>
 #include <numbers>
 #include <atomic>
@@ -788,6 +790,76 @@ TEST(Rig, ABentJointPressesItsSidesTogetherAndKeepsItsVolume) {
   std::vector<Transform> locals = Rest(scene);
   locals[1].rotation = AboutX(180);
   EXPECT_NEAR(MeshVolume(Evaluate(rig, locals, serial).positions, rig.triangles) / rest_volume, 1.0, 0.01);
+}
+
+TEST(Rig, ALargeRegionKeepsItsVolumeMeasuredOnASimplifiedSurface) {
+  // A fine arm (51,000 vertices): the elbow's region has ~45,000 triangles, more than the builder
+  // measures the volume on, so it measures it on a simplified copy of the region's surface with
+  // the same border. That copy's cone volume must stand for the full one at rest and keep the
+  // whole tube's volume when bent, as the full surface does on the coarse arm.
+  TubeArm arm;
+  arm.ring_step = 0.01f;
+  arm.sides = 64;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  const auto [rig, lattice] = ElbowLatticeWithAndWithoutContact(arm, scene, 2.5f);
+  ASSERT_EQ(rig.contacts.size(), 1u);
+  const RigContact& c = rig.contacts[0];
+  // The region's own triangles, and the joint the cone volumes are taken from.
+  std::vector<std::int32_t> local(rig.vertex_count, -1);
+  for (std::size_t i = 0; i < c.vertices.size(); ++i) local[c.vertices[i]] = static_cast<std::int32_t>(i);
+  std::vector<std::uint32_t> full;
+  for (std::size_t t = 0; t + 2 < rig.triangles.size(); t += 3)
+    if (local[rig.triangles[t]] >= 0 && local[rig.triangles[t + 1]] >= 0 && local[rig.triangles[t + 2]] >= 0)
+      full.insert(full.end(), {rig.triangles[t], rig.triangles[t + 1], rig.triangles[t + 2]});
+  std::vector<std::uint32_t> simplified;
+  for (std::uint32_t t : c.triangles) simplified.push_back(c.vertices[t]);
+  ASSERT_GT(full.size() / 3, 40000u);
+  EXPECT_LT(simplified.size() / 3, full.size() / 3 / 2);
+  const Vec3f joint = rig.bones[c.child_bone].rest_head;
+  auto cone = [&](std::span<const Vec3f> x, const std::vector<std::uint32_t>& tri) {
+    std::vector<Vec3f> e(x.begin(), x.end());
+    for (Vec3f& p : e) p -= joint;
+    return MeshVolume(e, tri);
+  };
+  EXPECT_NEAR(cone(rig.rest_positions, simplified) / cone(rig.rest_positions, full), 1.0, 1e-3);
+  // The same border: the edges with one triangle.
+  auto border = [](const std::vector<std::uint32_t>& tri) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> edges;
+    for (std::size_t t = 0; t < tri.size(); t += 3)
+      for (std::size_t k = 0; k < 3; ++k) {
+        const std::uint32_t a = tri[t + k], b = tri[t + (k + 1) % 3];
+        ++edges[{std::min(a, b), std::max(a, b)}];
+      }
+    std::set<std::pair<std::uint32_t, std::uint32_t>> once;
+    for (const auto& [e, n] : edges)
+      if (n == 1) once.insert(e);
+    return once;
+  };
+  const auto full_border = border(full);
+  EXPECT_FALSE(full_border.empty());
+  EXPECT_EQ(border(simplified), full_border);
+  const double rest_volume = MeshVolume(rig.rest_positions, rig.triangles);
+  for (float degrees : {45.0f, 90.0f, 135.0f}) {
+    SCOPED_TRACE(degrees);
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutZ(degrees);
+    const Posed with = Evaluate(rig, locals, serial), without = Evaluate(lattice, locals, serial);
+    // Posed by the lattice alone (folds and all), the copy's cone volume is the full surface's to 3e-3.
+    EXPECT_NEAR(cone(without.positions, simplified) / cone(without.positions, full), 1.0, 3e-3);
+    const double kept = MeshVolume(with.positions, rig.triangles) / rest_volume;
+    const double lost = MeshVolume(without.positions, lattice.triangles) / rest_volume;
+    EXPECT_NEAR(kept, 1.0, 0.005);
+    EXPECT_LT(std::abs(kept - 1.0), 0.5 * std::abs(lost - 1.0));
+  }
+  for (float degrees : {90.0f, 180.0f}) {  // twists
+    SCOPED_TRACE(degrees);
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutX(degrees);
+    const Posed without = Evaluate(lattice, locals, serial);
+    EXPECT_NEAR(cone(without.positions, simplified) / cone(without.positions, full), 1.0, 3e-3);
+    EXPECT_NEAR(MeshVolume(Evaluate(rig, locals, serial).positions, rig.triangles) / rest_volume, 1.0, 0.005);
+  }
 }
 
 TEST(Rig, ContactAndVolumeMoveTheSkinContinuouslyWithTheBend) {

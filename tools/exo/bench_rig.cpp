@@ -5,10 +5,11 @@
 // Records:
 //   {"kernel": "rig-lbs4", "normals": ..., "threads", "vertices", "mverts_per_s"}  the baseline:
 //       SkinningJob (LBS, 4 influence slots) over the figure's skin;
-//   {"kernel": "rig", "layers", "control_points", "threads", "vertices", "mverts_per_s",
+//   {"kernel": "rig", "normals", "layers", "control_points", "threads", "vertices", "mverts_per_s",
 //    "ratio_to_lbs4", "ratio_to_lbs4_positions"}  a whole frame (pose → control points → layers →
-//       blend → normals), ratio_to_lbs4 against LBS with normals (the same outputs),
-//       ratio_to_lbs4_positions against LBS positions only;
+//       blend → contact and volume → normals when "normals"), ratio_to_lbs4 against LBS with the
+//       same outputs (positions, or positions and normals), ratio_to_lbs4_positions against LBS
+//       positions only;
 //   {"kernel": "crowd", "instances": 100, "vertices_per_instance": 10000, "threads",
 //    "ms_per_frame"}  one frame of every instance (with secondary motion), instances spread over
 //       the threads.
@@ -158,9 +159,11 @@ void RunRigBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& result
       std::fprintf(stderr, "rig: tube figure, %zu vertices, %zu layers, %zu control points, bound in %.2f s\n", n,
                    rig.layers.size(), rig.point_count(), summary.seconds);
 
-    rig::RigInstance instance;
+    rig::RigInstance instance, positions_only;  // the same frame with normals and without
     instance.Resize(rig);
+    positions_only.Resize(rig, /*with_normals=*/false);
     Pose(scene, f, 0.1f, instance.locals);
+    positions_only.locals = instance.locals;
     // The LBS baseline's matrices: the same pose, through the scene.
     rig::ScenePose pose;
     pose.Resize(scene);
@@ -193,17 +196,20 @@ void RunRigBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& result
                        lbs[normals]);
         results.push_back(r);
       }
-      const double s = MedianSeconds(o.repeats, [&] { rig::EvaluateRig(rig, instance, 0.0, pool); });
-      const double rate = static_cast<double>(n) / s / 1e6;
-      nlohmann::json r = {{"kernel", "rig"}, {"layers", rig.layers.size()}, {"control_points", rig.point_count()},
-                          {"threads", threads}, {"vertices", n}, {"mverts_per_s", rate},
-                          {"ratio_to_lbs4", rate / lbs[1]}, {"ratio_to_lbs4_positions", rate / lbs[0]},
-                          {"simd", core::CpuKernelName()}};
-      if (o.verbose)
-        std::fprintf(stderr, "%-40s %8.1f M vertices/s  (%.2f x LBS-4 with normals, %.2f x positions only)\n",
-                     ("rig layers=" + std::to_string(rig.layers.size()) + " threads=" + std::to_string(threads)).c_str(),
-                     rate, rate / lbs[1], rate / lbs[0]);
-      results.push_back(r);
+      for (bool normals : {false, true}) {
+        rig::RigInstance& in = normals ? instance : positions_only;
+        const double s = MedianSeconds(o.repeats, [&] { rig::EvaluateRig(rig, in, 0.0, pool); });
+        const double rate = static_cast<double>(n) / s / 1e6;
+        nlohmann::json r = {{"kernel", "rig"}, {"normals", normals}, {"layers", rig.layers.size()},
+                            {"control_points", rig.point_count()}, {"threads", threads}, {"vertices", n},
+                            {"mverts_per_s", rate}, {"ratio_to_lbs4", rate / lbs[normals]},
+                            {"ratio_to_lbs4_positions", rate / lbs[0]}, {"simd", core::CpuKernelName()}};
+        if (o.verbose)
+          std::fprintf(stderr, "%-40s %8.1f M vertices/s  (%.2f x LBS-4 %s)\n",
+                       ("rig normals=" + std::string(normals ? "yes" : "no") + " threads=" + std::to_string(threads)).c_str(),
+                       rate, rate / lbs[normals], normals ? "with normals" : "positions only");
+        results.push_back(r);
+      }
     }
   }
   // --- A crowd: 100 instances of a 10,000-vertex figure sharing one rig, 60 frames per second.

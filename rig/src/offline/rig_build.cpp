@@ -11,6 +11,8 @@
 #include <set>
 #include <sstream>
 
+#include <meshoptimizer.h>
+
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/polyline_bind.h"
@@ -632,6 +634,41 @@ struct Builder {
     rig.layers.push_back(std::move(layer));
   }
 
+  // Regions with more triangles than this measure their volume on a simplified surface of about
+  // kVolumeSurfaceTarget triangles (meshoptimizer, border locked): the per-frame cost is then that
+  // of the region's vertices, not of its triangles. Its cone volume follows the full surface's to
+  // a few 1e-3 of it in any pose (the tests measure it); smaller regions use their own triangles.
+  static constexpr std::size_t kVolumeSurfaceAbove = 16384, kVolumeSurfaceTarget = 8192;
+
+  void SimplifyVolumeSurface(RigContact& c, const Eigen::Vector3d& joint, const Eigen::Vector3d& axis) const {
+    // A straight limb's skin is straight along the joint's axis, and simplifying it as it is at
+    // rest would merge triangles all along it (no error there), which then cut across the limb
+    // when it bends. So the errors are measured on a bent copy: the axis laid on a circular arc
+    // that turns a quarter turn at either end of the region. Every line along the limb is curved
+    // there, and the simplified surface keeps its resolution along the limb wherever it may bend.
+    const std::size_t C = c.vertices.size();
+    const Eigen::Vector3d helper = std::abs(axis.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    const Eigen::Vector3d u = axis.cross(helper).normalized(), w = axis.cross(u);
+    double reach = 0.0;
+    for (std::uint32_t v : c.vertices) reach = std::max(reach, std::abs((skin.input.rest_positions[v].cast<double>() - joint).dot(axis)));
+    const double radius = std::max(reach, 1e-12) / (0.5 * std::numbers::pi);
+    std::vector<float> xyz(3 * C);
+    for (std::size_t i = 0; i < C; ++i) {
+      const Eigen::Vector3d x = skin.input.rest_positions[c.vertices[i]].cast<double>() - joint;
+      const double s = x.dot(axis), phi = s / radius;
+      const Eigen::Vector3d normal = -std::sin(phi) * axis + std::cos(phi) * u;
+      const Eigen::Vector3d bent = radius * (std::sin(phi) * axis + (1.0 - std::cos(phi)) * u) + x.dot(u) * normal + x.dot(w) * w;
+      for (int d = 0; d < 3; ++d) xyz[3 * i + static_cast<std::size_t>(d)] = static_cast<float>(bent[d]);
+    }
+    std::vector<std::uint32_t> simplified(c.triangles.size());
+    float error = 0.0f;
+    const std::size_t n = meshopt_simplify(simplified.data(), c.triangles.data(), c.triangles.size(), xyz.data(), C,
+                                           3 * sizeof(float), 3 * kVolumeSurfaceTarget, 1e-3f, meshopt_SimplifyLockBorder, &error);
+    if (n == 0 || n >= c.triangles.size()) return;
+    simplified.resize(n);
+    c.triangles = std::move(simplified);
+  }
+
   // The contact and volume region of a joint lattice (RigContact): the skin its two bones own
   // (weight > ½) along the lattice and beyond its ends but not past the middle of either bone,
   // split by the plane through the joint across the lattice's axis; the bulge is a bump over the
@@ -684,14 +721,19 @@ struct Builder {
       const double from = *lo, span = std::max(*hi - *lo, 1e-12);
       for (double s0 : along) c.bulge.push_back(static_cast<float>(std::pow(std::sin(std::numbers::pi * (s0 - from) / span), 2)));
     }
-    double volume = 0.0, scale = 0.0, area = 0.0;
     for (std::size_t t = 0; t + 2 < rig.triangles.size(); t += 3) {
       const std::int32_t a = local[rig.triangles[t]], b = local[rig.triangles[t + 1]], d = local[rig.triangles[t + 2]];
       if (a < 0 || b < 0 || d < 0) continue;
       c.triangles.insert(c.triangles.end(), {static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(b), static_cast<std::uint32_t>(d)});
-      const Eigen::Vector3d ea = skin.input.rest_positions[rig.triangles[t]].cast<double>() - joint;
-      const Eigen::Vector3d eb = skin.input.rest_positions[rig.triangles[t + 1]].cast<double>() - joint;
-      const Eigen::Vector3d ed = skin.input.rest_positions[rig.triangles[t + 2]].cast<double>() - joint;
+    }
+    // A large region's volume is measured on a simplified copy of its surface with the same border
+    // (the cost per frame is then that of its vertices, not of its triangles).
+    if (c.triangles.size() / 3 > kVolumeSurfaceAbove) SimplifyVolumeSurface(c, joint, axis);
+    double volume = 0.0, scale = 0.0, area = 0.0;
+    for (std::size_t t = 0; t + 2 < c.triangles.size(); t += 3) {
+      const Eigen::Vector3d ea = skin.input.rest_positions[c.vertices[c.triangles[t]]].cast<double>() - joint;
+      const Eigen::Vector3d eb = skin.input.rest_positions[c.vertices[c.triangles[t + 1]]].cast<double>() - joint;
+      const Eigen::Vector3d ed = skin.input.rest_positions[c.vertices[c.triangles[t + 2]]].cast<double>() - joint;
       volume += ea.dot(eb.cross(ed)) / 6.0;
       scale += std::abs(ea.dot(eb.cross(ed))) / 6.0;
       area += 0.5 * (eb - ea).cross(ed - ea).norm();

@@ -222,7 +222,10 @@ struct RigContact {
   std::vector<float> bulge;                ///< #C bulge_v ≥ 0 (0 at the region's border)
   std::vector<float> rest_offset;          ///< #C signed distance to the rest bisector plane
   float rest_bend = 0.0f;                  ///< angle between the two bones at rest (radians)
-  std::vector<std::uint32_t> triangles;    ///< #T·3 local indices into `vertices` (triangles inside)
+  /// #T·3 local indices into `vertices`: the surface the volume is measured on, the region's own
+  /// triangles or, for a large region, a simplified copy of them with the same border (whose cone
+  /// volume follows the full one's to a few 1e-3 of it, bent 135° or twisted half a turn).
+  std::vector<std::uint32_t> triangles;
 };
 
 /// The radial basis of a corrective set: φ(r) of the distance between pose features.
