@@ -6,8 +6,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <functional>
 
 #include "exo/core/offline/obj.h"
@@ -378,6 +380,254 @@ TEST(GeneratedGltfCli, MalformedFilesExitTwoNamingTheElement) {
             std::string::npos)
       << r.output;
   EXPECT_FALSE(fs::exists(dir / "cut.obj"));
+}
+
+// --- Bake modes, decoded here from the file itself (not through the loader). ---
+
+// The accessors of a baked file: floats, or normalized int16 (KHR_mesh_quantization), dense or
+// sparse (u16 / u32 indices); an accessor without a bufferView starts as zeros.
+struct BakedFile {
+  nlohmann::json doc;
+  std::string bin;
+
+  explicit BakedFile(const fs::path& file) {
+    const std::string bytes = ReadText(file);
+    if (file.extension() == ".glb") {
+      const GlbChunks c = SplitGlb(bytes);
+      doc = nlohmann::json::parse(c.json);
+      bin = c.bin;
+    } else {
+      doc = nlohmann::json::parse(bytes);
+      bin = DataUriBytes(doc["buffers"][0]["uri"]);
+    }
+  }
+  const char* View(const nlohmann::json& ref, std::size_t* length = nullptr) const {
+    const auto& v = doc["bufferViews"][ref["bufferView"].get<std::size_t>()];
+    const std::size_t at = v.value("byteOffset", std::size_t{0}) + ref.value("byteOffset", std::size_t{0});
+    if (length) *length = v["byteLength"].get<std::size_t>();
+    return bin.data() + at;
+  }
+  static float Component(const char* p, int type, bool normalized, std::size_t i) {
+    if (type == 5126) {
+      float f;
+      std::memcpy(&f, p + 4 * i, 4);
+      return f;
+    }
+    EXPECT_EQ(type, 5122);
+    EXPECT_TRUE(normalized);
+    std::int16_t s;
+    std::memcpy(&s, p + 2 * i, 2);
+    return std::max(static_cast<float>(s) / 32767.0f, -1.0f);
+  }
+  /// Accessor `index` as count × components floats.
+  std::vector<float> Read(std::size_t index) const {
+    const auto& a = doc["accessors"][index];
+    const std::size_t count = a["count"], width = a["type"] == "VEC3" ? 3 : a["type"] == "VEC2" ? 2 : 1;
+    const int type = a["componentType"];
+    const bool normalized = a.value("normalized", false);
+    std::vector<float> out(count * width, 0.0f);
+    if (a.contains("bufferView")) {
+      EXPECT_FALSE(doc["bufferViews"][a["bufferView"].get<std::size_t>()].contains("byteStride"));
+      const char* p = View(a);
+      for (std::size_t i = 0; i < out.size(); ++i) out[i] = Component(p, type, normalized, i);
+    }
+    if (a.contains("sparse")) {
+      const auto& s = a["sparse"];
+      const std::size_t n = s["count"];
+      const int itype = s["indices"]["componentType"];
+      const char* ip = View(s["indices"]);
+      const char* vp = View(s["values"]);
+      for (std::size_t k = 0; k < n; ++k) {
+        std::uint32_t v = 0;
+        if (itype == 5123) {
+          std::uint16_t u;
+          std::memcpy(&u, ip + 2 * k, 2);
+          v = u;
+        } else {
+          EXPECT_EQ(itype, 5125);
+          std::memcpy(&v, ip + 4 * k, 4);
+        }
+        EXPECT_LT(v, count);
+        if (v >= count) continue;
+        for (std::size_t c = 0; c < width; ++c) out[v * width + c] = Component(vp, type, normalized, k * width + c);
+      }
+    }
+    return out;
+  }
+  std::size_t Frames() const {
+    if (!doc.contains("animations")) return 1;
+    return doc["accessors"][doc["animations"][0]["samplers"][0]["input"].get<std::size_t>()]["count"];
+  }
+  /// The positions of every primitive of every node, in order (exo pose's layout), at frame k:
+  /// base + Σ_t w_kt Δ_t with the STEP weights of the node's channel at key k.
+  core::Points3f MorphFrame(std::size_t k) const {
+    std::vector<float> all;
+    for (std::size_t node = 0; node < doc["nodes"].size(); ++node) {
+      const auto& mesh = doc["meshes"][doc["nodes"][node]["mesh"].get<std::size_t>()];
+      std::vector<float> w;
+      if (doc.contains("animations"))
+        for (const auto& ch : doc["animations"][0]["channels"])
+          if (ch["target"]["node"] == node && ch["target"]["path"] == "weights") {
+            const std::vector<float> all_w = Read(doc["animations"][0]["samplers"][ch["sampler"].get<std::size_t>()]["output"]);
+            const std::size_t targets = mesh["primitives"][0]["targets"].size();
+            w.assign(all_w.begin() + static_cast<std::ptrdiff_t>(k * targets), all_w.begin() + static_cast<std::ptrdiff_t>((k + 1) * targets));
+          }
+      for (const auto& p : mesh["primitives"]) {
+        std::vector<float> x = Read(p["attributes"]["POSITION"]);
+        if (p.contains("targets"))
+          for (std::size_t t = 0; t < w.size(); ++t) {
+            if (w[t] == 0.0f) continue;
+            const std::vector<float> d = Read(p["targets"][t]["POSITION"]);
+            for (std::size_t i = 0; i < x.size(); ++i) x[i] += w[t] * d[i];
+          }
+        all.insert(all.end(), x.begin(), x.end());
+      }
+    }
+    core::Points3f out(static_cast<Eigen::Index>(all.size() / 3), 3);
+    std::memcpy(out.data(), all.data(), all.size() * 4);
+    return out;
+  }
+  /// The weight of target k at frame k of node 0's channel (a sparse bake's scale s_k).
+  float Scale(std::size_t k) const {
+    const std::vector<float> w = Read(doc["animations"][0]["samplers"][0]["output"]);
+    const std::size_t targets = Frames();
+    return w[k * targets + k];
+  }
+  std::size_t SparseDeltas() const {
+    std::size_t n = 0;
+    for (const auto& mesh : doc["meshes"])
+      for (const auto& p : mesh["primitives"])
+        if (p.contains("targets"))
+          for (const auto& t : p["targets"]) {
+            const auto& a = doc["accessors"][t["POSITION"].get<std::size_t>()];
+            n += a.contains("sparse") ? a["sparse"]["count"].get<std::size_t>() : a.contains("bufferView") ? a["count"].get<std::size_t>() : 0;
+          }
+    return n;
+  }
+};
+
+core::Points3f PoseObj(const fs::path& dir, const fs::path& file, const std::string& args, double time) {
+  char t[32];
+  std::snprintf(t, sizeof t, "%.9g", static_cast<double>(static_cast<float>(time)));
+  const fs::path obj = dir / "pose.obj";
+  fs::remove(obj);
+  const auto r = Exo("pose " + ShellQuote(file) + " " + args + " --time " + t + " -o " + ShellQuote(obj));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return r.exit_code == 0 ? core::ReadObj(obj).positions : core::Points3f();
+}
+
+double Largest(const core::Points3f& a, const core::Points3f& b) {
+  EXPECT_EQ(a.rows(), b.rows());
+  if (a.rows() != b.rows() || a.rows() == 0) return INFINITY;
+  return static_cast<double>((a - b).rowwise().norm().maxCoeff());
+}
+
+// The number after `key` in `text` (-1 when absent).
+double NumberAfter(const std::string& text, const std::string& key) {
+  const auto at = text.find(key);
+  return at == std::string::npos ? -1.0 : std::stod(text.substr(at + key.size()));
+}
+
+// A GLB of `doc` and `bin`.
+std::string Glb(const nlohmann::json& doc, std::string bin) {
+  std::string text = doc.dump();
+  while (text.size() % 4) text.push_back(' ');
+  while (bin.size() % 4) bin.push_back('\0');
+  std::string out;
+  auto u32 = [&](std::size_t v) {
+    const auto x = static_cast<std::uint32_t>(v);
+    out.append(reinterpret_cast<const char*>(&x), 4);
+  };
+  out.append("glTF", 4);
+  u32(2);
+  u32(12 + 8 + text.size() + 8 + bin.size());
+  u32(text.size());
+  out.append("JSON", 4);
+  out += text;
+  u32(bin.size());
+  out.append("BIN\0", 4);
+  out += bin;
+  return out;
+}
+
+// --mode sparse on the figure (assets/gltf/figure.glb) walking, and on a copy of it where only the
+// left elbow bends (most of the figure still): every frame decoded from the file (base + Σ
+// weight·delta, int16 deltas) is `exo pose` at its time to within the tolerance (default 1e-4 of
+// the rest diagonal, or --tolerance) or the int16 rounding of the frame's scale s_k,
+// √3·s_k/65534, whichever is larger. A vertex that moves less than the tolerance stores nothing:
+// the elbow's bake is a small fraction of the dense one, and a larger tolerance stores fewer
+// deltas. All validate, declaring KHR_mesh_quantization as used and required.
+TEST(GeneratedBakeCli, SparseBakesMatchThePoseWithinTheTolerance) {
+  const auto dir = TempDir("generated_bake_sparse");
+  const fs::path figure = GltfAsset("figure.glb"), elbow = dir / "elbow.glb";
+  {
+    const GlbChunks c = SplitGlb(ReadText(figure));
+    nlohmann::json doc = nlohmann::json::parse(c.json), kept = nlohmann::json::array();
+    std::size_t elbow_node = 0;
+    while (doc["nodes"][elbow_node]["name"] != "elbow_L") ++elbow_node;
+    for (const auto& ch : doc["animations"][0]["channels"])
+      if (ch["target"]["node"] == elbow_node) kept.push_back(ch);
+    ASSERT_EQ(kept.size(), 1u);
+    doc["animations"][0]["channels"] = kept;
+    WriteText(elbow, Glb(doc, c.bin));
+  }
+  for (const fs::path& source : {figure, elbow}) {
+    SCOPED_TRACE(source);
+    const fs::path dense = dir / "dense.glb", sparse = dir / "sparse.glb", coarse = dir / "coarse.gltf";
+    auto r = Exo("bake " + ShellQuote(source) + " -q -o " + ShellQuote(dense));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    r = Exo("bake " + ShellQuote(source) + " --mode sparse -q -o " + ShellQuote(sparse));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const double tolerance = NumberAfter(r.output, "tolerance ");
+    r = Exo("bake " + ShellQuote(source) + " --mode sparse --tolerance 0.01 -q -o " + ShellQuote(coarse));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.output.find("tolerance 0.01)"), std::string::npos) << r.output;
+    const BakedFile d(dense), s(sparse), c(coarse);
+    ASSERT_EQ(s.Frames(), 61u);  // walk: 2 s at 30 fps
+    const core::Points3f rest = d.MorphFrame(0);
+    const double size = static_cast<double>((rest.colwise().maxCoeff() - rest.colwise().minCoeff()).norm());
+    EXPECT_NEAR(tolerance, 1e-4 * size, 1e-6 * size);
+    const auto used = Declared(s.doc, "extensionsUsed"), required = Declared(s.doc, "extensionsRequired");
+    EXPECT_NE(std::find(used.begin(), used.end(), "KHR_mesh_quantization"), used.end());
+    EXPECT_NE(std::find(required.begin(), required.end(), "KHR_mesh_quantization"), required.end());
+    EXPECT_TRUE(Declared(d.doc, "extensionsUsed").empty());
+    double moved = 0.0, coarse_error = 0.0;
+    for (std::size_t k : {0u, 5u, 13u, 30u, 44u, 60u}) {
+      SCOPED_TRACE(k);
+      const core::Points3f posed = PoseObj(dir, source, "", static_cast<double>(k) / 30.0);
+      EXPECT_LT(Largest(d.MorphFrame(k), posed), 1e-5 * size);
+      const double rounding = std::sqrt(3.0) * static_cast<double>(s.Scale(k)) / 65534.0;
+      EXPECT_LE(Largest(s.MorphFrame(k), posed), std::max(tolerance, rounding) + 1e-6 * size);
+      const double coarse_k = Largest(c.MorphFrame(k), posed);
+      EXPECT_LE(coarse_k, std::max(0.01, std::sqrt(3.0) * c.Scale(k) / 65534.0) + 1e-6 * size);
+      coarse_error = std::max(coarse_error, coarse_k);
+      moved = std::max(moved, Largest(posed, rest));
+    }
+    EXPECT_GT(moved, 0.1 * size);
+    EXPECT_GT(coarse_error, 1e-4 * size);  // the coarse bake drops what it may
+    // Fewer deltas, a smaller file; much smaller when most of the character is still.
+    const std::size_t dense_deltas = d.SparseDeltas(), sparse_deltas = s.SparseDeltas(), coarse_deltas = c.SparseDeltas();
+    EXPECT_EQ(dense_deltas, 61u * static_cast<std::size_t>(rest.rows()));
+    EXPECT_LT(sparse_deltas, dense_deltas * 7 / 10);
+    EXPECT_LT(coarse_deltas, sparse_deltas * 9 / 10);
+    EXPECT_LT(fs::file_size(sparse), fs::file_size(dense) / (source == elbow ? 10 : 2));
+    for (const fs::path& f : {dense, sparse, coarse}) EXO_VALIDATE_GLTF(f);
+  }
+}
+
+// --tolerance is refused without --mode sparse, and when negative or not a number.
+TEST(GeneratedBakeCli, ToleranceNeedsTheSparseMode) {
+  const auto dir = TempDir("generated_bake_tolerance");
+  const std::string arm = ShellQuote(GltfAsset("arm.glb"));
+  for (const char* args : {"--tolerance 0.1", "--mode sparse --tolerance -1", "--mode sparse --tolerance nan", "--mode sprase"}) {
+    SCOPED_TRACE(args);
+    WriteText(dir / "out.glb", "old");
+    const auto r = Exo("bake " + arm + " " + args + " -q -o " + ShellQuote(dir / "out.glb"));
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_NE(r.output.find(std::string(args).find("--tolerance") != std::string::npos ? "--tolerance" : "--mode"), std::string::npos)
+        << r.output;
+    EXPECT_EQ(ReadText(dir / "out.glb"), "old");
+  }
 }
 
 }  // namespace

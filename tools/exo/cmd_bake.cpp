@@ -1,5 +1,5 @@
 // exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs | --rig R.rig.json
-//          [--allow-changed-character]] -o OUT.glb
+//          [--allow-changed-character]] [--mode dense|sparse] [--tolerance T] -o OUT.glb
 #include <unistd.h>
 
 #include <cstdio>
@@ -8,6 +8,7 @@
 #include "character_args.h"
 #include "commands.h"
 #include "number_checks.h"
+#include "exo/core/offline/error.h"
 #include "exo/rig/offline/gltf.h"
 #include "exo/rig/offline/gltf_export.h"
 
@@ -15,8 +16,8 @@ namespace exo::cli {
 
 void AddBakeCommand(CLI::App& app, int* exit_code) {
   struct Options {
-    std::string file, animation, skinning = "lbs", out, rig;
-    double fps = 30.0;
+    std::string file, animation, skinning = "lbs", out, rig, mode = "dense";
+    double fps = 30.0, tolerance = -1.0;
     int threads = 0;
     bool quiet = false, allow_changed = false;
   };
@@ -39,10 +40,22 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
             return rig::IsBakeOutputName(name) ? std::string() : "expected a .glb or .gltf file name, got \"" + name + "\"";
           },
           "", "GLTF_NAME"));
+  cmd->add_option("--mode", opt->mode,
+                  "dense: every vertex of every frame (float); sparse: only the vertices that moved more than --tolerance, "
+                  "deltas quantised to int16 (KHR_mesh_quantization)")
+      ->check(CLI::IsMember({"dense", "sparse"}))
+      ->capture_default_str();
+  CLI::Option* tolerance = cmd->add_option(
+      "--tolerance", opt->tolerance,
+      "with --mode sparse: a vertex that moved at most this far (world units) stores no delta (default: 1e-4 of the "
+      "diagonal of the first frame's bounding box)");
+  tolerance->check(NumberIn(0.0, 1e30, false));
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
-  cmd->callback([opt, anim, exit_code] {
+  cmd->callback([opt, anim, tolerance, exit_code] {
     *exit_code = RunGuarded([&] {
+      if (tolerance->count() > 0 && opt->mode == "dense")
+        throw core::InputError("--tolerance: only with --mode sparse (a dense bake keeps every vertex)");
       core::ThreadPool pool(opt->threads);
       const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
@@ -51,6 +64,8 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       bake.animation = ResolveAnimation(character, opt->animation, anim->count() > 0);
       bake.fps = opt->fps;
       bake.skinning = ParseSkinning(opt->skinning);
+      bake.mode = opt->mode == "sparse" ? rig::BakeMode::kSparse : rig::BakeMode::kDense;
+      bake.tolerance = tolerance->count() > 0 ? opt->tolerance : -1.0;
       const bool tty = !opt->quiet && isatty(fileno(stderr));
       if (tty)
         bake.progress = [](int done, int total) {
@@ -62,7 +77,9 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
         };
       const rig::BakeSummary s = rig::BakeGltf(character, bake, opt->out, pool);
       std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
-                << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes)\n";
+                << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes";
+      if (bake.mode == rig::BakeMode::kSparse) std::cerr << ", " << s.deltas << " vertex deltas, tolerance " << s.tolerance;
+      std::cerr << ")\n";
       return 0;
     });
   });

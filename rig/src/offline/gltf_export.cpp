@@ -57,7 +57,7 @@ namespace {
 using nlohmann::json;
 
 constexpr int kArrayBuffer = 34962, kElementArrayBuffer = 34963;
-constexpr int kFloat = 5126, kUnsignedInt = 5125;
+constexpr int kFloat = 5126, kUnsignedInt = 5125, kUnsignedShort = 5123, kShort = 5122;
 
 class BinaryWriter {
  public:
@@ -100,18 +100,19 @@ class BinaryWriter {
   json views_ = json::array(), accessors_ = json::array();
 };
 
-std::string Base64(const std::vector<unsigned char>& d) {
+// Base64 of d[begin, end); begin a multiple of 3 so that chunks concatenate.
+std::string Base64(const std::vector<unsigned char>& d, std::size_t begin, std::size_t end) {
   static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string out;
-  out.reserve((d.size() + 2) / 3 * 4);
-  for (std::size_t i = 0; i < d.size(); i += 3) {
+  out.reserve((end - begin + 2) / 3 * 4);
+  for (std::size_t i = begin; i < end; i += 3) {
     const std::uint32_t b = (static_cast<std::uint32_t>(d[i]) << 16) |
-                            (i + 1 < d.size() ? static_cast<std::uint32_t>(d[i + 1]) << 8 : 0u) |
-                            (i + 2 < d.size() ? static_cast<std::uint32_t>(d[i + 2]) : 0u);
+                            (i + 1 < end ? static_cast<std::uint32_t>(d[i + 1]) << 8 : 0u) |
+                            (i + 2 < end ? static_cast<std::uint32_t>(d[i + 2]) : 0u);
     out.push_back(k[(b >> 18) & 63]);
     out.push_back(k[(b >> 12) & 63]);
-    out.push_back(i + 1 < d.size() ? k[(b >> 6) & 63] : '=');
-    out.push_back(i + 2 < d.size() ? k[b & 63] : '=');
+    out.push_back(i + 1 < end ? k[(b >> 6) & 63] : '=');
+    out.push_back(i + 2 < end ? k[b & 63] : '=');
   }
   return out;
 }
@@ -166,14 +167,18 @@ void CollectExtensions(const json& j, std::set<std::string>& names) {
 // extensionsUsed lists every extension the document carries and extensionsRequired those of them
 // the source required (an extension the bake decoded, like Draco or quantisation, is neither);
 // empty lists are left out, as the spec asks.
-void DeclareExtensions(json& doc, const json& source_required) {
+// `own_required`: extensions the bake's own encoding needs (KHR_mesh_quantization), declared in
+// both lists though they leave no "extensions" object.
+void DeclareExtensions(json& doc, const json& source_required, const std::vector<std::string>& own_required) {
   std::set<std::string> used;
   CollectExtensions(doc, used);
+  used.insert(own_required.begin(), own_required.end());
   doc.erase("extensionsUsed");
   doc.erase("extensionsRequired");
   if (used.empty()) return;
   doc["extensionsUsed"] = used;
   json required = json::array();
+  for (const std::string& r : own_required) required.push_back(r);
   for (const json& r : source_required)
     if (r.is_string() && used.count(r.get<std::string>()) && std::find(required.begin(), required.end(), r) == required.end())
       required.push_back(r);
@@ -342,22 +347,40 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     throw core::InputError(character.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
                            " fps is " + std::to_string(frames) + " frames of " + std::to_string(vertices) +
                            " vertices: too much to bake (at most 100000 frames and 5e7 vertex-frames)");
+  const bool sparse = options.mode == BakeMode::kSparse;
 
-  // Posed positions and normals per frame of every (instance, primitive).
+  // Frames are streamed: each is posed, encoded into the binary chunk and dropped; only the base
+  // (frame 0) and the current frame of every (instance, primitive) stay in memory.
   struct Baked {
     std::int32_t instance, primitive;
-    std::vector<core::Points3f> positions, normals;  // per frame
+    core::Points3f base_positions, base_normals, positions, normals;  // frame 0, frame k
+    json attributes, targets = json::array();
   };
   std::vector<Baked> baked;
-  for (std::size_t i = 0; i < scene.instances.size(); ++i)
+  std::vector<std::size_t> first_of_instance;  // baked[first_of_instance[i]...] are instance i's
+  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+    first_of_instance.push_back(baked.size());
     for (std::size_t p = 0; p < scene.meshes[static_cast<std::size_t>(scene.instances[i].mesh)].primitives.size(); ++p)
-      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}});
+      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}, {}, {}, json(), json::array()});
+  }
+  first_of_instance.push_back(baked.size());
   ScenePose pose;
   pose.Resize(scene);
   DeformScratch scratch;
   RigBaker rig_baker(options.rig, scene, anim, pose, character.file.string(), baked.size());
   if (options.rig)
     for (std::size_t b = 0; b < baked.size(); ++b) rig_baker.Check(b, baked[b].instance, baked[b].primitive);
+
+  BinaryWriter bin;
+  const CopiedMaterials mats = CopyMaterials(character.file, bin);
+  // Per instance, the weight of target k at frame k (1, or kSparse's scale s_k).
+  std::vector<std::vector<float>> scales(scene.instances.size(), std::vector<float>(static_cast<std::size_t>(frames), 1.0f));
+  double tolerance = 0.0;
+  std::size_t deltas = 0;
+  std::vector<std::uint32_t> kept;
+  std::vector<std::int16_t> quantised;
+  std::vector<float> normal_values;
+  std::vector<std::int16_t> normal_shorts;
   for (int k = 0; k < frames; ++k) {
     if (options.rig) {
       rig_baker.Frame(std::min(static_cast<double>(k) / options.fps, std::max(0.0, duration)), BakeFrameTime(k, duration, options.fps),
@@ -369,31 +392,145 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
       Baked& b = baked[bi];
       const Primitive& prim = scene.meshes[static_cast<std::size_t>(scene.instances[static_cast<std::size_t>(b.instance)].mesh)]
                                   .primitives[static_cast<std::size_t>(b.primitive)];
-      core::Points3f pos, nrm;
-      if (options.rig) rig_baker.Copy(bi, pos, nrm);
-      else DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, pos, &nrm, runner, &scratch);
-      if (nrm.rows() != pos.rows()) TriangleNormals(pos, prim.triangles, nrm);
-      if (k == 0) UnitNormals(nrm);
-      b.positions.push_back(std::move(pos));
-      b.normals.push_back(std::move(nrm));
+      if (options.rig) rig_baker.Copy(bi, b.positions, b.normals);
+      else DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, b.positions, &b.normals, runner, &scratch);
+      if (b.normals.rows() != b.positions.rows()) TriangleNormals(b.positions, prim.triangles, b.normals);
+      if (k == 0) {
+        UnitNormals(b.normals);
+        b.base_positions = b.positions;
+        b.base_normals = b.normals;
+        const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
+        b.attributes = {{"POSITION", bin.Vec3(b.base_positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.base_normals.data(), n, false)}};
+        if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
+          b.attributes["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
+                                                     {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+      }
+    }
+    if (k == 0 && sparse) {
+      tolerance = options.tolerance;
+      if (tolerance < 0) {
+        Eigen::RowVector3f lo = Eigen::RowVector3f::Constant(INFINITY), hi = -lo;
+        for (const Baked& b : baked)
+          if (b.base_positions.rows() > 0) {
+            lo = lo.cwiseMin(b.base_positions.colwise().minCoeff());
+            hi = hi.cwiseMax(b.base_positions.colwise().maxCoeff());
+          }
+        tolerance = lo.x() <= hi.x() ? 1e-4 * static_cast<double>((hi - lo).norm()) : 0.0;
+      }
+    }
+    if (frames > 1) {
+      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+        // kSparse: the instance's scale, the largest delta component of a kept vertex.
+        // kSparse: the instance's scale s, the largest delta component of a kept vertex, raised to
+        // the largest normal delta component when that keeps the rounding within the tolerance
+        // (normals then quantised too, else stored as floats).
+        float s = 0.0f, sn = 0.0f;
+        if (sparse)
+          for (std::size_t bi = first_of_instance[i]; bi < first_of_instance[i + 1]; ++bi) {
+            const Baked& b = baked[bi];
+            for (Eigen::Index v = 0; v < b.positions.rows(); ++v) {
+              const Eigen::RowVector3f d = b.positions.row(v) - b.base_positions.row(v);
+              if (!(static_cast<double>(d.norm()) > tolerance)) continue;
+              s = std::max(s, d.cwiseAbs().maxCoeff());
+              sn = std::max(sn, (b.normals.row(v) - b.base_normals.row(v)).cwiseAbs().maxCoeff());
+            }
+          }
+        const double rounding = std::sqrt(3.0) / 65534.0;
+        const bool quantise_normals = sparse && s > 0.0f && std::max(s, sn) * rounding <= std::max(tolerance, s * rounding);
+        if (quantise_normals) s = std::max(s, sn);
+        if (sparse) scales[i][static_cast<std::size_t>(k)] = s > 0.0f ? s : 1.0f;
+        for (std::size_t bi = first_of_instance[i]; bi < first_of_instance[i + 1]; ++bi) {
+          Baked& b = baked[bi];
+          const std::size_t n = static_cast<std::size_t>(b.positions.rows());
+          if (!sparse) {
+            b.positions -= b.base_positions;
+            b.normals -= b.base_normals;
+            b.targets.push_back({{"POSITION", bin.Vec3(b.positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.normals.data(), n, false)}});
+            deltas += n;
+            continue;
+          }
+          kept.clear();
+          quantised.clear();
+          normal_values.clear();
+          normal_shorts.clear();
+          int lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+          for (std::size_t v = 0; v < n; ++v) {
+            const Eigen::Index r = static_cast<Eigen::Index>(v);
+            const Eigen::RowVector3f d = b.positions.row(r) - b.base_positions.row(r);
+            if (!(static_cast<double>(d.norm()) > tolerance)) continue;
+            kept.push_back(static_cast<std::uint32_t>(v));
+            const Eigen::RowVector3f dn = (b.normals.row(r) - b.base_normals.row(r)) / s;
+            for (int c = 0; c < 3; ++c) {
+              const int q = static_cast<int>(std::lround(std::clamp(d[c] / s, -1.0f, 1.0f) * 32767.0f));
+              quantised.push_back(static_cast<std::int16_t>(q));
+              if (quantise_normals)
+                normal_shorts.push_back(static_cast<std::int16_t>(std::lround(std::clamp(dn[c], -1.0f, 1.0f) * 32767.0f)));
+              else
+                normal_values.push_back(dn[c]);
+              lo[c] = std::min(lo[c], q);
+              hi[c] = std::max(hi[c], q);
+            }
+          }
+          if (kept.size() == n)  // no vertex keeps the implicit zero
+            for (int c = 0; c < 3; ++c) {
+              lo[c] = quantised[static_cast<std::size_t>(c)], hi[c] = lo[c];
+              for (std::size_t v = 0; v < n; ++v) {
+                lo[c] = std::min<int>(lo[c], quantised[3 * v + static_cast<std::size_t>(c)]);
+                hi[c] = std::max<int>(hi[c], quantised[3 * v + static_cast<std::size_t>(c)]);
+              }
+            }
+          json position = {{"componentType", kShort}, {"normalized", true}, {"count", n}, {"type", "VEC3"},
+                           {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}};
+          json normal = {{"componentType", quantise_normals ? kShort : kFloat}, {"count", n}, {"type", "VEC3"}};
+          if (quantise_normals) normal["normalized"] = true;
+          if (!kept.empty()) {
+            int indices = 0, type = kUnsignedInt;
+            if (n <= 65536) {
+              std::vector<std::uint16_t> small(kept.begin(), kept.end());
+              indices = bin.View(small.data(), small.size() * 2, 0);
+              type = kUnsignedShort;
+            } else {
+              indices = bin.View(kept.data(), kept.size() * 4, 0);
+            }
+            const json idx = {{"bufferView", indices}, {"componentType", type}};
+            position["sparse"] = {{"count", kept.size()}, {"indices", idx},
+                                  {"values", {{"bufferView", bin.View(quantised.data(), quantised.size() * 2, 0)}}}};
+            normal["sparse"] = {{"count", kept.size()}, {"indices", idx},
+                                {"values", {{"bufferView", quantise_normals ? bin.View(normal_shorts.data(), normal_shorts.size() * 2, 0)
+                                                                        : bin.View(normal_values.data(), normal_values.size() * 4, 0)}}}};
+            deltas += kept.size();
+          }
+          b.targets.push_back({{"POSITION", bin.Accessor(std::move(position))}, {"NORMAL", bin.Accessor(std::move(normal))}});
+        }
+      }
     }
     if (options.progress) options.progress(k + 1, frames);
   }
+  for (Baked& b : baked) {  // only the JSON is needed from here on
+    b.base_positions = b.positions = b.base_normals = b.normals = core::Points3f();
+  }
 
-  BinaryWriter bin;
-  const CopiedMaterials mats = CopyMaterials(character.file, bin);
   json meshes = json::array(), nodes = json::array();
-  // Times and the STEP weights (row k = e_k), shared by every channel.
-  int times_acc = -1, weights_acc = -1;
+  // Times, shared by every channel, and the STEP weights (row k = s_k e_k): one accessor shared
+  // by every channel when the weights are all 1, else one per instance.
+  int times_acc = -1;
+  std::vector<int> weights_acc(scene.instances.size(), -1);
   if (frames > 1) {
     std::vector<float> t(static_cast<std::size_t>(frames));
     for (int k = 0; k < frames; ++k) t[static_cast<std::size_t>(k)] = BakeFrameTime(k, duration, options.fps);
     times_acc = bin.Accessor({{"bufferView", bin.View(t.data(), t.size() * 4, 0)}, {"componentType", kFloat},
                               {"count", frames}, {"type", "SCALAR"}, {"min", {t.front()}}, {"max", {t.back()}}});
     std::vector<float> w(static_cast<std::size_t>(frames) * static_cast<std::size_t>(frames), 0.0f);
-    for (int k = 0; k < frames; ++k) w[static_cast<std::size_t>(k) * static_cast<std::size_t>(frames) + static_cast<std::size_t>(k)] = 1.0f;
-    weights_acc = bin.Accessor({{"bufferView", bin.View(w.data(), w.size() * 4, 0)}, {"componentType", kFloat},
-                                {"count", w.size()}, {"type", "SCALAR"}});
+    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+      if (i > 0 && !sparse) {
+        weights_acc[i] = weights_acc[0];
+        continue;
+      }
+      for (int k = 0; k < frames; ++k)
+        w[static_cast<std::size_t>(k) * static_cast<std::size_t>(frames) + static_cast<std::size_t>(k)] = scales[i][static_cast<std::size_t>(k)];
+      weights_acc[i] = bin.Accessor({{"bufferView", bin.View(w.data(), w.size() * 4, 0)}, {"componentType", kFloat},
+                                     {"count", w.size()}, {"type", "SCALAR"}});
+    }
   }
   std::size_t b = 0;
   int primitive_count = 0;
@@ -403,28 +540,13 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     json prims = json::array();
     for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) {
       const Primitive& prim = sm.primitives[p];
-      const Baked& bk = baked[b];
-      const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
-      json attrs = {{"POSITION", bin.Vec3(bk.positions[0].data(), n, true)},
-                    {"NORMAL", bin.Vec3(bk.normals[0].data(), n, false)}};
-      if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
-        attrs["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
-                                            {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
-      json jp = {{"attributes", attrs}, {"mode", 4}};
+      Baked& bk = baked[b];
+      json jp = {{"attributes", std::move(bk.attributes)}, {"mode", 4}};
       if (!prim.triangles.empty())
         jp["indices"] = bin.Accessor({{"bufferView", bin.View(prim.triangles.data(), prim.triangles.size() * 4, kElementArrayBuffer)},
                                       {"componentType", kUnsignedInt}, {"count", prim.triangles.size()}, {"type", "SCALAR"}});
       if (mats.ok && prim.material >= 0) jp["material"] = prim.material;
-      if (frames > 1) {
-        json targets = json::array();
-        core::Points3f dp, dn;
-        for (int k = 0; k < frames; ++k) {
-          dp = bk.positions[static_cast<std::size_t>(k)] - bk.positions[0];
-          dn = bk.normals[static_cast<std::size_t>(k)] - bk.normals[0];
-          targets.push_back({{"POSITION", bin.Vec3(dp.data(), n, true)}, {"NORMAL", bin.Vec3(dn.data(), n, false)}});
-        }
-        jp["targets"] = std::move(targets);
-      }
+      if (frames > 1) jp["targets"] = std::move(bk.targets);
       prims.push_back(std::move(jp));
       ++primitive_count;
     }
@@ -438,13 +560,13 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   for (std::size_t i = 0; i < nodes.size(); ++i) roots.push_back(i);
   doc["scenes"] = json::array({json{{"nodes", roots}}});
   if (!nodes.empty()) {
-    doc["nodes"] = nodes;
-    doc["meshes"] = meshes;
+    doc["nodes"] = std::move(nodes);
+    doc["meshes"] = std::move(meshes);
   }
-  if (frames > 1 && !nodes.empty()) {
+  if (frames > 1 && !scene.instances.empty()) {
     json samplers = json::array(), channels = json::array();
-    for (std::size_t i = 0; i < nodes.size(); ++i) {
-      samplers.push_back({{"input", times_acc}, {"output", weights_acc}, {"interpolation", "STEP"}});
+    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+      samplers.push_back({{"input", times_acc}, {"output", weights_acc[i]}, {"interpolation", "STEP"}});
       channels.push_back({{"sampler", i}, {"target", {{"node", i}, {"path", "weights"}}}});
     }
     doc["animations"] = json::array({json{{"name", anim->name.empty() ? "baked" : anim->name},
@@ -456,43 +578,68 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     if (!mats.samplers.empty()) doc["samplers"] = mats.samplers;
     if (!mats.images.empty()) doc["images"] = mats.images;
   }
-  DeclareExtensions(doc, mats.required);
+  std::vector<std::string> required;
+  if (sparse && frames > 1) required.push_back("KHR_mesh_quantization");
+  DeclareExtensions(doc, mats.required, required);
   std::vector<unsigned char>& data = bin.bin();
   while (data.size() % 4) data.push_back(0);
   const bool glb = LowerExtension(out) == ".glb";
+  // The .gltf's data URI is streamed in place of this placeholder.
+  const std::string placeholder = "@exo-bake-buffer@";
   if (!data.empty()) {
-    doc["bufferViews"] = bin.views();
-    doc["accessors"] = bin.accessors();
+    doc["bufferViews"] = std::move(bin.views());
+    doc["accessors"] = std::move(bin.accessors());
     json buffer = {{"byteLength", data.size()}};
-    if (!glb) buffer["uri"] = "data:application/octet-stream;base64," + Base64(data);
+    if (!glb) buffer["uri"] = placeholder;
     doc["buffers"] = json::array({buffer});
   }
   std::string text = doc.dump(glb ? -1 : 1);
-  std::string file;
-  if (glb) {
-    while (text.size() % 4) text.push_back(' ');
-    const std::uint32_t total = static_cast<std::uint32_t>(12 + 8 + text.size() + (data.empty() ? 0 : 8 + data.size()));
-    auto u32 = [&](std::uint32_t v) { file.append(reinterpret_cast<const char*>(&v), 4); };
-    file.append("glTF", 4);
-    u32(2);
-    u32(total);
-    u32(static_cast<std::uint32_t>(text.size()));
-    u32(0x4E4F534Au);  // JSON
-    file += text;
-    if (!data.empty()) {
-      u32(static_cast<std::uint32_t>(data.size()));
-      u32(0x004E4942u);  // BIN
-      file.append(reinterpret_cast<const char*>(data.data()), data.size());
+  doc = json();
+  std::size_t bytes = 0;
+  core::WriteFileAtomically(out, [&](std::ostream& os) {
+    auto put = [&](const void* p, std::size_t n) {
+      os.write(static_cast<const char*>(p), static_cast<std::streamsize>(n));
+      bytes += n;
+    };
+    if (glb) {
+      while (text.size() % 4) text.push_back(' ');
+      const std::uint32_t total = static_cast<std::uint32_t>(12 + 8 + text.size() + (data.empty() ? 0 : 8 + data.size()));
+      auto u32 = [&](std::uint32_t v) { put(&v, 4); };
+      put("glTF", 4);
+      u32(2);
+      u32(total);
+      u32(static_cast<std::uint32_t>(text.size()));
+      u32(0x4E4F534Au);  // JSON
+      put(text.data(), text.size());
+      if (!data.empty()) {
+        u32(static_cast<std::uint32_t>(data.size()));
+        u32(0x004E4942u);  // BIN
+        put(data.data(), data.size());
+      }
+    } else {
+      const std::size_t at = data.empty() ? std::string::npos : text.find(placeholder);
+      if (at == std::string::npos) {
+        put(text.data(), text.size());
+      } else {
+        put(text.data(), at);
+        const std::string prefix = "data:application/octet-stream;base64,";
+        put(prefix.data(), prefix.size());
+        for (std::size_t from = 0; from < data.size(); from += 3 * 65536) {  // base64 in chunks
+          const std::string chunk = Base64(data, from, std::min(data.size(), from + 3 * 65536));
+          put(chunk.data(), chunk.size());
+        }
+        put(text.data() + at + placeholder.size(), text.size() - at - placeholder.size());
+      }
+      put("\n", 1);
     }
-  } else {
-    file = text + "\n";
-  }
-  core::WriteFileAtomically(out, file);
+  });
   BakeSummary summary;
   summary.frames = frames;
   summary.primitives = primitive_count;
   summary.duration_in_seconds = duration;
-  summary.bytes = file.size();
+  summary.bytes = bytes;
+  summary.tolerance = tolerance;
+  summary.deltas = deltas;
   return summary;
 }
 

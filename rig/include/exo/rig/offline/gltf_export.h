@@ -27,6 +27,17 @@
 
 namespace exo::rig {
 
+/// How frames are stored (docs/gltf.md, "Baking"):
+///  - kDense: one morph target per frame holding every vertex (frame_k − base, float);
+///  - kSparse: one morph target per frame holding only the vertices that moved more than the
+///    tolerance from the base (glTF sparse accessors), POSITION deltas quantised to normalized
+///    int16 (KHR_mesh_quantization) with a per-target scale carried by the animated weight:
+///    target k stores round(Δ / s_k · 32767), weight k at frame k is s_k (s_k: the largest delta
+///    component of the mesh instance's vertices at frame k), NORMAL deltas as floats Δn / s_k.
+///    A vertex left out is off by at most the tolerance; a kept one by the rounding, at most
+///    √3 · s_k / 65534.
+enum class BakeMode : std::uint8_t { kDense, kSparse };
+
 struct BakeOptions {
   std::int32_t animation = 0;  ///< index into Scene::animations (-1: rest pose, one frame)
   double fps = 30.0;           ///< frames per second, > 0
@@ -34,6 +45,10 @@ struct BakeOptions {
   /// When set, frames are this rig's result (bound to this character; `skinning` is unused) with
   /// its secondary motion simulated from the start of the bake (see above).
   const Rig* rig = nullptr;
+  BakeMode mode = BakeMode::kDense;
+  /// kSparse: a vertex whose position moved at most this far from the base (world units) stores
+  /// no delta. Negative: 1e-4 of the diagonal of the base frame's bounding box.
+  double tolerance = -1.0;
   /// Called after each frame with (frames done, total frames). May be empty.
   std::function<void(int, int)> progress;
 
@@ -45,6 +60,8 @@ struct BakeSummary {
   int primitives = 0;                ///< primitives written
   double duration_in_seconds = 0.0;  ///< the animation's duration
   std::size_t bytes = 0;             ///< size of the written file
+  double tolerance = 0.0;            ///< kSparse: the tolerance used (world units)
+  std::size_t deltas = 0;            ///< vertex deltas stored over all targets
 };
 
 /// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an
