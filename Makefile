@@ -47,8 +47,13 @@ demo: build
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
+# -O1 -g1 (line tables, all a sanitizer's report needs) compiles in about half the time of
+# RelWithDebInfo's -O2 -g, which is most of what the sanitizer run costs.
+SANITIZE_FLAGS ?= -O1 -g1 -DNDEBUG
+
 $(SANITIZE)/build.ninja:
-	cmake -S . -B $(SANITIZE) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEXO_SANITIZE=ON $(CMAKE_FLAGS)
+	cmake -S . -B $(SANITIZE) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(SANITIZE_FLAGS)" \
+	  -DEXO_SANITIZE=ON $(CMAKE_FLAGS)
 
 test-sanitize: deps $(SANITIZE)/build.ninja
 	cmake --build $(SANITIZE) -j $(JOBS)
