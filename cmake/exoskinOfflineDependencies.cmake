@@ -24,8 +24,9 @@ exoskin_find_dependency(CGAL)
 
 # glTF: parsed with nlohmann-json (exo_rig_offline); compressed geometry decoded with Draco
 # (KHR_draco_mesh_compression) and meshoptimizer (EXT_meshopt_compression).
-# Ceres (exo_rig_offline's fitting, one translation unit): Debian 12 ships the static libceres.a
-# with glog, so it is part of the offline library's link interface.
+# Ceres (one translation unit in each offline library: exo_rig_offline's fitting, exo_core_offline's
+# volume-preserving FFD): Debian 12 ships the static libceres.a with glog, so it is part of both
+# offline libraries' link interfaces.
 exoskin_find_dependency(Ceres)
 
 exoskin_find_dependency(draco)

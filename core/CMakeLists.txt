@@ -36,3 +36,12 @@ endif()
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value_avx2.cpp
   PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math;-ffp-contract=off")
+
+# exo_core_offline's one Ceres translation unit (volume-preserving FFD, exo/core/offline/ffd_volume.h),
+# apart so that Ceres' and glog's usage requirements stay out of the other sources (as in rig/).
+add_library(exo_core_offline_ceres OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/ceres/ffd_volume.cpp)
+target_link_libraries(exo_core_offline_ceres PRIVATE exo_core Ceres::ceres)
+target_include_directories(exo_core_offline_ceres PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+exo_use_warnings(exo_core_offline_ceres)
+target_sources(exo_core_offline PRIVATE $<TARGET_OBJECTS:exo_core_offline_ceres>)
+target_link_libraries(exo_core_offline PRIVATE $<LINK_ONLY:Ceres::ceres>)

@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "exo/core/offline/mesh_volume.h"
 #include "exo/core/offline/obj.h"
 #include "test_util.h"
 
@@ -144,6 +145,79 @@ TEST(FfdCli, BadSpecsExitTwoNamingThePath) {
   const auto r = Deform(dir, R"({"deformers": [{"type": "ffd"}]})");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("deformers[0]: axes S, T, U are degenerate"), std::string::npos) << r.output;
+}
+
+// The top middle control points of a 4³ quadratic B-spline lattice around assets/sphere.obj pushed
+// down by 0.5: the sphere loses ~10 % of its volume, which "preserve_volume" gives back.
+std::string SphereSquashSpec(const std::string& extra) {
+  std::string disp;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      for (int k = 0; k < 4; ++k)
+        disp += std::string(disp.empty() ? "" : ", ") + (k == 3 && i % 3 && j % 3 ? "[0, 0, -0.5]" : "[0, 0, 0]");
+  return R"({"deformers": [{"type": "ffd", "origin": [-1.2, -1.2, -1.2], "axes": [[2.4, 0, 0], [0, 2.4, 0], [0, 0, 2.4]],
+    "divisions": [3, 3, 3], "basis": "bspline", "degree": 2, "displacements": [)" + disp + "]" + extra + "}]}";
+}
+
+TEST(FfdCli, PreserveVolumeGivesTheSphereItsVolumeBack) {
+  const auto dir = TempDir("ffd_preserve_volume");
+  std::filesystem::copy_file(AssetsDir() / "sphere.obj", dir / "in.obj", std::filesystem::copy_options::overwrite_existing);
+  const auto plain = Deform(dir, SphereSquashSpec(""), "--report -");
+  ASSERT_EQ(plain.exit_code, 0) << plain.output;
+  const auto p = nlohmann::json::parse(plain.output.substr(plain.output.find('{')))["deformers"][0];
+  const double rest = p["volume_before"].get<double>();
+  EXPECT_LT(p["volume_after"].get<double>(), 0.95 * rest);
+  EXPECT_FALSE(p.contains("preserve_volume"));
+
+  const auto r = Deform(dir, SphereSquashSpec(R"(, "preserve_volume": true)"), "--report -");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto d = nlohmann::json::parse(r.output.substr(r.output.find('{')))["deformers"][0];
+  EXPECT_NEAR(d["volume_after"].get<double>() / rest, 1.0, 1e-6);  // measured on the written mesh
+  const auto& v = d["preserve_volume"];
+  ASSERT_EQ(v["components"].size(), 1u);
+  EXPECT_NEAR(v["components"][0]["volume_rest"].get<double>(), rest, 1e-9 * rest);
+  EXPECT_NEAR(v["components"][0]["volume_before"].get<double>(), p["volume_after"].get<double>(), 1e-6 * rest);
+  EXPECT_NEAR(v["components"][0]["volume_after"].get<double>() / rest, 1.0, 1e-6);
+  EXPECT_EQ(v["open_components"], 0);
+  EXPECT_EQ(v["free_control_points"], 60);
+  EXPECT_EQ(v["converged"], true);
+  EXPECT_GT(v["displacement_max"].get<double>(), 0.01);
+  EXPECT_GT(v["displacement_rms"].get<double>(), 0.0);
+  EXPECT_LE(v["displacement_rms"].get<double>(), v["displacement_max"].get<double>());
+  // The file matches the report.
+  const auto m = core::ReadObj(dir / "out.obj");
+  EXPECT_NEAR(core::SignedVolume(core::FindClosedComponents(m).triangles[0], core::AsSpan(m.positions)),
+              v["components"][0]["volume_after"].get<double>(), 1e-12 * rest);
+}
+
+TEST(FfdCli, BadPreserveVolumeExitsTwoNamingThePath) {
+  const auto dir = TempDir("ffd_preserve_volume_bad");
+  WriteText(dir / "in.obj", kCube);
+  const std::string cube = R"("origin": [-1, -1, -1], "axes": [[3, 0, 0], [0, 3, 0], [0, 0, 3]])";
+  const std::string moved = R"(, "displacements": [[0,0,0], [0,0,0], [0,0,0], [0,0,0], [3,0,0], [3,0,0], [3,0,0], [3,0,0]])";
+  struct Case {
+    std::string spec, expected;
+  } cases[] = {
+      {R"({"deformers": [{"type": "ffd", "preserve_volume": "yes"}]})", "deformers[0].preserve_volume"},
+      {R"({"deformers": [{"type": "ffd", "preserve_volume": true, "volume_free": "all"}]})", "deformers[0].volume_free"},
+      {R"({"deformers": [{"type": "ffd", "volume_free": "unfixed"}]})", "deformers[0].volume_free: \"volume_free\" applies with"},
+      // Every control point moved or fixed: nothing can give the volume back.
+      {R"({"deformers": [{"type": "ffd", )" + cube + moved + R"(, "fixed": [0, 1, 2, 3], "preserve_volume": true}]})",
+       "deformers[0].preserve_volume: closed component 0: no free control point changes its volume"},
+  };
+  for (const auto& c : cases) {
+    WriteText(dir / "out.obj", "previous content\n");
+    const auto r = Deform(dir, c.spec);
+    EXPECT_EQ(r.exit_code, 2) << c.spec << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.spec << "\n" << r.output;
+    EXPECT_EQ(ReadText(dir / "out.obj"), "previous content\n") << c.spec;
+  }
+  // An open mesh has no volume to keep.
+  WriteText(dir / "in.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n");
+  const auto r = Deform(dir, R"({"deformers": [{"type": "ffd", "preserve_volume": true}]})");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("deformers[0].preserve_volume: the mesh has no closed component to keep the volume of (1 open)"),
+            std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -12,6 +12,8 @@
 #include "exo/core/offline/deformer.h"
 #include "exo/core/offline/ffd_deformer.h"
 #include "exo/core/offline/ffd_manipulate.h"
+#include "exo/core/offline/ffd_volume.h"
+#include "exo/core/offline/mesh_volume.h"
 
 namespace exo::core {
 namespace {
@@ -142,6 +144,11 @@ class FfdDeformer final : public Deformer {
         fixed_.push_back(static_cast<int>(v));
       }
     }
+    preserve_volume_ = entry.Bool("preserve_volume", false);
+    if (auto f = entry.Find("volume_free")) {
+      if (!preserve_volume_) f->Fail("\"volume_free\" applies with \"preserve_volume\": true");
+      volume_free_unfixed_ = f->Choice({"unmoved", "unfixed"}) == "unfixed";
+    }
     // Axes given: check them now, so the error names them.
     if (axes_) {
       FfdLattice probe = lattice_;
@@ -177,6 +184,7 @@ class FfdDeformer final : public Deformer {
       if (displacements_) control_points_[i] += (*displacements_)[i].cast<float>();
     }
     if (!constraints_.empty()) summary_ = ManipulateFfd(lattice_, control_points_, constraints_, fixed_);
+    if (preserve_volume_) PreserveVolume(rest);
     binding_ = BindFfd(lattice_, AsSpan(rest.positions));
   }
 
@@ -213,6 +221,25 @@ class FfdDeformer final : public Deformer {
     return st;
   }
 
+  // The least-norm move of the free control points that restores each closed component's volume.
+  // Free: not in "fixed" and, unless "volume_free" is "unfixed", where the lattice's rest puts it
+  // (the control points the entry moved, by control_points, displacements or constraints, stay).
+  void PreserveVolume(const Mesh& rest) {
+    components_ = FindClosedComponents(rest);
+    if (components_.triangles.empty())
+      entry_["preserve_volume"].Fail("the mesh has no closed component to keep the volume of (" +
+                                     std::to_string(components_.open_components) + " open)");
+    const std::vector<Vec3f> rest_cps = lattice_.RestControlPoints();
+    std::vector<std::uint8_t> is_free(control_points_.size(), 1);
+    for (std::size_t k = 0; k < control_points_.size(); ++k)
+      if (!volume_free_unfixed_ && control_points_[k] != rest_cps[k]) is_free[k] = 0;
+    for (int f : fixed_) is_free[static_cast<std::size_t>(f)] = 0;
+    volume_ = PreserveFfdVolume(lattice_, AsSpan(rest.positions), components_, control_points_, is_free);
+    if (volume_.unreachable_component >= 0)
+      entry_["preserve_volume"].Fail("closed " + volume_.message + " (free control points: " +
+                                     std::to_string(volume_.free_control_points) + ")");
+  }
+
   std::optional<BoundFfdLattice> Bound() const {
     if (control_points_.empty()) return std::nullopt;  // not bound yet
     return BoundFfdLattice{lattice_, lattice_.RestControlPoints(), control_points_, absolute_.has_value()};
@@ -240,6 +267,22 @@ class FfdDeformer final : public Deformer {
                              {"exact", summary_.exact},
                              {"max_residual", summary_.max_residual},
                              {"displacement_norm", summary_.displacement_norm}};
+    if (preserve_volume_) {
+      nlohmann::json comps = nlohmann::json::array();
+      for (std::size_t c = 0; c < components_.triangles.size(); ++c)
+        comps.push_back({{"volume_rest", volume_.volume_rest[c]},
+                         {"volume_before", volume_.volume_before[c]},
+                         {"volume_after", SignedVolume(components_.triangles[c], deformed)}});
+      out["preserve_volume"] = {{"components", comps},
+                                {"open_components", components_.open_components},
+                                {"free_control_points", volume_.free_control_points},
+                                {"displacement_max", volume_.displacement_max},
+                                {"displacement_rms", volume_.displacement_rms},
+                                {"rounds", volume_.rounds},
+                                {"iterations", volume_.iterations},
+                                {"converged", volume_.converged},
+                                {"message", volume_.message}};
+    }
   }
 
  private:
@@ -252,6 +295,9 @@ class FfdDeformer final : public Deformer {
   std::vector<FfdConstraint> constraints_;
   std::vector<int> fixed_;
   bool normals_transform_ = true;
+  bool preserve_volume_ = false, volume_free_unfixed_ = false;
+  ClosedComponents components_;
+  FfdVolumeSummary volume_;
 
   std::vector<Vec3f> control_points_;
   FfdBinding binding_;
