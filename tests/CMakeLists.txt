@@ -103,7 +103,7 @@ endfunction()
 
 exo_add_split_test_folder(core exo_core exo_core_offline)
 # The glTF tests write Draco- and meshopt-compressed files (tests/gltf_builder.h).
-set(EXO_DRACO_TEST_TARGETS exo_rig_offline_tests exo_tools_tests)
+set(EXO_DRACO_TEST_TARGETS exo_rig_offline_tests exo_tools_tests exo_viewer_tests)
 exo_add_split_test_folder(rig exo_rig "exo_rig_offline;draco::draco;meshoptimizer::meshoptimizer")
 # The kernels that have an AVX2 build, once more on their portable build (exo/core/cpu.h).
 function(exo_add_portable_run name target filter)
@@ -128,7 +128,7 @@ if(TARGET exo_viewer_app)
   exo_add_test_folder(viewer_app exo_viewer_app)
 endif()
 if(TARGET exo-viewer)
-  exo_add_test_folder(viewer exo_core_offline)
+  exo_add_test_folder(viewer exo_core_offline draco::draco meshoptimizer::meshoptimizer)
   if(TARGET exo_viewer_tests)
     add_dependencies(exo_viewer_tests exo-viewer)
   endif()

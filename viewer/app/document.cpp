@@ -161,23 +161,43 @@ void Document::OpenModel(const fs::path& path) {
   core::ObjMesh attributes;  // what the file carries besides the mesh (OBJ: vt, groups; glTF: a group per primitive)
   std::unique_ptr<rig::Scene> scene;
   std::vector<Eigen::Vector2f> uvs;
-  BaseColor base;
+  std::vector<Eigen::Vector4f> colors;
+  DisplayMaterials materials;
   std::vector<std::string> warnings;
   if (ext == ".obj") {
     attributes = core::ReadObj(path);
     layout.mesh = attributes;
   } else if (ext == ".gltf" || ext == ".glb") {
-    rig::LoadedCharacter character = rig::LoadGltf(path);
+    rig::GltfLoadOptions options;
+    options.load_images = true;  // for the base colour textures
+    rig::LoadedCharacter character = rig::LoadGltf(path, options);
+    materials = ReadDisplayMaterials(character);
     scene = std::make_unique<rig::Scene>(std::move(character.scene));
     warnings = std::move(character.warnings);
-    // Every primitive one after the other (rig::LayOutPosedMesh); the colour of the first material.
+    warnings.insert(warnings.end(), materials.warnings.begin(), materials.warnings.end());
+    // Every primitive one after the other (rig::LayOutPosedMesh), each with its own material:
+    // the texture coordinates its base colour texture samples and its vertex colours.
     layout = rig::LayOutPosedMesh(*scene);
     attributes = rig::SceneObjMesh(*scene, layout.mesh);
-    uvs.reserve(static_cast<std::size_t>(layout.texcoords.rows()));
-    for (Eigen::Index v = 0; v < layout.texcoords.rows(); ++v) uvs.emplace_back(layout.texcoords.row(v).transpose());
-    if (const int material = layout.first_material(); material >= 0) {
-      base = ReadBaseColor(path, material);
-      if (!base.warning.empty()) warnings.push_back(base.warning);
+    const auto nv = static_cast<std::size_t>(layout.mesh.vertex_count());
+    bool any_uvs = false, any_colors = false;
+    for (const rig::PosedMeshPart& part : layout.parts) {
+      const rig::Primitive& prim = scene->meshes[static_cast<std::size_t>(
+          scene->instances[static_cast<std::size_t>(part.instance)].mesh)].primitives[static_cast<std::size_t>(part.primitive)];
+      const int set = part.material >= 0 ? materials.materials[static_cast<std::size_t>(part.material)].texcoord : 0;
+      const auto& tc = set == 1 ? prim.texcoords1 : prim.texcoords;
+      if (set <= 1 && tc.rows() == part.vertex_count && part.vertex_count > 0) {
+        if (!any_uvs) uvs.assign(nv, Eigen::Vector2f::Zero());
+        any_uvs = true;
+        for (Eigen::Index v = 0; v < tc.rows(); ++v)
+          uvs[static_cast<std::size_t>(part.first_vertex + v)] = tc.row(v).transpose();
+      }
+      if (prim.colors.rows() == part.vertex_count && part.vertex_count > 0) {
+        if (!any_colors) colors.assign(nv, Eigen::Vector4f::Ones());
+        any_colors = true;
+        for (Eigen::Index v = 0; v < prim.colors.rows(); ++v)
+          colors[static_cast<std::size_t>(part.first_vertex + v)] = prim.colors.row(v).transpose();
+      }
     }
   } else {
     throw core::InputError(path.string() + ": unsupported model type \"" + ext + "\" (expected .obj, .gltf or .glb)");
@@ -215,7 +235,8 @@ void Document::OpenModel(const fs::path& path) {
   posed_ = std::move(layout);
   deformed_ = std::move(deformed);
   uvs_ = std::move(uvs);
-  base_color_ = std::move(base);
+  colors_ = std::move(colors);
+  materials_ = std::move(materials);
   warnings_.clear();
   for (std::string& w : warnings) AddWarning(std::move(w));
   model_path_ = path;

@@ -26,7 +26,7 @@
 #include <vector>
 
 #include "app/command.h"
-#include "app/gltf_texture.h"
+#include "app/materials.h"
 #include "app/cage.h"
 #include "app/lattice.h"
 #include "exo/core/mesh.h"
@@ -75,9 +75,15 @@ class Document {
   const std::vector<rig::PosedMeshPart>& parts() const { return posed_.parts; }
   /// The posed mesh through the deformer stack; per-vertex normals always present.
   const core::Mesh& deformed_mesh() const { return deformed_; }
-  /// #V texture coordinates (TEXCOORD_0) of deformed_mesh() vertices, or empty.
+  /// #V texture coordinates of deformed_mesh() vertices, or empty: each primitive's vertices
+  /// carry the set its material's base colour texture samples (TEXCOORD_0 or TEXCOORD_1; zeros
+  /// when the primitive has not that set).
   const std::vector<Eigen::Vector2f>& uvs() const { return uvs_; }
-  const BaseColor& base_color() const { return base_color_; }
+  /// #V COLOR_0 (linear RGBA) of deformed_mesh() vertices (white for primitives without), or
+  /// empty when no primitive has vertex colours.
+  const std::vector<Eigen::Vector4f>& colors() const { return colors_; }
+  /// glTF: the materials (parts()[k].material indexes them) and their decoded textures.
+  const DisplayMaterials& materials() const { return materials_; }
   /// Changes whenever deformed_mesh() positions change / whenever its topology changes.
   int mesh_revision() const { return mesh_revision_; }
   int topology_revision() const { return topology_revision_; }
@@ -201,7 +207,8 @@ class Document {
   core::Mesh deformed_;
   rig::PosedMeshLayout posed_;  // posed_.mesh: the posed mesh (OBJ: as read; glTF: rig::PoseMesh)
   std::vector<Eigen::Vector2f> uvs_;
-  BaseColor base_color_;
+  std::vector<Eigen::Vector4f> colors_;
+  DisplayMaterials materials_;
   nlohmann::json spec_, saved_spec_;
   std::unique_ptr<core::DeformStack> stack_;
   std::unique_ptr<core::ThreadPool> pool_;

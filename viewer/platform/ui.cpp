@@ -93,6 +93,7 @@ void Viewer::DrawMenuBar() {
   if (ImGui::BeginMenu("View")) {
     ImGui::MenuItem("Wireframe", "W", &style_.wireframe);
     ImGui::MenuItem("Shaded", nullptr, &style_.shaded);
+    ImGui::MenuItem("Textures", nullptr, &style_.textured);
     ImGui::MenuItem("Ground grid", "G", &show_grid_);
     ImGui::Separator();
     if (ImGui::MenuItem("Front", "Numpad 1")) camera_.SetView(ViewPreset::kFront);

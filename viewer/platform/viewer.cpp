@@ -148,11 +148,36 @@ void Viewer::FrameSelected() {
 void Viewer::SyncMesh() {
   const core::Mesh& m = doc_.deformed_mesh();
   if (synced_topology_ != doc_.topology_revision()) {
-    renderer_->SetMeshTopology(m.vertex_count(), TriangulateForDrawing(m), doc_.uvs());
-    const BaseColor& bc = doc_.base_color();
-    renderer_->SetBaseColorTexture(bc.width, bc.height, bc.rgba.empty() ? nullptr : bc.rgba.data());
-    style_.textured = bc.width > 0;
-    style_.base_color = bc.width > 0 || doc_.scene() ? Eigen::Vector3f(bc.factor.head<3>()) : MeshStyle{}.base_color;
+    const MeshTopology topology = TriangulateForDrawing(m);
+    renderer_->SetMeshTopology(m.vertex_count(), topology, doc_.uvs(), doc_.colors());
+    // glTF: each primitive with its own material (glTF's default material where it has none).
+    const DisplayMaterials& dm = doc_.materials();
+    std::vector<TextureImage> textures;
+    for (const DisplayTexture& t : dm.textures)
+      textures.push_back({t.width, t.height, t.rgba.empty() ? nullptr : t.rgba.data(), t.mag_filter, t.min_filter,
+                          t.wrap_s, t.wrap_t});
+    renderer_->SetTextures(textures);
+    std::vector<Surface> surfaces;
+    const auto faces = static_cast<std::int32_t>(topology.face_first_index.size()) - 1;
+    for (const rig::PosedMeshPart& part : doc_.parts()) {
+      if (part.first_face < 0 || part.face_count <= 0 || part.first_face + part.face_count > faces) continue;
+      const DisplayMaterial mat = part.material >= 0 && part.material < static_cast<int>(dm.materials.size())
+                                      ? dm.materials[static_cast<std::size_t>(part.material)]
+                                      : DefaultMaterial();
+      Surface s;
+      s.first_index = topology.face_first_index[static_cast<std::size_t>(part.first_face)];
+      s.index_count = topology.face_first_index[static_cast<std::size_t>(part.first_face + part.face_count)] - s.first_index;
+      s.base_color = mat.base_color;
+      s.texture = mat.texture;
+      s.uv_transform = mat.uv_transform;
+      s.alpha = mat.alpha_mode == rig::AlphaMode::kMask    ? SurfaceAlpha::kMask
+                : mat.alpha_mode == rig::AlphaMode::kBlend ? SurfaceAlpha::kBlend
+                                                           : SurfaceAlpha::kOpaque;
+      s.alpha_cutoff = mat.alpha_cutoff;
+      s.double_sided = mat.double_sided;
+      surfaces.push_back(s);
+    }
+    renderer_->SetSurfaces(std::move(surfaces));
     synced_topology_ = doc_.topology_revision();
     synced_mesh_ = -1;
   }

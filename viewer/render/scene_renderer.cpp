@@ -15,41 +15,61 @@ const char* kMeshVertex = R"(#version 330 core
 layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec3 in_normal;
 layout(location = 2) in vec2 in_uv;
+layout(location = 3) in vec4 in_color;
 uniform mat4 clip_from_world;
 out vec3 world_position;
 out vec3 world_normal;
 out vec2 uv;
+out vec4 vertex_color;
 void main() {
   world_position = in_position;
   world_normal = in_normal;
   uv = in_uv;
+  vertex_color = in_color;
   gl_Position = clip_from_world * vec4(in_position, 1.0);
 }
 )";
 
 // Lambert diffuse + Blinn specular, one light at the eye (a head light): l = v, so h = v.
+// Surfaces of glTF materials are shaded in linear light and written sRGB (`linear` = 1): the
+// texture is an sRGB texture (decoded by the sampler), factor and vertex colours are linear.
+// alpha_mode: 0 opaque, 1 mask (discard below the cutoff), 2 blend.
 const char* kMeshFragment = R"(#version 330 core
 in vec3 world_position;
 in vec3 world_normal;
 in vec2 uv;
+in vec4 vertex_color;
 uniform vec3 eye;
-uniform vec3 base_color;
+uniform vec4 base_color;
 uniform int shaded;
 uniform int textured;
+uniform int linear;
+uniform int alpha_mode;
+uniform float alpha_cutoff;
+uniform mat3 uv_transform;
 uniform sampler2D base_texture;
 out vec4 frag_color;
+vec3 ToSrgb(vec3 c) {
+  c = clamp(c, 0.0, 1.0);
+  return mix(12.92 * c, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));
+}
 void main() {
-  vec3 albedo = base_color;
-  if (textured != 0) albedo *= texture(base_texture, uv).rgb;
-  if (shaded == 0) { frag_color = vec4(albedo, 1.0); return; }
-  vec3 v = normalize(eye - world_position);
-  vec3 n = world_normal;
-  if (dot(n, n) < 1e-12) n = cross(dFdx(world_position), dFdy(world_position));
-  n = normalize(n);
-  if (dot(n, v) < 0.0) n = -n;  // two-sided
-  float diffuse = max(dot(n, v), 0.0);
-  float specular = pow(max(dot(n, v), 0.0), 48.0);
-  frag_color = vec4(albedo * (0.18 + 0.82 * diffuse) + vec3(0.18 * specular), 1.0);
+  vec4 albedo = base_color * vertex_color;
+  if (textured != 0) albedo *= texture(base_texture, (uv_transform * vec3(uv, 1.0)).xy);
+  if (alpha_mode == 1 && albedo.a < alpha_cutoff) discard;
+  float alpha = alpha_mode == 2 ? albedo.a : 1.0;
+  vec3 color = albedo.rgb;
+  if (shaded != 0) {
+    vec3 v = normalize(eye - world_position);
+    vec3 n = world_normal;
+    if (dot(n, n) < 1e-12) n = cross(dFdx(world_position), dFdy(world_position));
+    n = normalize(n);
+    if (dot(n, v) < 0.0) n = -n;  // the side facing the eye (back faces of single-sided surfaces are culled)
+    float diffuse = max(dot(n, v), 0.0);
+    float specular = pow(max(dot(n, v), 0.0), 48.0);
+    color = albedo.rgb * (0.18 + 0.82 * diffuse) + vec3(0.18 * specular);
+  }
+  frag_color = vec4(linear != 0 ? ToSrgb(color) : color, alpha);
 }
 )";
 
@@ -95,7 +115,9 @@ std::vector<OverlayVertex> GroundGrid(float height, float extent, float spacing,
 MeshTopology TriangulateForDrawing(const core::Mesh& mesh) {
   MeshTopology t;
   std::unordered_set<std::uint64_t> seen;
+  t.face_first_index.reserve(static_cast<std::size_t>(mesh.face_count()) + 1);
   for (std::int32_t f = 0; f < mesh.face_count(); ++f) {
+    t.face_first_index.push_back(static_cast<std::uint32_t>(t.triangles.size()));
     const auto c = mesh.face(f);
     for (std::size_t k = 1; k + 1 < c.size(); ++k) {
       t.triangles.push_back(static_cast<std::uint32_t>(c[0]));
@@ -111,6 +133,7 @@ MeshTopology TriangulateForDrawing(const core::Mesh& mesh) {
       }
     }
   }
+  t.face_first_index.push_back(static_cast<std::uint32_t>(t.triangles.size()));
   return t;
 }
 
@@ -120,9 +143,9 @@ SceneRenderer::~SceneRenderer() {
   glDeleteProgram(overlay_program_);
   const GLuint vaos[] = {mesh_vao_, edge_vao_, overlay_vao_};
   glDeleteVertexArrays(3, vaos);
-  const GLuint buffers[] = {position_vbo_, normal_vbo_, uv_vbo_, triangle_ebo_, edge_ebo_, overlay_vbo_};
-  glDeleteBuffers(6, buffers);
-  if (texture_) glDeleteTextures(1, &texture_);
+  const GLuint buffers[] = {position_vbo_, normal_vbo_, uv_vbo_, color_vbo_, triangle_ebo_, edge_ebo_, overlay_vbo_};
+  glDeleteBuffers(7, buffers);
+  SetTextures({});
 }
 
 bool SceneRenderer::Init(std::string* error) {
@@ -133,7 +156,7 @@ bool SceneRenderer::Init(std::string* error) {
   glGenVertexArrays(1, &mesh_vao_);
   glGenVertexArrays(1, &edge_vao_);
   glGenVertexArrays(1, &overlay_vao_);
-  GLuint* buffers[] = {&position_vbo_, &normal_vbo_, &uv_vbo_, &triangle_ebo_, &edge_ebo_, &overlay_vbo_};
+  GLuint* buffers[] = {&position_vbo_, &normal_vbo_, &uv_vbo_, &color_vbo_, &triangle_ebo_, &edge_ebo_, &overlay_vbo_};
   for (GLuint* b : buffers) glGenBuffers(1, b);
   for (GLuint vao : {mesh_vao_, edge_vao_}) {
     glBindVertexArray(vao);
@@ -146,6 +169,9 @@ bool SceneRenderer::Init(std::string* error) {
     glBindBuffer(GL_ARRAY_BUFFER, uv_vbo_);
     glEnableVertexAttribArray(2);
     glVertexAttribPointer(2, 2, GL_FLOAT, GL_FALSE, 2 * sizeof(float), nullptr);
+    glBindBuffer(GL_ARRAY_BUFFER, color_vbo_);
+    glEnableVertexAttribArray(3);
+    glVertexAttribPointer(3, 4, GL_FLOAT, GL_FALSE, 4 * sizeof(float), nullptr);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, vao == mesh_vao_ ? triangle_ebo_ : edge_ebo_);
   }
   glBindVertexArray(overlay_vao_);
@@ -161,8 +187,17 @@ bool SceneRenderer::Init(std::string* error) {
 }
 
 void SceneRenderer::SetMeshTopology(int vertex_count, const MeshTopology& topology,
-                                    std::span<const Eigen::Vector2f> uvs) {
+                                    std::span<const Eigen::Vector2f> uvs, std::span<const Eigen::Vector4f> colors) {
   vertex_count_ = vertex_count;
+  surfaces_.clear();
+  {
+    std::vector<Eigen::Vector4f> white;
+    const bool given = colors.size() == static_cast<std::size_t>(vertex_count);
+    if (!given) white.assign(static_cast<std::size_t>(vertex_count), Eigen::Vector4f::Ones());
+    glBindBuffer(GL_ARRAY_BUFFER, color_vbo_);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(vertex_count) * 4 * static_cast<GLsizeiptr>(sizeof(float)),
+                 given ? colors.data() : white.data(), GL_STATIC_DRAW);
+  }
   const auto n = static_cast<GLsizeiptr>(vertex_count) * 3 * static_cast<GLsizeiptr>(sizeof(float));
   glBindBuffer(GL_ARRAY_BUFFER, position_vbo_);
   glBufferData(GL_ARRAY_BUFFER, n, nullptr, GL_DYNAMIC_DRAW);
@@ -200,21 +235,25 @@ void SceneRenderer::SetMeshPositions(std::span<const core::Vec3f> positions, std
   }
 }
 
-void SceneRenderer::SetBaseColorTexture(int width, int height, const std::uint8_t* rgba) {
-  if (width <= 0 || height <= 0 || !rgba) {
-    if (texture_) glDeleteTextures(1, &texture_);
-    texture_ = 0;
-    return;
+void SceneRenderer::SetTextures(std::span<const TextureImage> textures) {
+  for (GLuint t : textures_)
+    if (t) glDeleteTextures(1, &t);
+  textures_.assign(textures.size(), 0);
+  for (std::size_t i = 0; i < textures.size(); ++i) {
+    const TextureImage& im = textures[i];
+    if (im.width <= 0 || im.height <= 0 || !im.rgba) continue;
+    glGenTextures(1, &textures_[i]);
+    glBindTexture(GL_TEXTURE_2D, textures_[i]);
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_SRGB8_ALPHA8, im.width, im.height, 0, GL_RGBA, GL_UNSIGNED_BYTE, im.rgba);
+    glGenerateMipmap(GL_TEXTURE_2D);
+    // glTF leaves unset filters to the viewer: trilinear.
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, im.min_filter > 0 ? im.min_filter : GL_LINEAR_MIPMAP_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, im.mag_filter > 0 ? im.mag_filter : GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, im.wrap_s);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, im.wrap_t);
   }
-  if (!texture_) glGenTextures(1, &texture_);
-  glBindTexture(GL_TEXTURE_2D, texture_);
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, width, height, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba);
-  glGenerateMipmap(GL_TEXTURE_2D);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_REPEAT);
+  glBindTexture(GL_TEXTURE_2D, 0);
 }
 
 void SceneRenderer::BeginFrame(const ViewParams& view) {
@@ -223,6 +262,28 @@ void SceneRenderer::BeginFrame(const ViewParams& view) {
   glClearDepth(1.0);
   glDepthMask(GL_TRUE);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+}
+
+void SceneRenderer::DrawSurface(const Surface& surface, bool textures_on) {
+  if (surface.index_count == 0) return;
+  const GLuint texture = surface.texture >= 0 && static_cast<std::size_t>(surface.texture) < textures_.size()
+                             ? textures_[static_cast<std::size_t>(surface.texture)] : 0;
+  const bool textured = textures_on && texture && has_uvs_;
+  glUniform4fv(glGetUniformLocation(mesh_program_, "base_color"), 1, surface.base_color.data());
+  glUniform1i(glGetUniformLocation(mesh_program_, "textured"), textured ? 1 : 0);
+  glUniformMatrix3fv(glGetUniformLocation(mesh_program_, "uv_transform"), 1, GL_FALSE, surface.uv_transform.data());
+  glUniform1i(glGetUniformLocation(mesh_program_, "alpha_mode"), static_cast<int>(surface.alpha));
+  glUniform1f(glGetUniformLocation(mesh_program_, "alpha_cutoff"), surface.alpha_cutoff);
+  glBindTexture(GL_TEXTURE_2D, textured ? texture : 0);
+  if (surface.double_sided) {
+    glDisable(GL_CULL_FACE);
+  } else {
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_BACK);
+    glFrontFace(GL_CCW);
+  }
+  glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(surface.index_count), GL_UNSIGNED_INT,
+                 reinterpret_cast<const void*>(static_cast<std::uintptr_t>(surface.first_index) * sizeof(std::uint32_t)));
 }
 
 void SceneRenderer::DrawMesh(const ViewParams& view, const MeshStyle& style) {
@@ -238,24 +299,44 @@ void SceneRenderer::DrawMesh(const ViewParams& view, const MeshStyle& style) {
   glUseProgram(mesh_program_);
   SetMatrix(mesh_program_, "clip_from_world", view.clip_from_world);
   glUniform3fv(glGetUniformLocation(mesh_program_, "eye"), 1, view.eye.data());
-  glUniform3fv(glGetUniformLocation(mesh_program_, "base_color"), 1, style.base_color.data());
   glUniform1i(glGetUniformLocation(mesh_program_, "shaded"), style.shaded ? 1 : 0);
-  const bool textured = style.textured && texture_ && has_uvs_;
-  glUniform1i(glGetUniformLocation(mesh_program_, "textured"), textured ? 1 : 0);
   glUniform1i(glGetUniformLocation(mesh_program_, "base_texture"), 0);
   glActiveTexture(GL_TEXTURE0);
-  glBindTexture(GL_TEXTURE_2D, textured ? texture_ : 0);
   glBindVertexArray(mesh_vao_);
-  glDrawElements(GL_TRIANGLES, triangle_index_count_, GL_UNSIGNED_INT, nullptr);
+  if (surfaces_.empty()) {
+    // No materials (an OBJ): one two-sided opaque surface of the style's colour, as given.
+    Surface all;
+    all.index_count = static_cast<std::uint32_t>(triangle_index_count_);
+    all.base_color << style.base_color, 1.0f;
+    all.double_sided = true;
+    glUniform1i(glGetUniformLocation(mesh_program_, "linear"), 0);
+    DrawSurface(all, false);
+  } else {
+    // Opaque and masked surfaces first, then the blended ones over them without writing depth.
+    glUniform1i(glGetUniformLocation(mesh_program_, "linear"), 1);
+    for (const Surface& s : surfaces_)
+      if (s.alpha != SurfaceAlpha::kBlend) DrawSurface(s, style.textured);
+    glEnable(GL_BLEND);
+    glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+    glDepthMask(GL_FALSE);
+    for (const Surface& s : surfaces_)
+      if (s.alpha == SurfaceAlpha::kBlend) DrawSurface(s, style.textured);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_BLEND);
+  }
+  glDisable(GL_CULL_FACE);
   glDisable(GL_POLYGON_OFFSET_FILL);
   if (style.wireframe && edge_index_count_ > 0) {
     glUniform1i(glGetUniformLocation(mesh_program_, "shaded"), 0);
     glUniform1i(glGetUniformLocation(mesh_program_, "textured"), 0);
-    const Eigen::Vector3f wire(0.08f, 0.08f, 0.09f);
-    glUniform3fv(glGetUniformLocation(mesh_program_, "base_color"), 1, wire.data());
+    glUniform1i(glGetUniformLocation(mesh_program_, "linear"), 0);
+    glUniform1i(glGetUniformLocation(mesh_program_, "alpha_mode"), 0);
+    const Eigen::Vector4f wire(0.08f, 0.08f, 0.09f, 1.0f);
+    glUniform4fv(glGetUniformLocation(mesh_program_, "base_color"), 1, wire.data());
     glBindVertexArray(edge_vao_);
     glDrawElements(GL_LINES, edge_index_count_, GL_UNSIGNED_INT, nullptr);
   }
+  glBindTexture(GL_TEXTURE_2D, 0);
   glBindVertexArray(0);
 }
 
