@@ -1,5 +1,5 @@
 // exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs | --rig R.rig.json
-//          [--allow-changed-character]] [--mode dense|sparse] [--tolerance T] -o OUT.glb
+//          [--allow-changed-character]] [--mode dense|sparse|skin] [--tolerance T] -o OUT.glb
 #include <unistd.h>
 
 #include <cstdio>
@@ -23,7 +23,8 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
   };
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand(
-      "bake", "Bake an animation into a glTF that plays without skinning (one morph target per frame, STEP weights)");
+      "bake", "Bake an animation into a glTF any player plays: one morph target per frame (dense, sparse), or the skin with "
+      "sampled joints and sparse corrective targets where the result is not LBS (skin)");
   cmd->add_option("file", opt->file, "glTF file (.gltf or .glb)")->required();
   CLI::Option* anim = cmd->add_option("--animation", opt->animation, "animation name or index (default: the first)");
   cmd->add_option("--fps", opt->fps, "frames per second")->check(NumberIn(0.0, 10000.0, true));
@@ -42,20 +43,22 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
           "", "GLTF_NAME"));
   cmd->add_option("--mode", opt->mode,
                   "dense: every vertex of every frame (float); sparse: only the vertices that moved more than --tolerance, "
-                  "deltas quantised to int16 (KHR_mesh_quantization)")
-      ->check(CLI::IsMember({"dense", "sparse"}))
+                  "deltas quantised to int16 (KHR_mesh_quantization); skin: the skin and the joints sampled at every frame (LINEAR), "
+                  "plus per frame a sparse corrective target of the vertices farther than --tolerance from LBS (DQS, --rig, "
+                  "morph targets)")
+      ->check(CLI::IsMember({"dense", "sparse", "skin"}))
       ->capture_default_str();
   CLI::Option* tolerance = cmd->add_option(
       "--tolerance", opt->tolerance,
-      "with --mode sparse: a vertex that moved at most this far (world units) stores no delta (default: 1e-4 of the "
-      "diagonal of the first frame's bounding box)");
+      "with --mode sparse: a vertex that moved at most this far (world units) stores no delta; with --mode skin: a vertex "
+      "at most this far from LBS stores no corrective (default: 1e-4 of the diagonal of the first frame's bounding box)");
   tolerance->check(NumberIn(0.0, 1e30, false));
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
   cmd->callback([opt, anim, tolerance, exit_code] {
     *exit_code = RunGuarded([&] {
       if (tolerance->count() > 0 && opt->mode == "dense")
-        throw core::InputError("--tolerance: only with --mode sparse (a dense bake keeps every vertex)");
+        throw core::InputError("--tolerance: only with --mode sparse or skin (a dense bake keeps every vertex)");
       core::ThreadPool pool(opt->threads);
       const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
@@ -64,7 +67,7 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       bake.animation = ResolveAnimation(character, opt->animation, anim->count() > 0);
       bake.fps = opt->fps;
       bake.skinning = ParseSkinning(opt->skinning);
-      bake.mode = opt->mode == "sparse" ? rig::BakeMode::kSparse : rig::BakeMode::kDense;
+      bake.mode = opt->mode == "sparse" ? rig::BakeMode::kSparse : opt->mode == "skin" ? rig::BakeMode::kSkin : rig::BakeMode::kDense;
       bake.tolerance = tolerance->count() > 0 ? opt->tolerance : -1.0;
       const bool tty = !opt->quiet && isatty(fileno(stderr));
       if (tty)
@@ -78,7 +81,8 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       const rig::BakeSummary s = rig::BakeGltf(character, bake, opt->out, pool);
       std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
                 << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes";
-      if (bake.mode == rig::BakeMode::kSparse) std::cerr << ", " << s.deltas << " vertex deltas, tolerance " << s.tolerance;
+      if (bake.mode == rig::BakeMode::kSkin) std::cerr << ", " << s.channels << " joint channels, " << s.targets << " corrective targets";
+      if (bake.mode != rig::BakeMode::kDense) std::cerr << ", " << s.deltas << " vertex deltas, tolerance " << s.tolerance;
       std::cerr << ")\n";
       return 0;
     });

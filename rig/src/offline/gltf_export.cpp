@@ -325,262 +325,126 @@ class RigBaker {
   std::vector<std::int32_t> primitive_;       ///< per baked primitive, its rig primitive
 };
 
-}  // namespace
 
-BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
-                     core::TaskRunner& runner) {
-  const Scene& scene = character.scene;
-  std::string why;
-  if (!options.IsValid(&why)) throw core::InputError(out.string() + ": " + why);
-  if (!IsBakeOutputName(out))
-    throw core::InputError(out.string() + ": a bake is written as .glb (binary) or .gltf (JSON with an embedded buffer)");
-  if (options.animation >= static_cast<std::int32_t>(scene.animations.size()))
-    throw core::InputError(character.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
-  const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
-  const double duration = anim ? anim->duration : 0.0;
-  const int frames = anim ? BakeFrameCount(duration, options.fps) : 1;
-  std::size_t vertices = 0;
-  for (const MeshInstance& inst : scene.instances)
-    for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives)
-      vertices += static_cast<std::size_t>(p.vertex_count());
-  if (frames > 100000 || static_cast<double>(frames) * static_cast<double>(vertices) > 5e7)
-    throw core::InputError(character.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
-                           " fps is " + std::to_string(frames) + " frames of " + std::to_string(vertices) +
-                           " vertices: too much to bake (at most 100000 frames and 5e7 vertex-frames)");
-  const bool sparse = options.mode == BakeMode::kSparse;
-
-  // Frames are streamed: each is posed, encoded into the binary chunk and dropped; only the base
-  // (frame 0) and the current frame of every (instance, primitive) stay in memory.
-  struct Baked {
-    std::int32_t instance, primitive;
-    core::Points3f base_positions, base_normals, positions, normals;  // frame 0, frame k
-    json attributes, targets = json::array();
-  };
-  std::vector<Baked> baked;
-  std::vector<std::size_t> first_of_instance;  // baked[first_of_instance[i]...] are instance i's
-  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
-    first_of_instance.push_back(baked.size());
-    for (std::size_t p = 0; p < scene.meshes[static_cast<std::size_t>(scene.instances[i].mesh)].primitives.size(); ++p)
-      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}, {}, {}, json(), json::array()});
-  }
-  first_of_instance.push_back(baked.size());
-  ScenePose pose;
-  pose.Resize(scene);
-  DeformScratch scratch;
-  RigBaker rig_baker(options.rig, scene, anim, pose, character.file.string(), baked.size());
-  if (options.rig)
-    for (std::size_t b = 0; b < baked.size(); ++b) rig_baker.Check(b, baked[b].instance, baked[b].primitive);
-
-  BinaryWriter bin;
-  const CopiedMaterials mats = CopyMaterials(character.file, bin);
-  // Per instance, the weight of target k at frame k (1, or kSparse's scale s_k).
-  std::vector<std::vector<float>> scales(scene.instances.size(), std::vector<float>(static_cast<std::size_t>(frames), 1.0f));
-  double tolerance = 0.0;
-  std::size_t deltas = 0;
+// A frame's deltas of one baked primitive as a sparse target stores them: the delta of every
+// vertex (rows of kept vertices only are read) and the vertices that keep one.
+struct FrameDeltas {
+  core::Points3f d, dn;
   std::vector<std::uint32_t> kept;
-  std::vector<std::int16_t> quantised;
-  std::vector<float> normal_values;
-  std::vector<std::int16_t> normal_shorts;
-  for (int k = 0; k < frames; ++k) {
-    if (options.rig) {
-      rig_baker.Frame(std::min(static_cast<double>(k) / options.fps, std::max(0.0, duration)), BakeFrameTime(k, duration, options.fps),
-                      runner);
-    } else {
-      EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
-    }
-    for (std::size_t bi = 0; bi < baked.size(); ++bi) {
-      Baked& b = baked[bi];
-      const Primitive& prim = scene.meshes[static_cast<std::size_t>(scene.instances[static_cast<std::size_t>(b.instance)].mesh)]
-                                  .primitives[static_cast<std::size_t>(b.primitive)];
-      if (options.rig) rig_baker.Copy(bi, b.positions, b.normals);
-      else DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, b.positions, &b.normals, runner, &scratch);
-      if (b.normals.rows() != b.positions.rows()) TriangleNormals(b.positions, prim.triangles, b.normals);
-      if (k == 0) {
-        UnitNormals(b.normals);
-        b.base_positions = b.positions;
-        b.base_normals = b.normals;
-        const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
-        b.attributes = {{"POSITION", bin.Vec3(b.base_positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.base_normals.data(), n, false)}};
-        if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
-          b.attributes["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
-                                                     {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
-      }
-    }
-    if (k == 0 && sparse) {
-      tolerance = options.tolerance;
-      if (tolerance < 0) {
-        Eigen::RowVector3f lo = Eigen::RowVector3f::Constant(INFINITY), hi = -lo;
-        for (const Baked& b : baked)
-          if (b.base_positions.rows() > 0) {
-            lo = lo.cwiseMin(b.base_positions.colwise().minCoeff());
-            hi = hi.cwiseMax(b.base_positions.colwise().maxCoeff());
-          }
-        tolerance = lo.x() <= hi.x() ? 1e-4 * static_cast<double>((hi - lo).norm()) : 0.0;
-      }
-    }
-    if (frames > 1) {
-      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
-        // kSparse: the instance's scale, the largest delta component of a kept vertex.
-        // kSparse: the instance's scale s, the largest delta component of a kept vertex, raised to
-        // the largest normal delta component when that keeps the rounding within the tolerance
-        // (normals then quantised too, else stored as floats).
-        float s = 0.0f, sn = 0.0f;
-        if (sparse)
-          for (std::size_t bi = first_of_instance[i]; bi < first_of_instance[i + 1]; ++bi) {
-            const Baked& b = baked[bi];
-            for (Eigen::Index v = 0; v < b.positions.rows(); ++v) {
-              const Eigen::RowVector3f d = b.positions.row(v) - b.base_positions.row(v);
-              if (!(static_cast<double>(d.norm()) > tolerance)) continue;
-              s = std::max(s, d.cwiseAbs().maxCoeff());
-              sn = std::max(sn, (b.normals.row(v) - b.base_normals.row(v)).cwiseAbs().maxCoeff());
-            }
-          }
-        const double rounding = std::sqrt(3.0) / 65534.0;
-        const bool quantise_normals = sparse && s > 0.0f && std::max(s, sn) * rounding <= std::max(tolerance, s * rounding);
-        if (quantise_normals) s = std::max(s, sn);
-        if (sparse) scales[i][static_cast<std::size_t>(k)] = s > 0.0f ? s : 1.0f;
-        for (std::size_t bi = first_of_instance[i]; bi < first_of_instance[i + 1]; ++bi) {
-          Baked& b = baked[bi];
-          const std::size_t n = static_cast<std::size_t>(b.positions.rows());
-          if (!sparse) {
-            b.positions -= b.base_positions;
-            b.normals -= b.base_normals;
-            b.targets.push_back({{"POSITION", bin.Vec3(b.positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.normals.data(), n, false)}});
-            deltas += n;
-            continue;
-          }
-          kept.clear();
-          quantised.clear();
-          normal_values.clear();
-          normal_shorts.clear();
-          int lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
-          for (std::size_t v = 0; v < n; ++v) {
-            const Eigen::Index r = static_cast<Eigen::Index>(v);
-            const Eigen::RowVector3f d = b.positions.row(r) - b.base_positions.row(r);
-            if (!(static_cast<double>(d.norm()) > tolerance)) continue;
-            kept.push_back(static_cast<std::uint32_t>(v));
-            const Eigen::RowVector3f dn = (b.normals.row(r) - b.base_normals.row(r)) / s;
-            for (int c = 0; c < 3; ++c) {
-              const int q = static_cast<int>(std::lround(std::clamp(d[c] / s, -1.0f, 1.0f) * 32767.0f));
-              quantised.push_back(static_cast<std::int16_t>(q));
-              if (quantise_normals)
-                normal_shorts.push_back(static_cast<std::int16_t>(std::lround(std::clamp(dn[c], -1.0f, 1.0f) * 32767.0f)));
-              else
-                normal_values.push_back(dn[c]);
-              lo[c] = std::min(lo[c], q);
-              hi[c] = std::max(hi[c], q);
-            }
-          }
-          if (kept.size() == n)  // no vertex keeps the implicit zero
-            for (int c = 0; c < 3; ++c) {
-              lo[c] = quantised[static_cast<std::size_t>(c)], hi[c] = lo[c];
-              for (std::size_t v = 0; v < n; ++v) {
-                lo[c] = std::min<int>(lo[c], quantised[3 * v + static_cast<std::size_t>(c)]);
-                hi[c] = std::max<int>(hi[c], quantised[3 * v + static_cast<std::size_t>(c)]);
-              }
-            }
-          json position = {{"componentType", kShort}, {"normalized", true}, {"count", n}, {"type", "VEC3"},
-                           {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}};
-          json normal = {{"componentType", quantise_normals ? kShort : kFloat}, {"count", n}, {"type", "VEC3"}};
-          if (quantise_normals) normal["normalized"] = true;
-          if (!kept.empty()) {
-            int indices = 0, type = kUnsignedInt;
-            if (n <= 65536) {
-              std::vector<std::uint16_t> small(kept.begin(), kept.end());
-              indices = bin.View(small.data(), small.size() * 2, 0);
-              type = kUnsignedShort;
-            } else {
-              indices = bin.View(kept.data(), kept.size() * 4, 0);
-            }
-            const json idx = {{"bufferView", indices}, {"componentType", type}};
-            position["sparse"] = {{"count", kept.size()}, {"indices", idx},
-                                  {"values", {{"bufferView", bin.View(quantised.data(), quantised.size() * 2, 0)}}}};
-            normal["sparse"] = {{"count", kept.size()}, {"indices", idx},
-                                {"values", {{"bufferView", quantise_normals ? bin.View(normal_shorts.data(), normal_shorts.size() * 2, 0)
-                                                                        : bin.View(normal_values.data(), normal_values.size() * 4, 0)}}}};
-            deltas += kept.size();
-          }
-          b.targets.push_back({{"POSITION", bin.Accessor(std::move(position))}, {"NORMAL", bin.Accessor(std::move(normal))}});
-        }
-      }
-    }
-    if (options.progress) options.progress(k + 1, frames);
-  }
-  for (Baked& b : baked) {  // only the JSON is needed from here on
-    b.base_positions = b.positions = b.base_normals = b.normals = core::Points3f();
-  }
+};
 
-  json meshes = json::array(), nodes = json::array();
-  // Times, shared by every channel, and the STEP weights (row k = s_k e_k): one accessor shared
-  // by every channel when the weights are all 1, else one per instance.
-  int times_acc = -1;
-  std::vector<int> weights_acc(scene.instances.size(), -1);
-  if (frames > 1) {
-    std::vector<float> t(static_cast<std::size_t>(frames));
-    for (int k = 0; k < frames; ++k) t[static_cast<std::size_t>(k)] = BakeFrameTime(k, duration, options.fps);
-    times_acc = bin.Accessor({{"bufferView", bin.View(t.data(), t.size() * 4, 0)}, {"componentType", kFloat},
-                              {"count", frames}, {"type", "SCALAR"}, {"min", {t.front()}}, {"max", {t.back()}}});
-    std::vector<float> w(static_cast<std::size_t>(frames) * static_cast<std::size_t>(frames), 0.0f);
-    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
-      if (i > 0 && !sparse) {
-        weights_acc[i] = weights_acc[0];
-        continue;
+// The scale s of one instance's target at one frame: the largest delta component of a kept
+// vertex, raised to the largest normal delta component when that keeps the rounding within the
+// tolerance (normals then quantised too, else stored as floats). s = 0 when nothing is kept.
+float TargetScale(const std::vector<const FrameDeltas*>& x, double tolerance, bool* quantise_normals) {
+  float s = 0.0f, sn = 0.0f;
+  for (const FrameDeltas* f : x)
+    for (std::uint32_t v : f->kept) {
+      const Eigen::Index r = static_cast<Eigen::Index>(v);
+      s = std::max(s, f->d.row(r).cwiseAbs().maxCoeff());
+      sn = std::max(sn, f->dn.row(r).cwiseAbs().maxCoeff());
+    }
+  const double rounding = std::sqrt(3.0) / 65534.0;
+  *quantise_normals = s > 0.0f && std::max(s, sn) * rounding <= std::max(tolerance, s * rounding);
+  if (*quantise_normals) s = std::max(s, sn);
+  return s;
+}
+
+// One sparse morph target of n vertices: the kept rows of x.d as normalized int16 of d / s, the
+// normals' x.dn / s as int16 too when quantise_normals, else as floats.
+json SparseTarget(BinaryWriter& bin, const FrameDeltas& x, std::size_t n, float s, bool quantise_normals, std::size_t* deltas) {
+  std::vector<std::int16_t> quantised, normal_shorts;
+  std::vector<float> normal_values;
+  quantised.reserve(3 * x.kept.size());
+  int lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  for (std::uint32_t v : x.kept) {
+    const Eigen::Index r = static_cast<Eigen::Index>(v);
+    const Eigen::RowVector3f dn = x.dn.row(r) / s;
+    for (int c = 0; c < 3; ++c) {
+      const int q = static_cast<int>(std::lround(std::clamp(x.d(r, c) / s, -1.0f, 1.0f) * 32767.0f));
+      quantised.push_back(static_cast<std::int16_t>(q));
+      if (quantise_normals)
+        normal_shorts.push_back(static_cast<std::int16_t>(std::lround(std::clamp(dn[c], -1.0f, 1.0f) * 32767.0f)));
+      else
+        normal_values.push_back(dn[c]);
+      lo[c] = std::min(lo[c], q);
+      hi[c] = std::max(hi[c], q);
+    }
+  }
+  if (x.kept.size() == n && n > 0)  // no vertex keeps the implicit zero
+    for (int c = 0; c < 3; ++c) {
+      lo[c] = quantised[static_cast<std::size_t>(c)], hi[c] = lo[c];
+      for (std::size_t v = 0; v < n; ++v) {
+        lo[c] = std::min<int>(lo[c], quantised[3 * v + static_cast<std::size_t>(c)]);
+        hi[c] = std::max<int>(hi[c], quantised[3 * v + static_cast<std::size_t>(c)]);
       }
-      for (int k = 0; k < frames; ++k)
-        w[static_cast<std::size_t>(k) * static_cast<std::size_t>(frames) + static_cast<std::size_t>(k)] = scales[i][static_cast<std::size_t>(k)];
-      weights_acc[i] = bin.Accessor({{"bufferView", bin.View(w.data(), w.size() * 4, 0)}, {"componentType", kFloat},
-                                     {"count", w.size()}, {"type", "SCALAR"}});
     }
-  }
-  std::size_t b = 0;
-  int primitive_count = 0;
-  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
-    const MeshInstance& inst = scene.instances[i];
-    const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
-    json prims = json::array();
-    for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) {
-      const Primitive& prim = sm.primitives[p];
-      Baked& bk = baked[b];
-      json jp = {{"attributes", std::move(bk.attributes)}, {"mode", 4}};
-      if (!prim.triangles.empty())
-        jp["indices"] = bin.Accessor({{"bufferView", bin.View(prim.triangles.data(), prim.triangles.size() * 4, kElementArrayBuffer)},
-                                      {"componentType", kUnsignedInt}, {"count", prim.triangles.size()}, {"type", "SCALAR"}});
-      if (mats.ok && prim.material >= 0) jp["material"] = prim.material;
-      if (frames > 1) jp["targets"] = std::move(bk.targets);
-      prims.push_back(std::move(jp));
-      ++primitive_count;
+  json position = {{"componentType", kShort}, {"normalized", true}, {"count", n}, {"type", "VEC3"},
+                   {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}};
+  json normal = {{"componentType", quantise_normals ? kShort : kFloat}, {"count", n}, {"type", "VEC3"}};
+  if (quantise_normals) normal["normalized"] = true;
+  if (!x.kept.empty()) {
+    int indices = 0, type = kUnsignedInt;
+    if (n <= 65536) {
+      std::vector<std::uint16_t> small(x.kept.begin(), x.kept.end());
+      indices = bin.View(small.data(), small.size() * 2, 0);
+      type = kUnsignedShort;
+    } else {
+      indices = bin.View(x.kept.data(), x.kept.size() * 4, 0);
     }
-    json mesh = {{"name", inst.name}, {"primitives", prims}};
-    if (frames > 1) mesh["weights"] = std::vector<float>(static_cast<std::size_t>(frames), 0.0f);
-    meshes.push_back(std::move(mesh));
-    nodes.push_back({{"name", inst.name}, {"mesh", static_cast<int>(i)}});
+    const json idx = {{"bufferView", indices}, {"componentType", type}};
+    position["sparse"] = {{"count", x.kept.size()}, {"indices", idx},
+                          {"values", {{"bufferView", bin.View(quantised.data(), quantised.size() * 2, 0)}}}};
+    normal["sparse"] = {{"count", x.kept.size()}, {"indices", idx},
+                        {"values", {{"bufferView", quantise_normals ? bin.View(normal_shorts.data(), normal_shorts.size() * 2, 0)
+                                                                    : bin.View(normal_values.data(), normal_values.size() * 4, 0)}}}};
+    *deltas += x.kept.size();
   }
-  json doc = {{"asset", {{"version", "2.0"}, {"generator", "exoskin exo bake"}}}, {"scene", 0}};
-  json roots = json::array();
-  for (std::size_t i = 0; i < nodes.size(); ++i) roots.push_back(i);
-  doc["scenes"] = json::array({json{{"nodes", roots}}});
-  if (!nodes.empty()) {
-    doc["nodes"] = std::move(nodes);
-    doc["meshes"] = std::move(meshes);
-  }
-  if (frames > 1 && !scene.instances.empty()) {
-    json samplers = json::array(), channels = json::array();
-    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
-      samplers.push_back({{"input", times_acc}, {"output", weights_acc[i]}, {"interpolation", "STEP"}});
-      channels.push_back({{"sampler", i}, {"target", {{"node", i}, {"path", "weights"}}}});
+  return {{"POSITION", bin.Accessor(std::move(position))}, {"NORMAL", bin.Accessor(std::move(normal))}};
+}
+
+// kSkin: the corrective of one primitive at one frame. For each vertex, L, t: its blended skin
+// matrix (Σ w_i world_from_bind_i, as LBS blends them) or its node's world matrix when unskinned;
+// a vertex whose result x is farther than the tolerance from LBS, L p + t, keeps
+// δ = L⁻¹ (x − t) − p and δn = sign(det L) · normalize(Lᵀ n_x) − n_p, so that LBS of p + δ is x
+// and the cofactor of L maps n_p + δn along n_x (exoskin's and glTF's normal transform).
+void SkinCorrective(const Scene& scene, const ScenePose& pose, const MeshInstance& inst, const Primitive& prim,
+                    const core::Points3f& rest_p, const core::Points3f& rest_n, const core::Points3f& x, const core::Points3f& xn,
+                    double tolerance, FrameDeltas& out) {
+  const Eigen::Index n = rest_p.rows();
+  out.d.resize(n, 3);
+  out.dn.resize(n, 3);
+  out.kept.clear();
+  const bool skinned = inst.skin >= 0 && prim.influences > 0;
+  const std::size_t k = static_cast<std::size_t>(prim.influences);
+  const std::size_t off = skinned ? static_cast<std::size_t>(scene.skins[static_cast<std::size_t>(inst.skin)].matrix_offset) : 0;
+  const Eigen::Matrix4f rigid = pose.world_from_joint[static_cast<std::size_t>(inst.joint)];
+  for (Eigen::Index v = 0; v < n; ++v) {
+    Eigen::Matrix4f m;
+    if (skinned) {
+      m.setZero();
+      const std::size_t at = static_cast<std::size_t>(v) * k;
+      for (std::size_t c = 0; c < k; ++c)
+        if (const float w = prim.weights[at + c]; w != 0.0f) m += w * pose.skin_matrices[off + prim.joints[at + c]];
+    } else {
+      m = rigid;
     }
-    doc["animations"] = json::array({json{{"name", anim->name.empty() ? "baked" : anim->name},
-                                          {"samplers", samplers}, {"channels", channels}}});
+    const Eigen::Matrix3d l = m.topLeftCorner<3, 3>().cast<double>();
+    const Eigen::Vector3d t = m.topRightCorner<3, 1>().cast<double>();
+    const Eigen::Vector3d p = rest_p.row(v).transpose().cast<double>(), target = x.row(v).transpose().cast<double>();
+    if (!((target - (l * p + t)).norm() > tolerance)) continue;
+    const double det = l.determinant(), size = l.norm();
+    if (!(std::abs(det) > 1e-9 * size * size * size)) continue;  // a collapsed vertex cannot be corrected
+    out.d.row(v) = (l.inverse() * (target - t) - p).transpose().cast<float>();
+    const Eigen::Vector3d np = (det > 0 ? 1.0 : -1.0) * (l.transpose() * xn.row(v).transpose().cast<double>()).normalized();
+    out.dn.row(v) = np.cast<float>().transpose() - rest_n.row(v);
+    out.kept.push_back(static_cast<std::uint32_t>(v));
   }
-  if (mats.ok) {
-    doc["materials"] = mats.materials;
-    if (!mats.textures.empty()) doc["textures"] = mats.textures;
-    if (!mats.samplers.empty()) doc["samplers"] = mats.samplers;
-    if (!mats.images.empty()) doc["images"] = mats.images;
-  }
-  std::vector<std::string> required;
-  if (sparse && frames > 1) required.push_back("KHR_mesh_quantization");
-  DeclareExtensions(doc, mats.required, required);
+}
+
+// Writes doc and the binary chunk to `out` (.glb: binary; .gltf: JSON with the buffer as a data
+// URI streamed in place), atomically; returns the bytes written.
+std::size_t WriteBake(json doc, BinaryWriter& bin, const std::filesystem::path& out) {
   std::vector<unsigned char>& data = bin.bin();
   while (data.size() % 4) data.push_back(0);
   const bool glb = LowerExtension(out) == ".glb";
@@ -633,13 +497,438 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
       put("\n", 1);
     }
   });
+  return bytes;
+}
+
+json Floats(const Eigen::Vector3f& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& options, const std::filesystem::path& out,
+                     core::TaskRunner& runner) {
+  const Scene& scene = character.scene;
+  std::string why;
+  if (!options.IsValid(&why)) throw core::InputError(out.string() + ": " + why);
+  if (!IsBakeOutputName(out))
+    throw core::InputError(out.string() + ": a bake is written as .glb (binary) or .gltf (JSON with an embedded buffer)");
+  if (options.animation >= static_cast<std::int32_t>(scene.animations.size()))
+    throw core::InputError(character.file.string() + ": animation " + std::to_string(options.animation) + " does not exist");
+  const Animation* anim = options.animation >= 0 ? &scene.animations[static_cast<std::size_t>(options.animation)] : nullptr;
+  const double duration = anim ? anim->duration : 0.0;
+  const int frames = anim ? BakeFrameCount(duration, options.fps) : 1;
+  std::size_t vertices = 0;
+  for (const MeshInstance& inst : scene.instances)
+    for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives)
+      vertices += static_cast<std::size_t>(p.vertex_count());
+  if (frames > 100000 || static_cast<double>(frames) * static_cast<double>(vertices) > 5e7)
+    throw core::InputError(character.file.string() + ": " + std::to_string(duration) + " s at " + std::to_string(options.fps) +
+                           " fps is " + std::to_string(frames) + " frames of " + std::to_string(vertices) +
+                           " vertices: too much to bake (at most 100000 frames and 5e7 vertex-frames)");
+  const bool skin_mode = options.mode == BakeMode::kSkin;
+  const bool sparse = options.mode != BakeMode::kDense;  // kSkin's correctives are sparse targets
+  if (skin_mode)
+    for (const MeshInstance& inst : scene.instances) {
+      if (inst.skin < 0) continue;
+      const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+      for (std::size_t p = 0; p < sm.primitives.size(); ++p)
+        if (sm.primitives[p].influences == 0)
+          throw core::InputError(character.file.string() + ": " + inst.name + ": primitive " + std::to_string(p) +
+                                 " has no JOINTS_0 / WEIGHTS_0 though its node has a skin: it cannot be baked with its skin");
+    }
+
+  // Frames are streamed: each is posed, encoded into the binary chunk and dropped; only the base
+  // (frame 0, or the bind pose for kSkin) and the current frame of every (instance, primitive)
+  // stay in memory.
+  struct Baked {
+    std::int32_t instance, primitive;
+    core::Points3f base_positions, base_normals, positions, normals;  // base, frame k
+    FrameDeltas deltas;
+    json attributes, targets = json::array();
+  };
+  std::vector<Baked> baked;
+  std::vector<std::size_t> first_of_instance;  // baked[first_of_instance[i]...] are instance i's
+  for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+    first_of_instance.push_back(baked.size());
+    for (std::size_t p = 0; p < scene.meshes[static_cast<std::size_t>(scene.instances[i].mesh)].primitives.size(); ++p)
+      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}, {}, {}, {}, json(), json::array()});
+  }
+  first_of_instance.push_back(baked.size());
+  ScenePose pose;
+  pose.Resize(scene);
+  DeformScratch scratch;
+  RigBaker rig_baker(options.rig, scene, anim, pose, character.file.string(), baked.size());
+  if (options.rig)
+    for (std::size_t b = 0; b < baked.size(); ++b) rig_baker.Check(b, baked[b].instance, baked[b].primitive);
+
+  BinaryWriter bin;
+  const CopiedMaterials mats = CopyMaterials(character.file, bin);
+  // Per instance, the weight of target k at frame k (1, or the sparse scale s_k).
+  std::vector<std::vector<float>> scales(scene.instances.size(), std::vector<float>(static_cast<std::size_t>(frames), 1.0f));
+  // kSkin: the joints' local transforms at every frame, and per instance the frames that have a
+  // corrective target (target j is frame target_frames[i][j]).
+  const std::size_t joints = static_cast<std::size_t>(scene.skeleton.joint_count());
+  std::vector<Transform> sampled;
+  if (skin_mode) sampled.reserve(static_cast<std::size_t>(frames) * joints);
+  std::vector<std::vector<int>> target_frames(scene.instances.size());
+  double tolerance = 0.0;
+  std::size_t deltas = 0;
+  for (int k = 0; k < frames; ++k) {
+    if (options.rig) {
+      rig_baker.Frame(std::min(static_cast<double>(k) / options.fps, std::max(0.0, duration)), BakeFrameTime(k, duration, options.fps),
+                      runner);
+    } else {
+      EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
+    }
+    if (skin_mode) sampled.insert(sampled.end(), pose.locals.begin(), pose.locals.end());
+    for (std::size_t bi = 0; bi < baked.size(); ++bi) {
+      Baked& b = baked[bi];
+      const MeshInstance& inst = scene.instances[static_cast<std::size_t>(b.instance)];
+      const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(b.primitive)];
+      if (options.rig) rig_baker.Copy(bi, b.positions, b.normals);
+      else DeformPrimitive(scene, pose, b.instance, b.primitive, options.skinning, b.positions, &b.normals, runner, &scratch);
+      if (b.normals.rows() != b.positions.rows()) TriangleNormals(b.positions, prim.triangles, b.normals);
+      if (k == 0) {
+        const std::size_t n = static_cast<std::size_t>(prim.vertex_count());
+        if (skin_mode) {
+          b.base_positions = prim.positions;
+          if (prim.normals.rows() == prim.positions.rows()) b.base_normals = prim.normals;
+          else TriangleNormals(prim.positions, prim.triangles, b.base_normals);
+          UnitNormals(b.base_normals);
+        } else {
+          UnitNormals(b.normals);
+          b.base_positions = b.positions;
+          b.base_normals = b.normals;
+        }
+        b.attributes = {{"POSITION", bin.Vec3(b.base_positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.base_normals.data(), n, false)}};
+        if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
+          b.attributes["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
+                                                     {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+        if (skin_mode && inst.skin >= 0 && n > 0) {
+          const std::size_t influences = static_cast<std::size_t>(prim.influences);
+          std::vector<std::uint16_t> j4(4 * n);
+          std::vector<float> w4(4 * n);
+          for (std::size_t set = 0; 4 * set < influences; ++set) {
+            for (std::size_t v = 0; v < n; ++v)
+              for (std::size_t c = 0; c < 4; ++c) {
+                j4[4 * v + c] = prim.joints[v * influences + 4 * set + c];
+                w4[4 * v + c] = prim.weights[v * influences + 4 * set + c];
+              }
+            const std::string s = std::to_string(set);
+            b.attributes["JOINTS_" + s] = bin.Accessor({{"bufferView", bin.View(j4.data(), j4.size() * 2, kArrayBuffer)},
+                                                        {"componentType", kUnsignedShort}, {"count", n}, {"type", "VEC4"}});
+            b.attributes["WEIGHTS_" + s] = bin.Accessor({{"bufferView", bin.View(w4.data(), w4.size() * 4, kArrayBuffer)},
+                                                         {"componentType", kFloat}, {"count", n}, {"type", "VEC4"}});
+          }
+        }
+      }
+    }
+    if (k == 0 && sparse) {
+      tolerance = options.tolerance;
+      if (tolerance < 0) {
+        Eigen::RowVector3f lo = Eigen::RowVector3f::Constant(INFINITY), hi = -lo;
+        for (const Baked& b : baked)
+          if (b.positions.rows() > 0) {
+            lo = lo.cwiseMin(b.positions.colwise().minCoeff());
+            hi = hi.cwiseMax(b.positions.colwise().maxCoeff());
+          }
+        tolerance = lo.x() <= hi.x() ? 1e-4 * static_cast<double>((hi - lo).norm()) : 0.0;
+      }
+    }
+    if (frames > 1 || skin_mode) {
+      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+        const MeshInstance& inst = scene.instances[i];
+        const std::size_t first = first_of_instance[i], end = first_of_instance[i + 1];
+        if (!sparse) {
+          for (std::size_t bi = first; bi < end; ++bi) {
+            Baked& b = baked[bi];
+            const std::size_t n = static_cast<std::size_t>(b.positions.rows());
+            b.positions -= b.base_positions;
+            b.normals -= b.base_normals;
+            b.targets.push_back({{"POSITION", bin.Vec3(b.positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.normals.data(), n, false)}});
+            deltas += n;
+          }
+          continue;
+        }
+        bool any = false;
+        for (std::size_t bi = first; bi < end; ++bi) {
+          Baked& b = baked[bi];
+          FrameDeltas& x = b.deltas;
+          if (skin_mode) {
+            const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(b.primitive)];
+            SkinCorrective(scene, pose, inst, prim, b.base_positions, b.base_normals, b.positions, b.normals, tolerance, x);
+          } else {
+            x.d = b.positions - b.base_positions;
+            x.dn = b.normals - b.base_normals;
+            x.kept.clear();
+            for (Eigen::Index v = 0; v < x.d.rows(); ++v)
+              if (static_cast<double>(x.d.row(v).norm()) > tolerance) x.kept.push_back(static_cast<std::uint32_t>(v));
+          }
+          any = any || !x.kept.empty();
+        }
+        if (skin_mode && !any) continue;  // LBS is this frame's result: no corrective
+        std::vector<const FrameDeltas*> parts;
+        for (std::size_t bi = first; bi < end; ++bi) parts.push_back(&baked[bi].deltas);
+        bool quantise_normals = false;
+        const float s = TargetScale(parts, tolerance, &quantise_normals);
+        const float weight = s > 0.0f ? s : 1.0f;
+        scales[i][static_cast<std::size_t>(k)] = weight;
+        if (skin_mode) target_frames[i].push_back(k);
+        for (std::size_t bi = first; bi < end; ++bi) {
+          Baked& b = baked[bi];
+          b.targets.push_back(SparseTarget(bin, b.deltas, static_cast<std::size_t>(b.positions.rows()), weight, quantise_normals, &deltas));
+        }
+      }
+    }
+    if (options.progress) options.progress(k + 1, frames);
+  }
+  for (Baked& b : baked) {  // only the JSON is needed from here on
+    b.base_positions = b.positions = b.base_normals = b.normals = core::Points3f();
+    b.deltas = FrameDeltas();
+  }
+
+  const std::vector<float> times = [&] {
+    std::vector<float> t(static_cast<std::size_t>(frames));
+    for (int k = 0; k < frames; ++k) t[static_cast<std::size_t>(k)] = BakeFrameTime(k, duration, options.fps);
+    return t;
+  }();
+  auto times_accessor = [&] {
+    return bin.Accessor({{"bufferView", bin.View(times.data(), times.size() * 4, 0)}, {"componentType", kFloat},
+                         {"count", frames}, {"type", "SCALAR"}, {"min", {times.front()}}, {"max", {times.back()}}});
+  };
+  json doc = {{"asset", {{"version", "2.0"}, {"generator", "exoskin exo bake"}}}, {"scene", 0}};
+  int primitive_count = 0, target_count = 0, channel_count = 0;
+  auto primitive_json = [&](const Primitive& prim, Baked& bk) {
+    json jp = {{"attributes", std::move(bk.attributes)}, {"mode", 4}};
+    if (!prim.triangles.empty())
+      jp["indices"] = bin.Accessor({{"bufferView", bin.View(prim.triangles.data(), prim.triangles.size() * 4, kElementArrayBuffer)},
+                                    {"componentType", kUnsignedInt}, {"count", prim.triangles.size()}, {"type", "SCALAR"}});
+    if (mats.ok && prim.material >= 0) jp["material"] = prim.material;
+    if (!bk.targets.empty()) jp["targets"] = std::move(bk.targets);
+    ++primitive_count;
+    return jp;
+  };
+  if (!skin_mode) {
+    json meshes = json::array(), nodes = json::array();
+    // Times, shared by every channel, and the STEP weights (row k = s_k e_k): one accessor shared
+    // by every channel when the weights are all 1, else one per instance.
+    int times_acc = -1;
+    std::vector<int> weights_acc(scene.instances.size(), -1);
+    if (frames > 1) {
+      times_acc = times_accessor();
+      std::vector<float> w(static_cast<std::size_t>(frames) * static_cast<std::size_t>(frames), 0.0f);
+      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+        if (i > 0 && !sparse) {
+          weights_acc[i] = weights_acc[0];
+          continue;
+        }
+        for (int k = 0; k < frames; ++k)
+          w[static_cast<std::size_t>(k) * static_cast<std::size_t>(frames) + static_cast<std::size_t>(k)] = scales[i][static_cast<std::size_t>(k)];
+        weights_acc[i] = bin.Accessor({{"bufferView", bin.View(w.data(), w.size() * 4, 0)}, {"componentType", kFloat},
+                                       {"count", w.size()}, {"type", "SCALAR"}});
+      }
+    }
+    std::size_t b = 0;
+    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+      const MeshInstance& inst = scene.instances[i];
+      const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+      json prims = json::array();
+      for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) prims.push_back(primitive_json(sm.primitives[p], baked[b]));
+      json mesh = {{"name", inst.name}, {"primitives", prims}};
+      if (frames > 1) {
+        mesh["weights"] = std::vector<float>(static_cast<std::size_t>(frames), 0.0f);
+        target_count += frames;
+      }
+      meshes.push_back(std::move(mesh));
+      nodes.push_back({{"name", inst.name}, {"mesh", static_cast<int>(i)}});
+    }
+    json roots = json::array();
+    for (std::size_t i = 0; i < nodes.size(); ++i) roots.push_back(i);
+    doc["scenes"] = json::array({json{{"nodes", roots}}});
+    if (!nodes.empty()) {
+      doc["nodes"] = std::move(nodes);
+      doc["meshes"] = std::move(meshes);
+    }
+    if (frames > 1 && !scene.instances.empty()) {
+      json samplers = json::array(), channels = json::array();
+      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+        samplers.push_back({{"input", times_acc}, {"output", weights_acc[i]}, {"interpolation", "STEP"}});
+        channels.push_back({{"sampler", i}, {"target", {{"node", i}, {"path", "weights"}}}});
+      }
+      doc["animations"] = json::array({json{{"name", anim->name.empty() ? "baked" : anim->name},
+                                            {"samplers", samplers}, {"channels", channels}}});
+    }
+  } else {
+    // The node hierarchy is the skeleton's: output node j is joint j (parents before children,
+    // the default scene's nodes first), with its rest transform.
+    const Skeleton& sk = scene.skeleton;
+    std::vector<int> instance_of_joint(joints, -1);
+    for (std::size_t i = 0; i < scene.instances.size(); ++i) instance_of_joint[static_cast<std::size_t>(scene.instances[i].joint)] = static_cast<int>(i);
+    std::vector<std::vector<std::size_t>> children(joints);
+    for (std::size_t j = 0; j < joints; ++j)
+      if (sk.parents[j] >= 0) children[static_cast<std::size_t>(sk.parents[j])].push_back(j);
+    std::vector<char> skin_joint(joints, 0), rerooted(joints, 0);
+    for (const Skin& s : scene.skins)
+      for (std::int32_t j : s.joints) skin_joint[static_cast<std::size_t>(j)] = 1;
+    for (const MeshInstance& inst : scene.instances) {
+      const std::size_t j = static_cast<std::size_t>(inst.joint);
+      if (inst.skin >= 0 && sk.parents[j] >= 0 && children[j].empty() && !skin_joint[j]) rerooted[j] = 1;
+    }
+    auto top = [&](std::size_t j) {
+      while (sk.parents[j] >= 0) j = static_cast<std::size_t>(sk.parents[j]);
+      return j;
+    };
+    // Roots in order, each followed by the skinned-mesh nodes moved out of its tree.
+    json roots = json::array();
+    for (std::size_t j = 0; j < joints; ++j) {
+      if (sk.parents[j] >= 0) continue;
+      roots.push_back(j);
+      for (std::size_t m = 0; m < joints; ++m)
+        if (rerooted[m] && top(m) == j) roots.push_back(m);
+    }
+    // Skins used by an instance, in file order.
+    std::vector<int> skin_out(scene.skins.size(), -1);
+    json skins = json::array();
+    for (std::size_t s = 0; s < scene.skins.size(); ++s) {
+      bool used = false;
+      for (const MeshInstance& inst : scene.instances) used = used || inst.skin == static_cast<std::int32_t>(s);
+      if (!used) continue;
+      const Skin& skin = scene.skins[s];
+      std::vector<float> ibm;
+      for (const Eigen::Matrix4f& m : skin.joint_from_bind) ibm.insert(ibm.end(), m.data(), m.data() + 16);
+      json js = {{"joints", skin.joints},
+                 {"inverseBindMatrices", bin.Accessor({{"bufferView", bin.View(ibm.data(), ibm.size() * 4, 0)}, {"componentType", kFloat},
+                                                        {"count", skin.joints.size()}, {"type", "MAT4"}})}};
+      if (skin.skeleton >= 0) js["skeleton"] = skin.skeleton;
+      if (!skin.name.empty()) js["name"] = skin.name;
+      skin_out[s] = static_cast<int>(skins.size());
+      skins.push_back(std::move(js));
+    }
+    json nodes = json::array(), meshes = json::array();
+    std::size_t b = 0;
+    for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+      const MeshInstance& inst = scene.instances[i];
+      const SceneMesh& sm = scene.meshes[static_cast<std::size_t>(inst.mesh)];
+      json prims = json::array();
+      for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) prims.push_back(primitive_json(sm.primitives[p], baked[b]));
+      json mesh = {{"name", sm.name.empty() ? inst.name : sm.name}, {"primitives", prims}};
+      const std::vector<int>& tf = target_frames[i];
+      if (!tf.empty()) {
+        std::vector<float> w0(tf.size(), 0.0f);  // the weights at frame 0, for a viewer that does not play
+        if (tf[0] == 0) w0[0] = scales[i][0];
+        mesh["weights"] = w0;
+        target_count += static_cast<int>(tf.size());
+      }
+      meshes.push_back(std::move(mesh));
+    }
+    for (std::size_t j = 0; j < joints; ++j) {
+      json node = json::object();
+      const int i = instance_of_joint[j];
+      if (!sk.names[j].empty()) node["name"] = sk.names[j];
+      else if (i >= 0) node["name"] = scene.instances[static_cast<std::size_t>(i)].name;  // as `exo pose` names it
+      json ch = json::array();
+      for (std::size_t c : children[j])
+        if (!rerooted[c]) ch.push_back(c);
+      if (!ch.empty()) node["children"] = std::move(ch);
+      const Transform& r = sk.rest[j];
+      if (!rerooted[j]) {
+        if (r.translation != Eigen::Vector3f::Zero()) node["translation"] = Floats(r.translation);
+        if (r.rotation.coeffs() != Eigen::Quaternionf::Identity().coeffs())
+          node["rotation"] = {r.rotation.x(), r.rotation.y(), r.rotation.z(), r.rotation.w()};
+        if (r.scale != Eigen::Vector3f::Ones()) node["scale"] = Floats(r.scale);
+      }
+      if (i >= 0) {
+        const MeshInstance& inst = scene.instances[static_cast<std::size_t>(i)];
+        node["mesh"] = i;
+        if (inst.skin >= 0) node["skin"] = skin_out[static_cast<std::size_t>(inst.skin)];
+      }
+      nodes.push_back(std::move(node));
+    }
+    doc["scenes"] = json::array({json{{"nodes", roots}}});
+    if (!nodes.empty()) doc["nodes"] = std::move(nodes);
+    if (!meshes.empty()) doc["meshes"] = std::move(meshes);
+    if (!skins.empty()) doc["skins"] = std::move(skins);
+    // LINEAR channels: the joints' sampled locals (those that move) and the correctives' weights.
+    if (frames > 1) {
+      const int times_acc = times_accessor();
+      json samplers = json::array(), channels = json::array();
+      auto channel = [&](std::size_t node, const char* path, const std::vector<float>& values, const char* type) {
+        const std::size_t components = std::string(type) == "VEC4" ? 4 : std::string(type) == "VEC3" ? 3 : 1;
+        const int acc = bin.Accessor({{"bufferView", bin.View(values.data(), values.size() * 4, 0)}, {"componentType", kFloat},
+                                      {"count", values.size() / components}, {"type", type}});
+        channels.push_back({{"sampler", samplers.size()}, {"target", {{"node", node}, {"path", path}}}});
+        samplers.push_back({{"input", times_acc}, {"output", acc}, {"interpolation", "LINEAR"}});
+      };
+      std::vector<float> values;
+      for (std::size_t j = 0; j < joints; ++j) {
+        if (rerooted[j]) continue;  // glTF ignores a skinned mesh's node transform
+        const Transform& r = sk.rest[j];
+        bool t = false, q = false, s = false;
+        for (int k = 0; k < frames; ++k) {
+          const Transform& l = sampled[static_cast<std::size_t>(k) * joints + j];
+          t = t || l.translation != r.translation;
+          q = q || l.rotation.coeffs() != r.rotation.coeffs();
+          s = s || l.scale != r.scale;
+        }
+        if (t) {
+          values.clear();
+          for (int k = 0; k < frames; ++k) {
+            const Eigen::Vector3f& v = sampled[static_cast<std::size_t>(k) * joints + j].translation;
+            values.insert(values.end(), {v.x(), v.y(), v.z()});
+          }
+          channel(j, "translation", values, "VEC3");
+        }
+        if (q) {
+          values.clear();
+          Eigen::Quaternionf previous = r.rotation;
+          for (int k = 0; k < frames; ++k) {
+            Eigen::Quaternionf v = sampled[static_cast<std::size_t>(k) * joints + j].rotation;
+            if (v.dot(previous) < 0.0f) v.coeffs() = -v.coeffs();  // the shorter way to the next key
+            previous = v;
+            values.insert(values.end(), {v.x(), v.y(), v.z(), v.w()});
+          }
+          channel(j, "rotation", values, "VEC4");
+        }
+        if (s) {
+          values.clear();
+          for (int k = 0; k < frames; ++k) {
+            const Eigen::Vector3f& v = sampled[static_cast<std::size_t>(k) * joints + j].scale;
+            values.insert(values.end(), {v.x(), v.y(), v.z()});
+          }
+          channel(j, "scale", values, "VEC3");
+        }
+      }
+      channel_count = static_cast<int>(channels.size());
+      for (std::size_t i = 0; i < scene.instances.size(); ++i) {
+        const std::vector<int>& tf = target_frames[i];
+        if (tf.empty()) continue;
+        values.assign(static_cast<std::size_t>(frames) * tf.size(), 0.0f);
+        for (std::size_t t = 0; t < tf.size(); ++t)
+          values[static_cast<std::size_t>(tf[t]) * tf.size() + t] = scales[i][static_cast<std::size_t>(tf[t])];
+        channel(static_cast<std::size_t>(scene.instances[i].joint), "weights", values, "SCALAR");
+      }
+      if (!channels.empty())
+        doc["animations"] = json::array({json{{"name", anim->name.empty() ? "baked" : anim->name},
+                                              {"samplers", std::move(samplers)}, {"channels", std::move(channels)}}});
+    }
+  }
+  if (mats.ok) {
+    doc["materials"] = mats.materials;
+    if (!mats.textures.empty()) doc["textures"] = mats.textures;
+    if (!mats.samplers.empty()) doc["samplers"] = mats.samplers;
+    if (!mats.images.empty()) doc["images"] = mats.images;
+  }
+  std::vector<std::string> required;
+  if (sparse && target_count > 0) required.push_back("KHR_mesh_quantization");
+  DeclareExtensions(doc, mats.required, required);
   BakeSummary summary;
+  summary.bytes = WriteBake(std::move(doc), bin, out);
   summary.frames = frames;
   summary.primitives = primitive_count;
   summary.duration_in_seconds = duration;
-  summary.bytes = bytes;
   summary.tolerance = tolerance;
   summary.deltas = deltas;
+  summary.targets = target_count;
+  summary.channels = channel_count;
   return summary;
 }
 

@@ -1,6 +1,6 @@
 // exo/rig/offline/gltf_export.h — baking an animation into a glTF any viewer plays.
 //
-// The output has one node per mesh instance of the default scene (named as in `exo pose`, world
+// The output (kDense, kSparse; kSkin below) has one node per mesh instance of the default scene (named as in `exo pose`, world
 // transform baked into the vertices, no skin) whose mesh keeps the primitives' indices, texture
 // coordinates and materials and carries one morph target per frame: target k holds
 // frame_k − base for POSITION and NORMAL, base being frame 0. A STEP `weights` channel sets
@@ -36,7 +36,20 @@ namespace exo::rig {
 ///    component of the mesh instance's vertices at frame k), NORMAL deltas as floats Δn / s_k.
 ///    A vertex left out is off by at most the tolerance; a kept one by the rounding, at most
 ///    √3 · s_k / 65534.
-enum class BakeMode : std::uint8_t { kDense, kSparse };
+///  - kSkin: the skin is kept (the default scene's node hierarchy with its rest transforms, the
+///    skins' joints and inverse binds, JOINTS_n / WEIGHTS_n, bind-space positions and normals)
+///    and the animation is the joints' sampled translation, rotation and scale at every frame
+///    (LINEAR: at t_k exactly the sampled pose), so any glTF player's linear blend skinning
+///    plays it. Where the baked deformation is not LBS of the rest mesh (DQS, a rig, the
+///    source's own morph targets) each frame k whose result moves a vertex more than the
+///    tolerance away from LBS gets one corrective morph target, stored as kSparse's are: the
+///    bind-space δ with L_v (p_v + δ) + t_v = x_v (x_v: the frame's result, L_v, t_v: the
+///    vertex's blended skin matrix; the node's world matrix for an unskinned mesh), and
+///    NORMAL δ such that cof(L_v)(n_v + δn) points along the result's normal; its LINEAR
+///    weight is s_k at t_k, 0 at the other frames. A plain LBS bake has no targets at all.
+///    A skinned mesh's node becomes a root of the scene when nothing hangs from it and it is
+///    no joint (glTF ignores its parents' transforms), so validators do not warn.
+enum class BakeMode : std::uint8_t { kDense, kSparse, kSkin };
 
 struct BakeOptions {
   std::int32_t animation = 0;  ///< index into Scene::animations (-1: rest pose, one frame)
@@ -47,7 +60,8 @@ struct BakeOptions {
   const Rig* rig = nullptr;
   BakeMode mode = BakeMode::kDense;
   /// kSparse: a vertex whose position moved at most this far from the base (world units) stores
-  /// no delta. Negative: 1e-4 of the diagonal of the base frame's bounding box.
+  /// no delta; kSkin: a vertex whose result is at most this far from LBS stores no corrective.
+  /// Negative: 1e-4 of the diagonal of the first frame's bounding box.
   double tolerance = -1.0;
   /// Called after each frame with (frames done, total frames). May be empty.
   std::function<void(int, int)> progress;
@@ -60,8 +74,10 @@ struct BakeSummary {
   int primitives = 0;                ///< primitives written
   double duration_in_seconds = 0.0;  ///< the animation's duration
   std::size_t bytes = 0;             ///< size of the written file
-  double tolerance = 0.0;            ///< kSparse: the tolerance used (world units)
+  double tolerance = 0.0;            ///< kSparse, kSkin: the tolerance used (world units)
   std::size_t deltas = 0;            ///< vertex deltas stored over all targets
+  int targets = 0;                   ///< morph targets written, over all meshes
+  int channels = 0;                  ///< kSkin: joint channels (translation, rotation, scale) written
 };
 
 /// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an

@@ -1,0 +1,223 @@
+// End-to-end tests of `exo bake --mode skin`: the bake keeps the skin and samples the joints, and
+// the baked file evaluated by plain LBS with its morph weights (`exo pose BAKED --time t_k`, LBS
+// being pose's default) is `exo pose SOURCE --time t_k` with the source's own deformation (LBS,
+// DQS, a rig) to within the tolerance and the int16 rounding of the correctives. A plain LBS bake
+// has no morph targets at all. Every bake passes the Khronos glTF-Validator with no errors.
+// Characters: the repository's arm (assets/gltf/), CesiumMan and Fox (../shared/assets).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+#include "exo/core/offline/obj.h"
+#include "test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// Runs the validator on `file`: no errors (warnings are allowed only when `no_warnings` is false);
+// skips (or fails under EXO_REQUIRE_SHARED=1) when Node.js or the gltf-validator package is missing.
+#define EXO_VALIDATE_GLTF(file, no_warnings)                                                           \
+  do {                                                                                                 \
+    const auto v_ = ::exo::test::Run("node " + ShellQuote(SourceDir() / "tools/validate_gltf.js") + " " + ShellQuote(file)); \
+    if (v_.exit_code == 3 || v_.exit_code == 127 || v_.exit_code == -1) {                              \
+      if (RequireShared()) FAIL() << "gltf-validator missing (EXO_REQUIRE_SHARED=1): " << v_.output;   \
+      GTEST_SKIP() << "node or gltf-validator missing (npm install --prefix .ci/node gltf-validator)";  \
+    }                                                                                                  \
+    EXPECT_EQ(v_.exit_code, 0) << v_.output;                                                           \
+    EXPECT_NE(v_.output.find((no_warnings) ? "errors 0 warnings 0 " : "errors 0 "), std::string::npos) << v_.output; \
+  } while (0)
+
+// The JSON of a .glb or .gltf.
+json Document(const fs::path& file) {
+  const std::string bytes = ReadText(file);
+  if (file.extension() == ".glb") return json::parse(SplitGlb(bytes).json);
+  return json::parse(bytes);
+}
+
+core::ObjMesh Pose(const fs::path& dir, const fs::path& file, const std::string& args, float time) {
+  char t[32];
+  std::snprintf(t, sizeof t, "%.9g", static_cast<double>(time));
+  const fs::path obj = dir / "pose.obj";
+  fs::remove(obj);
+  const auto r = Exo("pose " + ShellQuote(file) + " " + args + " --time " + t + " -o " + ShellQuote(obj));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return r.exit_code == 0 ? core::ReadObj(obj) : core::ObjMesh();
+}
+
+double Largest(const core::Points3f& a, const core::Points3f& b) {
+  EXPECT_EQ(a.rows(), b.rows());
+  if (a.rows() != b.rows() || a.rows() == 0) return INFINITY;
+  return static_cast<double>((a - b).rowwise().norm().maxCoeff());
+}
+
+double NumberAfter(const std::string& text, const std::string& key) {
+  const auto at = text.find(key);
+  return at == std::string::npos ? -1.0 : std::stod(text.substr(at + key.size()));
+}
+
+struct Case {
+  std::string name;
+  fs::path source;
+  std::string animation;  // --animation
+  std::string deform;     // "", "--skinning dqs" or "--rig R"
+  double fps;
+  bool corrected;         // expects corrective targets
+  bool no_warnings;       // the validator finds no warnings either
+};
+
+// Bakes the case, then compares frames 0, ~1/3, ~2/3 and the last with the source's pose and
+// checks the file's structure; prints the largest error over the frames compared.
+void CheckSkinBake(const Case& c, const fs::path& dir) {
+  SCOPED_TRACE(c.name);
+  const fs::path out = dir / (c.name + ".glb");
+  char fps[32];
+  std::snprintf(fps, sizeof fps, "%g", c.fps);
+  const std::string anim = c.animation.empty() ? "" : " --animation " + c.animation;
+  const auto r = Exo("bake " + ShellQuote(c.source) + anim + " " + c.deform + " --fps " + fps + " --mode skin -q -o " + ShellQuote(out));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const int frames = static_cast<int>(NumberAfter(r.output, "baked "));
+  const double tolerance = NumberAfter(r.output, "tolerance ");
+  const double duration = NumberAfter(r.output, "primitives (");
+  const int targets = static_cast<int>(NumberAfter(r.output, "joint channels, "));
+  ASSERT_GT(frames, 2) << r.output;
+  ASSERT_GT(tolerance, 0.0) << r.output;
+
+  // The skin is kept: skinned nodes, joints and weights, sampled joint channels; morph targets
+  // only where the deformation is not LBS.
+  const json doc = Document(out);
+  ASSERT_TRUE(doc.contains("skins")) << r.output;
+  bool skinned = false, joints = false;
+  std::size_t doc_targets = 0;
+  for (const json& n : doc["nodes"]) skinned = skinned || n.contains("skin");
+  for (const json& m : doc["meshes"])
+    for (const json& p : m["primitives"]) {
+      joints = joints || (p["attributes"].contains("JOINTS_0") && p["attributes"].contains("WEIGHTS_0"));
+      if (p.contains("targets")) doc_targets = std::max(doc_targets, p["targets"].size());
+    }
+  EXPECT_TRUE(skinned);
+  EXPECT_TRUE(joints);
+  int rotations = 0, weights = 0;
+  for (const json& ch : doc["animations"][0]["channels"]) {
+    rotations += ch["target"]["path"] == "rotation";
+    weights += ch["target"]["path"] == "weights";
+  }
+  EXPECT_GT(rotations, 0);
+  for (const json& s : doc["animations"][0]["samplers"]) EXPECT_EQ(s["interpolation"], "LINEAR");
+  if (c.corrected) {
+    EXPECT_GT(targets, 0) << r.output;
+    EXPECT_GT(weights, 0);
+    EXPECT_GT(doc_targets, 0u);
+  } else {
+    EXPECT_EQ(targets, 0) << r.output;
+    EXPECT_EQ(weights, 0);
+    EXPECT_EQ(doc_targets, 0u);
+    EXPECT_FALSE(doc.contains("extensionsRequired"));
+  }
+
+  // Frame k: LBS of the bake at t_k (with its morph weights) against the source's own pose.
+  double size = 0.0, moved = 0.0, largest = 0.0;
+  core::ObjMesh first;
+  for (const int k : {0, frames / 3, 2 * frames / 3, frames - 1}) {
+    SCOPED_TRACE(k);
+    const float t = static_cast<float>(std::min(static_cast<double>(k) / c.fps, duration));  // BakeFrameTime
+    const core::ObjMesh src = Pose(dir, c.source, anim + " " + c.deform, t), baked = Pose(dir, out, anim, t);
+    ASSERT_EQ(src.vertex_count(), baked.vertex_count());
+    ASSERT_GT(src.vertex_count(), 0);
+    ASSERT_EQ(src.groups.size(), baked.groups.size());
+    for (std::size_t g = 0; g < src.groups.size(); ++g) EXPECT_EQ(src.groups[g].name, baked.groups[g].name);
+    EXPECT_EQ(src.face_vertices, baked.face_vertices);
+    if (k == 0) {
+      first = src;
+      size = static_cast<double>((src.positions.colwise().maxCoeff() - src.positions.colwise().minCoeff()).norm());
+      EXPECT_NEAR(tolerance, 1e-4 * size, 1e-6 * size);
+    }
+    const double error = Largest(src.positions, baked.positions);
+    // A vertex left out is within the tolerance; a corrected one within the int16 rounding of
+    // the frame's scale (√3/65534 of the largest correction, well under 1e-5 of the size here).
+    EXPECT_LE(error, tolerance + 1e-5 * size);
+    largest = std::max(largest, error);
+    if (!c.corrected && src.has_normals()) {  // Fox has none: the bake computes them
+      ASSERT_TRUE(baked.has_normals());
+      EXPECT_LT((src.normals - baked.normals).rowwise().norm().maxCoeff(), 1e-3);
+    }
+    moved = std::max(moved, Largest(src.positions, first.positions));
+  }
+  EXPECT_GT(moved, 0.05 * size);  // the character moves: the frames are not all the first
+  std::printf("[ %s ] %d frames, %d corrective targets, largest error %.3g (%.3g of the size), tolerance %.3g\n",
+              c.name.c_str(), frames, targets, largest, largest / size, tolerance);
+  EXO_VALIDATE_GLTF(out, c.no_warnings);
+}
+
+fs::path RigOf(const fs::path& dir, const fs::path& character, const std::string& name) {
+  const fs::path copy = dir / (name + character.extension().string()), rig = dir / (name + ".rig.json");
+  fs::copy_file(character, copy, fs::copy_options::overwrite_existing);
+  const auto r = Exo("rig init " + ShellQuote(copy) + " -o " + ShellQuote(rig));
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return copy;
+}
+
+TEST(SkinBakeCli, TheArmBakedWithItsSkinPlaysAsLbsDqsAndItsRig) {
+  const fs::path dir = TempDir("bake_skin_arm");
+  const fs::path arm = RigOf(dir, GltfAsset("arm.glb"), "arm");
+  const fs::path rig = dir / "arm.rig.json";
+  const Case cases[] = {{"arm-lbs", arm, "bend", "", 30, false, true},
+                        {"arm-dqs", arm, "bend", "--skinning dqs", 24, true, true},
+                        {"arm-rig", arm, "bend", "--rig " + ShellQuote(rig), 30, true, true}};
+  for (const Case& c : cases) CheckSkinBake(c, dir);
+}
+
+// The figure walks (two legs, two arms, a spine): DQS everywhere a joint turns.
+TEST(SkinBakeCli, TheFigureBakedWithItsSkinPlaysAsDqs) {
+  const fs::path dir = TempDir("bake_skin_figure");
+  CheckSkinBake({"figure-lbs", GltfAsset("figure.glb"), "", "", 30, false, true}, dir);
+  CheckSkinBake({"figure-dqs", GltfAsset("figure.glb"), "", "--skinning dqs", 30, true, true}, dir);
+}
+
+// The blob has morph targets and no skin: its node's transform and its morph weights become
+// correctives on a rigid mesh.
+TEST(SkinBakeCli, MorphTargetsOfTheSourceBecomeCorrectives) {
+  const fs::path dir = TempDir("bake_skin_blob");
+  const fs::path out = dir / "blob.gltf";
+  const auto r = Exo("bake " + ShellQuote(GltfAsset("morph_blob.gltf")) + " --mode skin -q -o " + ShellQuote(out));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_GT(NumberAfter(r.output, "joint channels, "), 0) << r.output;
+  const double tolerance = NumberAfter(r.output, "tolerance ");
+  for (const float t : {0.0f, 0.5f, 1.0f}) {
+    const core::ObjMesh src = Pose(dir, GltfAsset("morph_blob.gltf"), "", t), baked = Pose(dir, out, "", t);
+    const double size = static_cast<double>((src.positions.colwise().maxCoeff() - src.positions.colwise().minCoeff()).norm());
+    EXPECT_LE(Largest(src.positions, baked.positions), tolerance + 1e-5 * size) << t;
+  }
+  EXO_VALIDATE_GLTF(out, true);
+}
+
+fs::path Shared(const std::string& rel) { return SharedDir() / "assets" / rel; }
+
+// CesiumMan's source weights do not sum to 1 (the validator's errors): the bake writes them
+// normalised, so it validates with no errors.
+TEST(SkinBakeCli, CesiumManBakedWithItsSkinPlaysAsLbsDqsAndItsRig) {
+  EXO_NEED_SHARED();
+  const fs::path dir = TempDir("bake_skin_cesium");
+  const fs::path man = RigOf(dir, Shared("CesiumMan/glTF-Binary/CesiumMan.glb"), "CesiumMan");
+  const fs::path rig = dir / "CesiumMan.rig.json";
+  const Case cases[] = {{"cesium-lbs", man, "", "", 30, false, true},
+                        {"cesium-dqs", man, "", "--skinning dqs", 30, true, true},
+                        {"cesium-rig", man, "", "--rig " + ShellQuote(rig), 30, true, true}};
+  for (const Case& c : cases) CheckSkinBake(c, dir);
+}
+
+TEST(SkinBakeCli, FoxBakedWithItsSkinPlaysAsLbsAndDqs) {
+  EXO_NEED_SHARED();
+  const fs::path dir = TempDir("bake_skin_fox");
+  const fs::path fox = Shared("Fox/glTF-Binary/Fox.glb");
+  CheckSkinBake({"fox-lbs", fox, "Run", "", 30, false, true}, dir);
+  CheckSkinBake({"fox-dqs", fox, "Run", "--skinning dqs", 30, true, true}, dir);
+}
+
+}  // namespace
+}  // namespace exo::test
