@@ -254,5 +254,53 @@ TEST(ViewerMaterials, ARealFileDrawsEachPrimitiveWithItsOwnMaterial) {
   EXPECT_EQ(coloured, 0);
 }
 
+/// A red square at the origin and a small blue one above it that an animation moves 8 units
+/// along +x over a second (node translation, LINEAR).
+fs::path WriteMovingPart(const fs::path& dir) {
+  GltfWriter w;
+  json still = Square(w, 0, 0, false, 0);
+  json moving = Square(w, 0, 1, false, 1, 0.0f, 0.2f);
+  w.doc["meshes"] = json::array({json{{"primitives", {still}}}, json{{"primitives", {moving}}}});
+  w.doc["nodes"] = json::array({json{{"name", "still"}, {"mesh", 0}}, json{{"name", "moving"}, {"mesh", 1}}});
+  w.doc["scenes"] = json::array({json{{"nodes", {0, 1}}}});
+  w.doc["scene"] = 0;
+  w.doc["materials"] = json::array({Material({0.9, 0.1, 0.1, 1.0}), Material({0.1, 0.1, 0.9, 1.0})});
+  const int input = w.Floats({0.0f, 1.0f}, "SCALAR", 1, false, true);
+  const int output = w.Floats({0, 0, 0, 8, 0, 0}, "VEC3", 3, false);
+  w.doc["animations"] = json::array({json{
+      {"name", "away"},
+      {"samplers", json::array({json{{"input", input}, {"output", output}, {"interpolation", "LINEAR"}}})},
+      {"channels", json::array({json{{"sampler", 0}, {"target", {{"node", 1}, {"path", "translation"}}}}})}}});
+  const fs::path file = dir / "moving.glb";
+  w.Write(file);
+  return file;
+}
+
+TEST(ViewerMaterials, FramingCoversTheWholeAnimation) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_framing");
+  const fs::path glb = WriteMovingPart(dir);
+  for (const char* t : {"0", "0.5", "1"}) {
+    SCOPED_TRACE(std::string("t = ") + t);
+    const fs::path png = dir / (std::string("t") + t + ".png");
+    const auto r = Viewer(ShellQuote(glb) + " --time " + t + " --camera front --no-grid --no-overlays --size 320x240 --screenshot " +
+                          ShellQuote(png));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const Image im = ReadPng(png);
+    ASSERT_EQ(im.width, 320);
+    // Everything drawn lies inside the picture, and both squares are in it.
+    const Coverage c = Foreground(im, 0.01, 0.01, 0.99, 0.99);
+    EXPECT_EQ(c.inside, c.total);
+    long red = 0, blue = 0;
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) {
+        red += Dominant(im.at(x, y), 0) ? 1 : 0;
+        blue += Dominant(im.at(x, y), 2) ? 1 : 0;
+      }
+    EXPECT_GT(red, 50);
+    EXPECT_GT(blue, 4);
+  }
+}
+
 }  // namespace
 }  // namespace exo::test

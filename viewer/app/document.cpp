@@ -1,6 +1,7 @@
 #include "app/document.h"
 
 #include <algorithm>
+#include <cmath>
 #include <set>
 
 #include "exo/core/offline/atomic_file.h"
@@ -323,6 +324,42 @@ void Document::SetTime(float seconds) {
 float Document::duration() const {
   if (!scene_ || animation_ < 0) return 0.0f;
   return scene_->animations[static_cast<std::size_t>(animation_)].duration;
+}
+
+core::Bounds3f Document::FrameBounds() {
+  core::Bounds3f b = core::ComputeBounds(core::AsSpan(deformed_.positions));
+  if (!scene_ || animation_ < 0 || animation_ >= static_cast<int>(scene_->animations.size())) return b;
+  const rig::Animation& anim = scene_->animations[static_cast<std::size_t>(animation_)];
+  // The times: every key and every frame at 30 fps; more than kFrameSamples are thinned evenly
+  // (the first and the last kept).
+  std::vector<float> times;
+  for (const rig::AnimationSampler& s : anim.samplers) times.insert(times.end(), s.times.begin(), s.times.end());
+  const int frames = static_cast<int>(std::min(std::ceil(std::max(anim.duration, 0.0f) * 30.0f), 100000.0f));
+  for (int f = 0; f <= frames; ++f) times.push_back(std::min(static_cast<float>(f) / 30.0f, anim.duration));
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  if (static_cast<int>(times.size()) > kFrameSamples) {
+    std::vector<float> kept(static_cast<std::size_t>(kFrameSamples));
+    for (int k = 0; k < kFrameSamples; ++k)
+      kept[static_cast<std::size_t>(k)] =
+          times[static_cast<std::size_t>(std::llround(static_cast<double>(k) * static_cast<double>(times.size() - 1) /
+                                                      static_cast<double>(kFrameSamples - 1)))];
+    times.swap(kept);
+  }
+  rig::ScenePose pose = pose_;
+  rig::PosedMeshLayout posed = posed_;
+  for (const float t : times) {
+    rig::EvaluatePose(*scene_, &anim, t, pose);
+    if (!posed_joints_.empty()) {
+      for (const auto& [j, q] : posed_joints_) pose.locals[static_cast<std::size_t>(j)].rotation = q;
+      rig::UpdatePose(*scene_, pose);
+    }
+    rig::PoseMesh(*scene_, pose, skinning_, *pool_, posed);
+    const core::Bounds3f at = core::ComputeBounds(core::AsSpan(posed.mesh.positions));
+    b.min = b.min.cwiseMin(at.min);
+    b.max = b.max.cwiseMax(at.max);
+  }
+  return b;
 }
 
 void Document::SetSkinning(rig::SkinningMethod method) {

@@ -119,6 +119,11 @@ class Document {
   float time() const { return time_; }
   void SetTime(float seconds);
   float duration() const;
+  /// The box to frame: the deformed mesh as shown, and, for a glTF playing an animation, the
+  /// posed mesh (with the user's rotations, without the deformers) at the animation's key times
+  /// and every 1/30 s, at most kFrameSamples times spread over the keys and frames.
+  core::Bounds3f FrameBounds();
+  static constexpr int kFrameSamples = 120;
   rig::SkinningMethod skinning() const { return skinning_; }
   void SetSkinning(rig::SkinningMethod method);
 

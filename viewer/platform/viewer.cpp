@@ -50,6 +50,7 @@ bool Viewer::Init(std::string* error) {
     const int a = scene ? scene->FindAnimation(options_.animation) : -1;
     if (a >= 0) {
       doc_.SetAnimation(a);
+      FrameAll();  // over this animation
     } else {
       had_argument_error_ = true;
       if (options_.model.empty()) {
@@ -111,9 +112,8 @@ bool Viewer::Open(const fs::path& path) {
 }
 
 void Viewer::FrameAll() {
-  const core::Mesh& m = doc_.deformed_mesh();
-  if (m.vertex_count() == 0) return;
-  const core::Bounds3f b = core::ComputeBounds(core::AsSpan(m.positions));
+  if (doc_.deformed_mesh().vertex_count() == 0) return;
+  const core::Bounds3f b = doc_.FrameBounds();  // glTF: over the whole animation
   const Eigen::Vector3f center = 0.5f * (b.min + b.max);
   const float radius = std::max(0.5f * (b.max - b.min).norm(), 1e-3f);
   camera_.Frame(center, radius);
