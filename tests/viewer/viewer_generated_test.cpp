@@ -53,6 +53,12 @@ TEST(ViewerGenerated, AnUnknownAnimationExitsTwoListingTheAnimations) {
     EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << "\n" << r.output;
     EXPECT_FALSE(std::filesystem::exists(dir / "x.png")) << c.args;
   }
+  // Checked before a window opens: no display needed.
+  const auto nd = ::exo::test::Run(ViewerEnv() + "env -u DISPLAY -u WAYLAND_DISPLAY " + ShellQuote(BinDir() / "exo-viewer") + " " + arm +
+                      " --animation dance" + shot);
+  EXPECT_EQ(nd.exit_code, 2) << nd.output;
+  EXPECT_NE(nd.output.find("arm.glb: no animation \"dance\""), std::string::npos) << nd.output;
+  EXPECT_EQ(nd.output.find("display"), std::string::npos) << nd.output;
   for (const char* good : {"step", "1"}) {
     const auto r = Viewer(arm + " --animation " + good + shot);
     EXPECT_EQ(r.exit_code, 0) << good << "\n" << r.output;

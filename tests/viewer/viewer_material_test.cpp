@@ -1,5 +1,5 @@
-// exo-viewer draws every glTF primitive with its own material, on files made here
-// (tests/gltf_builder.h). Every run goes
+// exo-viewer draws every glTF primitive with its own material, frames the whole animation and
+// shows a load error in the picture, on files made here (tests/gltf_builder.h). Every run goes
 // through `xvfb-run -a`; the checks sample the pixels where each primitive projects.
 #include <gtest/gtest.h>
 
@@ -300,6 +300,39 @@ TEST(ViewerMaterials, FramingCoversTheWholeAnimation) {
     EXPECT_GT(red, 50);
     EXPECT_GT(blue, 4);
   }
+}
+
+TEST(ViewerLoadError, AFileThatFailsToLoadShowsItsErrorInTheScreenshotWithoutTheUi) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_load_error");
+  WriteText(dir / "bad.gltf", R"({"asset": {"version": "2.0"}, "nodes": [{"children": [0]}]})");
+  const auto r = Viewer(ShellQuote(dir / "bad.gltf") + " --size 480x320 --screenshot " + ShellQuote(dir / "error.png"));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.gltf: nodes[0]"), std::string::npos) << r.output;
+  const Image im = ReadPng(dir / "error.png");
+  ASSERT_FALSE(im.empty());
+  // The Errors window: its red title bar (0.55, 0.15, 0.12) and light text in its body, near the middle.
+  long red = 0, text = 0;
+  for (int y = 0; y < im.height; ++y)
+    for (int x = 0; x < im.width; ++x) {
+      const auto* p = im.at(x, y);
+      if (std::abs(p[0] - 140) <= 3 && std::abs(p[1] - 38) <= 3 && std::abs(p[2] - 31) <= 3) ++red;
+      if (y > im.height / 4 && y < 3 * im.height / 4 && p[0] > 180 && p[1] > 180 && p[2] > 180) ++text;
+    }
+  EXPECT_GT(red, 1000);
+  EXPECT_GT(text, 100);
+  // A file that loads: no error window.
+  const fs::path good = WriteMovingPart(dir);
+  const auto g = Viewer(ShellQuote(good) + " --size 480x320 --screenshot " + ShellQuote(dir / "good.png"));
+  ASSERT_EQ(g.exit_code, 0) << g.output;
+  const Image gi = ReadPng(dir / "good.png");
+  long red_good = 0;
+  for (int y = 0; y < gi.height; ++y)
+    for (int x = 0; x < gi.width; ++x) {
+      const auto* p = gi.at(x, y);
+      if (std::abs(p[0] - 140) <= 3 && std::abs(p[1] - 38) <= 3 && std::abs(p[2] - 31) <= 3) ++red_good;
+    }
+  EXPECT_EQ(red_good, 0);
 }
 
 }  // namespace

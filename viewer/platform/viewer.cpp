@@ -37,12 +37,11 @@ Viewer::~Viewer() {
 }
 
 bool Viewer::Init(std::string* error) {
-  if (!window_.Create(options_.width, options_.height, "exo-viewer", options_.visible, error)) return false;
-  renderer_ = std::make_unique<SceneRenderer>();
-  if (!renderer_->Init(error)) return false;
-  KeepLoadedLibrariesForLeakReports();  // sanitizer builds only: see sanitizer_support.h
+  // The command line's files and --animation before the window (the document needs no GL): a bad
+  // argument exits 2 without opening one, and needs no display.
   if (!options_.model.empty()) Open(options_.model);
   if (!options_.spec.empty()) Open(options_.spec);
+  errors_in_screenshots_ = had_load_error_;  // the files of the command line did not open
   if (!options_.animation.empty() && !had_load_error_) {
     // An --animation that names nothing is a bad command line, as for exo (exit 2), not a
     // silent fall back to the first animation.
@@ -67,10 +66,15 @@ bool Viewer::Init(std::string* error) {
       }
     }
   }
+  if (had_argument_error_) return true;  // the caller exits 2; the message is printed
   if (doc_.scene()) {
     if (options_.time != 0.0) doc_.SetTime(static_cast<float>(options_.time));
     playing_ = options_.visible && doc_.animation() >= 0;
   }
+  if (!window_.Create(options_.width, options_.height, "exo-viewer", options_.visible, error)) return false;
+  renderer_ = std::make_unique<SceneRenderer>();
+  if (!renderer_->Init(error)) return false;
+  KeepLoadedLibrariesForLeakReports();  // sanitizer builds only: see sanitizer_support.h
   window_.SetTitle("exo-viewer \xe2\x80\x94 " + doc_.Title());
   return true;
 }
@@ -287,11 +291,14 @@ bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) 
     offscreen_ = std::make_unique<OffscreenTarget>();
     if (!offscreen_->Create(w, h, 4, error)) return false;
   }
-  if (with_ui) {
+  // A file of the command line that failed to load shows its error in every picture, panels or not.
+  const bool errors_only = !with_ui && errors_in_screenshots_ && !errors_.empty();
+  if (with_ui || errors_only) {
     // Two frames, so that auto-sized ImGui windows have their size when captured.
     for (int i = 0; i < 2; ++i) {
       window_.BeginUiFrame(w, h);
-      DrawUi();
+      if (errors_only) DrawErrors();
+      else DrawUi();
       ImGui::Render();
     }
     offscreen_->Bind();

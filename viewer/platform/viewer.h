@@ -37,7 +37,8 @@ class Viewer {
   bool Init(std::string* error);
   /// The interactive loop; returns the exit code.
   int Run();
-  /// Renders one frame offscreen to a PNG (scene only, or with the UI panels).
+  /// Renders one frame offscreen to a PNG (scene only, or with the UI panels). When a file of the
+  /// command line failed to load, the Errors window is drawn even without the panels.
   bool Screenshot(const std::filesystem::path& path, bool with_ui, std::string* error);
   /// Replays scripted actions; returns 0 when every action did what was expected, 1 otherwise.
   int RunScript(const std::vector<ScriptAction>& actions);
@@ -123,6 +124,7 @@ class Viewer {
   std::string last_error_;
   bool had_load_error_ = false;
   bool had_argument_error_ = false;
+  bool errors_in_screenshots_ = false;  // the command line's files failed: screenshots show the errors
   Pending pending_ = Pending::kNone;
   std::filesystem::path pending_path_;
   bool open_prompt_ = false, open_dialog_ = false, save_as_dialog_ = false;
