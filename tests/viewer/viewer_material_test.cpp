@@ -302,6 +302,50 @@ TEST(ViewerMaterials, FramingCoversTheWholeAnimation) {
   }
 }
 
+// A skinned character (tests/gltf_builder.h's tube: red lower half, blue upper half) whose top
+// joint an added channel moves 6 units along +x and back, its peak at mid-animation: no end of
+// the animation shows the far part, so only sampling in between frames it.
+TEST(ViewerMaterials, FramingCoversASkinnedPartThatLeavesItsRestBoxMidAnimation) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_framing_skinned");
+  TubeOptions o;
+  GltfWriter w = TubeCharacter(o);
+  const float seg = 2.0f / static_cast<float>(o.joints);
+  const int input = w.Floats({0.0f, 0.5f * o.duration, o.duration}, "SCALAR", 1, false, true);
+  const int output = w.Floats({0, seg, 0, 6, seg, 0, 0, seg, 0}, "VEC3", 3, false);
+  json& anim = w.doc["animations"][0];
+  anim["samplers"].push_back({{"input", input}, {"output", output}, {"interpolation", "LINEAR"}});
+  anim["channels"].push_back({{"sampler", anim["samplers"].size() - 1}, {"target", {{"node", o.joints}, {"path", "translation"}}}});
+  const fs::path glb = dir / "tube.glb";
+  w.Write(glb);
+  const fs::path png = dir / "mid.png";
+  const auto r = Viewer(ShellQuote(glb) + " --time 0.5 --camera front --no-grid --no-overlays --size 320x240 --screenshot " +
+                        ShellQuote(png));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image im = ReadPng(png);
+  ASSERT_EQ(im.width, 320);
+  const Coverage c = Foreground(im, 0.01, 0.01, 0.99, 0.99);
+  EXPECT_GT(c.total, 300);
+  EXPECT_EQ(c.inside, c.total) << "the far part leaves the picture";
+  // This pose spans x in [−0.2, 6.2], y in [0, 2]: in the picture too it is over 2.5 times as
+  // wide as tall (cut by the picture's edge, it would be less).
+  const Box b = ForegroundBox(im);
+  EXPECT_GT(b.x1 - b.x0, 2.5 * (b.y1 - b.y0)) << b.x0 << ".." << b.x1 << " by " << b.y0 << ".." << b.y1;
+  // The blue top, pulled far to the right of the red bottom, is in the picture. (The framed box
+  // is larger than this pose: the bends and twists of the other times swing the far part about.)
+  double red_x = 0;
+  long red = 0, blue = 0;
+  int blue_right = -1;
+  for (int y = 0; y < im.height; ++y)
+    for (int x = 0; x < im.width; ++x) {
+      if (Dominant(im.at(x, y), 0)) red_x += x, ++red;
+      if (Dominant(im.at(x, y), 2)) blue_right = std::max(blue_right, x), ++blue;
+    }
+  ASSERT_GT(red, 20);
+  ASSERT_GT(blue, 20);
+  EXPECT_GT(blue_right, red_x / static_cast<double>(red) + 0.2 * im.width);
+}
+
 TEST(ViewerLoadError, AFileThatFailsToLoadShowsItsErrorInTheScreenshotWithoutTheUi) {
   EXO_NEED_XVFB();
   const auto dir = TempDir("viewer_load_error");
