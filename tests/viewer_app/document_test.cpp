@@ -268,5 +268,44 @@ TEST(ViewerDocument, ABindThatFailsOnEveryFrameIsOneWarning) {
   EXPECT_TRUE(doc.warnings().empty());
 }
 
+// The column with a material whose base colour texture cannot be drawn: bytes that are not an
+// image, or a file that is not there. The document opens, draws the primitive with the material's
+// factor and no texture, and says why once, naming the file and the image.
+TEST(ViewerDocument, ATextureThatCannotBeReadOrDecodedIsAWarningAndTheFactorStays) {
+  const auto dir = TempDir("viewer_app_bad_texture");
+  const auto path = WriteColumnGltf(dir);
+  const struct {
+    const char* uri;
+    const char* expected;
+  } cases[] = {{"data:image/png;base64,bm90IGFuIGltYWdl", "column.gltf: images[0]: cannot be decoded"},
+               {"missing.png", "images[0]"}};
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.uri);
+    json doc_json = json::parse(ReadText(path));
+    doc_json["meshes"][0]["primitives"][0]["material"] = 0;
+    doc_json["materials"] = json::array({json{
+        {"pbrMetallicRoughness", {{"baseColorFactor", {0.2, 0.4, 0.6, 1.0}}, {"baseColorTexture", {{"index", 0}}}}},
+        {"alphaMode", "MASK"}, {"alphaCutoff", 0.3}, {"doubleSided", true}}});
+    doc_json["textures"] = json::array({json{{"source", 0}}});
+    doc_json["images"] = json::array({json{{"uri", c.uri}}});
+    WriteText(path, doc_json.dump());
+    Document doc;
+    ASSERT_NO_THROW(doc.OpenModel(path));
+    ASSERT_EQ(doc.materials().materials.size(), 1u);
+    const viewer::DisplayMaterial& m = doc.materials().materials[0];
+    EXPECT_EQ(m.texture, -1);
+    EXPECT_TRUE(m.base_color.isApprox(Eigen::Vector4f(0.2f, 0.4f, 0.6f, 1.0f)));
+    EXPECT_EQ(m.alpha_mode, rig::AlphaMode::kMask);
+    EXPECT_FLOAT_EQ(m.alpha_cutoff, 0.3f);
+    EXPECT_TRUE(m.double_sided);
+    ASSERT_EQ(doc.parts().size(), 1u);
+    EXPECT_EQ(doc.parts()[0].material, 0);
+    std::string all;
+    for (const std::string& w : doc.warnings()) all += w + "\n";
+    EXPECT_NE(all.find(c.expected), std::string::npos) << all;
+    EXPECT_EQ(all.find("images[0]"), all.rfind("images[0]")) << "said once: " << all;
+  }
+}
+
 }  // namespace
 }  // namespace exo::test

@@ -2,6 +2,7 @@
 
 #include <stb/stb_image.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace exo::viewer {
@@ -36,7 +37,11 @@ DisplayMaterials ReadDisplayMaterials(const rig::LoadedCharacter& character) {
     const rig::GltfImage& im = character.images[static_cast<std::size_t>(gt.image)];
     const std::string where = file + ": images[" + std::to_string(gt.image) + "]: ";
     if (im.bytes.empty()) {
-      out.warnings.push_back(where + "cannot be read; drawn untextured");
+      // Said once: not again when the loader has said why (a missing file, say).
+      const std::string image = "images[" + std::to_string(gt.image) + "]";
+      const bool said = std::any_of(character.warnings.begin(), character.warnings.end(),
+                                    [&](const std::string& w) { return w.find(image) != std::string::npos; });
+      if (!said) out.warnings.push_back(where + "cannot be read; drawn untextured");
       return;
     }
     int w = 0, h = 0, n = 0;
