@@ -126,6 +126,8 @@ if(TARGET exo_viewer_app)
   # The viewer's document, commands, scripts and control points without a window: exo_viewer_app
   # alone (no GLFW, no OpenGL), so these run without a display or xvfb.
   exo_add_test_folder(viewer_app exo_viewer_app)
+  # tests/alloc_counter.h: rig playback in the document allocates nothing.
+  target_sources(exo_viewer_app_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/alloc_counter.cpp)
 endif()
 if(TARGET exo-viewer)
   exo_add_test_folder(viewer exo_core_offline draco::draco meshoptimizer::meshoptimizer)

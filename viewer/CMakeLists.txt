@@ -6,7 +6,7 @@
 # Only exo_viewer_render and the platform's window glue (platform/window.cpp) call OpenGL.
 add_library(exo_viewer_render STATIC
   render/camera.cpp render/picking.cpp render/shader.cpp render/scene_renderer.cpp
-  render/capture.cpp)
+  render/capture.cpp render/viewport.cpp)
 target_include_directories(exo_viewer_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(exo_viewer_render PUBLIC exo_core_offline PkgConfig::EPOXY PRIVATE stb exo_warnings)
 

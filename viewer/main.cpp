@@ -28,13 +28,14 @@ int main(int argc, char** argv) {
   // A write beyond a file size limit must fail the save (and leave the old file), not kill us.
   std::signal(SIGXFSZ, SIG_IGN);
   exo::viewer::ViewerOptions options;
-  std::string model, spec, screenshot, script, size, camera, animation;
+  std::string model, spec, rig, screenshot, script, size, camera, animation;
   double time = 0.0;
   bool with_ui = false, no_grid = false, no_overlays = false;
 
   CLI::App app{"exo-viewer: view and edit a character's deformers (docs/viewer.md).", "exo-viewer"};
   app.add_option("model", model, "The model: FILE.obj, FILE.gltf or FILE.glb");
   app.add_option("--spec", spec, "A deformer spec (docs/deform-spec.md) to apply to the model");
+  app.add_option("--rig", rig, "A rig file (NAME.rig.json, docs/rig.md) for the glTF character: its skin is shown");
   app.add_option("--screenshot", screenshot,
                  "Render one frame offscreen to a PNG and exit (with --script: after the script)");
   app.add_option("--script", script, "Replay UI actions from a JSON list (docs/viewer.md) and exit");
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
   if (!std::isfinite(time)) return Usage("--time: expected a finite number, got " + std::to_string(time));
   options.model = model;
   options.spec = spec;
+  options.rig = rig;
   options.animation = animation;
   options.time = time;
   options.grid = !no_grid;

@@ -151,7 +151,12 @@ void Document::Repose() {
     for (const auto& [j, q] : posed_joints_) pose_.locals[static_cast<std::size_t>(j)].rotation = q;
     rig::UpdatePose(*scene_, pose_);
   }
-  rig::PoseMesh(*scene_, pose_, skinning_, *pool_, posed_);
+  if (rig_skin()) {
+    rig_->Evaluate(pose_.locals, posed_.mesh.positions, posed_.mesh.normals, *pool_);
+  } else {
+    rig::PoseMesh(*scene_, pose_, skinning_, *pool_, posed_);
+    if (rig_) rig_->PosePoints(pose_.locals, *pool_);  // the layers follow the skeleton
+  }
   deform_ms_ = MillisecondsSince(t0);
   Redeform();
 }
@@ -230,6 +235,8 @@ void Document::OpenModel(const fs::path& path) {
     throw;
   }
   // Commit.
+  rig_.reset();  // bound to the old character
+  rig_skin_ = false;
   node_names_ = scene_ ? std::make_unique<rig::NodeNames>(*scene_) : nullptr;
   stack_ = std::move(stack);
   rest_ = core::WithObjAttributes(layout.mesh, attributes);
@@ -423,7 +430,8 @@ std::string Document::Title() const {
   std::string t = model_path_.empty() ? std::string("(no model)") : model_path_.filename().string();
   t += " \xe2\x80\x94 ";  // em dash
   t += spec_path_.empty() ? std::string("(unsaved spec)") : spec_path_.filename().string();
-  if (modified()) t += "*";
+  if (spec_modified()) t += "*";
+  if (rig_) t += " \xe2\x80\x94 " + rig_->path().filename().string() + (rig_->modified() ? "*" : "");
   return t;
 }
 

@@ -29,6 +29,7 @@
 #include "app/materials.h"
 #include "app/cage.h"
 #include "app/lattice.h"
+#include "app/rig_document.h"
 #include "exo/core/mesh.h"
 #include "exo/core/offline/deformer.h"
 #include "exo/core/offline/obj.h"
@@ -148,7 +149,8 @@ class Document {
 
   /// True when the spec differs from what was last opened or saved. (Poses are not saved: they
   /// are views of the character, not part of the spec.)
-  bool modified() const { return spec_ != saved_spec_; }
+  bool modified() const { return spec_modified() || (rig_ && rig_->modified()); }
+  bool spec_modified() const { return spec_ != saved_spec_; }
   /// "CesiumMan.glb — spec.json*" (the * marks unsaved changes).
   std::string Title() const;
 
@@ -176,6 +178,18 @@ class Document {
   /// Writes the deformed mesh as OBJ (atomically), with normals only when the stack produced them
   /// (what `exo deform` writes for an OBJ). @throws core::InputError.
   void ExportDeformedMesh(const std::filesystem::path& path) const;
+
+  // --- the rig (app/rig_document.h; these are implemented in rig_document.cpp) ---------------
+  /// Opens a rig file (docs/rig.md) for the glTF character open and binds it. The undo history is
+  /// cleared. @throws core::InputError; the document is then unchanged.
+  void OpenRig(const std::filesystem::path& path);
+  RigDocument* rig() { return rig_.get(); }
+  const RigDocument* rig() const { return rig_.get(); }
+  /// The skin shown is the rig's (else LBS or DQS, skinning()).
+  bool rig_skin() const { return rig_ && rig_skin_; }
+  void SetRigSkin(bool on);
+  /// For commands: replaces the rig definition and poses again. False (unchanged) on error.
+  bool ReplaceRigDefinition(const rig::RigDefinition& definition, std::string* error);
 
   // --- saving ------------------------------------------------------------------------------
   /// Saves the spec over spec_path() atomically (temporary file + rename).
@@ -231,6 +245,8 @@ class Document {
   int animation_ = -1;
   float time_ = 0.0f;
   rig::SkinningMethod skinning_ = rig::SkinningMethod::kLinear;
+  std::unique_ptr<RigDocument> rig_;  // bound to scene_
+  bool rig_skin_ = false;
 
   std::vector<Entry> undo_, redo_;
   int state_ = 0, saved_state_ = 0, next_state_ = 1;

@@ -180,7 +180,8 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
     const std::string kind =
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
-                            "autosave", "frames", "box_select", "drag_skin", "export_mesh", "check"});
+                            "autosave", "frames", "box_select", "drag_skin", "export_mesh", "check", "set_rig",
+                            "select_layer", "drag_rig_point", "save_rig", "layer", "view"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -231,7 +232,7 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
       if (auto an = n.Find("animation")) a.text = an->json().is_string() ? an->String() : an->json().dump();
     } else if (kind == "skinning") {
       a.kind = K::kSkinning;
-      a.text = n["mode"].Choice({"lbs", "dqs"});
+      a.text = n["mode"].Choice({"lbs", "dqs", "rig"});
     } else if (kind == "box_select") {
       a.kind = K::kBoxSelect;
       a.index = static_cast<int>(n.Integer("deformer", 0));
@@ -253,6 +254,38 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
       if (auto p = n.Find("selected_points")) a.check_selected_points = static_cast<int>(p->Integer());
       if (auto j = n.Find("selected_joint")) a.check_joint = j->String();
       if (auto w = n.Find("warnings")) a.check_warnings = static_cast<int>(w->Integer());
+      if (auto m = n.Find("rig_modified")) a.check_rig_modified = m->Bool();
+      if (auto b = n.Find("rig_builds")) a.check_rig_builds = static_cast<int>(b->Integer());
+    } else if (kind == "set_rig") {
+      a.kind = K::kSetRig;
+      a.pointer = n["pointer"].String();
+      a.value = n["value"].json();
+    } else if (kind == "select_layer" || kind == "layer") {
+      a.kind = kind == "layer" ? K::kLayer : K::kSelectLayer;
+      a.joint = n["layer"].json().is_string() ? n["layer"].String() : std::to_string(n["layer"].Integer());
+      if (kind == "layer") {
+        if (auto v = n.Find("visible")) a.visible = v->Bool();
+        if (auto c = n.Find("color")) a.color = c->Vec3().cast<float>();
+      }
+    } else if (kind == "drag_rig_point") {
+      a.kind = K::kDragRigPoint;
+      a.joint = n["layer"].json().is_string() ? n["layer"].String() : std::to_string(n["layer"].Integer());
+      if (auto p = n.Find("points"))
+        for (std::size_t k = 0; k < p->ArraySize(); ++k) a.points.push_back(static_cast<int>(p->At(k).Integer()));
+      a.delta_px = n["delta_px"].Vec2().cast<float>();
+      a.constraint = n.Choice("constraint", {"view", "x", "y", "z"}, "view");
+    } else if (kind == "view") {
+      a.kind = K::kView;
+      if (auto v = n.Find("split")) a.split = v->Bool();
+      if (auto v = n.Find("compare")) a.text = v->Choice({"lbs", "dqs"});
+      if (auto v = n.Find("quality")) a.quality = v->Bool();
+      if (auto v = n.Find("quality_range")) {
+        a.quality_range = v->Number();
+        if (!(*a.quality_range > 0.0)) v->Fail("expected a positive fraction of the character's size");
+      }
+    } else if (kind == "save_rig") {
+      a.kind = K::kSaveRig;
+      if (auto p = n.Find("path")) a.path = p->Path();
     } else if (kind == "frames") {
       a.kind = K::kFrames;
       a.index = static_cast<int>(n["count"].Integer());

@@ -39,6 +39,12 @@ struct ScriptAction {
     kExportMesh,      ///< path: the deformed mesh as OBJ
     kCheck,           ///< optional modified, title_contains, selected_points, selected_joint, warnings: fails on a mismatch
     kFrames,          ///< index = count, seconds = animation step: renders frames, prints their time
+    kSetRig,          ///< pointer, value: a rig file edit (`/layers/2/muscles/0/value`), undoable
+    kSelectLayer,     ///< joint = the rig layer (name or index)
+    kDragRigPoint,    ///< joint = rig layer, points, delta_px, constraint: moves rest control points
+    kSaveRig,         ///< optional path (save as)
+    kLayer,           ///< joint = rig layer, optional visible, color
+    kView,            ///< optional split, compare (text: lbs|dqs), quality, quality_range
   };
   Kind kind = Kind::kUndo;
   std::string where;  ///< "script.json: [3]" for messages
@@ -55,7 +61,11 @@ struct ScriptAction {
   bool ui = false, frame = false, frame_selected = false;
   std::optional<std::string> expect_error;
   std::optional<bool> check_modified;
-  std::optional<int> check_selected_points, check_warnings;
+  std::optional<int> check_selected_points, check_warnings, check_rig_builds;
+  std::optional<bool> check_rig_modified, visible;
+  std::optional<Eigen::Vector3f> color;
+  std::optional<bool> split, quality;
+  std::optional<double> quality_range;
   std::optional<std::string> check_title, check_joint;
 };
 

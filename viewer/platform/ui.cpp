@@ -63,6 +63,8 @@ bool EditJsonField(const std::string& label, const json& value, json* out, bool*
 void Viewer::DrawUi() {
   DrawMenuBar();
   DrawOutliner();
+  DrawRigPanel();
+  DrawQualityLegend();
   if (doc_.scene()) {
     DrawJointPanel();
     DrawAnimationPanel();
@@ -95,6 +97,10 @@ void Viewer::DrawMenuBar() {
     ImGui::MenuItem("Shaded", nullptr, &style_.shaded);
     ImGui::MenuItem("Textures", nullptr, &style_.textured);
     ImGui::MenuItem("Ground grid", "G", &show_grid_);
+    if (doc_.scene()) {
+      ImGui::MenuItem("Split view (LBS | shown skin)", nullptr, &split_);
+      ImGui::MenuItem("Quality overlay (difference to LBS)", nullptr, &quality_);
+    }
     ImGui::Separator();
     if (ImGui::MenuItem("Front", "Numpad 1")) camera_.SetView(ViewPreset::kFront);
     if (ImGui::MenuItem("Side", "Numpad 3")) camera_.SetView(ViewPreset::kSide);
@@ -306,10 +312,20 @@ void Viewer::DrawAnimationPanel() {
   ImGui::SetNextItemWidth(90);
   ImGui::DragFloat("Speed", &speed_, 0.01f, -4.0f, 4.0f, "%.2fx");
   ImGui::SameLine();
-  int method = doc_.skinning() == rig::SkinningMethod::kLinear ? 0 : 1;
-  if (ImGui::RadioButton("LBS", &method, 0)) doc_.SetSkinning(rig::SkinningMethod::kLinear);
+  int method = doc_.rig_skin() ? 2 : doc_.skinning() == rig::SkinningMethod::kLinear ? 0 : 1;
+  if (ImGui::RadioButton("LBS", &method, 0)) {
+    doc_.SetRigSkin(false);
+    doc_.SetSkinning(rig::SkinningMethod::kLinear);
+  }
   ImGui::SameLine();
-  if (ImGui::RadioButton("DQS", &method, 1)) doc_.SetSkinning(rig::SkinningMethod::kDualQuaternion);
+  if (ImGui::RadioButton("DQS", &method, 1)) {
+    doc_.SetRigSkin(false);
+    doc_.SetSkinning(rig::SkinningMethod::kDualQuaternion);
+  }
+  if (doc_.rig()) {
+    ImGui::SameLine();
+    if (ImGui::RadioButton("Rig", &method, 2)) doc_.SetRigSkin(true);
+  }
   float t = doc_.time();
   ImGui::SetNextItemWidth(-1);
   if (ImGui::SliderFloat("##time", &t, 0.0f, std::max(doc_.duration(), 1e-3f), "%.3f s")) doc_.SetTime(t);
@@ -409,7 +425,8 @@ void Viewer::DrawPrompts() {
     open_prompt_ = false;
   }
   if (ImGui::BeginPopupModal("Unsaved changes", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
-    ImGui::Text("The spec has unsaved changes. Save them first?");
+    ImGui::Text(doc_.rig() && doc_.rig()->modified() ? "The rig or the spec has unsaved changes. Save them first?"
+                                                      : "The spec has unsaved changes. Save them first?");
     const auto proceed = [&] {
       if (pending_ == Pending::kQuit) quit_ = true;
       if (pending_ == Pending::kOpen) Open(pending_path_);

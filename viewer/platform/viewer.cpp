@@ -41,6 +41,7 @@ bool Viewer::Init(std::string* error) {
   // argument exits 2 without opening one, and needs no display.
   if (!options_.model.empty()) Open(options_.model);
   if (!options_.spec.empty()) Open(options_.spec);
+  if (!options_.rig.empty()) Open(options_.rig);
   errors_in_screenshots_ = had_load_error_;  // the files of the command line did not open
   if (!options_.animation.empty() && !had_load_error_) {
     // An --animation that names nothing is a bad command line, as for exo (exit 2), not a
@@ -101,7 +102,11 @@ bool Viewer::Open(const fs::path& path) {
   std::string ext = path.extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   try {
-    if (ext == ".json") {
+    const std::string name = path.filename().string();
+    if (name.size() > 9 && name.compare(name.size() - 9, 9, ".rig.json") == 0) {
+      doc_.OpenRig(path);
+      doc_.SetRigSkin(true);
+    } else if (ext == ".json") {
       doc_.OpenSpec(path);
     } else {
       doc_.OpenModel(path);
@@ -203,12 +208,15 @@ ViewParams Viewer::MakeView(int width, int height) const {
 void Viewer::RenderScene(const ViewParams& view) {
   SyncMesh();
   renderer_->BeginFrame(view);
+  if (split_ && doc_.scene()) return RenderSplit(view);  // platform/rig_ui.cpp
   if (show_grid_ && doc_.has_model()) {
     const auto grid = GroundGrid(grid_height_, grid_extent_, grid_spacing_, grid_center_);
     renderer_->DrawLines(view, grid, true);
   }
   if (doc_.has_model()) renderer_->DrawMesh(view, style_);
+  if (quality_) DrawQualityOverlay(view);
   if (show_overlays_) DrawOverlays(view);
+  if (show_overlays_) DrawRigOverlays(view);
 }
 
 void Viewer::DrawOverlays(const ViewParams& view) {
@@ -314,6 +322,11 @@ bool Viewer::Screenshot(const fs::path& path, bool with_ui, std::string* error) 
 
 bool Viewer::SaveWithReport() {
   try {
+    if (doc_.rig() && doc_.rig()->modified()) {  // Ctrl+S saves the rig, and the spec when it changed too
+      doc_.rig()->Save();
+      status_ = "saved " + doc_.rig()->path().string();
+      if (!doc_.spec_modified()) return true;
+    }
     if (doc_.spec_path().empty()) {
       save_as_dialog_ = true;
       return false;
@@ -347,6 +360,8 @@ int Viewer::Run() {
     }
     std::string error;
     if (doc_.AutosaveIfDue(Document::Clock::now(), &error)) status_ = "autosaved " + doc_.AutosavePath().string();
+    if (doc_.rig() && doc_.rig()->AutosaveIfDue(Document::Clock::now(), &error))
+      status_ = "autosaved " + doc_.rig()->AutosavePath().string();
     if (!error.empty()) ReportError("autosave: " + error);
 
     Advance(ImGui::GetIO().DeltaTime);
@@ -418,6 +433,7 @@ void Viewer::HandleViewportInput() {
     if (ImGui::IsKeyPressed(GLFW_KEY_Z, false)) drag_axis_ = drag_axis_ == 2 ? -1 : 2;
     if (ImGui::IsKeyPressed(GLFW_KEY_D, false)) direct_manipulation_ = !direct_manipulation_;
   }
+  if (HandleRigInput(lview, mouse_px)) return;  // a rig layer's control point (platform/rig_ui.cpp)
   const std::vector<const ControlPointSet*> sets = doc_.ControlPointSets();
   if (show_overlays_ && !sets.empty() && !io.KeyAlt) {
     if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
@@ -626,6 +642,15 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         *error = "this model has no skeleton";
         return false;
       }
+      if (a.text == "rig") {
+        if (!doc_.rig()) {
+          *error = "no rig is open";
+          return false;
+        }
+        doc_.SetRigSkin(true);
+        return true;
+      }
+      if (doc_.rig_skin()) doc_.SetRigSkin(false);
       doc_.SetSkinning(a.text == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear);
       return true;
     case K::kDragPoint:
@@ -676,6 +701,10 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         why += " selected joint is \"" + doc_.JointName(doc_.selection.joint) + "\";";
       if (a.check_warnings && static_cast<int>(doc_.warnings().size()) != *a.check_warnings)
         why += " " + std::to_string(doc_.warnings().size()) + " warnings;";
+      if (a.check_rig_modified && (!doc_.rig() || doc_.rig()->modified() != *a.check_rig_modified))
+        why += std::string(" rig modified is ") + (doc_.rig() && doc_.rig()->modified() ? "true" : "false") + ";";
+      if (a.check_rig_builds && (!doc_.rig() || doc_.rig()->builds() != *a.check_rig_builds))
+        why += " the rig was bound " + std::to_string(doc_.rig() ? doc_.rig()->builds() : 0) + " times;";
       if (!why.empty()) {
         *error = "check failed:" + why;
         return false;
@@ -727,26 +756,39 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         if (!offscreen_->Create(options_.width, options_.height, 4, error)) return false;
       }
       const auto t0 = Document::Clock::now();
-      double deform = 0.0;
+      double deform = 0.0, rig_ms = 0.0;
       for (int i = 0; i < a.index; ++i) {
         if (doc_.scene() && doc_.animation() >= 0 && doc_.duration() > 0.0f)
           doc_.SetTime(std::fmod(doc_.time() + static_cast<float>(a.seconds), doc_.duration()));
         deform += doc_.deform_ms();
+        if (doc_.rig_skin()) rig_ms += doc_.rig()->evaluate_ms();
         offscreen_->Bind();
         RenderScene(MakeView(options_.width, options_.height));
         FinishGpu();
       }
       const double total = std::chrono::duration<double, std::milli>(Document::Clock::now() - t0).count();
       const int n = std::max(a.index, 1);
-      std::printf("exo-viewer: %s: %d frames %dx%d, %d vertices: %.2f ms per frame (pose + deform %.2f ms), %.0f fps\n",
-                  RendererName().c_str(), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), total / n, deform / n,
-                  1000.0 * n / std::max(total, 1e-9));
+      const char* skin = doc_.rig_skin() ? "rig" : doc_.skinning() == rig::SkinningMethod::kDualQuaternion ? "dqs" : "lbs";
+      char rig_part[48] = "";
+      if (doc_.rig_skin()) std::snprintf(rig_part, sizeof(rig_part), ", rig %.2f ms", rig_ms / n);
+      std::printf("exo-viewer: %s: %d frames %dx%d, %d vertices, %s: %.2f ms per frame (pose + deform %.2f ms%s), %.0f fps\n",
+                  RendererName().c_str(), a.index, options_.width, options_.height, doc_.deformed_mesh().vertex_count(), skin,
+                  total / n, deform / n, rig_part, 1000.0 * n / std::max(total, 1e-9));
       std::fflush(stdout);
       return true;
     }
+    case K::kSetRig:
+    case K::kSelectLayer:
+    case K::kDragRigPoint:
+    case K::kSaveRig:
+    case K::kLayer:
+    case K::kView:
+      return RunRigAction(a, error);
     case K::kAutosave:
       try {
-        core::WriteFileAtomically(doc_.AutosavePath(), doc_.SpecText());
+        // With a rig open, the spec's autosave only when the spec has changes (not beside the model).
+        if (doc_.rig() && doc_.rig()->modified()) doc_.rig()->WriteAutosave();
+        if (!doc_.rig() || doc_.spec_modified()) core::WriteFileAtomically(doc_.AutosavePath(), doc_.SpecText());
       } catch (const std::exception& e) {
         *error = e.what();
         return false;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "app/document.h"
+#include "app/skin_compare.h"
 #include "app/script.h"
 #include "render/camera.h"
 #include "render/capture.h"
@@ -18,7 +19,7 @@
 namespace exo::viewer {
 
 struct ViewerOptions {
-  std::filesystem::path model, spec;
+  std::filesystem::path model, spec, rig;
   int width = 1280, height = 720;  ///< window, screenshot and script frame size
   std::optional<ViewPreset> camera;
   bool visible = true;
@@ -91,6 +92,22 @@ class Viewer {
   void DrawCagePanel(const CageView& cage);
   /// Selection (All / None) and the drag constraint, for any control point set.
   void DrawControlPointTools(const ControlPointSet& set);
+  // The rig (platform/rig_ui.cpp): its outliner section, layer overlays, rest point drags, actions.
+  void DrawRigPanel();
+  void DrawRigOverlays(const ViewParams& view);
+  /// Viewport input for the rig's control points; true when it took the mouse.
+  bool HandleRigInput(const ViewParams& view, const Eigen::Vector2f& mouse_px);
+  /// Moves rest control points `points` of rig layer `layer` from `start` (the definition at the
+  /// start of the drag) by the world image of `delta_px` at their posed centroid.
+  bool DragRigPoints(int layer, const std::vector<int>& points, const rig::RigDefinition& start,
+                     const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error);
+  /// Split view: the comparison skin (LBS or DQS) on the left, what the document shows on the right.
+  void RenderSplit(const ViewParams& view);
+  /// The quality overlay: the skin coloured by its difference to LBS, and its legend (UI).
+  void DrawQualityOverlay(const ViewParams& view);
+  void DrawQualityLegend();
+  /// The rig's script actions; false with *error when the action failed.
+  bool RunRigAction(const ScriptAction& a, std::string* error);
 
   ViewerOptions options_;
   Window window_;
@@ -130,6 +147,13 @@ class Viewer {
   bool open_prompt_ = false, open_dialog_ = false, save_as_dialog_ = false;
   char path_buffer_[1024] = {};
   std::string status_;  // last save/autosave message
+  std::optional<rig::RigDefinition> rig_drag_start_;  // a rig point drag: the definition at its start
+  int rig_drag_layer_ = -1;
+  bool split_ = false, quality_ = false;
+  rig::SkinningMethod split_method_ = rig::SkinningMethod::kLinear;
+  float quality_range_ = 0.02f;  // the legend's top: this fraction of the character's diagonal
+  SkinComparison compare_;
+  core::SerialRunner compare_runner_;
 };
 
 }  // namespace exo::viewer

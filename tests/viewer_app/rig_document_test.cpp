@@ -1,0 +1,167 @@
+// The viewer's rig (viewer/app/rig_document.h) without a window: an automatic rig of the generated
+// figure opened over the character, its skin against `exo pose --rig`'s path (rig::EvaluateRig on
+// a freshly bound rig), muscle edits patched in place against a rig bound from the saved file, undo
+// bit for bit, and the modified / saved state.
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "app/document.h"
+#include "app/rig_document.h"
+#include "exo/core/offline/error.h"
+#include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/rig_file.h"
+#include "alloc_counter.h"
+#include "test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+using viewer::Document;
+using viewer::SetRigDefinition;
+
+bool SameBits(const core::Points3f& a, const core::Points3f& b) {
+  return a.rows() == b.rows() && std::memcmp(a.data(), b.data(), sizeof(float) * static_cast<std::size_t>(a.size())) == 0;
+}
+
+/// An automatic rig of `character` written to `dir`/NAME.rig.json (what `exo rig init` writes).
+fs::path WriteAutoRig(const fs::path& character, const fs::path& dir, const std::string& name) {
+  core::ThreadPool pool(1);
+  const rig::LoadedCharacter c = rig::LoadGltf(character);
+  std::vector<std::string> report;
+  rig::RigDefinition def = rig::InitRig(c.scene, rig::RigInitOptions{}, &report, pool);
+  const fs::path out = dir / (name + ".rig.json");
+  def.character = fs::absolute(character).lexically_relative(fs::absolute(out).parent_path());
+  def.character_sha256 = rig::Sha256FileHex(character);
+  rig::WriteRigFile(out, def);
+  return out;
+}
+
+/// The rig's skin posed at the document's pose by a rig bound afresh from `file` (exo pose's path).
+core::Points3f FreshRigSkin(const Document& doc, const fs::path& file) {
+  core::ThreadPool pool(1);
+  rig::RigDefinition def = rig::ReadRigFile(file);
+  const rig::Rig r = rig::BuildRig(*doc.scene(), def, rig::RigBuildOptions{}, pool);
+  rig::RigInstance in;
+  in.Resize(r);
+  in.locals = doc.pose()->locals;
+  EXPECT_TRUE(rig::EvaluateRig(r, in, 0.0, pool));
+  core::Points3f p(static_cast<Eigen::Index>(in.positions().size()), 3);
+  for (std::size_t v = 0; v < in.positions().size(); ++v) p.row(static_cast<Eigen::Index>(v)) = in.positions()[v].transpose();
+  return p;
+}
+
+TEST(ViewerRigDocument, MuscleEditsPatchTheBoundRigExactlyAsABindWouldAndUndoBitForBit) {
+  const auto dir = TempDir("viewer_app_rig");
+  const fs::path figure = GltfAsset("figure.glb");
+  const fs::path file = WriteAutoRig(figure, dir, "figure");
+  Document doc;
+  doc.OpenModel(figure);
+  doc.SetTime(0.6f);
+  const core::Points3f lbs = doc.deformed_mesh().positions;
+  doc.OpenRig(file);
+  ASSERT_NE(doc.rig(), nullptr);
+  EXPECT_FALSE(doc.rig_skin());
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, lbs));  // opening a rig does not change the skin shown
+  doc.SetRigSkin(true);
+  EXPECT_FALSE(SameBits(doc.deformed_mesh().positions, lbs));
+  // The viewer's rig skin is exo pose's: a rig bound from the file, evaluated at the same locals.
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, FreshRigSkin(doc, file)));
+  EXPECT_FALSE(doc.modified());
+  EXPECT_EQ(doc.rig()->builds(), 1);
+  {  // playback: the pose, the rig's jobs, the copy into the document's mesh allocate nothing
+    doc.SetTime(0.3f);
+    AllocationCounter count;
+    for (int f = 0; f < 10; ++f) doc.SetTime(0.3f + 0.02f * static_cast<float>(f));
+    EXPECT_EQ(count.allocations(), 0u);
+    EXPECT_EQ(doc.rig()->builds(), 1);
+    doc.SetTime(0.6f);
+  }
+
+  // The first joint lattice gets a muscle (a bind), then its value changes (no bind).
+  int layer = -1;
+  for (std::size_t i = 0; i < doc.rig()->definition().layers.size() && layer < 0; ++i)
+    if (doc.rig()->definition().layers[i].kind == rig::LayerDefKind::kJointLattice) layer = static_cast<int>(i);
+  ASSERT_GE(layer, 0);
+  const std::string base = "/layers/" + std::to_string(layer) + "/muscles";
+  std::string error;
+  ASSERT_TRUE(doc.Execute(std::make_unique<SetRigDefinition>(
+                              base, doc.rig()->WithValue(base, nlohmann::json::parse(R"([{"name": "rounding", "value": 0, "driver": {"curve": [[0, 1], [1, 1]]}}])"))),
+                          false, &error))
+      << error;
+  EXPECT_EQ(doc.rig()->builds(), 2);
+  const core::Points3f zero = doc.deformed_mesh().positions;
+  for (double v : {0.5, 1.5}) {  // a drag: two steps merged into one undo entry
+    ASSERT_TRUE(doc.Execute(std::make_unique<SetRigDefinition>(base + "/0/value", doc.rig()->WithValue(base + "/0/value", v)),
+                            v > 1.0, &error))
+        << error;
+  }
+  EXPECT_EQ(doc.rig()->builds(), 2);  // patched, not bound
+  EXPECT_TRUE(doc.modified());
+  EXPECT_NE(doc.Title().find("figure.rig.json*"), std::string::npos) << doc.Title();
+  const core::Points3f muscle = doc.deformed_mesh().positions;
+  EXPECT_FALSE(SameBits(muscle, zero));
+  // Saved and bound afresh, the rig gives the patched skin bit for bit.
+  doc.rig()->SaveAs(dir / "muscle.rig.json");
+  EXPECT_FALSE(doc.modified());
+  EXPECT_TRUE(SameBits(muscle, FreshRigSkin(doc, dir / "muscle.rig.json")));
+  EXPECT_EQ(rig::ReadRigFile(dir / "muscle.rig.json").layers[static_cast<std::size_t>(layer)].muscles[0].value, 1.5);
+
+  ASSERT_TRUE(doc.Undo());  // the merged value edit
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, zero));
+  EXPECT_EQ(doc.rig()->builds(), 2);
+  ASSERT_TRUE(doc.Undo());  // the muscle
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, FreshRigSkin(doc, file)));
+  ASSERT_TRUE(doc.Redo());
+  ASSERT_TRUE(doc.Redo());
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, muscle));
+
+  // Back to LBS: the LBS skin exactly; a value the rig refuses changes nothing.
+  doc.SetRigSkin(false);
+  EXPECT_TRUE(SameBits(doc.deformed_mesh().positions, lbs));
+  EXPECT_THROW(doc.rig()->WithValue("/layers/" + std::to_string(layer) + "/margin", 7), core::InputError);
+}
+
+TEST(ViewerRigDocument, RestPointDragsMoveTheSkinAndARigOfAnotherCharacterIsRefused) {
+  const auto dir = TempDir("viewer_app_rig_drag");
+  const fs::path figure = GltfAsset("figure.glb");
+  const fs::path file = WriteAutoRig(figure, dir, "figure");
+  Document doc;
+  doc.OpenModel(figure);
+  doc.SetTime(0.6f);
+  doc.OpenRig(file);
+  doc.SetRigSkin(true);
+  const core::Points3f before = doc.deformed_mesh().positions;
+  viewer::RigDocument& rd = *doc.rig();
+  int layer = -1;  // the first lattice
+  for (std::size_t l = 0; l < rd.layers().size() && layer < 0; ++l)
+    if (rd.layers()[l].kind == rig::LayerDefKind::kJointLattice) layer = static_cast<int>(l);
+  ASSERT_GE(layer, 0);
+  std::string error;
+  EXPECT_THROW(rd.WithPointsMoved(rd.definition(), rd.FindLayer("tail_0_chain"), {0}, {0, 0, 0}), core::InputError);
+  ASSERT_TRUE(doc.Execute(std::make_unique<SetRigDefinition>("drag", rd.WithPointsMoved(rd.definition(), layer, {0, 1}, {0.0, 0.05, 0.0})),
+                          false, &error))
+      << error;
+  EXPECT_FALSE(SameBits(before, doc.deformed_mesh().positions));
+  const rig::LayerDef& l = rd.definition().layers[static_cast<std::size_t>(rd.layers()[static_cast<std::size_t>(layer)].definition_layer)];
+  ASSERT_FALSE(l.point_offsets.empty());
+  EXPECT_EQ(l.point_offsets[1], Eigen::Vector3d(0.0, 0.05, 0.0));
+  EXPECT_EQ(l.point_offsets[2], Eigen::Vector3d::Zero());
+  EXPECT_THROW(rd.WithPointsMoved(rd.definition(), layer, {100000}, {0, 0, 0}), core::InputError);
+  doc.Undo();
+  EXPECT_TRUE(SameBits(before, doc.deformed_mesh().positions));
+
+  Document arm;
+  arm.OpenModel(GltfAsset("arm.glb"));
+  try {
+    arm.OpenRig(file);
+    FAIL() << "the figure's rig bound to the arm";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("figure.rig.json"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(arm.rig(), nullptr);
+}
+
+}  // namespace
+}  // namespace exo::test

@@ -1,0 +1,145 @@
+// viewer/app/rig_document.h — the exo-muscular rig open in the viewer (docs/rig.md, docs/viewer.md
+// "Rigs"): its definition (what NAME.rig.json holds), the runtime rig bound from it
+// (rig::BuildRig), one rig::RigInstance evaluated at the document's pose, the layers as overlay
+// geometry with a colour and a visibility each, saving and autosave.
+//
+// The frame: Document::Repose copies the pose's joint locals into the instance and runs the
+// runtime jobs (rig::EvaluateRig, or with another skin only rig::PoseRigPoints for the overlays):
+// nothing is bound and nothing allocated during playback. An edit replaces the whole definition
+// (SetRigDefinition, undoable); one that changes only muscle values or secondary-motion settings
+// patches the bound rig in place (the same numbers BuildRig writes: tests cross-check the two),
+// anything else binds the rig again.
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <chrono>
+#include <filesystem>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "app/command.h"
+#include "exo/core/mesh.h"
+#include "exo/core/parallel.h"
+#include "exo/rig/offline/rig_build.h"
+#include "exo/rig/offline/rig_definition.h"
+#include "exo/rig/rig.h"
+#include "exo/rig/scene.h"
+
+namespace exo::viewer {
+
+/// One layer of the bound rig as the viewer draws it.
+struct RigLayerView {
+  int definition_layer = -1;               ///< index into RigDefinition::layers
+  rig::LayerDefKind kind = rig::LayerDefKind::kJointLattice;
+  std::string name;
+  std::vector<std::array<int, 2>> edges;   ///< pairs of the layer's control points (local indices)
+  Eigen::Vector3f color = Eigen::Vector3f::Ones();
+  bool visible = true;
+};
+
+class RigDocument {
+ public:
+  using Clock = std::chrono::steady_clock;
+  static constexpr std::chrono::seconds kAutosavePeriod{60};
+
+  /// Reads the rig file and binds it to `scene` (the character open in the document, read from
+  /// `model_path`). A character whose SHA-256 differs from the file's is bound anyway, with a
+  /// warning in *warnings. @throws core::InputError naming the rig file and the place; also when
+  /// the rig's skin is not the document's mesh (another character).
+  RigDocument(const std::filesystem::path& path, const rig::Scene& scene, const std::filesystem::path& model_path,
+              const core::Mesh& posed_mesh, core::TaskRunner& runner, std::vector<std::string>* warnings);
+
+  const std::filesystem::path& path() const { return path_; }
+  const rig::RigDefinition& definition() const { return definition_; }
+  const rig::Rig& rig() const { return rig_; }
+  const rig::RigInstance& instance() const { return instance_; }
+  const rig::RigBuildSummary& summary() const { return summary_; }
+  /// How many times the rig was bound (BuildRig) since it was opened, the first bind included.
+  int builds() const { return builds_; }
+  /// CPU wall time of the last rig evaluation (pose → control points → layers → skin → blend →
+  /// contacts → normals), milliseconds.
+  double evaluate_ms() const { return evaluate_ms_; }
+
+  std::vector<RigLayerView>& layers() { return layers_; }
+  const std::vector<RigLayerView>& layers() const { return layers_; }
+  /// The rig layer drawn for definition layer `definition_layer`, or -1 (disabled layers have none).
+  int LayerOfDefinition(int definition_layer) const;
+  /// A layer by its name or its index in the rig ("3"); -1 if none.
+  int FindLayer(const std::string& key) const;
+  /// Posed control points of rig layer `layer` (the last evaluation).
+  std::span<const core::Vec3f> LayerPoints(int layer) const;
+
+  /// The rig's skin at `locals` into `positions` and `normals` (#V by 3 each, already sized).
+  void Evaluate(std::span<const rig::Transform> locals, core::Points3f& positions, core::Points3f& normals,
+                core::TaskRunner& runner);
+  /// Only the control points at `locals` (the layers follow the skeleton while another skinning
+  /// shows the skin).
+  void PosePoints(std::span<const rig::Transform> locals, core::TaskRunner& runner);
+
+  /// Replaces the definition: patches the bound rig when only muscle values and secondary motion
+  /// changed, else binds it again. @throws core::InputError (the document is then unchanged).
+  void Replace(const rig::RigDefinition& definition, const rig::Scene& scene, core::TaskRunner& runner);
+  /// The definition with the value at `pointer` of its rig file JSON (`/layers/2/muscles/0/value`)
+  /// set. @throws core::InputError naming the pointer.
+  rig::RigDefinition WithValue(const std::string& pointer, const nlohmann::json& value) const;
+  /// The definition with rest control points `points` of rig layer `layer` moved by `delta`
+  /// (world, rest pose), added to the layer's point_offsets, from `start` (a definition).
+  rig::RigDefinition WithPointsMoved(const rig::RigDefinition& start, int layer, const std::vector<int>& points,
+                                     const Eigen::Vector3d& delta) const;
+  /// The rig file text of the current definition.
+  std::string Text() const { return text_; }
+
+  bool modified() const { return text_ != saved_text_; }
+  /// Writes the rig file atomically (the old one stays when it fails). @throws core::InputError.
+  void Save();
+  void SaveAs(const std::filesystem::path& path);
+  std::filesystem::path AutosavePath() const { return std::filesystem::path(path_.string() + ".autosave"); }
+  bool AutosaveIfDue(Clock::time_point now, std::string* error);
+  void WriteAutosave();
+
+  // What is selected among the rig's layers (independent of the spec's deformers).
+  int selected_layer = -1;
+  std::vector<int> selected_points;
+
+ private:
+  void Bind(const rig::RigDefinition& definition, const rig::Scene& scene, core::TaskRunner& runner);
+  /// True (and the rig patched) when `definition` differs from definition_ only in muscle values
+  /// and valid secondary-motion settings.
+  bool Patch(const rig::RigDefinition& definition);
+  void MakeLayers();
+
+  std::filesystem::path path_;
+  rig::RigDefinition definition_;
+  rig::Rig rig_;
+  rig::RigInstance instance_;
+  rig::RigBuildSummary summary_;
+  std::vector<RigLayerView> layers_;
+  std::vector<int> layer_definition_;  // rig layer → definition layer
+  std::string text_, saved_text_;
+  int builds_ = 0;
+  double evaluate_ms_ = 0.0;
+  std::optional<Clock::time_point> last_autosave_;
+};
+
+/// Replaces the rig definition (a muscle value, a dragged rest control point, any field): every rig
+/// edit is one. Consecutive edits of the same `target` merge (a drag or a slider is one step).
+class SetRigDefinition final : public Command {
+ public:
+  SetRigDefinition(std::string target, rig::RigDefinition after) : target_(std::move(target)), after_(std::move(after)) {}
+  std::string label() const override { return "Edit rig " + target_; }
+  bool Do(Document& doc, std::string* error) override;
+  void Undo(Document& doc) override;
+  bool MergeWith(const Command& next) override;
+
+ private:
+  std::string target_;
+  rig::RigDefinition before_, after_;
+  bool captured_ = false;
+};
+
+}  // namespace exo::viewer

@@ -1,0 +1,372 @@
+// The rig in exo-viewer (docs/viewer.md, "Rigs"): the Rig panel (layers with visibility and
+// colour, the selected layer's muscles and secondary motion), the layers drawn over the skin at the
+// current pose, dragging a layer's rest control points, and the rig's script actions.
+#include <imgui.h>
+
+#include <algorithm>
+#include <cstdio>
+
+#include "exo/core/offline/error.h"
+#include "platform/viewer.h"
+#include "render/picking.h"
+#include "render/viewport.h"
+
+namespace exo::viewer {
+
+namespace {
+const Eigen::Vector4f kSelectedPoint(1.0f, 0.9f, 0.2f, 1.0f);
+
+/// The quality overlay's colour of t in [0, 1]: blue → green → yellow → red, opaque from t = 1/4.
+Eigen::Vector4f QualityColor(float t) {
+  t = std::clamp(t, 0.0f, 1.0f);
+  const Eigen::Vector3f stops[4] = {{0.15f, 0.35f, 1.0f}, {0.1f, 0.9f, 0.3f}, {1.0f, 0.9f, 0.1f}, {1.0f, 0.1f, 0.05f}};
+  const float x = t * 3.0f;
+  const int i = std::min(static_cast<int>(x), 2);
+  const Eigen::Vector3f c = stops[i] + (x - static_cast<float>(i)) * (stops[i + 1] - stops[i]);
+  return {c.x(), c.y(), c.z(), std::min(1.0f, 0.35f + 2.6f * t)};
+}
+
+const char* MethodName(rig::SkinningMethod m) { return m == rig::SkinningMethod::kDualQuaternion ? "DQS" : "LBS"; }
+}  // namespace
+
+void Viewer::RenderSplit(const ViewParams& view) {
+  // The frame is cleared (BeginFrame); each half gets its own viewport and an aspect of its own.
+  compare_.Update(doc_, split_method_, compare_runner_);
+  const int half = std::max(view.width / 2, 1);
+  const ViewParams left = MakeView(half, view.height), right = MakeView(view.width - half, view.height);
+  const auto draw = [&](const ViewParams& v, bool shown) {
+    if (show_grid_) renderer_->DrawLines(v, GroundGrid(grid_height_, grid_extent_, grid_spacing_, grid_center_), true);
+    renderer_->DrawMesh(v, style_);
+    if (shown && quality_) DrawQualityOverlay(v);
+    if (show_overlays_) {
+      DrawOverlays(v);
+      DrawRigOverlays(v);
+    }
+  };
+  SetViewport(0, 0, half, view.height);
+  const core::Mesh& other = compare_.mesh();
+  renderer_->SetMeshPositions(core::AsSpan(other.positions), core::AsSpan(other.normals));
+  draw(left, false);
+  SetViewport(half, 0, view.width - half, view.height);
+  const core::Mesh& m = doc_.deformed_mesh();
+  renderer_->SetMeshPositions(core::AsSpan(m.positions), core::AsSpan(m.normals));
+  synced_mesh_ = doc_.mesh_revision();
+  draw(right, true);
+  SetViewport(0, 0, view.width, view.height);
+  if (!options_.visible) return;
+  // Labels over each half (the window's UI; screenshots without --ui have none).
+  ImDrawList* fg = ImGui::GetForegroundDrawList();
+  const float scale = ImGui::GetIO().DisplayFramebufferScale.x;
+  fg->AddText(ImVec2(12.0f, 60.0f), IM_COL32(255, 255, 255, 220), MethodName(split_method_));
+  const char* shown = doc_.rig_skin() ? "Rig" : MethodName(doc_.skinning());
+  fg->AddText(ImVec2(static_cast<float>(half) / scale + 12.0f, 60.0f), IM_COL32(255, 255, 255, 220), shown);
+}
+
+void Viewer::DrawQualityOverlay(const ViewParams& view) {
+  // The skin's triangles coloured by the per-vertex difference to LBS (or the split view's
+  // comparison skin), drawn a hair towards the eye so they lie on the skin; vertices where the
+  // difference is below 1/256 of the range are left uncoloured, so colour appears only where the
+  // measure is non-zero.
+  if (!compare_.Update(doc_, split_ ? split_method_ : rig::SkinningMethod::kLinear, compare_runner_)) return;
+  const core::Mesh& m = doc_.deformed_mesh();
+  const std::vector<float>& d = compare_.difference();
+  if (static_cast<Eigen::Index>(d.size()) != m.positions.rows()) return;
+  const float range = quality_range_, floor = range / 256.0f;
+  const float lift = 2e-3f * camera_.scene_radius;
+  std::vector<OverlayVertex> corners;
+  for (std::int32_t f = 0; f < m.face_count(); ++f) {
+    const std::span<const std::int32_t> c = m.face(f);
+    bool any = false;
+    for (std::int32_t v : c) any = any || d[static_cast<std::size_t>(v)] > floor;
+    if (!any) continue;
+    for (std::size_t k = 1; k + 1 < c.size(); ++k)
+      for (const std::int32_t v : {c[0], c[k], c[k + 1]}) {
+        const Eigen::Vector3f p = m.positions.row(v).transpose();
+        const float x = d[static_cast<std::size_t>(v)];
+        Eigen::Vector4f col = QualityColor(x / range);
+        if (x <= floor) col.w() = 0.0f;
+        corners.emplace_back(p + lift * (view.eye - p).normalized(), col);
+      }
+  }
+  renderer_->DrawTriangles(view, corners, true);
+}
+
+void Viewer::DrawQualityLegend() {
+  if (!quality_ || !doc_.scene()) return;
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, io.DisplaySize.y - 150), ImGuiCond_FirstUseEver, ImVec2(1, 1));
+  if (!ImGui::Begin("Quality", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::End();
+    return;
+  }
+  const char* against = split_ ? MethodName(split_method_) : "LBS";
+  ImGui::Text("Difference to %s (fraction of the character's size)", against);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const ImVec2 at = ImGui::GetCursorScreenPos();
+  const float w = 240.0f, h = 14.0f;
+  for (int i = 0; i < 48; ++i) {
+    const Eigen::Vector4f c = QualityColor(static_cast<float>(i) / 47.0f);
+    dl->AddRectFilled(ImVec2(at.x + w * static_cast<float>(i) / 48.0f, at.y), ImVec2(at.x + w * static_cast<float>(i + 1) / 48.0f, at.y + h),
+                      ImGui::ColorConvertFloat4ToU32(ImVec4(c.x(), c.y(), c.z(), 1.0f)));
+  }
+  ImGui::Dummy(ImVec2(w, h));
+  ImGui::Text("0");
+  ImGui::SameLine(w - 40.0f);
+  ImGui::Text("%.3g", quality_range_);
+  ImGui::SliderFloat("range", &quality_range_, 1e-4f, 0.2f, "%.4f", ImGuiSliderFlags_Logarithmic);
+  ImGui::Text("this pose: max %.4f, mean %.5f", compare_.max_difference(), compare_.mean_difference());
+  ImGui::End();
+}
+
+void Viewer::DrawRigPanel() {
+  RigDocument* rd = doc_.rig();
+  if (!rd) return;
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, 28), ImGuiCond_FirstUseEver, ImVec2(1, 0));
+  ImGui::SetNextWindowSize(ImVec2(330, std::min(520.0f, io.DisplaySize.y - 120.0f)), ImGuiCond_FirstUseEver);
+  if (!ImGui::Begin("Rig")) {
+    ImGui::End();
+    return;
+  }
+  ImGui::Text("%s%s", rd->path().filename().string().c_str(), rd->modified() ? "*" : "");
+  ImGui::TextDisabled("%zu layers, %zu control points, bound %d time%s", rd->rig().layers.size(), rd->rig().point_count(),
+                      rd->builds(), rd->builds() == 1 ? "" : "s");
+  if (doc_.rig_skin()) ImGui::TextDisabled("rig evaluation %.2f ms", rd->evaluate_ms());
+  ImGui::Separator();
+  std::vector<RigLayerView>& layers = rd->layers();
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    RigLayerView& v = layers[l];
+    ImGui::PushID(static_cast<int>(l));
+    ImGui::Checkbox("##visible", &v.visible);
+    ImGui::SameLine();
+    ImGui::ColorEdit3("##color", v.color.data(), ImGuiColorEditFlags_NoInputs | ImGuiColorEditFlags_NoLabel);
+    ImGui::SameLine();
+    const std::string label = v.name + "  (" + rig::ToString(v.kind) + ")";
+    if (ImGui::Selectable(label.c_str(), rd->selected_layer == static_cast<int>(l))) {
+      if (rd->selected_layer != static_cast<int>(l)) rd->selected_points.clear();
+      rd->selected_layer = static_cast<int>(l);
+    }
+    ImGui::PopID();
+  }
+  const int sel = rd->selected_layer;
+  if (sel >= 0 && sel < static_cast<int>(layers.size())) {
+    ImGui::Separator();
+    const RigLayerView& v = layers[static_cast<std::size_t>(sel)];
+    const int d = v.definition_layer;
+    const rig::LayerDef& ld = rd->definition().layers[static_cast<std::size_t>(d)];
+    ImGui::Text("%s", v.name.c_str());
+    ImGui::TextDisabled("joint %s, %zu control points selected", ld.joint.c_str(), rd->selected_points.size());
+    const std::string base = "/layers/" + std::to_string(d);
+    const auto edit = [&](const std::string& pointer, double value, bool activated) {
+      std::string error;
+      try {
+        rig::RigDefinition next = rd->WithValue(pointer, value);
+        if (!doc_.Execute(std::make_unique<SetRigDefinition>(pointer, std::move(next)), !activated, &error))
+          last_error_ = error;
+      } catch (const std::exception& e) {
+        last_error_ = e.what();
+      }
+    };
+    for (std::size_t m = 0; m < ld.muscles.size(); ++m) {
+      float value = static_cast<float>(ld.muscles[m].value);
+      const std::string label = ld.muscles[m].name + "##muscle" + std::to_string(m);
+      const bool changed = ImGui::DragFloat(label.c_str(), &value, 0.005f, -2.0f, 2.0f, "%.3f");
+      if (changed) edit(base + "/muscles/" + std::to_string(m) + "/value", value, ImGui::IsItemActivated());
+    }
+    if (ld.muscles.empty()) ImGui::TextDisabled("no muscles");
+    float frequency = static_cast<float>(ld.secondary.frequency), damping = static_cast<float>(ld.secondary.damping_ratio);
+    if (ImGui::DragFloat("secondary Hz", &frequency, 0.05f, 0.0f, 30.0f, "%.2f"))
+      edit(base + "/secondary/frequency", frequency, ImGui::IsItemActivated());
+    if (ImGui::DragFloat("damping ratio", &damping, 0.01f, 0.0f, 4.0f, "%.2f"))
+      edit(base + "/secondary/damping_ratio", damping, ImGui::IsItemActivated());
+    ImGui::TextDisabled("Click / drag its control points in the view:");
+    ImGui::TextDisabled("a drag moves their rest (bind pose) positions");
+    if (!last_error_.empty()) ImGui::TextColored(ImVec4(1, 0.5f, 0.4f, 1), "%s", last_error_.c_str());
+  }
+  ImGui::End();
+}
+
+void Viewer::DrawRigOverlays(const ViewParams& view) {
+  const RigDocument* rd = doc_.rig();
+  if (!rd) return;
+  // The selected layer last, over the others.
+  std::vector<std::size_t> order;
+  for (std::size_t l = 0; l < rd->layers().size(); ++l)
+    if (static_cast<int>(l) != rd->selected_layer) order.push_back(l);
+  if (rd->selected_layer >= 0 && rd->selected_layer < static_cast<int>(rd->layers().size()))
+    order.push_back(static_cast<std::size_t>(rd->selected_layer));
+  for (const std::size_t l : order) {
+    const RigLayerView& v = rd->layers()[l];
+    if (!v.visible) continue;
+    const std::span<const core::Vec3f> p = rd->LayerPoints(static_cast<int>(l));
+    if (p.empty()) continue;
+    const bool active = static_cast<int>(l) == rd->selected_layer;
+    const Eigen::Vector4f line(v.color.x(), v.color.y(), v.color.z(), active ? 0.95f : 0.55f);
+    std::vector<OverlayVertex> lines, points;
+    lines.reserve(2 * v.edges.size());
+    for (const auto& e : v.edges) {
+      lines.emplace_back(p[static_cast<std::size_t>(e[0])], line);
+      lines.emplace_back(p[static_cast<std::size_t>(e[1])], line);
+    }
+    points.reserve(p.size());
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      const bool sel = active && std::find(rd->selected_points.begin(), rd->selected_points.end(), static_cast<int>(k)) !=
+                                     rd->selected_points.end();
+      points.emplace_back(p[k], sel ? kSelectedPoint : line);
+    }
+    renderer_->DrawLines(view, lines, false);
+    renderer_->DrawPoints(view, points, active ? 6.0f : 4.0f, false);
+  }
+}
+
+bool Viewer::HandleRigInput(const ViewParams& view, const Eigen::Vector2f& mouse_px) {
+  RigDocument* rd = doc_.rig();
+  const ImGuiIO& io = ImGui::GetIO();
+  if (!rd || !show_overlays_ || io.KeyAlt) return false;
+  if (ImGui::IsMouseClicked(ImGuiMouseButton_Left)) {
+    // A control point of the selected layer first, then of any visible layer.
+    std::vector<int> order;
+    if (rd->selected_layer >= 0) order.push_back(rd->selected_layer);
+    for (std::size_t l = 0; l < rd->layers().size(); ++l)
+      if (static_cast<int>(l) != rd->selected_layer && rd->layers()[l].visible) order.push_back(static_cast<int>(l));
+    for (int l : order) {
+      const int k = PickNearestPoint(rd->LayerPoints(l), view.clip_from_world, view.width, view.height, mouse_px,
+                                     7.0f * io.DisplayFramebufferScale.x);
+      if (k < 0) continue;
+      if (rd->selected_layer != l) rd->selected_points.clear();
+      rd->selected_layer = l;
+      auto& pts = rd->selected_points;
+      const auto it = std::find(pts.begin(), pts.end(), k);
+      if (io.KeyShift) {
+        if (it == pts.end()) pts.push_back(k);
+        else pts.erase(it);
+      } else if (it == pts.end()) {
+        pts = {k};
+      }
+      rig_drag_layer_ = l;
+      rig_drag_start_ = rd->definition();
+      drag_start_ = mouse_px;
+      drag_moved_ = false;
+      return true;
+    }
+    return false;
+  }
+  if (!rig_drag_start_) return false;
+  if (ImGui::IsMouseDown(ImGuiMouseButton_Left)) {
+    const Eigen::Vector2f delta = mouse_px - drag_start_;
+    if (delta.squaredNorm() > 4.0f || drag_moved_) {
+      std::string error;
+      if (!DragRigPoints(rig_drag_layer_, rd->selected_points, *rig_drag_start_, delta, drag_axis_, drag_moved_, &error))
+        last_error_ = error;
+      drag_moved_ = true;
+    }
+  }
+  if (ImGui::IsMouseReleased(ImGuiMouseButton_Left)) rig_drag_start_.reset();
+  return true;
+}
+
+bool Viewer::DragRigPoints(int layer, const std::vector<int>& points, const rig::RigDefinition& start,
+                           const Eigen::Vector2f& delta_px, int axis, bool merge, std::string* error) {
+  RigDocument* rd = doc_.rig();
+  if (!rd) {
+    *error = "no rig is open";
+    return false;
+  }
+  const std::span<const core::Vec3f> posed = rd->LayerPoints(layer);
+  if (posed.empty()) {
+    *error = "no rig layer " + std::to_string(layer);
+    return false;
+  }
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+  for (int p : points)
+    if (p >= 0 && static_cast<std::size_t>(p) < posed.size()) centroid += posed[static_cast<std::size_t>(p)];
+  if (!points.empty()) centroid /= static_cast<float>(points.size());
+  const ViewParams view = MakeView(viewport_width_, viewport_height_);
+  const Eigen::Vector3f d = WorldDragDelta(view.clip_from_world, view.width, view.height, centroid, delta_px, axis);
+  try {
+    rig::RigDefinition next = rd->WithPointsMoved(start, layer, points, d.cast<double>());
+    const std::string target = "/layers/" + std::to_string(rd->layers()[static_cast<std::size_t>(layer)].definition_layer) +
+                               "/point_offsets";
+    return doc_.Execute(std::make_unique<SetRigDefinition>(target, std::move(next)), merge, error);
+  } catch (const std::exception& e) {
+    *error = e.what();
+    return false;
+  }
+}
+
+bool Viewer::RunRigAction(const ScriptAction& a, std::string* error) {
+  using K = ScriptAction::Kind;
+  if (a.kind == K::kView) {
+    if (!doc_.scene()) {
+      *error = "the split view and the quality overlay need a glTF character";
+      return false;
+    }
+    if (a.split) split_ = *a.split;
+    if (!a.text.empty()) split_method_ = a.text == "dqs" ? rig::SkinningMethod::kDualQuaternion : rig::SkinningMethod::kLinear;
+    if (a.quality) quality_ = *a.quality;
+    if (a.quality_range) quality_range_ = static_cast<float>(*a.quality_range);
+    compare_.Invalidate();
+    if (quality_) {
+      compare_.Update(doc_, split_ ? split_method_ : rig::SkinningMethod::kLinear, compare_runner_);
+      std::printf("exo-viewer: difference to %s: max %.6g, mean %.6g of the character's size\n",
+                  MethodName(split_ ? split_method_ : rig::SkinningMethod::kLinear), compare_.max_difference(),
+                  compare_.mean_difference());
+    }
+    return true;
+  }
+  RigDocument* rd = doc_.rig();
+  if (!rd) {
+    *error = "no rig is open";
+    return false;
+  }
+  int layer = -1;
+  if (a.kind == K::kSelectLayer || a.kind == K::kDragRigPoint || a.kind == K::kLayer) {
+    layer = rd->FindLayer(a.joint);
+    if (layer < 0) {
+      *error = "no rig layer \"" + a.joint + "\" (the rig has " + std::to_string(rd->layers().size()) + " layers)";
+      return false;
+    }
+  }
+  switch (a.kind) {
+    case K::kSetRig:
+      try {
+        rig::RigDefinition next = rd->WithValue(a.pointer, a.value);
+        return doc_.Execute(std::make_unique<SetRigDefinition>(a.pointer, std::move(next)), false, error);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+    case K::kSelectLayer:
+      if (rd->selected_layer != layer) rd->selected_points.clear();
+      rd->selected_layer = layer;
+      return true;
+    case K::kLayer: {
+      RigLayerView& v = rd->layers()[static_cast<std::size_t>(layer)];
+      if (a.visible) v.visible = *a.visible;
+      if (a.color) v.color = *a.color;
+      return true;
+    }
+    case K::kDragRigPoint: {
+      if (rd->selected_layer != layer) rd->selected_points.clear();
+      rd->selected_layer = layer;
+      if (!a.points.empty()) rd->selected_points = a.points;
+      const int axis = a.constraint == "x" ? 0 : a.constraint == "y" ? 1 : a.constraint == "z" ? 2 : -1;
+      const rig::RigDefinition start = rd->definition();
+      return DragRigPoints(layer, rd->selected_points, start, a.delta_px, axis, false, error);
+    }
+    case K::kSaveRig:
+      try {
+        if (a.path.empty()) rd->Save();
+        else rd->SaveAs(a.path);
+      } catch (const std::exception& e) {
+        *error = e.what();
+        return false;
+      }
+      return true;
+    default:
+      *error = "not a rig action";
+      return false;
+  }
+}
+
+}  // namespace exo::viewer
