@@ -122,8 +122,9 @@ void Viewer::DrawRigPanel() {
   RigDocument* rd = doc_.rig();
   if (!rd) return;
   const ImGuiIO& io = ImGui::GetIO();
-  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, 28), ImGuiCond_FirstUseEver, ImVec2(1, 0));
-  ImGui::SetNextWindowSize(ImVec2(330, std::min(520.0f, io.DisplaySize.y - 120.0f)), ImGuiCond_FirstUseEver);
+  // Below the Joint panel, at the right.
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, 120), ImGuiCond_FirstUseEver, ImVec2(1, 0));
+  ImGui::SetNextWindowSize(ImVec2(330, std::max(160.0f, std::min(440.0f, io.DisplaySize.y - 290.0f))), ImGuiCond_FirstUseEver);
   if (!ImGui::Begin("Rig")) {
     ImGui::End();
     return;
