@@ -13,6 +13,7 @@
 #include <functional>
 
 #include "exo/core/offline/obj.h"
+#include "exo/rig/offline/gltf.h"
 #include "gltf_builder.h"
 #include "test_util.h"
 
@@ -627,6 +628,70 @@ TEST(GeneratedBakeCli, ToleranceNeedsTheSparseMode) {
     EXPECT_NE(r.output.find(std::string(args).find("--tolerance") != std::string::npos ? "--tolerance" : "--mode"), std::string::npos)
         << r.output;
     EXPECT_EQ(ReadText(dir / "out.glb"), "old");
+  }
+}
+
+// A bake keeps every vertex attribute of the source primitives, in every mode: COLOR_0 (unsigned
+// byte normalised on one primitive, float VEC3 on the other), TEXCOORD_0, TEXCOORD_1, TANGENT and
+// an application-specific _PRESSURE, with the source's values (as floats); JOINTS_0 / WEIGHTS_0
+// stay with --mode skin only (the others bake the skin in). The tube is straight at frame 0, so
+// the tangents turned to frame 0 are the source's.
+TEST(GeneratedBakeCli, ABakeKeepsEveryVertexAttribute) {
+  const auto dir = TempDir("generated_bake_attributes");
+  TubeOptions o;
+  auto w = TubeCharacter(o);
+  std::vector<std::vector<float>> pressure(2);
+  for (std::size_t p = 0; p < 2; ++p) {
+    nlohmann::json& attrs = w.doc["meshes"][0]["primitives"][p]["attributes"];
+    const int n = w.doc["accessors"][attrs["POSITION"].get<std::size_t>()]["count"].get<int>();
+    std::vector<float> uv1, tangent;
+    for (int v = 0; v < n; ++v) {
+      uv1.insert(uv1.end(), {0.5f + 0.001f * static_cast<float>(v), 0.25f * static_cast<float>(p)});
+      tangent.insert(tangent.end(), {0.0f, 1.0f, 0.0f, v % 2 ? 1.0f : -1.0f});
+      pressure[p].push_back(0.125f * static_cast<float>(v) + static_cast<float>(p));
+    }
+    attrs["TEXCOORD_1"] = w.Floats(uv1, "VEC2", 2, true);
+    attrs["TANGENT"] = w.Floats(tangent, "VEC4", 4, true);
+    attrs["_PRESSURE"] = w.Floats(pressure[p], "SCALAR", 1, true);
+  }
+  const fs::path tube = dir / "tube.glb";
+  w.Write(tube);
+  const nlohmann::json source = nlohmann::json::parse(SplitGlb(ReadText(tube)).json);
+  const rig::LoadedCharacter src = rig::LoadGltf(tube);
+  for (const char* mode : {"dense", "sparse", "skin"}) {
+    SCOPED_TRACE(mode);
+    const fs::path out = dir / (std::string(mode) + ".glb");
+    const auto r = Exo("bake " + ShellQuote(tube) + " --mode " + mode + " --skinning dqs --fps 8 -q -o " + ShellQuote(out));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const BakedFile baked(out);
+    const rig::LoadedCharacter b = rig::LoadGltf(out);
+    for (std::size_t p = 0; p < 2; ++p) {
+      SCOPED_TRACE(p);
+      std::vector<std::string> expected, got;
+      for (const auto& [name, _] : source["meshes"][0]["primitives"][p]["attributes"].items())
+        if (std::string(mode) == "skin" || (name != "JOINTS_0" && name != "WEIGHTS_0")) expected.push_back(name);
+      for (const auto& [name, _] : baked.doc["meshes"][0]["primitives"][p]["attributes"].items()) got.push_back(name);
+      EXPECT_EQ(got, expected);
+      const rig::Primitive &sp = src.scene.meshes[0].primitives[p], &bp = b.scene.meshes[0].primitives[p];
+      ASSERT_EQ(bp.colors.rows(), sp.colors.rows());
+      ASSERT_GT(sp.colors.rows(), 0);
+      EXPECT_LT((bp.colors - sp.colors).cwiseAbs().maxCoeff(), 1e-6f);
+      ASSERT_EQ(bp.texcoords.rows(), sp.texcoords.rows());
+      EXPECT_LT((bp.texcoords - sp.texcoords).cwiseAbs().maxCoeff(), 1e-6f);
+      ASSERT_EQ(bp.texcoords1.rows(), sp.texcoords1.rows());
+      ASSERT_GT(sp.texcoords1.rows(), 0);
+      EXPECT_LT((bp.texcoords1 - sp.texcoords1).cwiseAbs().maxCoeff(), 1e-6f);
+      ASSERT_EQ(bp.tangents.rows(), sp.tangents.rows());
+      ASSERT_GT(sp.tangents.rows(), 0);
+      EXPECT_LT((bp.tangents - sp.tangents).cwiseAbs().maxCoeff(), 1e-5f);
+      const nlohmann::json& acc = baked.doc["accessors"][baked.doc["meshes"][0]["primitives"][p]["attributes"]["_PRESSURE"].get<std::size_t>()];
+      ASSERT_EQ(acc["count"].get<std::size_t>(), pressure[p].size());
+      EXPECT_EQ(acc["type"], "SCALAR");
+      const char* values = baked.View(acc);
+      for (std::size_t v = 0; v < pressure[p].size(); ++v)
+        ASSERT_EQ(BakedFile::Component(values, acc["componentType"].get<int>(), false, v), pressure[p][v]) << v;
+    }
+    EXO_VALIDATE_GLTF(out);
   }
 }
 

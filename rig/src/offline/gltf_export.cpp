@@ -9,6 +9,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <set>
 #include <span>
 #include <sstream>
@@ -185,14 +186,63 @@ void DeclareExtensions(json& doc, const json& source_required, const std::vector
   if (!required.empty()) doc["extensionsRequired"] = std::move(required);
 }
 
-CopiedMaterials CopyMaterials(const std::filesystem::path& source, BinaryWriter& bin) {
-  CopiedMaterials out;
+// The source document read again (images loaded, compressed data decoded), or nothing when it
+// cannot be read: what the bake copies from it (materials, vertex attributes) is then left out.
+std::optional<gltf::Document> ReadSource(const std::filesystem::path& source) {
   try {
     std::vector<std::string> warnings;
     gltf::Document doc = gltf::ReadDocument(source, true, &warnings);
-    if (!doc.json.contains("materials")) return out;
     gltf::Decompress(doc, source.string());
     gltf::LoadImageBytes(doc, &warnings);
+    return doc;
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+// Every vertex attribute of a source primitive but POSITION, NORMAL, JOINTS_n and WEIGHTS_n
+// (TEXCOORD_n, COLOR_n, TANGENT, application-specific _NAME ones), read as floats (normalised
+// integers mapped to [0, 1] / [−1, 1]), with its glTF type.
+struct SourceAttribute {
+  std::string name, type;
+  std::vector<float> values;
+};
+// [mesh][primitive] → its attributes; empty when the source cannot be read again (the bake then
+// keeps what the loader read: TEXCOORD_0, TEXCOORD_1, COLOR_0, TANGENT).
+using SourceAttributes = std::vector<std::vector<std::vector<SourceAttribute>>>;
+
+SourceAttributes ReadSourceAttributes(const gltf::Document* doc, const std::string& file, const Scene& scene) {
+  SourceAttributes out;
+  if (!doc || doc->meshes.size() != scene.meshes.size()) return out;
+  try {
+    const gltf::AccessorReader reader(*doc, file);
+    out.resize(doc->meshes.size());
+    for (std::size_t m = 0; m < doc->meshes.size(); ++m) {
+      if (doc->meshes[m].primitives.size() != scene.meshes[m].primitives.size()) return {};
+      out[m].resize(doc->meshes[m].primitives.size());
+      for (std::size_t p = 0; p < doc->meshes[m].primitives.size(); ++p)
+        for (const auto& [name, accessor] : doc->meshes[m].primitives[p].attributes) {
+          if (name == "POSITION" || name == "NORMAL" || name.rfind("JOINTS_", 0) == 0 || name.rfind("WEIGHTS_", 0) == 0) continue;
+          const std::string where = "meshes[" + std::to_string(m) + "].primitives[" + std::to_string(p) + "].attributes." + name;
+          gltf::Floats f = reader.ReadFloats(accessor, where, {});
+          if (f.count != static_cast<std::size_t>(scene.meshes[m].primitives[p].vertex_count())) return {};
+          for (float x : f.values)
+            if (!std::isfinite(x)) return {};
+          out[m][p].push_back({name, gltf::TypeName(doc->accessors[static_cast<std::size_t>(accessor)].type), std::move(f.values)});
+        }
+    }
+  } catch (const std::exception&) {
+    return {};
+  }
+  return out;
+}
+
+CopiedMaterials CopyMaterials(const gltf::Document* source, BinaryWriter& bin) {
+  CopiedMaterials out;
+  if (!source) return out;
+  try {
+    const gltf::Document& doc = *source;
+    if (!doc.json.contains("materials")) return out;
     json images = json::array();
     for (const gltf::Image& im : doc.images) {
       std::string mime = im.mimeType;
@@ -403,6 +453,15 @@ json SparseTarget(BinaryWriter& bin, const FrameDeltas& x, std::size_t n, float 
   return {{"POSITION", bin.Accessor(std::move(position))}, {"NORMAL", bin.Accessor(std::move(normal))}};
 }
 
+// Σ w_i world_from_bind_i of vertex v (the matrix LBS applies to it); `off`: its skin's first matrix.
+Eigen::Matrix4f BlendedSkinMatrix(const ScenePose& pose, const Primitive& prim, std::size_t off, std::size_t v) {
+  const std::size_t k = static_cast<std::size_t>(prim.influences), at = v * k;
+  Eigen::Matrix4f m = Eigen::Matrix4f::Zero();
+  for (std::size_t c = 0; c < k; ++c)
+    if (const float w = prim.weights[at + c]; w != 0.0f) m += w * pose.skin_matrices[off + prim.joints[at + c]];
+  return m;
+}
+
 // kSkin: the corrective of one primitive at one frame. For each vertex, L, t: its blended skin
 // matrix (Σ w_i world_from_bind_i, as LBS blends them) or its node's world matrix when unskinned;
 // a vertex whose result x is farther than the tolerance from LBS, L p + t, keeps
@@ -416,19 +475,10 @@ void SkinCorrective(const Scene& scene, const ScenePose& pose, const MeshInstanc
   out.dn.resize(n, 3);
   out.kept.clear();
   const bool skinned = inst.skin >= 0 && prim.influences > 0;
-  const std::size_t k = static_cast<std::size_t>(prim.influences);
   const std::size_t off = skinned ? static_cast<std::size_t>(scene.skins[static_cast<std::size_t>(inst.skin)].matrix_offset) : 0;
   const Eigen::Matrix4f rigid = pose.world_from_joint[static_cast<std::size_t>(inst.joint)];
   for (Eigen::Index v = 0; v < n; ++v) {
-    Eigen::Matrix4f m;
-    if (skinned) {
-      m.setZero();
-      const std::size_t at = static_cast<std::size_t>(v) * k;
-      for (std::size_t c = 0; c < k; ++c)
-        if (const float w = prim.weights[at + c]; w != 0.0f) m += w * pose.skin_matrices[off + prim.joints[at + c]];
-    } else {
-      m = rigid;
-    }
+    const Eigen::Matrix4f m = skinned ? BlendedSkinMatrix(pose, prim, off, static_cast<std::size_t>(v)) : rigid;
     const Eigen::Matrix3d l = m.topLeftCorner<3, 3>().cast<double>();
     const Eigen::Vector3d t = m.topRightCorner<3, 1>().cast<double>();
     const Eigen::Vector3d p = rest_p.row(v).transpose().cast<double>(), target = x.row(v).transpose().cast<double>();
@@ -561,7 +611,12 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     for (std::size_t b = 0; b < baked.size(); ++b) rig_baker.Check(b, baked[b].instance, baked[b].primitive);
 
   BinaryWriter bin;
-  const CopiedMaterials mats = CopyMaterials(character.file, bin);
+  SourceAttributes attributes;
+  const CopiedMaterials mats = [&] {
+    std::optional<gltf::Document> source = ReadSource(character.file);
+    attributes = ReadSourceAttributes(source ? &*source : nullptr, character.file.string(), scene);
+    return CopyMaterials(source ? &*source : nullptr, bin);
+  }();
   // Per instance, the weight of target k at frame k (1, or the sparse scale s_k).
   std::vector<std::vector<float>> scales(scene.instances.size(), std::vector<float>(static_cast<std::size_t>(frames), 1.0f));
   // kSkin: the joints' local transforms at every frame, and per instance the frames that have a
@@ -600,9 +655,39 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
           b.base_normals = b.normals;
         }
         b.attributes = {{"POSITION", bin.Vec3(b.base_positions.data(), n, true)}, {"NORMAL", bin.Vec3(b.base_normals.data(), n, false)}};
-        if (prim.texcoords.rows() == static_cast<Eigen::Index>(n) && n > 0)
-          b.attributes["TEXCOORD_0"] = bin.Accessor({{"bufferView", bin.View(prim.texcoords.data(), n * 8, kArrayBuffer)},
-                                                     {"componentType", kFloat}, {"count", n}, {"type", "VEC2"}});
+        // Every other attribute of the source primitive, as floats; TANGENT in the bind space
+        // for kSkin, else turned with the vertex's LBS matrix at frame 0 (no tangent deltas).
+        std::vector<SourceAttribute> fallback;
+        const std::vector<SourceAttribute>* others = &fallback;
+        if (!attributes.empty()) {
+          others = &attributes[static_cast<std::size_t>(inst.mesh)][static_cast<std::size_t>(b.primitive)];
+        } else {
+          auto keep = [&](const char* name, const char* type, const float* data, Eigen::Index rows, std::size_t width) {
+            if (rows == static_cast<Eigen::Index>(n) && n > 0) fallback.push_back({name, type, std::vector<float>(data, data + n * width)});
+          };
+          keep("TEXCOORD_0", "VEC2", prim.texcoords.data(), prim.texcoords.rows(), 2);
+          keep("TEXCOORD_1", "VEC2", prim.texcoords1.data(), prim.texcoords1.rows(), 2);
+          keep("COLOR_0", "VEC4", prim.colors.data(), prim.colors.rows(), 4);
+          keep("TANGENT", "VEC4", prim.tangents.data(), prim.tangents.rows(), 4);
+        }
+        for (const SourceAttribute& a : *others) {
+          const float* data = a.values.data();
+          std::vector<float> turned;
+          if (a.name == "TANGENT" && !skin_mode && a.values.size() == 4 * n) {
+            turned = a.values;
+            const bool skinned = inst.skin >= 0 && prim.influences > 0;
+            const std::size_t off = skinned ? static_cast<std::size_t>(scene.skins[static_cast<std::size_t>(inst.skin)].matrix_offset) : 0;
+            for (std::size_t v = 0; v < n; ++v) {
+              const Eigen::Matrix4f m = skinned ? BlendedSkinMatrix(pose, prim, off, v) : pose.world_from_joint[static_cast<std::size_t>(inst.joint)];
+              Eigen::Vector3f t = m.topLeftCorner<3, 3>() * Eigen::Vector3f(turned[4 * v], turned[4 * v + 1], turned[4 * v + 2]);
+              t = t.norm() > 0.0f ? Eigen::Vector3f(t.normalized()) : Eigen::Vector3f::UnitX();
+              turned[4 * v] = t.x(), turned[4 * v + 1] = t.y(), turned[4 * v + 2] = t.z();
+            }
+            data = turned.data();
+          }
+          b.attributes[a.name] = bin.Accessor({{"bufferView", bin.View(data, a.values.size() * 4, kArrayBuffer)},
+                                               {"componentType", kFloat}, {"count", n}, {"type", a.type}});
+        }
         if (skin_mode && inst.skin >= 0 && n > 0) {
           const std::size_t influences = static_cast<std::size_t>(prim.influences);
           std::vector<std::uint16_t> j4(4 * n);

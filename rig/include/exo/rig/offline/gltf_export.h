@@ -1,8 +1,8 @@
 // exo/rig/offline/gltf_export.h — baking an animation into a glTF any viewer plays.
 //
 // The output (kDense, kSparse; kSkin below) has one node per mesh instance of the default scene (named as in `exo pose`, world
-// transform baked into the vertices, no skin) whose mesh keeps the primitives' indices, texture
-// coordinates and materials and carries one morph target per frame: target k holds
+// transform baked into the vertices, no skin) whose mesh keeps the primitives' indices, materials
+// and every vertex attribute but the skin's (TEXCOORD_n, COLOR_n, TANGENT, _NAME; as floats) and carries one morph target per frame: target k holds
 // frame_k − base for POSITION and NORMAL, base being frame 0. A STEP `weights` channel sets
 // weight k to 1 and the others to 0 at t_k = k / fps (the last frame at the duration), so frame k
 // is base + Δ_k = the pose at t_k, exactly what `exo pose --time t_k` writes.
