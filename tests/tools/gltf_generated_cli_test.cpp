@@ -695,5 +695,51 @@ TEST(GeneratedBakeCli, ABakeKeepsEveryVertexAttribute) {
   }
 }
 
+// The parser's messages in one style, `FILE: element: what is wrong`, printable (bytes that are
+// not UTF-8 and control characters escaped as \xNN), exit 2: a damaged GLB magic (under a .glb
+// or a .gltf name: not "invalid JSON"), a BIN chunk longer than the file, an accessor index that
+// does not exist (`accessor 77` of the element that names it, never `accessor[77]`), and JSON
+// errors at raw non-UTF-8 bytes and control characters.
+TEST(GeneratedGltfCli, ParserMessagesNameTheElementInPrintableText) {
+  const auto dir = TempDir("generated_parser_messages");
+  const std::string glb = ReadText(GltfAsset("arm.glb"));
+  const GlbChunks chunks = SplitGlb(glb);
+  ASSERT_FALSE(chunks.json.empty());
+  std::string magic = glb;
+  magic[3] = 'X';
+  std::string bin = glb;  // the BIN chunk's length 1000 bytes past the end
+  const std::size_t bin_header = 20 + chunks.json.size() + (4 - chunks.json.size() % 4) % 4;
+  std::uint32_t length = 0;
+  std::memcpy(&length, bin.data() + bin_header, 4);
+  length += 1000;
+  std::memcpy(bin.data() + bin_header, &length, 4);
+  nlohmann::json doc = nlohmann::json::parse(chunks.json);
+  doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 77;
+  const struct {
+    const char* file;
+    std::string bytes, expected;
+  } cases[] = {
+      {"magic.glb", magic, "magic.glb: GLB header: magic is \"glTX\", expected \"glTF\""},
+      {"magic.gltf", magic, "magic.gltf: GLB header: magic is \"glTX\", expected \"glTF\""},
+      {"bin.glb", bin, "bin.glb: GLB chunk 1: " + std::to_string(length) + " bytes do not fit in the file (truncated)"},
+      {"accessor.glb", Glb(doc, chunks.bin), "accessor.glb: meshes[0].primitives[0].attributes.POSITION: accessor 77 does not exist"},
+      {"utf8.gltf", "{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [{\"name\": \"a\xff\xfe\x01\"}]}", "utf8.gltf:1:"},
+      {"bytes.gltf", "{\"asset\": {\"version\": \"2.0\"}, \xc3\x28\x1b[31m }", "bytes.gltf:1:"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.file);
+    WriteText(dir / c.file, c.bytes);
+    const auto r = Exo("info " + ShellQuote(dir / c.file));
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.expected << " | " << r.output;
+    EXPECT_EQ(r.output.find("accessor["), std::string::npos) << r.output;
+    if (std::string(c.file).rfind("magic", 0) == 0) EXPECT_EQ(r.output.find("invalid JSON"), std::string::npos) << r.output;
+    for (std::size_t i = 0; i < r.output.size(); ++i) {
+      const auto b = static_cast<unsigned char>(r.output[i]);
+      EXPECT_TRUE(b == '\n' || (b >= 0x20 && b < 0x7f)) << "byte " << static_cast<int>(b) << " at " << i << " of " << r.output;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace exo::test

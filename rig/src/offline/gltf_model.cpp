@@ -231,7 +231,10 @@ Document Parse(const std::filesystem::path& file, bool load_images, std::vector<
   std::string bin;
   bool has_bin = false;
   std::filesystem::path shown = file;
-  if (magic || ext == ".glb") {
+  // A GLB under another name, or with a damaged magic: version 2 and the file's length where the
+  // header has them (no JSON text has NUL bytes there).
+  const bool glb_header = bytes.size() >= 12 && U32(bytes, 4) == 2 && U32(bytes, 8) == bytes.size();
+  if (magic || ext == ".glb" || glb_header) {
     // GLB (glTF 2.0 §4.4): a 12-byte header (magic, version, length), a JSON chunk, an optional
     // BIN chunk; chunks are (length, type, data).
     if (bytes.size() < 12)

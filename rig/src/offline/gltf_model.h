@@ -117,7 +117,8 @@ struct Document {
   std::vector<Image> images;
 };
 
-/// Parses a .gltf or .glb (a .glb by its name or its "glTF" magic) and loads its buffers.
+/// Parses a .gltf or .glb (a .glb by its name, its "glTF" magic, or a GLB header's version 2 and
+/// length) and loads its buffers.
 /// Compressed data is not decoded yet: call CheckRequiredExtensions, then Decompress.
 /// With load_images, image bytes are read too (an unreadable image is a warning).
 /// @throws core::InputError "<file>: <element>: <what is wrong>", in printable text.
