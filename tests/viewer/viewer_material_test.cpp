@@ -207,6 +207,43 @@ TEST(ViewerMaterials, EveryPrimitiveShowsItsOwnMaterial) {
   EXPECT_GT(checked, 16);
 }
 
+// KHR_materials_unlit: the base colour as is. Two squares of factor 0.5 grey facing the camera:
+// the lit one is 0.5 · (0.18 + 0.82 n·v) plus the specular, brighter than 0.5 near its middle
+// (n·v ≈ 1), the unlit one 0.5 (sRGB 188) everywhere.
+TEST(ViewerMaterials, AnUnlitMaterialShowsItsBaseColourUnshaded) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_materials_unlit");
+  GltfWriter w;
+  w.doc["meshes"] = json::array({json{{"primitives", {Square(w, -0.5f, 0, false, 0), Square(w, 0.5f, 0, false, 1)}}}});
+  w.doc["nodes"] = json::array({json{{"mesh", 0}}});
+  w.doc["scenes"] = json::array({json{{"nodes", {0}}}});
+  w.doc["scene"] = 0;
+  json unlit = Material({0.5, 0.5, 0.5, 1.0});
+  unlit["extensions"] = {{"KHR_materials_unlit", json::object()}};
+  w.doc["materials"] = json::array({Material({0.5, 0.5, 0.5, 1.0}), unlit});
+  w.doc["extensionsUsed"] = {"KHR_materials_unlit"};
+  const fs::path glb = dir / "unlit.glb";
+  w.Write(glb);
+  const auto r = Viewer(ShellQuote(glb) + " --camera front --no-grid --no-overlays --size 320x160 --screenshot " +
+                        ShellQuote(dir / "unlit.png"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image im = ReadPng(dir / "unlit.png");
+  ASSERT_EQ(im.width, 320);
+  const Box b = ForegroundBox(im);  // [−0.9, 0.9] by [−0.4, 0.4]
+  ASSERT_GT(b.x1 - b.x0, 100);
+  auto pixel = [&](float x, float y) {
+    return im.at(static_cast<int>(std::lround(b.x0 + (x + 0.9f) / 1.8f * static_cast<float>(b.x1 - b.x0))),
+                 static_cast<int>(std::lround(b.y0 + (0.4f - y) / 0.8f * static_cast<float>(b.y1 - b.y0))));
+  };
+  const std::uint8_t* lit = pixel(-0.5f, 0);
+  EXPECT_GT(lit[0], 188 + 6) << Rgb(lit);
+  for (float x : {0.2f, 0.5f, 0.8f})
+    for (float y : {-0.3f, 0.0f, 0.3f}) {
+      const std::uint8_t* p = pixel(x, y);
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(p[c], 188, 2) << "unlit at (" << x << ", " << y << "): " << Rgb(p);
+    }
+}
+
 // InterpolationTest (glTF-Sample-Models): nine cubes of one grey material and a plane whose other
 // material's texture (a JPEG) spells the interpolation of each column. With one material for
 // everything the plane would be grey like the cubes; drawn with its own, it shows dark letters.

@@ -69,6 +69,7 @@ DisplayMaterials ReadDisplayMaterials(const rig::LoadedCharacter& character) {
     d.alpha_mode = m.alpha_mode;
     d.alpha_cutoff = m.alpha_cutoff;
     d.double_sided = m.double_sided;
+    d.unlit = m.unlit;
     out.materials.push_back(d);
   }
   return out;

@@ -33,6 +33,7 @@ struct DisplayMaterial {
   rig::AlphaMode alpha_mode = rig::AlphaMode::kOpaque;
   float alpha_cutoff = 0.5f;
   bool double_sided = false;
+  bool unlit = false;  ///< KHR_materials_unlit: the base colour as is, no lighting
 };
 
 struct DisplayMaterials {

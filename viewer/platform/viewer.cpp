@@ -184,6 +184,7 @@ void Viewer::SyncMesh() {
                                                            : SurfaceAlpha::kOpaque;
       s.alpha_cutoff = mat.alpha_cutoff;
       s.double_sided = mat.double_sided;
+      s.unlit = mat.unlit;
       surfaces.push_back(s);
     }
     renderer_->SetSurfaces(std::move(surfaces));

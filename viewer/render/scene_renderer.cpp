@@ -264,12 +264,13 @@ void SceneRenderer::BeginFrame(const ViewParams& view) {
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
 }
 
-void SceneRenderer::DrawSurface(const Surface& surface, bool textures_on) {
+void SceneRenderer::DrawSurface(const Surface& surface, bool textures_on, bool shaded) {
   if (surface.index_count == 0) return;
   const GLuint texture = surface.texture >= 0 && static_cast<std::size_t>(surface.texture) < textures_.size()
                              ? textures_[static_cast<std::size_t>(surface.texture)] : 0;
   const bool textured = textures_on && texture && has_uvs_;
   glUniform4fv(glGetUniformLocation(mesh_program_, "base_color"), 1, surface.base_color.data());
+  glUniform1i(glGetUniformLocation(mesh_program_, "shaded"), shaded && !surface.unlit ? 1 : 0);
   glUniform1i(glGetUniformLocation(mesh_program_, "textured"), textured ? 1 : 0);
   glUniformMatrix3fv(glGetUniformLocation(mesh_program_, "uv_transform"), 1, GL_FALSE, surface.uv_transform.data());
   glUniform1i(glGetUniformLocation(mesh_program_, "alpha_mode"), static_cast<int>(surface.alpha));
@@ -310,17 +311,17 @@ void SceneRenderer::DrawMesh(const ViewParams& view, const MeshStyle& style) {
     all.base_color << style.base_color, 1.0f;
     all.double_sided = true;
     glUniform1i(glGetUniformLocation(mesh_program_, "linear"), 0);
-    DrawSurface(all, false);
+    DrawSurface(all, false, style.shaded);
   } else {
     // Opaque and masked surfaces first, then the blended ones over them without writing depth.
     glUniform1i(glGetUniformLocation(mesh_program_, "linear"), 1);
     for (const Surface& s : surfaces_)
-      if (s.alpha != SurfaceAlpha::kBlend) DrawSurface(s, style.textured);
+      if (s.alpha != SurfaceAlpha::kBlend) DrawSurface(s, style.textured, style.shaded);
     glEnable(GL_BLEND);
     glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
     glDepthMask(GL_FALSE);
     for (const Surface& s : surfaces_)
-      if (s.alpha == SurfaceAlpha::kBlend) DrawSurface(s, style.textured);
+      if (s.alpha == SurfaceAlpha::kBlend) DrawSurface(s, style.textured, style.shaded);
     glDepthMask(GL_TRUE);
     glDisable(GL_BLEND);
   }

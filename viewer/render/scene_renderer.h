@@ -46,6 +46,7 @@ struct Surface {
   SurfaceAlpha alpha = SurfaceAlpha::kOpaque;
   float alpha_cutoff = 0.5f;
   bool double_sided = false;
+  bool unlit = false;  ///< KHR_materials_unlit: drawn unshaded
 };
 
 /// A base colour texture to upload: sRGB RGBA rows top first, and its glTF sampler (GL enums, −1: unset).
@@ -110,7 +111,7 @@ class SceneRenderer {
 
   GLuint mesh_program_ = 0, overlay_program_ = 0;
   GLuint mesh_vao_ = 0, edge_vao_ = 0, overlay_vao_ = 0;
-  void DrawSurface(const Surface& s, bool textures_on);
+  void DrawSurface(const Surface& s, bool textures_on, bool shaded);
 
   GLuint position_vbo_ = 0, normal_vbo_ = 0, uv_vbo_ = 0, color_vbo_ = 0, triangle_ebo_ = 0, edge_ebo_ = 0,
          overlay_vbo_ = 0;
