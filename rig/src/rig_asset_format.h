@@ -397,6 +397,7 @@ void IoContacts(A& a, RigAsset& x) {
     a.Bool(c.preserve_volume, "contacts.preserve_volume");
     a.Pod(c.gap, "contacts.gap");
     a.Pod(c.rest_volume, "contacts.rest_volume");
+    a.Pod(c.volume_tolerance, "contacts.volume_tolerance");
     a.Pod(c.rest_area, "contacts.rest_area");
     a.Pod(c.rest_radius, "contacts.rest_radius");
     a.Pod(c.rest_bend, "contacts.rest_bend");

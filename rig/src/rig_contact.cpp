@@ -145,7 +145,14 @@ void ContactAndVolume(const Rig& rig, const RigContact& c, const Posed& p, RigIn
   const double noise = static_cast<double>(c.rest_area) * 4e-6 * (static_cast<double>(p.joint.norm()) + c.rest_radius);
   const float on = noise > 0.0 ? Smoothstep(static_cast<float>((std::abs(rest - v) - noise) / (9.0 * noise))) : 1.0f;
   if (on <= 0.0f) return;
-  const double alpha = on * (rest - v) / dv;
+  // With a tolerance τ the step restores f(d) = d − τ tanh(d/τ) of the relative deficit d: C∞ in
+  // the pose, about d³/3τ² for small bends and d − τ for large ones, so |V − V̄| ≤ τ|V̄|.
+  double deficit = rest - v;
+  if (c.volume_tolerance > 0.0f) {
+    const double tau = static_cast<double>(c.volume_tolerance) * std::abs(rest);
+    deficit -= tau * std::tanh(deficit / tau);
+  }
+  const double alpha = on * deficit / dv;
   if (!std::isfinite(alpha)) return;
   const float a = static_cast<float>(alpha);
   for (std::size_t i = 0; i < c.vertices.size(); ++i) {

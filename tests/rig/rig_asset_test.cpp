@@ -714,9 +714,9 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
   }
   {  // another format version names both
     RawFile f;
-    f.Set<std::uint32_t>(8, 3);
-    EXPECT_EQ(f.Rejected(), "header: format version 3, this build reads version 2");
-    EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 3u);
+    f.Set<std::uint32_t>(8, 2);
+    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 3");
+    EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 2u);
   }
   {  // the other byte order
     RawFile f;

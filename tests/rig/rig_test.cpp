@@ -747,11 +747,14 @@ double MeshVolume(std::span<const Vec3f> x, std::span<const std::uint32_t> trian
   return v / 6.0;
 }
 
-// An elbow joint lattice of ±half_length radii, with contact and volume (the default) and without.
-std::pair<Rig, Rig> ElbowLatticeWithAndWithoutContact(const TubeArm& arm, const Scene& scene, float half_length) {
+// An elbow joint lattice of ±half_length radii, with contact and volume (the default) and without;
+// the volume step restores the rest volume exactly unless a tolerance is given.
+std::pair<Rig, Rig> ElbowLatticeWithAndWithoutContact(const TubeArm& arm, const Scene& scene, float half_length,
+                                                      double volume_tolerance = 0.0) {
   core::SerialRunner serial;
   RigDefinition def;
   def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow, half_length));
+  def.layers[0].volume_tolerance = volume_tolerance;
   RigDefinition plain = def;
   plain.layers[0].contact = false;
   plain.layers[0].preserve_volume = false;
@@ -790,6 +793,78 @@ TEST(Rig, ABentJointPressesItsSidesTogetherAndKeepsItsVolume) {
   std::vector<Transform> locals = Rest(scene);
   locals[1].rotation = AboutX(180);
   EXPECT_NEAR(MeshVolume(Evaluate(rig, locals, serial).positions, rig.triangles) / rest_volume, 1.0, 0.01);
+}
+
+// The cone volume of a contact's region from its rest joint (the bones stay put at the joint in
+// these bends, so the rest joint is the posed one).
+double RegionConeVolume(const Rig& rig, const RigContact& c, std::span<const Vec3f> x) {
+  const Eigen::Vector3d joint = rig.bones[c.child_bone].rest_head.cast<double>();
+  double v = 0.0;
+  for (std::size_t t = 0; t + 2 < c.triangles.size(); t += 3) {
+    const Eigen::Vector3d a = x[c.vertices[c.triangles[t]]].cast<double>() - joint;
+    const Eigen::Vector3d b = x[c.vertices[c.triangles[t + 1]]].cast<double>() - joint;
+    const Eigen::Vector3d d = x[c.vertices[c.triangles[t + 2]]].cast<double>() - joint;
+    v += a.dot(b.cross(d));
+  }
+  return v / 6.0;
+}
+
+TEST(Rig, AVolumeToleranceRestoresOnlyTheSmoothPartOfTheDeficitBeyondIt) {
+  // With τ the volume step restores f(d) = d − τ tanh(d/τ) of the region's relative deficit d:
+  // what is left, τ tanh(d/τ), never exceeds τ, a slight bend keeps almost all of its (small)
+  // deficit, and the outside of the bend bulges less than when the volume is kept exactly.
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  const double tau = 0.02;
+  const auto [exact, lattice] = ElbowLatticeWithAndWithoutContact(arm, scene, 2.5f);
+  const Rig tolerant = ElbowLatticeWithAndWithoutContact(arm, scene, 2.5f, tau).first;
+  // The same region, contact alone: the positions the volume step starts from.
+  RigDefinition contact_only;
+  contact_only.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow, 2.5f));
+  contact_only.layers[0].preserve_volume = false;
+  const Rig pressed = BuildRig(scene, contact_only, {}, serial);
+  ASSERT_EQ(tolerant.contacts.size(), 1u);
+  ASSERT_EQ(pressed.contacts.size(), 1u);
+  const RigContact& c = tolerant.contacts[0];
+  EXPECT_FLOAT_EQ(c.volume_tolerance, static_cast<float>(tau));
+  const double rest = RegionConeVolume(tolerant, c, tolerant.rest_positions);
+  ASSERT_GT(rest, 0.0);
+  EXPECT_NEAR(rest, c.rest_volume, 1e-5 * rest);
+  for (float degrees : {20.0f, 45.0f, 90.0f, 135.0f}) {
+    SCOPED_TRACE(degrees);
+    std::vector<Transform> locals = Rest(scene);
+    locals[1].rotation = AboutZ(degrees);
+    // The largest distance of a vertex near the elbow from the posed bone chain (the upper arm
+    // along x, the forearm turned about z at the elbow), over its rest distance from the axis.
+    const Eigen::Vector3f elbow(arm.elbow, 0, 0);
+    const Eigen::Vector3f forearm = locals[1].rotation * Eigen::Vector3f(arm.length - arm.elbow, 0, 0);
+    auto segment = [](const Eigen::Vector3f& x, const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+      const float t = std::clamp((x - a).dot(b - a) / (b - a).squaredNorm(), 0.0f, 1.0f);
+      return (x - (a + t * (b - a))).norm();
+    };
+    auto outer = [&](const Posed& p) {
+      float worst = 0.0f;
+      for (std::size_t v = 0; v < p.positions.size(); ++v) {
+        const Eigen::Vector3f& r = tolerant.rest_positions[v];
+        const float rest_distance = std::hypot(r.y(), r.z());
+        if (std::abs(r.x() - arm.elbow) > 5.0f * arm.radius || rest_distance < 0.5f * arm.radius) continue;
+        const Eigen::Vector3f& x = p.positions[v];
+        const float distance = std::min(segment(x, Eigen::Vector3f::Zero(), elbow), segment(x, elbow, elbow + forearm));
+        worst = std::max(worst, distance / rest_distance);
+      }
+      return worst;
+    };
+    const Posed before = Evaluate(pressed, locals, serial);
+    const Posed with = Evaluate(tolerant, locals, serial), full = Evaluate(exact, locals, serial);
+    const double d = (rest - RegionConeVolume(tolerant, c, before.positions)) / rest;
+    const double left = (rest - RegionConeVolume(tolerant, c, with.positions)) / rest;
+    const double left_exact = (rest - RegionConeVolume(tolerant, c, full.positions)) / rest;
+    // One Newton step: the exact step leaves its own small error, the tolerant one that plus τ tanh(d/τ).
+    EXPECT_NEAR(left, tau * std::tanh(d / tau), 2.0 * std::abs(left_exact) + 1e-4) << "d " << d;
+    EXPECT_LE(std::abs(left), tau + 1e-4);
+    EXPECT_LE(outer(with), outer(full) + 1e-6);
+  }
 }
 
 TEST(Rig, ALargeRegionKeepsItsVolumeMeasuredOnASimplifiedSurface) {

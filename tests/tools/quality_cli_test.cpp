@@ -178,6 +178,42 @@ TEST(QualityCli, AWristTwistCollapsesUnderLbsAndNotUnderTheRig) {
   EXPECT_NEAR(q["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 0.02);
 }
 
+// The automatic rig of the generated arm against its quality targets: at a 90° elbow bend it
+// neither collapses (min ratio ≥ 0.8; LBS keeps 0.5) nor bulges (max ≤ 1.06; DQS 1.07), at 135°
+// it keeps its volume to 2 % with no triangle through another (LBS and DQS pass dozens), and
+// with the volume kept exactly (volume_tolerance 0) the outside of the bend bulges more.
+TEST(QualityCli, TheArmsAutomaticRigMeetsItsQualityTargetsAtTheElbow) {
+  const fs::path dir = TempDir("quality_targets");
+  const fs::path glb = dir / "arm.glb";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  const fs::path rig = dir / "arm.rig.json";
+  const auto init = Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig));
+  ASSERT_EQ(init.exit_code, 0) << init.output;
+  auto bend = [&](double degrees, const fs::path& rig_file) {
+    const double h = degrees * std::acos(-1.0) / 360.0;
+    const fs::path pose = Write(dir / ("bend" + std::to_string(static_cast<int>(degrees)) + ".pose.json"),
+                                json{{"joints", {{"elbow", {{"rotation", {0, 0, std::sin(h), std::cos(h)}}}}}}});
+    return QualityJson("--rig " + ShellQuote(rig_file) + " --pose " + ShellQuote(pose), glb);
+  };
+  const json q90 = bend(90, rig), q135 = bend(135, rig);
+  EXPECT_GE(q90["rig"]["distance"]["min_ratio"].get<double>(), 0.8);
+  EXPECT_LE(q90["rig"]["distance"]["max_ratio"].get<double>(), 1.06);
+  EXPECT_LT(q90["lbs"]["distance"]["min_ratio"].get<double>(), 0.6);
+  EXPECT_NEAR(q135["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 0.02);
+  EXPECT_EQ(q135["rig"]["self_intersections"]["pairs"], 0);
+  EXPECT_GT(q135["lbs"]["self_intersections"]["pairs"].get<int>(), 10);
+  EXPECT_GT(q135["dqs"]["self_intersections"]["pairs"].get<int>(), 10);
+  // The same rig keeping the volume exactly: more bulge at 90°, volume to round-off.
+  json exact = json::parse(std::ifstream(rig));
+  for (json& l : exact["layers"])
+    if (l["kind"] == "joint_lattice") l["volume_tolerance"] = 0.0;
+  const fs::path exact_rig = Write(dir / "exact.rig.json", exact);
+  const json e90 = bend(90, exact_rig);
+  EXPECT_GT(e90["rig"]["distance"]["max_ratio"].get<double>(), q90["rig"]["distance"]["max_ratio"].get<double>());
+  EXPECT_NEAR(e90["rig"]["volume"]["min_ratio"].get<double>(), 1.0, 1e-3);
+  EXPECT_LT(std::abs(q90["rig"]["volume"]["min_ratio"].get<double>() - 1.0), 0.03);
+}
+
 // The generated tube figure walking (elbows at 90°, knees at 110° at t = 1): the automatic rig
 // (joint and bone lattices, cages at the pelvis and the chest, the tail's chain) keeps every limb's
 // volume within 1 % and passes far fewer triangles through each other than LBS.

@@ -681,6 +681,7 @@ struct Builder {
     c.child_bone = child_bone;
     c.contact = l.contact;
     c.preserve_volume = l.preserve_volume;
+    c.volume_tolerance = static_cast<float>(l.volume_tolerance);
     const Eigen::Vector3d joint = rig.bones[child_bone].rest_head.cast<double>();
     const Eigen::Vector3d axis = lattice.axes.col(2).cast<double>().normalized();
     const double length = lattice.axes.col(2).cast<double>().norm();

@@ -195,6 +195,7 @@ OJson LayerJson(const LayerDef& l) {
   if (l.kind == LayerDefKind::kJointLattice) {
     j["contact"] = l.contact;
     j["preserve_volume"] = l.preserve_volume;
+    j["volume_tolerance"] = l.volume_tolerance;
   }
   j["margin"] = l.margin;
   if ((lattice || l.kind == LayerDefKind::kCage) && l.correction) j["correction"] = *l.correction;
@@ -457,7 +458,7 @@ const std::set<std::string>& MusclesOf(LayerDefKind k) {
 // The fields each layer kind has (besides name, kind, enabled, margin, secondary).
 const std::set<std::string>& FieldsOf(LayerDefKind k) {
   static const std::map<LayerDefKind, std::set<std::string>> kFields = {
-      {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "contact", "preserve_volume", "correction", "muscles", "point_offsets", "attachments"}},
+      {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "contact", "preserve_volume", "volume_tolerance", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kBoneLattice, {"joint", "end_joint", "lattice", "length_in", "length_out", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kCage, {"joint", "cage", "level", "correction", "point_offsets", "attachments"}},
       {LayerDefKind::kPolyline, {"chain", "polyline_radius"}},
@@ -511,6 +512,7 @@ LayerDef ReadLayer(const SpecNode& n) {
     n.FailAt(".blend_end", "must be greater than blend_start");
   l.contact = n.Bool("contact", true);
   l.preserve_volume = n.Bool("preserve_volume", true);
+  if (auto t = n.Find("volume_tolerance")) l.volume_tolerance = InRange(*t, 0.0, 0.5, false, "[0, 0.5]");
   if (auto b = n.Find("length_in")) l.length_in = InRange(*b, 0.0, 1.0, false, "[0, 1)");
   if (auto b = n.Find("length_out")) l.length_out = InRange(*b, 0.0, 1.0, false, "[0, 1)");
   if (l.kind == LayerDefKind::kBoneLattice && !(l.length_in + l.length_out < 1.0))

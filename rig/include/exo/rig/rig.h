@@ -207,7 +207,8 @@ struct RigBlendTable {
 ///    bones), is brought back to its rest value by one Newton step along the field
 ///    b_v = bulge_v (1 − h_v) r̂_v: away from the vertex's bone segment (r̂_v), a smooth bump over
 ///    the region (bulge_v), nowhere a vertex is held in contact (h_v, how far the contact holds
-///    it): x_v += α b_v, α = (V̄ − V)/∇V·b. It also restores what a twist takes.
+///    it): x_v += α b_v, α = (V̄ − V)/∇V·b, or, with a volume tolerance τ, the smooth part of the
+///    deficit beyond τ (volume_tolerance). It also restores what a twist takes.
 /// Both are the identity at the rest pose and commute with rigid motions of the skeleton.
 struct RigContact {
   std::uint32_t layer = 0;                 ///< the joint lattice it belongs to
@@ -215,6 +216,11 @@ struct RigContact {
   bool contact = true, preserve_volume = true;
   float gap = 0.0f;                        ///< distance kept from the plane, world units
   float rest_volume = 0.0f;                ///< V̄, cone volume of the region at rest
+  /// τ: how far (relative to |V̄|) the region's volume may drift before the step takes it back:
+  /// the step restores the part f(d) = d − τ tanh(d/τ) of the relative deficit d = (V̄ − V)/|V̄|,
+  /// so |V − V̄| ≤ τ|V̄| always, small bends (|d| ≪ τ) are barely touched, and f is smooth in the
+  /// pose; 0: the rest volume exactly.
+  float volume_tolerance = 0.0f;
   float rest_area = 0.0f;                  ///< area of the region's triangles at rest
   float rest_radius = 0.0f;                ///< largest distance of a region vertex from the rest joint
   std::vector<std::uint32_t> vertices;     ///< #C skin vertices of the region

@@ -92,6 +92,9 @@ struct LayerDef {
   /// joint_lattice: the two sides of the bend press flat against each other instead of passing
   /// through (contact), and the joint's region keeps its rest volume (RigContact in rig.h).
   bool contact = true, preserve_volume = true;
+  /// joint_lattice: the relative drift of the region's volume the volume step leaves (τ of
+  /// RigContact::volume_tolerance): the step restores d − τ tanh(d/τ) of the relative deficit d.
+  double volume_tolerance = 0.03;
   /// bone_lattice: the bulge region of the muscles, [length_in, 1 − length_out] along U.
   double length_in = 0.1, length_out = 0.1;
 
