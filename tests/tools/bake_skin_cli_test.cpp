@@ -219,5 +219,38 @@ TEST(SkinBakeCli, FoxBakedWithItsSkinPlaysAsLbsAndDqs) {
   CheckSkinBake({"fox-dqs", fox, "Run", "--skinning dqs", 30, true, true}, dir);
 }
 
+// --meshopt encodes the buffer with EXT_meshopt_compression (declared used and required): the
+// file is smaller and, the codec being lossless, poses exactly as the plain bake at every frame
+// tried (the OBJs `exo pose` writes are byte for byte the same). The validator cannot check the
+// extension's data (an info), so exo's own decoder is what reads it back here.
+TEST(SkinBakeCli, MeshoptCompressedBakesPoseExactlyAsThePlainOnes) {
+  const fs::path dir = TempDir("bake_meshopt");
+  const fs::path figure = GltfAsset("figure.glb");
+  for (const char* mode : {"dense", "sparse", "skin --skinning dqs"}) {
+    SCOPED_TRACE(mode);
+    const fs::path plain = dir / "plain.glb", packed = dir / "packed.glb";
+    auto r = Exo("bake " + ShellQuote(figure) + " --mode " + mode + " -q -o " + ShellQuote(plain));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    r = Exo("bake " + ShellQuote(figure) + " --mode " + mode + " --meshopt -q -o " + ShellQuote(packed));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_LT(fs::file_size(packed), fs::file_size(plain) * 9 / 10);
+    const json doc = Document(packed);
+    ASSERT_TRUE(doc.contains("extensionsRequired"));
+    bool required = false;
+    for (const json& e : doc["extensionsRequired"]) required = required || e == "EXT_meshopt_compression";
+    EXPECT_TRUE(required);
+    ASSERT_EQ(doc["buffers"].size(), 2u);
+    EXPECT_FALSE(doc["buffers"][1].contains("uri"));
+    for (const float t : {0.0f, 0.6666667f, 1.3333334f, 2.0f}) {
+      char ts[32];
+      std::snprintf(ts, sizeof ts, "%.9g", static_cast<double>(t));
+      ASSERT_EQ(Exo("pose " + ShellQuote(plain) + " --time " + ts + " -o " + ShellQuote(dir / "a.obj")).exit_code, 0);
+      ASSERT_EQ(Exo("pose " + ShellQuote(packed) + " --time " + ts + " -o " + ShellQuote(dir / "b.obj")).exit_code, 0);
+      EXPECT_EQ(ReadText(dir / "a.obj"), ReadText(dir / "b.obj")) << t;
+    }
+    EXO_VALIDATE_GLTF(packed, true);
+  }
+}
+
 }  // namespace
 }  // namespace exo::test

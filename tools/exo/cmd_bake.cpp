@@ -1,5 +1,5 @@
 // exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs | --rig R.rig.json
-//          [--allow-changed-character]] [--mode dense|sparse|skin] [--tolerance T] -o OUT.glb
+//          [--allow-changed-character]] [--mode dense|sparse|skin] [--tolerance T] [--meshopt] -o OUT.glb
 #include <unistd.h>
 
 #include <cstdio>
@@ -19,7 +19,7 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
     std::string file, animation, skinning = "lbs", out, rig, mode = "dense";
     double fps = 30.0, tolerance = -1.0;
     int threads = 0;
-    bool quiet = false, allow_changed = false;
+    bool quiet = false, allow_changed = false, meshopt = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand(
@@ -53,6 +53,8 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       "with --mode sparse: a vertex that moved at most this far (world units) stores no delta; with --mode skin: a vertex "
       "at most this far from LBS stores no corrective (default: 1e-4 of the diagonal of the first frame's bounding box)");
   tolerance->check(NumberIn(0.0, 1e30, false));
+  cmd->add_flag("--meshopt", opt->meshopt,
+                "compress the buffer (not images) with EXT_meshopt_compression, lossless; players need the extension");
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
   cmd->callback([opt, anim, tolerance, exit_code] {
@@ -69,6 +71,7 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       bake.skinning = ParseSkinning(opt->skinning);
       bake.mode = opt->mode == "sparse" ? rig::BakeMode::kSparse : opt->mode == "skin" ? rig::BakeMode::kSkin : rig::BakeMode::kDense;
       bake.tolerance = tolerance->count() > 0 ? opt->tolerance : -1.0;
+      bake.meshopt = opt->meshopt;
       const bool tty = !opt->quiet && isatty(fileno(stderr));
       if (tty)
         bake.progress = [](int done, int total) {

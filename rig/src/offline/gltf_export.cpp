@@ -3,6 +3,7 @@
 // samplers and images are copied from the source file.
 #include "exo/rig/offline/gltf_export.h"
 
+#include <meshoptimizer.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -62,8 +63,35 @@ constexpr int kFloat = 5126, kUnsignedInt = 5125, kUnsignedShort = 5123, kShort 
 
 class BinaryWriter {
  public:
-  /// Appends a tightly packed bufferView (4-byte aligned) and returns its index.
-  int View(const void* data, std::size_t bytes, int target) {
+  /// From now on, views are EXT_meshopt_compression-encoded (ATTRIBUTES mode) when that makes
+  /// them smaller; their decoded bytes live in buffer 1, a fallback buffer without data.
+  void EnableMeshopt() { meshopt_ = true; }
+  bool meshopt_used() const { return fallback_bytes_ > 0; }
+  std::size_t fallback_bytes() const { return fallback_bytes_; }
+
+  /// Appends a tightly packed bufferView (4-byte aligned) and returns its index. `stride`: the
+  /// element size, a hint for the meshopt encoder (4 when it is not a multiple of 4).
+  int View(const void* data, std::size_t bytes, int target, std::size_t stride = 4) {
+    if (meshopt_ && bytes >= 64) {
+      const std::size_t padded = (bytes + 3) / 4 * 4;
+      if (stride % 4 != 0 || stride > 256 || padded % stride != 0) stride = 4;
+      std::vector<unsigned char> raw(padded, 0);
+      std::memcpy(raw.data(), data, bytes);
+      const std::size_t count = padded / stride;
+      std::vector<unsigned char> encoded(meshopt_encodeVertexBufferBound(count, stride));
+      const std::size_t n = meshopt_encodeVertexBuffer(encoded.data(), encoded.size(), raw.data(), count, stride);
+      if (n > 0 && n < padded) {
+        while (bin_.size() % 4) bin_.push_back(0);
+        json v = {{"buffer", 1}, {"byteOffset", fallback_bytes_}, {"byteLength", padded},
+                  {"extensions", {{"EXT_meshopt_compression", {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", n},
+                                                               {"byteStride", stride}, {"count", count}, {"mode", "ATTRIBUTES"}}}}}};
+        if (target) v["target"] = target;
+        bin_.insert(bin_.end(), encoded.begin(), encoded.begin() + static_cast<std::ptrdiff_t>(n));
+        fallback_bytes_ += padded;
+        views_.push_back(std::move(v));
+        return static_cast<int>(views_.size()) - 1;
+      }
+    }
     while (bin_.size() % 4) bin_.push_back(0);
     json v = {{"buffer", 0}, {"byteOffset", bin_.size()}, {"byteLength", bytes}};
     if (target) v["target"] = target;
@@ -74,7 +102,7 @@ class BinaryWriter {
   }
   /// A VEC3 float accessor over n points (min/max included: required for POSITION).
   int Vec3(const float* xyz, std::size_t n, bool bounds) {
-    const int view = View(xyz, n * 12, kArrayBuffer);
+    const int view = View(xyz, n * 12, kArrayBuffer, 12);
     json a = {{"bufferView", view}, {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}};
     if (bounds && n > 0) {
       float lo[3] = {xyz[0], xyz[1], xyz[2]}, hi[3] = {xyz[0], xyz[1], xyz[2]};
@@ -99,6 +127,8 @@ class BinaryWriter {
  private:
   std::vector<unsigned char> bin_;
   json views_ = json::array(), accessors_ = json::array();
+  bool meshopt_ = false;
+  std::size_t fallback_bytes_ = 0;
 };
 
 // Base64 of d[begin, end); begin a multiple of 3 so that chunks concatenate.
@@ -506,6 +536,8 @@ std::size_t WriteBake(json doc, BinaryWriter& bin, const std::filesystem::path& 
     json buffer = {{"byteLength", data.size()}};
     if (!glb) buffer["uri"] = placeholder;
     doc["buffers"] = json::array({buffer});
+    if (bin.meshopt_used())  // the decoded bytes of the compressed views: no data of its own
+      doc["buffers"].push_back({{"byteLength", bin.fallback_bytes()}, {"extensions", {{"EXT_meshopt_compression", {{"fallback", true}}}}}});
   }
   std::string text = doc.dump(glb ? -1 : 1);
   doc = json();
@@ -617,6 +649,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     attributes = ReadSourceAttributes(source ? &*source : nullptr, character.file.string(), scene);
     return CopyMaterials(source ? &*source : nullptr, bin);
   }();
+  if (options.meshopt) bin.EnableMeshopt();  // after the images, which stay as they are
   // Per instance, the weight of target k at frame k (1, or the sparse scale s_k).
   std::vector<std::vector<float>> scales(scene.instances.size(), std::vector<float>(static_cast<std::size_t>(frames), 1.0f));
   // kSkin: the joints' local transforms at every frame, and per instance the frames that have a
@@ -1004,6 +1037,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   }
   std::vector<std::string> required;
   if (sparse && target_count > 0) required.push_back("KHR_mesh_quantization");
+  if (bin.meshopt_used()) required.push_back("EXT_meshopt_compression");
   DeclareExtensions(doc, mats.required, required);
   BakeSummary summary;
   summary.bytes = WriteBake(std::move(doc), bin, out);

@@ -63,6 +63,10 @@ struct BakeOptions {
   /// no delta; kSkin: a vertex whose result is at most this far from LBS stores no corrective.
   /// Negative: 1e-4 of the diagonal of the first frame's bounding box.
   double tolerance = -1.0;
+  /// Encode the buffer's views (not images) with EXT_meshopt_compression (meshoptimizer's vertex
+  /// codec, ATTRIBUTES mode, lossless) where that makes them smaller; the extension is then
+  /// required, the decoded bytes living in a fallback buffer without data.
+  bool meshopt = false;
   /// Called after each frame with (frames done, total frames). May be empty.
   std::function<void(int, int)> progress;
 
