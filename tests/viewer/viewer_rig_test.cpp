@@ -308,6 +308,26 @@ TEST(ViewerRig, AFailedSaveLeavesTheOldRigFileIntact) {
   EXPECT_EQ(ReadText(rig), old);
 }
 
+// File > New automatic rig (script init_rig) writes what `exo rig init` writes, opens it and shows
+// its skin; it never replaces an existing file.
+TEST(ViewerRig, ANewAutomaticRigIsExoRigInitsAndOpens) {
+  EXO_NEED_XVFB();
+  const auto dir = TempDir("viewer_rig_init");
+  const fs::path figure = GltfAsset("figure.glb");
+  const fs::path by_exo = InitRig(figure, dir, "by_exo");
+  WriteText(dir / "script.json", R"([
+    {"action": "skinning", "mode": "rig", "expect_error": "no rig is open"},
+    {"action": "init_rig", "path": "new.rig.json"},
+    {"action": "check", "rig_builds": 1, "title_contains": "new.rig.json", "modified": false},
+    {"action": "init_rig", "path": "new.rig.json", "expect_error": "exists already"},
+    {"action": "skinning", "mode": "lbs"}
+  ])");
+  const auto r = Viewer(ShellQuote(figure) + " --size 200x200 --script " + ShellQuote(dir / "script.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("(automatic rig)"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(dir / "new.rig.json"), ReadText(by_exo));
+}
+
 // A rig for another character, or without a glTF open, is an error naming the file; the viewer
 // keeps what it had.
 TEST(ViewerRig, ARigThatDoesNotFitIsAnErrorNamingTheFile) {

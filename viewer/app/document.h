@@ -183,6 +183,10 @@ class Document {
   /// Opens a rig file (docs/rig.md) for the glTF character open and binds it. The undo history is
   /// cleared. @throws core::InputError; the document is then unchanged.
   void OpenRig(const std::filesystem::path& path);
+  /// Starts a rig with the automatic builder (rig::InitRig, what `exo rig init` writes) for the
+  /// glTF character open, writes it to `path` (atomically; an existing file is not replaced) and
+  /// opens it. Returns the builder's report lines. @throws core::InputError.
+  std::vector<std::string> InitRig(const std::filesystem::path& path);
   RigDocument* rig() { return rig_.get(); }
   const RigDocument* rig() const { return rig_.get(); }
   /// The skin shown is the rig's (else LBS or DQS, skinning()).

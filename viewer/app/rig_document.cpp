@@ -339,6 +339,20 @@ void Document::OpenRig(const fs::path& path) {
   Repose();
 }
 
+std::vector<std::string> Document::InitRig(const fs::path& path) {
+  if (!scene_) throw core::InputError(path.string() + ": a rig needs a glTF character: open the character first");
+  if (fs::exists(path)) throw core::InputError(path.string() + ": exists already (open it, or choose another name)");
+  std::vector<std::string> report;
+  rig::RigDefinition def = rig::InitRig(*scene_, rig::RigInitOptions{}, &report, *pool_);
+  // As `exo rig init` writes it: the character relative to the rig file's folder, and its hash.
+  const fs::path out = fs::absolute(path);
+  def.character = fs::absolute(model_path_).lexically_relative(out.parent_path());
+  def.character_sha256 = rig::Sha256FileHex(model_path_);
+  rig::WriteRigFile(path, def);
+  OpenRig(path);
+  return report;
+}
+
 void Document::SetRigSkin(bool on) {
   rig_skin_ = on && rig_;
   Repose();

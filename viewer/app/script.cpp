@@ -181,7 +181,7 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
                             "autosave", "frames", "box_select", "drag_skin", "export_mesh", "check", "set_rig",
-                            "select_layer", "drag_rig_point", "save_rig", "layer", "view"});
+                            "select_layer", "drag_rig_point", "save_rig", "layer", "view", "init_rig"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -283,6 +283,9 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
         a.quality_range = v->Number();
         if (!(*a.quality_range > 0.0)) v->Fail("expected a positive fraction of the character's size");
       }
+    } else if (kind == "init_rig") {
+      a.kind = K::kInitRig;
+      a.path = n["path"].Path();
     } else if (kind == "save_rig") {
       a.kind = K::kSaveRig;
       if (auto p = n.Find("path")) a.path = p->Path();

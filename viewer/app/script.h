@@ -43,6 +43,7 @@ struct ScriptAction {
     kSelectLayer,     ///< joint = the rig layer (name or index)
     kDragRigPoint,    ///< joint = rig layer, points, delta_px, constraint: moves rest control points
     kSaveRig,         ///< optional path (save as)
+    kInitRig,         ///< path: an automatic rig of the character, written there and opened
     kLayer,           ///< joint = rig layer, optional visible, color
     kView,            ///< optional split, compare (text: lbs|dqs), quality, quality_range
   };

@@ -118,6 +118,21 @@ void Viewer::DrawQualityLegend() {
   ImGui::End();
 }
 
+bool Viewer::InitRigWithReport(const std::filesystem::path& path, std::string* error) {
+  try {
+    const std::vector<std::string> report = doc_.InitRig(path);
+    doc_.SetRigSkin(true);
+    std::printf("exo-viewer: %s: %zu layers (automatic rig)\n", path.string().c_str(), doc_.rig()->layers().size());
+    for (const std::string& line : report) std::printf("  %s\n", line.c_str());
+    status_ = "new rig " + path.string();
+    return true;
+  } catch (const std::exception& e) {
+    if (error) *error = e.what();
+    ReportError(e.what());
+    return false;
+  }
+}
+
 void Viewer::DrawRigPanel() {
   RigDocument* rd = doc_.rig();
   if (!rd) return;

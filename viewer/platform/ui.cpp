@@ -80,6 +80,13 @@ void Viewer::DrawMenuBar() {
   if (!ImGui::BeginMainMenuBar()) return;
   if (ImGui::BeginMenu("File")) {
     if (ImGui::MenuItem("Open...", "Ctrl+O")) open_dialog_ = true;
+    if (ImGui::MenuItem("New automatic rig...", nullptr, false, doc_.scene() != nullptr)) {
+      const std::string guess = doc_.model_path().parent_path().empty()
+                                    ? doc_.model_path().stem().string() + ".rig.json"
+                                    : (doc_.model_path().parent_path() / (doc_.model_path().stem().string() + ".rig.json")).string();
+      std::snprintf(path_buffer_, sizeof(path_buffer_), "%s", guess.c_str());
+      init_rig_dialog_ = true;
+    }
     if (ImGui::MenuItem("Save spec", "Ctrl+S")) SaveWithReport();
     if (ImGui::MenuItem("Save spec as...")) save_as_dialog_ = true;
     ImGui::Separator();
@@ -464,6 +471,14 @@ void Viewer::DrawPrompts() {
     }
   };
   path_dialog(&open_dialog_, "Open model or spec", "Open", [&](const std::filesystem::path& p) { GuardUnsaved(Pending::kOpen, p); });
+  path_dialog(&init_rig_dialog_, "New automatic rig", "Build", [&](const std::filesystem::path& p) {
+    if (doc_.rig() && doc_.rig()->modified()) {
+      ReportError("the open rig has unsaved changes: save it first");
+      return;
+    }
+    std::string error;
+    InitRigWithReport(p, &error);
+  });
   path_dialog(&save_as_dialog_, "Save spec as", "Save", [&](const std::filesystem::path& p) {
     try {
       doc_.SaveAs(p);

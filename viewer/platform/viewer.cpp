@@ -785,6 +785,8 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
     case K::kLayer:
     case K::kView:
       return RunRigAction(a, error);
+    case K::kInitRig:
+      return InitRigWithReport(a.path, error);
     case K::kAutosave:
       try {
         // With a rig open, the spec's autosave only when the spec has changes (not beside the model).

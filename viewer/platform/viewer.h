@@ -149,6 +149,9 @@ class Viewer {
   std::string status_;  // last save/autosave message
   std::optional<rig::RigDefinition> rig_drag_start_;  // a rig point drag: the definition at its start
   int rig_drag_layer_ = -1;
+  bool init_rig_dialog_ = false;
+  /// File > New automatic rig: rig::InitRig for the character open, written to `path`, opened.
+  bool InitRigWithReport(const std::filesystem::path& path, std::string* error);
   bool split_ = false, quality_ = false;
   rig::SkinningMethod split_method_ = rig::SkinningMethod::kLinear;
   float quality_range_ = 0.02f;  // the legend's top: this fraction of the character's diagonal
