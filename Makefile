@@ -2,11 +2,13 @@
 #   make demo   install missing Debian packages, build, deform a bundled asset into out/
 #   make test   install missing Debian packages, build, run the whole suite through ctest
 # Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make test-tsan
-# (ThreadSanitizer build of the core and rig tests in build-tsan/), make bench, make clean.
+# (ThreadSanitizer build of the core and rig tests in build-tsan/), make fuzz FUZZ_SECONDS=N
+# (clang libFuzzer targets of every reader in build-fuzz/, each run N seconds), make bench, make clean.
 
 BUILD    ?= build
 SANITIZE ?= build-sanitize
 TSAN     ?= build-tsan
+FUZZ     ?= build-fuzz
 JOBS     ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
@@ -14,11 +16,13 @@ DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
   libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libdraco-dev libmeshoptimizer-dev libceres-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
   libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
+# make fuzz only: Debian's clang and its libFuzzer runtime.
+FUZZ_PACKAGES := clang libclang-rt-dev
 
-.PHONY: demo test build deps configure test-sanitize test-tsan bench clean
+.PHONY: demo test build deps configure test-sanitize test-tsan fuzz bench clean
 
 deps:
-	@missing=$$(for p in $(DEBIAN_PACKAGES); do \
+	@missing=$$(for p in $(DEBIAN_PACKAGES) $(EXTRA_PACKAGES); do \
 	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  echo "installing missing Debian packages:" $$missing; \
@@ -70,8 +74,25 @@ test-tsan: deps $(TSAN)/build.ninja
 	cmake --build $(TSAN) -j $(JOBS) --target exo_core_tests exo_rig_tests
 	cd $(TSAN) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --output-on-failure -j $(JOBS)
 
+# libFuzzer (clang) over every reader of user files, under ASan + UBSan (docs/testing.md, "Fuzzing"):
+# the libraries the readers need and one target per reader, in their own tree; each target runs
+# FUZZ_SECONDS, FUZZ_JOBS at a time; a finding fails (the input is in $(FUZZ)/fuzz/findings/).
+FUZZ_SECONDS ?= 60
+FUZZ_JOBS ?= $(JOBS)
+FUZZ_TARGETS ?=
+
+$(FUZZ)/build.ninja:
+	cmake -S . -B $(FUZZ) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(SANITIZE_FLAGS)" \
+	  -DCMAKE_CXX_COMPILER=clang++ -DEXO_SANITIZE=ON -DEXO_FUZZ=ON \
+	  -DEXO_BUILD_TESTS=OFF -DEXO_BUILD_TOOLS=OFF -DEXO_BUILD_VIEWER=OFF $(CMAKE_FLAGS)
+
+fuzz: EXTRA_PACKAGES = $(FUZZ_PACKAGES)
+fuzz: deps $(FUZZ)/build.ninja
+	cmake --build $(FUZZ) -j $(JOBS) --target exo_fuzz
+	FUZZ_JOBS=$(FUZZ_JOBS) tests/fuzz/run $(FUZZ) $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
 bench: build
 	$(BUILD)/bin/exo bench
 
 clean:
-	rm -rf $(BUILD) $(SANITIZE) $(TSAN) out
+	rm -rf $(BUILD) $(SANITIZE) $(TSAN) $(FUZZ) out

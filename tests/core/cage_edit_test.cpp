@@ -5,9 +5,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include <string>
+#include <utility>
+#include <vector>
+
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/cage_deformer.h"
 #include "exo/core/offline/deformer.h"
+#include "exo/core/offline/error.h"
 #include "exo/core/offline/obj.h"
 #include "exo/core/offline/spec_node.h"
 #include "test_util.h"
@@ -104,6 +109,39 @@ TEST(CageEdit, SettingThePointsWithoutRebindingMatchesAFreshBindOfThoseDisplacem
   ASSERT_TRUE(f);
   EXPECT_EQ(f->deformed_points, b->deformed_points);
   EXPECT_TRUE(f->refined_deformed == b->refined_deformed);
+}
+
+// ReadCageTags (what the cage entry and its sidecar go through, and the sidecar's fuzz target):
+// the sidecar's own creases are read into the cage; an index past the cage, a pair that is not
+// an edge and a negative sharpness are rejected naming the JSON path.
+TEST(CageEdit, ReadCageTagsReadsTheSidecarAndRejectsWhatTheCageCannotHold) {
+  Cage cage;
+  cage.mesh = ReadObj(kCage);
+  cage.name = kCage.string();
+  const SpecNode side = ReadSpecFile(test::SourceDir() / "assets" / "arm_cage.cage.json");
+  ReadCageTags(side, cage);
+  ASSERT_EQ(cage.creases.size(), 16u);
+  EXPECT_EQ(cage.creases[8].a, 184);
+  EXPECT_EQ(cage.creases[8].b, 185);
+  EXPECT_EQ(cage.creases[8].sharpness, 10.0f);
+  std::string why;
+  EXPECT_TRUE(cage.IsValid(&why)) << why;
+  const std::int32_t V = cage.mesh.vertex_count();
+  for (const auto& [text, message] : std::vector<std::pair<std::string, std::string>>{
+           {R"({"corners": [[)" + std::to_string(V) + ", 1]]}", "corners[0][0]: vertex " + std::to_string(V) + " out of range"},
+           {R"({"creases": [[0, 2, 1]]})", "creases[0]: (0, 2) is not an edge"},
+           {R"({"corners": [[0, -1]]})", "corners[0][1]: sharpness must be >= 0"}}) {
+    Cage c;
+    c.mesh = cage.mesh;
+    c.name = cage.name;
+    try {
+      ReadCageTags(ParseSpecText(text, "x.cage.json"), c);
+      ADD_FAILURE() << text << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("x.cage.json"), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

@@ -228,6 +228,8 @@ std::unique_ptr<Deformer> MakeCageDeformer(const SpecNode& entry) {
   return std::make_unique<CageDeformer>(entry);
 }
 
+void ReadCageTags(const SpecNode& node, Cage& cage) { ReadTags(node, CageEdges(cage.mesh), cage); }
+
 std::optional<BoundCage> BoundCageOf(const Deformer& d) {
   const auto* cage = dynamic_cast<const CageDeformer*>(&d);
   return cage ? cage->Bound() : std::nullopt;

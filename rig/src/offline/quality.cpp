@@ -169,7 +169,10 @@ QualitySummary MeasureQuality(const QualityInput& in, const QualityOptions& opti
   }
 
   // Dihedral angle changes over interior edges.
-  for (const auto& [key, u] : edges) {
+  for (const auto& entry : edges) {
+    // (not a structured binding: clang 14, the fuzz build's compiler, cannot capture one)
+    const auto key = entry.first;
+    const auto& u = entry.second;
     if (u.count != 2) continue;
     ++out.interior_edges;
     const std::uint32_t a = u.from[0], b = static_cast<std::uint32_t>(key >> 32) == a

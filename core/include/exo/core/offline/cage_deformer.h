@@ -40,4 +40,11 @@ std::optional<BoundCage> BoundCageOf(const Deformer& d);
 /// @param displacements #C displacements from the rest cage, world
 bool SetCageDeformedPoints(Deformer& d, std::span<const Eigen::Vector3d> displacements);
 
+struct Cage;
+/// Reads the `"creases": [[a, b, sharpness], ...]` and `"corners": [[v, sharpness], ...]` of
+/// `node` (a cage entry or its `NAME.cage.json` sidecar) into `cage`, checking every vertex
+/// against cage.mesh and every crease against its edges, every sharpness >= 0.
+/// @throws InputError naming the JSON path.
+void ReadCageTags(const SpecNode& node, Cage& cage);
+
 }  // namespace exo::core

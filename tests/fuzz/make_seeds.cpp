@@ -1,0 +1,54 @@
+// exo_fuzz_seeds FOLDER [CHARACTER.glb...]: the fuzz seeds only exoskin can make, written at run
+// time (never committed): FOLDER/rig/*.rig.json, automatic rigs of the tube figure exo_fuzz_rig
+// builds against (with and without cages, one joint only), and FOLDER/exo/*.exo, the compiled
+// tube figure and the compiled automatic rig of each CHARACTER (with its animations).
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "exo/core/parallel.h"
+#include "exo/rig/offline/gltf.h"
+#include "exo/rig/offline/procedural.h"
+#include "exo/rig/offline/rig_asset_write.h"
+#include "exo/rig/offline/rig_build.h"
+#include "exo/rig/offline/rig_file.h"
+
+int main(int argc, char** argv) {
+  if (argc < 2) return std::fprintf(stderr, "usage: exo_fuzz_seeds FOLDER [CHARACTER.glb...]\n"), 2;
+  namespace fs = std::filesystem;
+  using namespace exo::rig;
+  const fs::path out = argv[1];
+  try {
+    fs::create_directories(out / "rig");
+    fs::create_directories(out / "exo");
+    exo::core::SerialRunner serial;
+    TubeFigureOptions o;
+    o.vertices = 600;  // the figure exo_fuzz_rig binds to
+    const Scene figure = MakeTubeFigure(o);
+    RigInitOptions all, no_cages, elbow;
+    no_cages.cages = false;
+    elbow.joints = {"elbow_L"};
+    int n = 0;
+    for (const RigInitOptions* options : {&all, &no_cages, &elbow}) {
+      RigDefinition def = InitRig(figure, *options, nullptr, serial);
+      def.character = "figure.glb";
+      def.character_sha256 = std::string(64, '0');
+      def.source = "figure.rig.json";
+      WriteRigFile(out / "rig" / ("figure-" + std::to_string(n) + ".rig.json"), def);
+      if (n == 0) WriteRigAsset(out / "exo" / "figure.exo", MakeRigAsset(figure, BuildRig(figure, def, {}, serial)));
+      ++n;
+    }
+    for (int i = 2; i < argc; ++i) {
+      const LoadedCharacter c = LoadGltf(argv[i]);
+      RigDefinition def = InitRig(c.scene, {}, nullptr, serial);
+      def.source = argv[i];
+      WriteRigAsset(out / "exo" / (fs::path(argv[i]).stem().string() + ".exo"),
+                    MakeRigAsset(c.scene, BuildRig(c.scene, def, {}, serial)));
+    }
+  } catch (const std::exception& e) {
+    return std::fprintf(stderr, "exo_fuzz_seeds: %s\n", e.what()), 2;
+  }
+  return 0;
+}
