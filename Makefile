@@ -2,7 +2,7 @@
 #   make demo   install missing Debian packages, build, deform a bundled asset into out/
 #   make test   install missing Debian packages, build, run the whole suite through ctest
 # Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make test-tsan
-# (ThreadSanitizer build of the core and rig tests in build-tsan/), make fuzz FUZZ_SECONDS=N
+# (ThreadSanitizer build of the core and rig tests and the crowd example in build-tsan/), make fuzz FUZZ_SECONDS=N
 # (clang libFuzzer targets of every reader in build-fuzz/, each run N seconds), make bench, make clean.
 
 BUILD    ?= build
@@ -65,13 +65,19 @@ test-sanitize: deps $(SANITIZE)/build.ninja
 	  ctest --output-on-failure -j $(JOBS)
 
 # ThreadSanitizer over what runs on threads: the runtime and its tests (the runtime-only
-# configuration, so exo_core_tests and exo_rig_tests are the whole suite there).
+# configuration, so exo_core_tests and exo_rig_tests are its unit tests), and the crowd example
+# (tests/tsan) on two characters that the release tree's exo compiles first.
 $(TSAN)/build.ninja:
 	cmake -S . -B $(TSAN) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEXO_SANITIZE_THREAD=ON \
 	  -DEXO_BUILD_OFFLINE=OFF -DEXO_BUILD_VIEWER=OFF -DEXO_BUILD_TOOLS=OFF $(CMAKE_FLAGS)
 
-test-tsan: deps $(TSAN)/build.ninja
-	cmake --build $(TSAN) -j $(JOBS) --target exo_core_tests exo_rig_tests
+test-tsan: deps $(TSAN)/build.ninja $(BUILD)/build.ninja
+	cmake --build $(TSAN) -j $(JOBS) --target exo_core_tests exo_rig_tests exo_crowd
+	cmake --build $(BUILD) -j $(JOBS) --target exo
+	@mkdir -p $(TSAN)/crowd
+	for c in arm figure; do cp assets/gltf/$$c.glb $(TSAN)/crowd/ && \
+	  $(BUILD)/bin/exo rig init $(TSAN)/crowd/$$c.glb -o $(TSAN)/crowd/$$c.rig.json >/dev/null && \
+	  $(BUILD)/bin/exo rig compile $(TSAN)/crowd/$$c.rig.json -o $(TSAN)/crowd/$$c.exo >/dev/null || exit 1; done
 	cd $(TSAN) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --output-on-failure -j $(JOBS)
 
 # libFuzzer (clang) over every reader of user files, under ASan + UBSan (docs/testing.md, "Fuzzing"):

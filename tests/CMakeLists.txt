@@ -138,3 +138,6 @@ endif()
 
 add_subdirectory(build)
 add_subdirectory(package)
+if(EXO_SANITIZE_THREAD)
+  add_subdirectory(tsan)
+endif()
