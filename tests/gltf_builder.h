@@ -145,7 +145,7 @@ struct TubeOptions {
   float duration = 1.0f;
   int keys = 9;
   bool colors = true;     ///< COLOR_0 (unsigned byte normalised VEC4 below, float VEC3 above)
-  bool morph = false;     ///< one "bulge" morph target, animated
+  bool morph = false;     ///< one "bulge" morph target (named in mesh.extras.targetNames), animated
   bool texture = true;    ///< a 2×2 PNG base colour texture with KHR_texture_transform on material 0
   bool quantized = false; ///< KHR_mesh_quantization: positions SHORT (dequantised by the inverse
                           ///< bind matrices), normals BYTE normalised, texcoords USHORT normalised,
@@ -295,7 +295,10 @@ inline GltfWriter TubeCharacter(const TubeOptions& o) {
     prims.push_back(p);
   }
   json mesh = {{"name", "tube"}, {"primitives", prims}};
-  if (o.morph) mesh["weights"] = {0.0};
+  if (o.morph) {
+    mesh["weights"] = {0.0};
+    mesh["extras"] = {{"targetNames", {"bulge"}}};
+  }
   w.doc["meshes"] = json::array({mesh});
   // Nodes: 0 the mesh, 1.. the joint chain (joint k at y = k·seg).
   json nodes = json::array({json{{"name", "body"}, {"mesh", 0}, {"skin", 0}}});

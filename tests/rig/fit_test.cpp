@@ -14,6 +14,7 @@
 #include <random>
 
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/mesh_volume.h"
 #include "exo/rig/offline/fit.h"
 #include "exo/rig/offline/rig_build.h"
 #include "exo/rig/rig.h"
@@ -241,6 +242,253 @@ TEST(Fit, HuberLossIgnoresOutliers) {
   };
   const double plain = inlier_rms(squared), robust = inlier_rms(huber);
   EXPECT_LT(robust, 0.1 * plain) << "squared loss " << plain << ", Huber " << robust;
+}
+
+// A target made by inflating the elbow (known outward offsets) plus noise, fitted with a magnitude
+// weight that shrinks the offsets: the plain fit loses volume, the volume term gives the closed
+// tube the target's volume back.
+TEST(Fit, VolumeTermKeepsTheTargetsVolume) {
+  const Case c = SmallCase(false, false);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  const std::vector<Transform> locals = Bent(c.scene, 60.0f, 0.0f);
+  std::vector<Vector3d> truth(rig.point_count());
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    const Vector3d p = rig.point_rest[k].cast<double>();
+    truth[k] = 0.15 * Vector3d(0.0, p.y(), p.z());
+  }
+  RigLinearization made;
+  ASSERT_TRUE(LinearizeRig(rig, locals, truth, serial, &made));
+  const std::vector<Vector3d> target = Perturbed(made.positions, 0.01, 21);
+  const auto components = SkinClosedComponents(rig);
+  ASSERT_EQ(components.size(), 1u);  // the capped tube
+  const double target_volume = core::SignedVolume(components[0], target);
+  ASSERT_GT(target_volume, 0.0);
+  FitOptions plain;
+  plain.magnitude = 0.5;
+  FitOptions kept = plain;
+  kept.volume = 1e6;
+  const FitResult a = FitCorrectives(rig, locals, target, plain, serial);
+  const FitResult b = FitCorrectives(rig, locals, target, kept, serial);
+  ASSERT_TRUE(a.volumes.empty());
+  ASSERT_EQ(b.volumes.size(), 1u);
+  RigLinearization at_a, at_b;
+  ASSERT_TRUE(LinearizeRig(rig, locals, a.offsets, serial, &at_a));
+  ASSERT_TRUE(LinearizeRig(rig, locals, b.offsets, serial, &at_b));
+  const double va = core::SignedVolume(components[0], at_a.positions), vb = core::SignedVolume(components[0], at_b.positions);
+  std::cout << "target volume " << target_volume << ", plain fit " << va << " (" << (va / target_volume - 1) * 100 << " %), with the volume term "
+            << vb << " (" << (vb / target_volume - 1) * 100 << " %)\n";
+  EXPECT_GT(std::abs(va / target_volume - 1.0), 5e-3);
+  EXPECT_LT(std::abs(vb / target_volume - 1.0), 1e-3);
+  EXPECT_NEAR(b.volumes[0].target, target_volume, 1e-9 * target_volume);
+  EXPECT_NEAR(b.volumes[0].after, vb, 1e-6 * target_volume);
+  EXPECT_TRUE(b.summary.converged) << b.summary.report;
+  // The volume's analytic Jacobian against Ceres' numeric differentiation, at every iteration.
+  kept.check_gradients = true;
+  const FitResult checked = FitCorrectives(rig, locals, target, kept, serial);
+  EXPECT_TRUE(checked.summary.converged) << checked.summary.report;
+}
+
+// det ∂p'/∂p of the lattice map (core::EvaluateFfd's analytic Jacobian, a second path) with the
+// control points the rig poses at `offsets`, at n³ points of each cell at (i + ½)/n.
+double MinFfdDeterminant(const Rig& rig, const std::vector<Transform>& locals, const std::vector<Vector3d>& offsets, int n) {
+  core::SerialRunner serial;
+  RigInstance in;
+  in.Resize(rig);
+  in.locals = locals;
+  in.correctives.resize(rig.point_count());
+  for (std::size_t k = 0; k < offsets.size(); ++k) in.correctives[k] = offsets[k].cast<float>();
+  EXPECT_TRUE(EvaluateRig(rig, in, 0.0, serial));
+  const RigLayer& layer = rig.layers[0];
+  const core::FfdLattice& lattice = layer.ffd->lattice;
+  const std::span<const Vec3f> points(in.points.data() + layer.point_begin, layer.point_end - layer.point_begin);
+  const auto cells = lattice.Cells();
+  double lowest = 1e30;
+  for (int c = 0; c < cells[2]; ++c)
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        for (int u = 0; u < n; ++u) {
+          const Vector3d stu((a + 0.5) / n, (b + 0.5) / n, (c + (u + 0.5) / n) / cells[2]);
+          Eigen::Matrix3d j;
+          core::EvaluateFfd(lattice, points, lattice.WorldFromLocal(stu), &j);
+          lowest = std::min(lowest, j.determinant());
+        }
+  return lowest;
+}
+
+// A target made by offsets that push two neighbouring control planes of the elbow lattice through
+// each other: the plain fit reproduces the fold, the barrier keeps det J above ε.
+TEST(Fit, FoldOverBarrierKeepsTheLatticeFromFolding) {
+  const Case c = SmallCase(false, false);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  const std::vector<Transform> locals = Bent(c.scene, 30.0f, 0.0f);
+  const core::FfdLattice& lattice = rig.layers[0].ffd->lattice;
+  ASSERT_EQ(lattice.Cells()[0], 1);
+  ASSERT_EQ(lattice.Cells()[2], 3);
+  const double h = lattice.axes.col(2).norm() / lattice.divisions[2];
+  std::vector<Vector3d> truth(rig.point_count(), Vector3d::Zero());
+  for (int i = 0; i <= 1; ++i)
+    for (int j = 0; j <= 1; ++j) {
+      truth[static_cast<std::size_t>(lattice.Index(i, j, 2))] = Vector3d(1.5 * h, 0, 0);
+      truth[static_cast<std::size_t>(lattice.Index(i, j, 3))] = Vector3d(-1.5 * h, 0, 0);
+    }
+  RigLinearization made;
+  ASSERT_TRUE(LinearizeRig(rig, locals, truth, serial, &made));
+  FitOptions plain, barrier;
+  plain.fold_samples = 3;
+  barrier.fold = 1e4;
+  barrier.fold_epsilon = 0.2;
+  barrier.fold_samples = 3;
+  const FitResult a = FitCorrectives(rig, locals, made.positions, plain, serial);
+  const FitResult b = FitCorrectives(rig, locals, made.positions, barrier, serial);
+  const double fa = MinFfdDeterminant(rig, locals, a.offsets, 3), fb = MinFfdDeterminant(rig, locals, b.offsets, 3);
+  const double dense_a = MinFfdDeterminant(rig, locals, a.offsets, 6), dense_b = MinFfdDeterminant(rig, locals, b.offsets, 6);
+  std::cout << "min det J at the samples: plain fit " << fa << " (" << a.min_det_after << "), with the barrier " << fb << " ("
+            << b.min_det_after << "); 6³ per cell " << dense_a << " and " << dense_b << "; before " << b.min_det_before << "\n";
+  EXPECT_LT(fa, 0.0);
+  EXPECT_LT(dense_a, 0.0);
+  EXPECT_NEAR(a.min_det_after, fa, 1e-4);
+  EXPECT_GT(fb, barrier.fold_epsilon);
+  EXPECT_NEAR(b.min_det_after, fb, 1e-4);
+  EXPECT_GT(dense_b, 0.0);
+  EXPECT_GT(b.min_det_before, 0.5);  // the rig alone does not fold
+  EXPECT_TRUE(b.summary.converged) << b.summary.report;
+}
+
+// A closed box cage [lo, hi] (8 vertices, 6 quads, outward).
+core::Cage BoxCage(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  core::Cage cage;
+  cage.mesh.positions.resize(8, 3);
+  for (int i = 0; i < 8; ++i)
+    cage.mesh.positions.row(i) << (i & 1 ? hi.x() : lo.x()), (i & 2 ? hi.y() : lo.y()), (i & 4 ? hi.z() : lo.z());
+  const std::int32_t faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : faces) cage.mesh.AddFace(f);
+  return cage;
+}
+
+// Cage layers (W = B·S of the bound table) and polylines are linear in their points too: the
+// Jacobian matches finite differences of the rig, and targets made from known offsets of the
+// cage's and the chain's points are recovered.
+TEST(Fit, CageAndPolylineOffsetsThatMadeTheTargetAreRecovered) {
+  TubeArm arm;
+  arm.ring_step = 0.1f;
+  arm.sides = 12;
+  const Scene scene = MakeTubeArmScene(arm);
+  LayerDef cage;
+  cage.name = "elbow_cage";
+  cage.kind = LayerDefKind::kCage;
+  cage.cage = BoxCage(Eigen::Vector3f(arm.elbow - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.elbow + 0.8f, 0.7f, 0.7f));
+  cage.cage_level = 1;
+  cage.margin = 0.02;
+  cage.attachments.assign(8, {{"elbow", 1.0}});
+  LayerDef chain;
+  chain.name = "chain";
+  chain.kind = LayerDefKind::kPolyline;
+  chain.chain = {"elbow", "wrist", "hand_end"};
+  // The cage alone and the chain alone: each point's offset is determined by the skin, and the
+  // truth comes back. Both together overlap where they blend (a combination of their offsets
+  // cancels there), so only the target is asked for.
+  for (int which = 0; which < 3; ++which) {
+    RigDefinition def;
+    def.source = "fit.rig.json";
+    if (which != 1) def.layers.push_back(cage);
+    if (which != 0) def.layers.push_back(chain);
+    core::SerialRunner serial;
+    const Rig rig = BuildRig(scene, def, {}, serial);
+    ASSERT_EQ(rig.layers.size(), def.layers.size());
+    const std::vector<Transform> locals = Bent(scene, 50.0f, -25.0f);
+    RigLinearization m;
+    ASSERT_TRUE(LinearizeRig(rig, locals, {}, serial, &m));
+    const Eigen::MatrixXd B = Dense(m);
+    const double h = 0.05;
+    double worst = 0.0;
+    for (std::size_t k = 0; k < rig.point_count(); ++k)
+      for (int a = 0; a < 3; ++a) {
+        std::vector<Vector3d> g(rig.point_count(), Vector3d::Zero());
+        g[k][a] = h;
+        RigLinearization moved;
+        ASSERT_TRUE(LinearizeRig(rig, locals, g, serial, &moved));
+        const Eigen::VectorXd column = (Flat(moved.positions) - Flat(m.positions)) / h;
+        EXPECT_GT(B.col(static_cast<Eigen::Index>(3 * k + a)).norm(), 0.0) << "point " << k;
+        worst = std::max(worst, (column - B.col(static_cast<Eigen::Index>(3 * k + a))).cwiseAbs().maxCoeff());
+      }
+    EXPECT_LT(worst, 1e-4) << "layers " << which;
+
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<double> u(-0.05, 0.05);
+    std::vector<Vector3d> truth(rig.point_count());
+    for (Vector3d& g : truth) g = Vector3d(u(rng), u(rng), u(rng));
+    RigLinearization made;
+    ASSERT_TRUE(LinearizeRig(rig, locals, truth, serial, &made));
+    const FitResult fit = FitCorrectives(rig, locals, made.positions, {}, serial);
+    EXPECT_GT(fit.before.rms, 1e-3);
+    EXPECT_LT(fit.after.rms, 1e-5) << fit.summary.report;
+    // The truth up to B's null space: its least-norm representative B⁺B γ (what the fit from zero
+    // returns); equal to the truth itself when B has full column rank. A cage corner far from the
+    // tube reaches it with weights ~1e-8 (σ ~ 3e-8): numerically null, hence the threshold.
+    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod;
+    cod.setThreshold(1e-6);
+    cod.compute(B);
+    const Eigen::VectorXd represented = cod.solve(B * Flat(truth));
+    const double error = (Flat(fit.offsets) - represented).cwiseAbs().maxCoeff();
+    const double from_truth = (Flat(fit.offsets) - Flat(truth)).cwiseAbs().maxCoeff();
+    std::cout << "layers " << which << ": " << rig.point_count() << " points, rank " << cod.rank() << " of " << B.cols()
+              << ", σ " << Eigen::JacobiSVD<Eigen::MatrixXd>(B).singularValues().transpose().tail(3) << ", largest offset error " << error
+              << " (from the truth itself " << from_truth << "); " << fit.summary.report << "\n";
+    EXPECT_LT(error, 1e-4) << "layers " << which;
+    if (cod.rank() == B.cols()) {
+      EXPECT_LT(from_truth, 1e-4) << "layers " << which;
+    }
+  }
+}
+
+TEST(Fit, MorphTargetsByNameAreTargets) {
+  Case c = SmallCase(false, false);
+  Primitive& p = c.scene.meshes[0].primitives[0];
+  const Eigen::Index n = p.positions.rows();
+  p.target_count = 1;
+  p.morph_positions.setZero(n, 3);
+  for (Eigen::Index v = 0; v < n; ++v) {
+    const float x = p.positions(v, 0);
+    const float bump = 0.1f * std::exp(-(x - c.arm.elbow) * (x - c.arm.elbow));
+    p.morph_positions.row(v) << 0.0f, bump * p.positions(v, 1), bump * p.positions(v, 2);
+  }
+  c.scene.instances[0].weight_count = 1;
+  c.scene.rest_weights = {0.0f};
+  const std::vector<std::vector<std::string>> names{{"bulge"}};
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  ASSERT_EQ(rig.vertex_count, static_cast<std::size_t>(n));
+  const std::vector<Vector3d> rest = MorphTargetShape(c.scene, names, c.scene.skeleton.rest, "bulge", 1.0, rig.skinning, serial, "t.json");
+  ASSERT_EQ(rest.size(), rig.vertex_count);
+  double worst = 0.0;
+  for (std::size_t v = 0; v < rest.size(); ++v)
+    worst = std::max(worst, (rest[v] - (rig.rest_positions[v] + p.morph_positions.row(static_cast<Eigen::Index>(v)).transpose()).cast<double>()).norm());
+  EXPECT_LT(worst, 1e-5);
+  // Posed: the character's own skinning of the morphed mesh; at weight 0 the rig without layers.
+  const std::vector<Transform> locals = Bent(c.scene, 60.0f, 0.0f);
+  const std::vector<Vector3d> zero = MorphTargetShape(c.scene, names, locals, "bulge", 0.0, rig.skinning, serial, "t.json");
+  RigDefinition none;
+  none.source = "none.rig.json";
+  const Rig skin = BuildRig(c.scene, none, {}, serial);
+  RigLinearization lbs;
+  ASSERT_TRUE(LinearizeRig(skin, locals, {}, serial, &lbs));
+  worst = 0.0;
+  for (std::size_t v = 0; v < zero.size(); ++v) worst = std::max(worst, (zero[v] - lbs.positions[v]).norm());
+  EXPECT_LT(worst, 1e-5);
+  const std::vector<Vector3d> target = MorphTargetShape(c.scene, names, locals, "bulge", 1.0, rig.skinning, serial, "t.json");
+  const FitResult fit = FitCorrectives(rig, locals, target, {}, serial);
+  EXPECT_LT(fit.after.rms, 0.5 * fit.before.rms);
+  try {
+    MorphTargetShape(c.scene, names, locals, "bluge", 1.0, rig.skinning, serial, "t.json: examples[0].target.morph");
+    ADD_FAILURE() << "an unknown morph target was accepted";
+  } catch (const core::InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("t.json: examples[0].target.morph"), std::string::npos) << what;
+    EXPECT_NE(what.find("\"bluge\""), std::string::npos) << what;
+    EXPECT_NE(what.find("\"bulge\""), std::string::npos) << what;
+  }
 }
 
 TEST(Fit, BadTargetsAreInputErrors) {

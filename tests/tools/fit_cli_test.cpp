@@ -116,5 +116,46 @@ TEST(FitCli, FittedCorrectivesReproduceTheTargetsAtTheExamplePoses) {
   EXPECT_EQ(ReadText(fitted), kept);
 }
 
+// A glTF morph target of the character by name as the target; an unknown name exits 2 naming the
+// file and the place.
+TEST(FitCli, MorphTargetsByNameAreTargets) {
+  const fs::path dir = TempDir("fit_cli_morph");
+  const fs::path glb = dir / "tube.glb";
+  TubeOptions o;
+  o.rings = 41;
+  o.around = 16;
+  o.morph = true;
+  TubeCharacter(o).Write(glb);
+  const fs::path rig = Write(dir / "tube.rig.json", TubeRig(glb, 0.0));
+  const double h = 40.0 * 3.14159265358979 / 360.0;
+  const fs::path pose = Write(dir / "bend40.pose.json", {{"joints", {{"joint2", {{"rotation", {std::sin(h), 0, 0, std::cos(h)}}}}}}});
+  const json example = {{"name", "bulge40"}, {"pose", "bend40.pose.json"}, {"target", {{"morph", "bulge"}}}};
+  const fs::path spec = Write(dir / "targets.json", {{"examples", {example}}});
+  const fs::path fitted = dir / "fitted.rig.json", report = dir / "fit.json";
+  auto r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(spec) + " -o " + ShellQuote(fitted) +
+               " --report " + ShellQuote(report));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const json j = json::parse(ReadText(report));
+  ASSERT_EQ(j["examples"].size(), 1u);
+  EXPECT_EQ(j["examples"][0]["target"], "morph bulge");
+  EXPECT_GT(j["examples"][0]["before"]["rms"].get<double>(), 1e-3);
+  EXPECT_LT(j["examples"][0]["after"]["rms"].get<double>(), 0.9 * j["examples"][0]["before"]["rms"].get<double>()) << j.dump();
+
+  const std::string kept = ReadText(fitted);
+  json bad = example;
+  bad["target"]["morph"] = "bluge";
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(Write(dir / "bad.json", {{"examples", {bad}}})) +
+          " -o " + ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.json: examples[0].target.morph"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"bluge\""), std::string::npos) << r.output;
+  bad["target"] = {{"morph", "bulge"}, {"wieght", 1}};
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(Write(dir / "bad2.json", {{"examples", {bad}}})) +
+          " -o " + ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("wieght"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(fitted), kept);
+}
+
 }  // namespace
 }  // namespace exo::test

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 #include <map>
 
@@ -35,6 +36,8 @@ struct Example {
   bool animated = false;
   double time = 0.0;
   rig::PoseFile pose_file;
+  std::string morph;          // "target": {"morph": NAME, "weight": w}
+  double morph_weight = 1.0;
   std::vector<Eigen::Vector3d> positions;
 };
 
@@ -72,12 +75,23 @@ Targets ReadTargets(const fs::path& file) {
       e.time = tm->Number();
     }
     const core::SpecNode target = n["target"];
-    e.target = target.Path();
-    const core::ObjMesh mesh = core::ReadObj(e.target);
-    e.positions.resize(static_cast<std::size_t>(mesh.positions.rows()));
-    for (Eigen::Index v = 0; v < mesh.positions.rows(); ++v) {
-      e.positions[static_cast<std::size_t>(v)] = mesh.positions.row(v).transpose().cast<double>();
-      if (!e.positions[static_cast<std::size_t>(v)].allFinite()) target.Fail(e.target.string() + ": vertex " + std::to_string(v) + " is not finite");
+    if (target.json().is_object()) {
+      // A morph target of the character by name, resolved once the character is loaded.
+      target.ExpectObject();
+      e.morph = target["morph"].String();
+      if (e.morph.empty()) target["morph"].Fail("expected a morph target's name");
+      e.morph_weight = target.Number("weight", 1.0);
+      if (!std::isfinite(e.morph_weight)) target["weight"].Fail("must be a finite number");
+      target.Finish();
+      e.target = "morph " + e.morph;
+    } else {
+      e.target = target.Path();
+      const core::ObjMesh mesh = core::ReadObj(e.target);
+      e.positions.resize(static_cast<std::size_t>(mesh.positions.rows()));
+      for (Eigen::Index v = 0; v < mesh.positions.rows(); ++v) {
+        e.positions[static_cast<std::size_t>(v)] = mesh.positions.row(v).transpose().cast<double>();
+        if (!e.positions[static_cast<std::size_t>(v)].allFinite()) target.Fail(e.target.string() + ": vertex " + std::to_string(v) + " is not finite");
+      }
     }
     n.Finish();
     t.examples.push_back(std::move(e));
@@ -87,7 +101,14 @@ Targets ReadTargets(const fs::path& file) {
     t.options.smoothness = w->Number("smoothness", 0.0);
     t.options.magnitude = w->Number("magnitude", 0.0);
     t.options.huber = w->Number("huber", 0.0);
-    if (t.options.smoothness < 0.0 || t.options.magnitude < 0.0 || t.options.huber < 0.0) w->Fail("weights must be ≥ 0");
+    t.options.volume = w->Number("volume", 0.0);
+    t.options.fold = w->Number("fold", 0.0);
+    if (t.options.smoothness < 0.0 || t.options.magnitude < 0.0 || t.options.huber < 0.0 || t.options.volume < 0.0 || t.options.fold < 0.0)
+      w->Fail("weights must be ≥ 0");
+    t.options.fold_epsilon = w->Number("fold_epsilon", t.options.fold_epsilon);
+    if (!(t.options.fold_epsilon > 0.0 && t.options.fold_epsilon <= 0.5)) (*w)["fold_epsilon"].Fail("must be in (0, 0.5]");
+    t.options.fold_samples = static_cast<int>(w->Integer("fold_samples", t.options.fold_samples));
+    if (t.options.fold_samples < 1 || t.options.fold_samples > 8) (*w)["fold_samples"].Fail("must be 1 to 8");
     w->Finish();
   }
   if (auto s = root.Find("solver")) {
@@ -166,6 +187,9 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       const double diagonal = static_cast<double>((bounds.max - bounds.min).norm());
       const rig::NodeNames nodes(scene);
 
+      std::vector<std::vector<std::string>> morph_names;
+      if (std::any_of(targets.examples.begin(), targets.examples.end(), [](const Example& e) { return !e.morph.empty(); }))
+        morph_names = rig::ReadMorphTargetNames(opt->file);
       nlohmann::json report = nlohmann::json::object();
       nlohmann::json examples = nlohmann::json::array();
       std::vector<std::vector<Eigen::Vector3d>> offsets;
@@ -174,9 +198,6 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       for (std::size_t i = 0; i < targets.examples.size(); ++i) {
         Example& e = targets.examples[i];
         const std::string where = opt->targets + ": examples[" + std::to_string(i) + "].target (" + e.target.string() + ")";
-        if (e.positions.size() != V)
-          e.node->FailAt(".target", e.target.string() + " has " + std::to_string(e.positions.size()) + " vertices, the character's skin " +
-                                        std::to_string(V) + " (exo pose's order)");
         rig::ScenePose pose;
         pose.Resize(scene);
         const std::int32_t a = e.animated ? ResolveAnimation(loaded.character, e.animation, !e.animation.empty()) : -1;
@@ -186,14 +207,29 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
           rig::CheckPoseJoints(e.pose_file, scene);
           rig::ApplyPose(e.pose_file, scene, pose.locals);
         }
+        if (!e.morph.empty())
+          e.positions = rig::MorphTargetShape(scene, morph_names, pose.locals, e.morph, e.morph_weight, rig.skinning,
+                                              pool, opt->targets + ": examples[" + std::to_string(i) + "].target.morph");
+        if (e.positions.size() != V)
+          e.node->FailAt(".target", e.target.string() + " has " + std::to_string(e.positions.size()) + " vertices, the character's skin " +
+                                        std::to_string(V) + " (exo pose's order)");
         const rig::FitResult fit = rig::FitCorrectives(rig, pose.locals, e.positions, targets.options, pool, where);
         converged = converged && fit.summary.converged;
         std::cerr << "exo fit: " << e.name << ": rms " << fit.before.rms << " → " << fit.after.rms << " (" << fit.summary.iterations
                   << " iterations, " << fit.summary.termination << ")\n";
+        nlohmann::json volumes = nlohmann::json::array();
+        for (const rig::FitVolume& v : fit.volumes)
+          volumes.push_back({{"triangles", v.triangles},
+                             {"target", v.target},
+                             {"before", v.before},
+                             {"after", v.after},
+                             {"after_relative_error", v.target != 0.0 ? v.after / v.target - 1.0 : 0.0}});
         examples.push_back({{"name", e.name},
                             {"target", e.target.string()},
                             {"before", ErrorJson(fit.before, diagonal)},
                             {"after", ErrorJson(fit.after, diagonal)},
+                            {"min_det_j", {{"before", fit.min_det_before}, {"after", fit.min_det_after}}},
+                            {"volumes", volumes},
                             {"ceres",
                              {{"iterations", fit.summary.iterations},
                               {"outer_iterations", fit.summary.outer_iterations},
@@ -213,7 +249,8 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       std::vector<std::string> layers = targets.options.layers;
       if (layers.empty())
         for (const rig::RigLayer& l : rig.layers)
-          if (l.kind == rig::LayerKind::kLattice) layers.push_back(l.name);
+          if (l.kind == rig::LayerKind::kLattice || l.kind == rig::LayerKind::kCage || l.kind == rig::LayerKind::kPolyline)
+            layers.push_back(l.name);
       for (const std::string& name : layers) {
         const auto it = std::find_if(rig.layers.begin(), rig.layers.end(), [&](const rig::RigLayer& l) { return l.name == name; });
         const auto def = std::find_if(definition.layers.begin(), definition.layers.end(), [&](const rig::LayerDef& l) { return l.name == name; });
@@ -271,11 +308,24 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       report["options"] = {{"smoothness", targets.options.smoothness},
                            {"magnitude", targets.options.magnitude},
                            {"huber", targets.options.huber},
+                           {"volume", targets.options.volume},
+                           {"fold", targets.options.fold},
+                           {"fold_epsilon", targets.options.fold_epsilon},
+                           {"fold_samples", targets.options.fold_samples},
                            {"linear_solver", rig::ToString(targets.options.linear_solver)},
                            {"max_iterations", targets.options.max_iterations},
                            {"outer_iterations", targets.options.outer_iterations},
                            {"kernel", rig::ToString(targets.kernel)}};
       if (!opt->report.empty()) core::WriteFileAtomically(opt->report, report.dump(2) + "\n");
+      // The before/after table (stdout).
+      std::printf("%-16s %12s %12s %12s %12s %6s  %s\n", "example", "rms before", "rms after", "max before", "max after", "iters",
+                  "termination");
+      for (const nlohmann::json& e : examples)
+        std::printf("%-16s %12.4e %12.4e %12.4e %12.4e %6d  %s\n", e["name"].get<std::string>().c_str(), e["before"]["rms"].get<double>(),
+                    e["after"]["rms"].get<double>(), e["before"]["max"].get<double>(), e["after"]["max"].get<double>(),
+                    e["ceres"]["iterations"].get<int>(), e["ceres"]["termination"].get<std::string>().c_str());
+      std::printf("(%zu vertices, %zu control points, bounding box diagonal %.4g; wrote %s)\n", V, rig.point_count(), diagonal,
+                  opt->out.c_str());
       if (!converged) std::cerr << "exo fit: warning: a solve did not converge (its best result is written)\n";
       return converged ? 0 : 3;
     });

@@ -2,6 +2,7 @@
 // translation unit: it includes just the solver's headers it needs.
 #include "exo/rig/offline/fit.h"
 
+#include <Eigen/QR>
 #include <ceres/cost_function.h>
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
@@ -10,11 +11,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <memory>
 
 #include "exo/core/ffd.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/mesh_volume.h"
 
 namespace exo::rig {
 
@@ -24,31 +27,178 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using SparseB = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
-// r = c + Σ_b A_b p_b, 3 residuals, one 3-vector parameter block per term: the data term of a
-// vertex (A_b = B_vk), the Laplacian of a control point (deg·I, −I for its neighbours) and the
-// magnitude (I), each scaled by √λ. Its Jacobian blocks are the A_b themselves.
+// r = c + Σ_b A_b p_b, 3n residuals, one 3-vector parameter block per term: the data term of a
+// group of vertices that depend on the same control points (A_b: their rows of B for point b),
+// the Laplacian of a control point (deg·I, −I for its neighbours) and the magnitude (I), each
+// scaled by √λ. Its Jacobian blocks are the A_b themselves.
 class LinearCost final : public ceres::CostFunction {
  public:
-  LinearCost(const Vector3d& c, std::vector<Matrix3d> a) : c_(c), a_(std::move(a)) {
+  using Block = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+  LinearCost(Eigen::VectorXd c, std::vector<Block> a) : c_(std::move(c)), a_(std::move(a)) {
+    set_num_residuals(static_cast<int>(c_.size()));
+    mutable_parameter_block_sizes()->assign(a_.size(), 3);
+  }
+  LinearCost(const Vector3d& c, const std::vector<Matrix3d>& a) : c_(c) {
+    for (const Matrix3d& m : a) a_.emplace_back(m);
     set_num_residuals(3);
     mutable_parameter_block_sizes()->assign(a_.size(), 3);
   }
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
-    Eigen::Map<Vector3d> r(residuals);
+    const Eigen::Index n = c_.size();
+    Eigen::Map<Eigen::VectorXd> r(residuals, n);
     r = c_;
-    for (std::size_t b = 0; b < a_.size(); ++b) r += a_[b] * Eigen::Map<const Vector3d>(parameters[b]);
+    for (std::size_t b = 0; b < a_.size(); ++b) r.noalias() += a_[b] * Eigen::Map<const Vector3d>(parameters[b]);
     if (jacobians)
       for (std::size_t b = 0; b < a_.size(); ++b)
         if (jacobians[b]) {
-          Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> j(jacobians[b]);
+          Eigen::Map<Block> j(jacobians[b], n, 3);
           j = a_[b];
         }
     return true;
   }
 
  private:
-  Vector3d c_;
-  std::vector<Matrix3d> a_;
+  Eigen::VectorXd c_;
+  std::vector<Block> a_;
+};
+
+// The volume of one closed component of the skin on the affine model, one residual
+//   r = s (V(x(γ)) − V̂),   x_v(γ) = x_v(γ₀) + Σ_k B_vk (γ_k − γ₀_k)
+// over the component's vertices; ∂r/∂γ_k = s Σ_v B_vkᵀ ∂V/∂x_v (mesh_volume.h's gradient).
+// `local` is B restricted to the component's vertices (rows 3i.. of its i-th vertex) and to the
+// parameter blocks (columns 3b.. of block b).
+class VolumeCost final : public ceres::CostFunction {
+ public:
+  VolumeCost(std::vector<std::array<std::int32_t, 3>> triangles, std::vector<Vector3d> x0, std::vector<Vector3d> gamma0,
+             SparseB local, double target, double scale)
+      : triangles_(std::move(triangles)), x0_(std::move(x0)), gamma0_(std::move(gamma0)), local_(std::move(local)),
+        target_(target), scale_(scale) {
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->assign(gamma0_.size(), 3);
+  }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    Eigen::VectorXd d(static_cast<Eigen::Index>(3 * gamma0_.size()));
+    for (std::size_t b = 0; b < gamma0_.size(); ++b)
+      d.segment<3>(static_cast<Eigen::Index>(3 * b)) = Eigen::Map<const Vector3d>(parameters[b]) - gamma0_[b];
+    const Eigen::VectorXd moved = local_ * d;
+    std::vector<Vector3d> x(x0_.size());
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] = x0_[i] + moved.segment<3>(static_cast<Eigen::Index>(3 * i));
+    residuals[0] = scale_ * (core::SignedVolume(triangles_, x) - target_);
+    if (!jacobians) return true;
+    std::vector<Vector3d> g(x.size(), Vector3d::Zero());
+    core::AddVolumeGradient(triangles_, x, g);
+    Eigen::VectorXd gv(static_cast<Eigen::Index>(3 * g.size()));
+    for (std::size_t i = 0; i < g.size(); ++i) gv.segment<3>(static_cast<Eigen::Index>(3 * i)) = g[i];
+    const Eigen::VectorXd j = scale_ * (local_.transpose() * gv);
+    for (std::size_t b = 0; b < gamma0_.size(); ++b)
+      if (jacobians[b]) {
+        Eigen::Map<Vector3d> jb(jacobians[b]);
+        jb = j.segment<3>(static_cast<Eigen::Index>(3 * b));
+      }
+    return true;
+  }
+
+ private:
+  std::vector<std::array<std::int32_t, 3>> triangles_;  // indices into x0_
+  std::vector<Vector3d> x0_, gamma0_;
+  SparseB local_;
+  double target_, scale_;
+};
+
+// A sample point of a lattice cell: its control points' weight gradients ∇w_k = ∂w_k/∂(s,t,u).
+struct LatticeSample {
+  std::vector<std::size_t> points;  // rig control point indices
+  std::vector<Vector3d> gradients;
+  double rest_det = 0.0;            // det ∂X̄/∂(s,t,u) with the rest control points
+};
+
+// M = Σ_k P_k ∇w_kᵀ, the posed lattice's ∂X/∂(s,t,u) at the sample.
+Matrix3d SampleJacobian(const LatticeSample& sample, const std::function<Vector3d(std::size_t)>& point) {
+  Matrix3d m = Matrix3d::Zero();
+  for (std::size_t i = 0; i < sample.points.size(); ++i) m += point(sample.points[i]) * sample.gradients[i].transpose();
+  return m;
+}
+
+// det's gradient: cof(M), columns m1×m2, m2×m0, m0×m1.
+Matrix3d Cofactor(const Matrix3d& m) {
+  Matrix3d c;
+  c.col(0) = m.col(1).cross(m.col(2));
+  c.col(1) = m.col(2).cross(m.col(0));
+  c.col(2) = m.col(0).cross(m.col(1));
+  return c;
+}
+
+std::vector<LatticeSample> LatticeSamples(const Rig& rig, std::uint32_t l, int n) {
+  std::vector<LatticeSample> out;
+  const RigLayer& layer = rig.layers[l];
+  if (layer.kind != LayerKind::kLattice || !layer.ffd) return out;
+  const core::FfdLattice& lattice = layer.ffd->lattice;
+  const std::array<int, 3> cells = lattice.Cells();
+  n = std::max(1, n);
+  for (int ci = 0; ci < cells[0]; ++ci)
+    for (int cj = 0; cj < cells[1]; ++cj)
+      for (int ck = 0; ck < cells[2]; ++ck)
+        for (int a = 0; a < n; ++a)
+          for (int b = 0; b < n; ++b)
+            for (int c = 0; c < n; ++c) {
+              const double x[3] = {(ci + (a + 0.5) / n) / cells[0], (cj + (b + 0.5) / n) / cells[1], (ck + (c + 0.5) / n) / cells[2]};
+              const core::FfdAxisWeights ws = core::EvaluateFfdAxis(lattice, 0, x[0]);
+              const core::FfdAxisWeights wt = core::EvaluateFfdAxis(lattice, 1, x[1]);
+              const core::FfdAxisWeights wu = core::EvaluateFfdAxis(lattice, 2, x[2]);
+              LatticeSample sample;
+              for (int i = 0; i < ws.order; ++i)
+                for (int j = 0; j < wt.order; ++j)
+                  for (int k = 0; k < wu.order; ++k) {
+                    const Vector3d g(ws.derivative[i] * wt.value[j] * wu.value[k], ws.value[i] * wt.derivative[j] * wu.value[k],
+                                     ws.value[i] * wt.value[j] * wu.derivative[k]);
+                    if (g.isZero(0.0)) continue;
+                    sample.points.push_back(layer.point_begin + static_cast<std::size_t>(lattice.Index(ws.first + i, wt.first + j, wu.first + k)));
+                    sample.gradients.push_back(g);
+                  }
+              sample.rest_det = SampleJacobian(sample, [&](std::size_t k) { return Vector3d(rig.point_rest[k].cast<double>()); }).determinant();
+              if (sample.rest_det != 0.0) out.push_back(std::move(sample));
+            }
+  return out;
+}
+
+// The fold-over barrier at one sample: r = w (τ − d) where d = det M / det M̄ < τ, else 0, with
+// M = M_c + Σ_b (points_b + R_b γ_b) ∇w_bᵀ over the parameter blocks b (M_c: the sample's points
+// that are not parameters, at their fixed offsets); ∂d/∂γ_b = R_bᵀ cof(M) ∇w_b / det M̄.
+class FoldCost final : public ceres::CostFunction {
+ public:
+  FoldCost(Matrix3d fixed, std::vector<Vector3d> points, std::vector<Matrix3d> linear, std::vector<Vector3d> gradients, double rest_det,
+           double threshold, double weight)
+      : fixed_(fixed), points_(std::move(points)), linear_(std::move(linear)), gradients_(std::move(gradients)), rest_det_(rest_det),
+        threshold_(threshold), weight_(weight) {
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->assign(points_.size(), 3);
+  }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    Matrix3d m = fixed_;
+    for (std::size_t b = 0; b < points_.size(); ++b)
+      m += (points_[b] + linear_[b] * Eigen::Map<const Vector3d>(parameters[b])) * gradients_[b].transpose();
+    const double d = m.determinant() / rest_det_;
+    const bool on = d < threshold_;
+    residuals[0] = on ? weight_ * (threshold_ - d) : 0.0;
+    if (!jacobians) return true;
+    const Matrix3d cof = Cofactor(m);
+    for (std::size_t b = 0; b < points_.size(); ++b)
+      if (jacobians[b]) {
+        Eigen::Map<Vector3d> j(jacobians[b]);
+        if (on)
+          j = -(weight_ / rest_det_) * (linear_[b].transpose() * (cof * gradients_[b]));
+        else
+          j.setZero();
+      }
+    return true;
+  }
+
+ private:
+  Matrix3d fixed_;
+  std::vector<Vector3d> points_;
+  std::vector<Matrix3d> linear_;
+  std::vector<Vector3d> gradients_;
+  double rest_det_, threshold_, weight_;
 };
 
 ceres::LinearSolverType CeresSolver(FitLinearSolver s) {
@@ -62,18 +212,20 @@ ceres::LinearSolverType CeresSolver(FitLinearSolver s) {
 }
 
 // The fitted control points: those of the named lattice layers (every lattice layer by default).
+bool Fittable(LayerKind k) { return k == LayerKind::kLattice || k == LayerKind::kCage || k == LayerKind::kPolyline; }
+
 std::vector<std::uint32_t> FittedLayers(const Rig& rig, const FitOptions& options) {
   std::vector<std::uint32_t> out;
   if (options.layers.empty()) {
     for (std::size_t l = 0; l < rig.layers.size(); ++l)
-      if (rig.layers[l].kind == LayerKind::kLattice) out.push_back(static_cast<std::uint32_t>(l));
+      if (Fittable(rig.layers[l].kind)) out.push_back(static_cast<std::uint32_t>(l));
     return out;
   }
   for (const std::string& name : options.layers) {
     auto it = std::find_if(rig.layers.begin(), rig.layers.end(), [&](const RigLayer& l) { return l.name == name; });
     if (it == rig.layers.end()) throw core::InputError("fit: no layer named \"" + name + "\"");
-    if (it->kind != LayerKind::kLattice)
-      throw core::InputError("fit: layer \"" + name + "\" is a " + ToString(it->kind) + "; only lattice layers are fitted");
+    if (!Fittable(it->kind))
+      throw core::InputError("fit: layer \"" + name + "\" is a " + ToString(it->kind) + " layer; lattice, cage and polyline layers are fitted");
     out.push_back(static_cast<std::uint32_t>(it - rig.layers.begin()));
   }
   return out;
@@ -89,6 +241,30 @@ Vector3d RotationLog(Eigen::Quaterniond q) {
 
 }  // namespace
 
+std::vector<std::vector<std::array<std::int32_t, 3>>> SkinClosedComponents(const Rig& rig) {
+  core::Mesh mesh;
+  mesh.positions.resize(static_cast<Eigen::Index>(rig.vertex_count), 3);
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) mesh.positions.row(static_cast<Eigen::Index>(v)) = rig.rest_positions[v].transpose();
+  const std::size_t F = rig.triangles.size() / 3;
+  mesh.face_offsets.resize(F + 1);
+  for (std::size_t f = 0; f <= F; ++f) mesh.face_offsets[f] = static_cast<std::int32_t>(3 * f);
+  mesh.face_vertices.assign(rig.triangles.begin(), rig.triangles.end());
+  return core::FindClosedComponents(mesh).triangles;
+}
+
+double MinLatticeDeterminant(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> offsets, const FitOptions& options) {
+  double lowest = 1.0;
+  bool any = false;
+  for (std::uint32_t l : FittedLayers(rig, options))
+    for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples)) {
+      const Matrix3d m = SampleJacobian(sample, [&](std::size_t k) { return Vector3d(model.points[k] + model.point_linear[k] * offsets[k]); });
+      const double d = m.determinant() / sample.rest_det;
+      lowest = any ? std::min(lowest, d) : d;
+      any = true;
+    }
+  return lowest;
+}
+
 const char* ToString(FitLinearSolver s) {
   switch (s) {
     case FitLinearSolver::kSparseNormalCholesky: return "sparse_normal_cholesky";
@@ -98,6 +274,28 @@ const char* ToString(FitLinearSolver s) {
   }
   return "?";
 }
+
+namespace {
+
+// The rig's skin at `locals` with the given offsets (#K, or empty for zero).
+bool EvaluateSkin(const Rig& rig, std::span<const Transform> locals, std::span<const Vector3d> correctives, core::TaskRunner& runner,
+                  std::vector<Vector3d>* positions) {
+  const std::size_t K = rig.point_count();
+  if (locals.size() != static_cast<std::size_t>(rig.skeleton.joint_count())) return false;
+  if (!correctives.empty() && correctives.size() != K) return false;
+  if (!rig.correctives.empty()) return false;  // its own sets would replace the offsets
+  RigInstance in;
+  in.Resize(rig, /*with_normals=*/false);
+  in.locals.assign(locals.begin(), locals.end());
+  in.correctives.assign(K, core::Vec3f::Zero());
+  for (std::size_t k = 0; k < correctives.size(); ++k) in.correctives[k] = correctives[k].cast<float>();
+  if (!EvaluateRig(rig, in, 0.0, runner)) return false;
+  positions->resize(rig.vertex_count);
+  for (std::size_t v = 0; v < rig.vertex_count; ++v) (*positions)[v] = in.positions()[v].cast<double>();
+  return true;
+}
+
+}  // namespace
 
 bool LinearizeRig(const Rig& rig, std::span<const Transform> locals, std::span<const Vector3d> correctives,
                   core::TaskRunner& runner, RigLinearization* out) {
@@ -127,6 +325,12 @@ bool LinearizeRig(const Rig& rig, std::span<const Transform> locals, std::span<c
   job.out_points = points;
   job.out_linear = linear;
   if (!job.Run()) return false;
+  out->points.resize(K);
+  out->point_linear.resize(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    out->points[k] = points[k].cast<double>();
+    out->point_linear[k] = linear[k].cast<double>();
+  }
 
   // Layer buffer slot → (vertex, β) of the blend.
   std::vector<std::vector<std::pair<std::uint32_t, double>>> slot_vertices(rig.layer_buffer_size);
@@ -136,7 +340,53 @@ bool LinearizeRig(const Rig& rig, std::span<const Transform> locals, std::span<c
       slot_vertices[blend.slots[e]].push_back({blend.vertices[b], blend.weights[e]});
 
   std::vector<Eigen::Triplet<double>> triplets;
+  // ∂x_v/∂γ_k += w R_k for a combined buffer entry (a vertex, or a layer slot blended by β).
+  auto add = [&](std::uint32_t entry, std::size_t k, double w) {
+    if (w == 0.0) return;
+    auto emit = [&](std::uint32_t v, double beta) {
+      const Matrix3d r = linear[k].cast<double>();
+      for (int row = 0; row < 3; ++row)
+        for (int col = 0; col < 3; ++col)
+          if (r(row, col) != 0.0)
+            triplets.emplace_back(static_cast<int>(3 * v + static_cast<std::size_t>(row)), static_cast<int>(3 * k + static_cast<std::size_t>(col)),
+                                  beta * w * r(row, col));
+    };
+    if (entry < V)
+      emit(entry, 1.0);
+    else
+      for (const auto& [v, beta] : slot_vertices[entry - V]) emit(v, beta);
+  };
   for (const RigLayer& layer : rig.layers) {
+    // Cages: x_i = r_i + Σ_k W_ik (P'_k − P_k), the bound table's W = B·S.
+    if (layer.kind == LayerKind::kCage && layer.cage) {
+      const core::CageTable& table = *layer.cage;
+      for (std::size_t i = 0; i < table.point_count(); ++i) {
+        const auto entry = static_cast<std::uint32_t>(layer.output_offset + i);
+        if (table.dense) {
+          for (std::size_t c = 0; c < table.cage_point_count(); ++c) add(entry, layer.point_begin + c, table.weights[table.DenseIndex(i, c)]);
+        } else {
+          for (auto e = table.row_offsets[i]; e < table.row_offsets[i + 1]; ++e)
+            add(entry, layer.point_begin + static_cast<std::size_t>(table.columns[static_cast<std::size_t>(e)]), table.weights[static_cast<std::size_t>(e)]);
+        }
+      }
+      continue;
+    }
+    // Polylines (the segments turn with their bones, not with the points): A' + t (B' − A') + R o,
+    // or J' + R o in a joint's wedge.
+    if (layer.kind == LayerKind::kPolyline && layer.polyline) {
+      const core::PolylineBinding& b = *layer.polyline;
+      for (std::size_t i = 0; i < b.vertex_count(); ++i) {
+        const auto entry = static_cast<std::uint32_t>(layer.output_offset + i);
+        const std::size_t s = layer.point_begin + static_cast<std::size_t>(b.segments[i]);
+        if (b.wedge[i] < 0.0f) {
+          add(entry, s, 1.0 - static_cast<double>(b.t[i]));
+          add(entry, s + 1, static_cast<double>(b.t[i]));
+        } else {
+          add(entry, s + 1, 1.0);
+        }
+      }
+      continue;
+    }
     if (layer.kind != LayerKind::kLattice || !layer.ffd) continue;
     const core::FfdBinding& f = *layer.ffd;
     const core::FfdLattice& lattice = f.lattice;
@@ -197,7 +447,7 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
   std::vector<char> fitted(K, 0);
   for (std::uint32_t l : layers)
     for (std::uint32_t k = rig.layers[l].point_begin; k < rig.layers[l].point_end; ++k) fitted[k] = 1;
-  const bool regularised = options.smoothness > 0.0 || options.magnitude > 0.0;
+  const bool regularised = options.smoothness > 0.0 || options.magnitude > 0.0 || options.fold > 0.0;
 
   // Squared column norms: a point no vertex depends on is left out unless a regulariser holds it.
   std::vector<double> column(K, 0.0);
@@ -221,35 +471,94 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
   ceres::Problem::Options problem_options;
   ceres::Problem problem(problem_options);
   std::size_t residuals = 0;
-  // Data: per vertex, r_v = x_v(γ₀) − x̂_v + Σ_k B_vk (γ_k − γ₀_k). Per vertex (not one big block)
-  // so that the robust loss acts on each vertex's error and Ceres sees the sparsity block by block.
+  // Data: per vertex, r_v = x_v(γ₀) − x̂_v + Σ_k B_vk (γ_k − γ₀_k). With Huber's loss one residual
+  // block per vertex (the loss acts on each vertex's error); without, one per group of vertices
+  // that depend on the same control points (the vertices of one lattice cell, of one cage...):
+  // the same least squares, but Ceres' normal equations are formed from a few hundred blocks
+  // instead of one per vertex (most of the solve's time otherwise).
+  struct Group {
+    std::vector<std::size_t> points;
+    std::vector<std::size_t> vertices;
+  };
+  std::vector<Group> groups;
+  std::map<std::vector<std::size_t>, std::size_t> group_of;
+  double dropped_cost = 0.0;  // ½‖(Qᵀc)₂‖² of the compressed groups
   for (std::size_t v = 0; v < V; ++v) {
-    std::map<std::size_t, Matrix3d> blocks;
+    std::vector<std::size_t> points;
     for (int row = 0; row < 3; ++row)
-      for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row))); it; ++it) {
-        const std::size_t k = static_cast<std::size_t>(it.col()) / 3;
-        if (!active[k]) continue;
-        auto [b, added] = blocks.try_emplace(k, Matrix3d::Zero());
-        b->second(row, static_cast<int>(it.col() % 3)) = it.value();
-      }
-    if (blocks.empty()) continue;
-    Vector3d c = model.positions[v] - target[v];
-    std::vector<Matrix3d> a;
+      for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row))); it; ++it)
+        if (active[static_cast<std::size_t>(it.col()) / 3]) points.push_back(static_cast<std::size_t>(it.col()) / 3);
+    if (points.empty()) continue;
+    std::sort(points.begin(), points.end());
+    points.erase(std::unique(points.begin(), points.end()), points.end());
+    if (options.huber > 0.0) {
+      groups.push_back({std::move(points), {v}});
+      continue;
+    }
+    auto [it, added] = group_of.try_emplace(points, groups.size());
+    if (added) groups.push_back({std::move(points), {}});
+    groups[it->second].vertices.push_back(v);
+  }
+  for (const Group& g : groups) {
+    const Eigen::Index n = static_cast<Eigen::Index>(3 * g.vertices.size());
+    Eigen::VectorXd c(n);
+    std::vector<LinearCost::Block> a(g.points.size(), LinearCost::Block::Zero(n, 3));
     std::vector<double*> params;
-    for (const auto& [k, m] : blocks) {
-      c -= m * model.correctives[k];
-      a.push_back(m);
-      params.push_back(&gamma[3 * k]);
+    for (std::size_t k : g.points) params.push_back(&gamma[3 * k]);
+    for (std::size_t i = 0; i < g.vertices.size(); ++i) {
+      const std::size_t v = g.vertices[i];
+      const Eigen::Index r0 = static_cast<Eigen::Index>(3 * i);
+      c.segment<3>(r0) = model.positions[v] - target[v];
+      for (int row = 0; row < 3; ++row)
+        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row))); it; ++it) {
+          const std::size_t k = static_cast<std::size_t>(it.col()) / 3;
+          if (!active[k]) continue;
+          const auto b = static_cast<std::size_t>(std::lower_bound(g.points.begin(), g.points.end(), k) - g.points.begin());
+          a[b](r0 + row, static_cast<int>(it.col() % 3)) = it.value();
+        }
+      for (std::size_t b = 0; b < g.points.size(); ++b) c.segment<3>(r0) -= a[b].middleRows<3>(r0) * model.correctives[g.points[b]];
+    }
+    const Eigen::Index cols = static_cast<Eigen::Index>(3 * g.points.size());
+    // (Not under check_gradients: R's round-off zeros would read as mismatches.)
+    if (options.huber == 0.0 && n > cols && !options.check_gradients) {
+      // ‖A γ + c‖² = ‖R γ + (Qᵀc)₁‖² + ‖(Qᵀc)₂‖² with A = QR: the group's residuals compressed to
+      // its 3p columns. JᵀJ and Jᵀr are unchanged, so are Levenberg–Marquardt's steps (and the
+      // least-norm solution); the constant is added back to the reported costs.
+      Eigen::MatrixXd dense(n, cols);
+      for (std::size_t b = 0; b < a.size(); ++b) dense.middleCols(static_cast<Eigen::Index>(3 * b), 3) = a[b];
+      const Eigen::HouseholderQR<Eigen::MatrixXd> qr(dense);
+      const Eigen::VectorXd qtc = qr.householderQ().transpose() * c;
+      const Eigen::MatrixXd r = qr.matrixQR().topRows(cols).triangularView<Eigen::Upper>();
+      dropped_cost += 0.5 * qtc.tail(n - cols).squaredNorm();
+      for (std::size_t b = 0; b < a.size(); ++b) a[b] = r.middleCols(static_cast<Eigen::Index>(3 * b), 3);
+      c = qtc.head(cols);
     }
     ceres::LossFunction* loss = options.huber > 0.0 ? new ceres::HuberLoss(options.huber) : nullptr;
-    problem.AddResidualBlock(new LinearCost(c, std::move(a)), loss, params);
-    residuals += 3;
+    problem.AddResidualBlock(new LinearCost(std::move(c), std::move(a)), loss, params);
+    residuals += static_cast<std::size_t>(n);
   }
   // Smoothness: (L γ)_k = Σ_n (γ_k − γ_n) over the lattice grid's neighbours.
   if (options.smoothness > 0.0) {
     const double w = std::sqrt(options.smoothness);
     for (std::uint32_t l : layers) {
       const RigLayer& layer = rig.layers[l];
+      if (layer.kind == LayerKind::kPolyline) {  // the chain's neighbours
+        for (std::uint32_t k = layer.point_begin; k < layer.point_end; ++k) {
+          std::vector<Matrix3d> a{Matrix3d::Zero()};
+          std::vector<double*> params{&gamma[3 * k]};
+          for (std::uint32_t n : {k - 1, k + 1}) {
+            if (n < layer.point_begin || n >= layer.point_end || (n == k - 1 && k == 0)) continue;
+            a[0] += w * Matrix3d::Identity();
+            a.push_back(-w * Matrix3d::Identity());
+            params.push_back(&gamma[3 * n]);
+          }
+          if (params.size() == 1) continue;
+          problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::move(a)), nullptr, params);
+          residuals += 3;
+        }
+        continue;
+      }
+      if (layer.kind != LayerKind::kLattice || !layer.ffd) continue;  // cages: no grid (the magnitude term holds them)
       const core::FfdLattice& lattice = layer.ffd->lattice;
       const auto& d = lattice.divisions;
       for (int i = 0; i <= d[0]; ++i)
@@ -274,8 +583,87 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
     const double w = std::sqrt(options.magnitude);
     for (std::size_t k = 0; k < K; ++k)
       if (active[k]) {
-        problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), {w * Matrix3d::Identity()}), nullptr, &gamma[3 * k]);
+        problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::vector<Matrix3d>{w * Matrix3d::Identity()}), nullptr, &gamma[3 * k]);
         residuals += 3;
+      }
+  }
+  // Volume: one residual per closed component of the skin, over the active points its vertices
+  // depend on.
+  std::vector<std::vector<std::array<std::int32_t, 3>>> components;
+  if (options.volume > 0.0) components = SkinClosedComponents(rig);
+  for (const auto& triangles : components) {
+    const double target_volume = core::SignedVolume(triangles, target);
+    if (!(std::abs(target_volume) > 0.0)) continue;
+    std::vector<std::int32_t> local_of(V, -1);
+    std::vector<std::uint32_t> vertices;
+    std::vector<std::array<std::int32_t, 3>> local;
+    for (const auto& t : triangles) {
+      std::array<std::int32_t, 3> l{};
+      for (int c = 0; c < 3; ++c) {
+        const auto v = static_cast<std::size_t>(t[static_cast<std::size_t>(c)]);
+        if (local_of[v] < 0) {
+          local_of[v] = static_cast<std::int32_t>(vertices.size());
+          vertices.push_back(static_cast<std::uint32_t>(v));
+        }
+        l[static_cast<std::size_t>(c)] = local_of[v];
+      }
+      local.push_back(l);
+    }
+    std::map<std::size_t, int> block_of;
+    for (std::uint32_t v : vertices)
+      for (int row = 0; row < 3; ++row)
+        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::uint32_t>(row))); it; ++it)
+          if (active[static_cast<std::size_t>(it.col()) / 3]) block_of.emplace(static_cast<std::size_t>(it.col()) / 3, 0);
+    if (block_of.empty()) continue;
+    std::vector<Vector3d> gamma0;
+    std::vector<double*> params;
+    for (auto& [k, b] : block_of) {
+      b = static_cast<int>(params.size());
+      params.push_back(&gamma[3 * k]);
+      gamma0.push_back(model.correctives[k]);
+    }
+    std::vector<Eigen::Triplet<double>> triplets;
+    std::vector<Vector3d> x0(vertices.size());
+    for (std::size_t i = 0; i < vertices.size(); ++i) {
+      x0[i] = model.positions[vertices[i]];
+      for (int row = 0; row < 3; ++row)
+        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * vertices[i] + static_cast<std::uint32_t>(row))); it; ++it) {
+          const auto found = block_of.find(static_cast<std::size_t>(it.col()) / 3);
+          if (found == block_of.end()) continue;
+          triplets.emplace_back(static_cast<int>(3 * i) + row, 3 * found->second + static_cast<int>(it.col() % 3), it.value());
+        }
+    }
+    SparseB sub(static_cast<Eigen::Index>(3 * vertices.size()), static_cast<Eigen::Index>(3 * params.size()));
+    sub.setFromTriplets(triplets.begin(), triplets.end());
+    const double scale_v = std::sqrt(options.volume) / std::cbrt(target_volume * target_volume);
+    problem.AddResidualBlock(new VolumeCost(std::move(local), std::move(x0), std::move(gamma0), std::move(sub), target_volume, scale_v),
+                             nullptr, params);
+    residuals += 1;
+  }
+  // Fold-over barrier: one residual per sample point of each fitted lattice's cells.
+  if (options.fold > 0.0) {
+    const double threshold = 2.0 * options.fold_epsilon, weight = std::sqrt(options.fold);
+    for (std::uint32_t l : layers)
+      for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples)) {
+        Matrix3d fixed = Matrix3d::Zero();
+        std::vector<Vector3d> points, gradients;
+        std::vector<Matrix3d> linear;
+        std::vector<double*> params;
+        for (std::size_t i = 0; i < sample.points.size(); ++i) {
+          const std::size_t k = sample.points[i];
+          if (active[k]) {
+            points.push_back(model.points[k]);
+            linear.push_back(model.point_linear[k]);
+            gradients.push_back(sample.gradients[i]);
+            params.push_back(&gamma[3 * k]);
+          } else {
+            fixed += (model.points[k] + model.point_linear[k] * result.offsets[k]) * sample.gradients[i].transpose();
+          }
+        }
+        if (params.empty()) continue;
+        problem.AddResidualBlock(new FoldCost(fixed, std::move(points), std::move(linear), std::move(gradients), sample.rest_det, threshold, weight),
+                                 nullptr, params);
+        residuals += 1;
       }
   }
   result.summary.residuals = residuals;
@@ -302,6 +690,8 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
     o.gradient_tolerance = options.gradient_tolerance;
     o.parameter_tolerance = options.parameter_tolerance;
     o.num_threads = std::max(1, options.threads);
+    o.check_gradients = options.check_gradients;
+    o.gradient_check_relative_precision = 1e-6;
     o.logging_type = ceres::SILENT;
     o.minimizer_progress_to_stdout = false;
     ceres::Solver::Summary s;
@@ -309,10 +699,11 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
     result.summary.iterations = static_cast<int>(s.iterations.size()) - 1;
     result.summary.termination = ceres::TerminationTypeToString(s.termination_type);
     result.summary.converged = s.termination_type == ceres::CONVERGENCE;
-    result.summary.initial_cost = s.initial_cost;
-    result.summary.final_cost = s.final_cost;
+    result.summary.initial_cost = s.initial_cost + dropped_cost;
+    result.summary.final_cost = s.final_cost + dropped_cost;
     result.summary.seconds = s.total_time_in_seconds;
     result.summary.report = s.BriefReport();
+    if (s.termination_type == ceres::FAILURE) result.summary.report += " (" + s.message + ")";
   } else {
     result.summary.termination = "CONVERGENCE";
     result.summary.converged = true;
@@ -328,6 +719,11 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
   std::vector<Vector3d> x(V);
   for (std::size_t v = 0; v < V; ++v) x[v] = model.positions[v] + moved.segment<3>(static_cast<Eigen::Index>(3 * v));
   result.after = MeasureFitError(x, target);
+  result.min_det_before = MinLatticeDeterminant(rig, model, model.correctives, options);
+  result.min_det_after = MinLatticeDeterminant(rig, model, result.offsets, options);
+  for (const auto& triangles : components)
+    result.volumes.push_back({triangles.size(), core::SignedVolume(triangles, target), core::SignedVolume(triangles, model.positions),
+                              core::SignedVolume(triangles, x)});
   return result;
 }
 
@@ -358,13 +754,29 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
     total.residuals = step.summary.residuals;
     total.outer_iterations = n + 1;
     result.offsets = std::move(step.offsets);
+    if (n == 0) {
+      result.volumes = std::move(step.volumes);
+      result.min_det_before = step.min_det_before;
+    }
+    // Without contacts the model is exact: one solve is the answer. After the last solve only the
+    // skin is needed (not B).
+    if (rig.contacts.empty() || n + 1 == outer) {
+      if (!EvaluateSkin(rig, locals, result.offsets, runner, &model.positions))
+        throw core::InputError(where + ": the pose does not fit the rig's skeleton");
+      model.correctives = result.offsets;
+      break;
+    }
     if (!LinearizeRig(rig, locals, result.offsets, runner, &model)) throw core::InputError(where + ": the pose does not fit the rig's skeleton");
-    // Without contacts the model is exact: one solve is the answer.
-    if (rig.contacts.empty()) break;
   }
   result.summary = total;
   result.before = before;
   result.after = MeasureFitError(model.positions, target);
+  result.min_det_after = MinLatticeDeterminant(rig, model, result.offsets, options);
+  if (!result.volumes.empty()) {
+    const auto components = SkinClosedComponents(rig);
+    for (std::size_t c = 0; c < components.size() && c < result.volumes.size(); ++c)
+      result.volumes[c].after = core::SignedVolume(components[c], model.positions);
+  }
   return result;
 }
 

@@ -363,6 +363,12 @@ Document Parse(const std::filesystem::path& file, bool load_images, std::vector<
     Mesh m;
     m.name = Name(e);
     m.weights = Numbers(e.Find("weights"));
+    // extras are free-form: targetNames is taken when it is an array of strings, else ignored.
+    if (const auto& x = e.json(); x.contains("extras") && x["extras"].is_object() && x["extras"].contains("targetNames")) {
+      const auto& names = x["extras"]["targetNames"];
+      if (names.is_array() && std::all_of(names.begin(), names.end(), [](const auto& n) { return n.is_string(); }))
+        for (const auto& n : names) m.target_names.push_back(n.template get<std::string>());
+    }
     const SpecNode prims = e["primitives"];
     for (std::size_t k = 0; k < prims.ArraySize(); ++k) {
       const SpecNode pe = prims.At(k);

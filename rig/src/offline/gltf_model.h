@@ -42,6 +42,7 @@ struct Mesh {
   std::string name;
   std::vector<Primitive> primitives;
   std::vector<double> weights;
+  std::vector<std::string> target_names;  ///< extras.targetNames (the common convention), or empty
 };
 
 struct Skin {

@@ -1,13 +1,15 @@
 // exo/rig/offline/fit.h — fitting pose-space correctives to target shapes (docs/fit.md).
 //
-// At one pose, the rig's skin is linear in the corrective offsets γ_k of the lattice layers'
-// control points (rest frame): P_k = q_k + R_k γ_k (rig.h), every lattice layer is linear in its
-// control points (the bound FFD weights) and the blend is linear in the layers. So
+// At one pose, the rig's skin is linear in the corrective offsets γ_k of the layers' control points
+// (rest frame): P_k = q_k + R_k γ_k (rig.h), every lattice layer is linear in its control points
+// (the bound FFD weights), so is every cage (W = B·S of its bound table) and polyline (its
+// segments turn with their bones), and the blend is linear in the layers. So
 //   x(γ) = x(γ₀) + B (γ − γ₀),   B_vk = Σ_l β_lv W_lvk R_k
 // up to the contact and volume stage (RigContact), which is left out of B and taken up by outer
 // iterations that re-evaluate the rig. The fit minimises, per example,
-//   Σ_v ρ(‖x_v(γ) − x̂_v‖²) + λ_s ‖L γ‖² + λ_m ‖γ‖²
-// (L the graph Laplacian of each lattice's control point grid, ρ the identity or Huber's loss) with
+//   Σ_v ρ(‖x_v(γ) − x̂_v‖²) + λ_s ‖L γ‖² + λ_m ‖γ‖² [+ volume term] [+ fold-over barrier]
+// (L the graph Laplacian of each lattice's control point grid and polyline's chain, ρ the identity
+// or Huber's loss; the optional terms: FitOptions::volume, FitOptions::fold) with
 // Ceres' Levenberg–Marquardt and analytic sparse Jacobians. With every regulariser off, it returns
 // the least-norm solution B⁺(x̂ − x), also when B is rank deficient.
 //
@@ -17,22 +19,30 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include <array>
+#include <filesystem>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "exo/core/parallel.h"
 #include "exo/rig/rig.h"
+#include "exo/rig/scene.h"
 
 namespace exo::rig {
 
-/// The skin at one pose as an affine function of the corrective offsets of the lattice layers.
+/// The skin at one pose as an affine function of the corrective offsets of the lattice, cage and
+/// polyline layers.
 struct RigLinearization {
   std::vector<Eigen::Vector3d> positions;  ///< #V the rig's skin at `correctives` (contacts included)
   std::vector<Eigen::Vector3d> correctives;  ///< #K the offsets it was evaluated at (γ₀)
   /// 3·#V × 3·#K, ∂x/∂γ (rows 3v..3v+2 vertex v, columns 3k..3k+2 control point k); columns of
-  /// points outside lattice layers are zero.
+  /// points outside lattice, cage and polyline layers (travelling lattices) are zero.
   Eigen::SparseMatrix<double, Eigen::RowMajor> jacobian;
+  /// #K the posed control points without offsets and R_k = ∂P_k/∂γ_k: P_k(γ) = points_k + R_k γ_k
+  /// (what the fold-over barrier evaluates the lattices' maps with).
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Matrix3d> point_linear;
 };
 
 /// Evaluates the rig at `locals` with the given offsets (#K, or empty for zero) and its Jacobian.
@@ -53,6 +63,16 @@ struct FitOptions {
   double smoothness = 0.0;  ///< λ_s, weight of ‖L γ‖² (world units squared per offset squared)
   double magnitude = 0.0;   ///< λ_m, weight of ‖γ‖²
   double huber = 0.0;       ///< > 0: Huber's loss on each vertex's error with this scale (world units)
+  /// λ_V > 0: each closed component c of the skin keeps the target's volume, residual
+  /// √λ_V (V_c(γ) − V̂_c) / V̂_c^{2/3} (a length, like the data term's).
+  double volume = 0.0;
+  /// λ_F > 0: the fold-over barrier. At `fold_samples`³ points of every cell of each fitted
+  /// lattice, d = det ∂X/∂(s,t,u) / det ∂X̄/∂(s,t,u) of the posed lattice's map against its rest map
+  /// (1 for a rigid motion, ≤ 0 where the lattice folds over) gets the one-sided penalty
+  /// √λ_F (2ε − d) wherever d < 2ε, so that a heavy weight keeps d above ε.
+  double fold = 0.0;
+  double fold_epsilon = 0.1;  ///< ε, in (0, 0.5]
+  int fold_samples = 2;       ///< per axis and cell, at (i + ½)/n of the cell
   FitLinearSolver linear_solver = FitLinearSolver::kSparseNormalCholesky;
   int max_iterations = 100;             ///< Levenberg–Marquardt iterations per outer iteration
   int outer_iterations = 3;             ///< re-linearisations of the rig (contacts); 1: none
@@ -60,6 +80,10 @@ struct FitOptions {
   double gradient_tolerance = 1e-12;    ///< Ceres' max-norm of the gradient, relative
   double parameter_tolerance = 1e-10;   ///< Ceres' relative step
   int threads = 1;
+  /// Ceres' check_gradients: every analytic Jacobian compared with numeric differentiation at
+  /// every iteration (relative precision 1e-6), a mismatch failing the solve. For tests; slow
+  /// (the data groups are then not compressed, docs/fit.md).
+  bool check_gradients = false;
   /// Layers (by name) whose control points are fitted; empty: every lattice layer.
   std::vector<std::string> layers;
 };
@@ -76,6 +100,12 @@ struct FitSummary {
   std::size_t parameters = 0, residuals = 0;
 };
 
+/// The volume of one closed component of the skin (signed, outward faces positive).
+struct FitVolume {
+  std::size_t triangles = 0;
+  double target = 0.0, before = 0.0, after = 0.0;
+};
+
 /// Error of a skin against its target.
 struct FitError {
   double rms = 0.0, max = 0.0;
@@ -85,6 +115,11 @@ FitError MeasureFitError(std::span<const Eigen::Vector3d> positions, std::span<c
 struct FitResult {
   std::vector<Eigen::Vector3d> offsets;  ///< #K γ (rest frame); zero outside the fitted layers
   FitError before, after;                ///< over every vertex, the rig re-evaluated at γ
+  /// Per closed component of the skin (when options.volume > 0), in FindClosedComponents' order.
+  std::vector<FitVolume> volumes;
+  /// The smallest d = det J / det J̄ of the fitted lattices at the barrier's sample points, before
+  /// and after (1 when no lattice is fitted).
+  double min_det_before = 1.0, min_det_after = 1.0;
   FitSummary summary;
 };
 
@@ -98,6 +133,32 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
 /// measured on the affine model): what the closed-form tests check.
 FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span<const Eigen::Vector3d> target,
                         const FitOptions& options);
+
+/// The closed components of the rig's skin (its triangles, core::FindClosedComponents): what the
+/// volume term keeps.
+std::vector<std::vector<std::array<std::int32_t, 3>>> SkinClosedComponents(const Rig& rig);
+
+/// The smallest d = det J / det J̄ (see FitOptions::fold) over the sample points of the lattices of
+/// the fitted layers, with the control points P_k = points_k + R_k γ_k of `model` at `offsets` (#K).
+double MinLatticeDeterminant(const Rig& rig, const RigLinearization& model, std::span<const Eigen::Vector3d> offsets,
+                             const FitOptions& options);
+
+/// Per glTF mesh (Scene::meshes' order), the names of its morph targets from mesh.extras.targetNames
+/// (the common convention; Blender's exporter writes it), or none (extras are free-form: anything
+/// but an array of strings is ignored).
+/// @throws core::InputError when the file cannot be read as glTF.
+std::vector<std::vector<std::string>> ReadMorphTargetNames(const std::filesystem::path& gltf);
+
+/// A glTF morph target of the character as a fitting target: the character at `locals` with every
+/// mesh instance's morph target called `name` at `weight` (the other weights 0), morphed then
+/// skinned by its own skin with `method` (as glTF does), in the rig's and exo pose's vertex order
+/// (every primitive of every instance, depth-first). `target_names` holds per Scene::meshes entry
+/// its targets' names (ReadMorphTargetNames).
+/// @throws core::InputError, starting with `where`, when no mesh has a target of that name (the
+///   message lists the names there are).
+std::vector<Eigen::Vector3d> MorphTargetShape(const Scene& scene, std::span<const std::vector<std::string>> target_names,
+                                              std::span<const Transform> locals, const std::string& name, double weight,
+                                              SkinningMethod method, core::TaskRunner& runner, const std::string& where);
 
 /// Pose features of a corrective set: per joint log(R̄_j⁻¹ R_j) of its local rotation relative to
 /// the rest (3 numbers per joint, the shorter way round), as the runtime computes them.
