@@ -3,7 +3,8 @@
 #   make test   install missing Debian packages, build, run the whole suite through ctest
 # Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make test-tsan
 # (ThreadSanitizer build of the core and rig tests and the crowd example in build-tsan/), make fuzz FUZZ_SECONDS=N
-# (clang libFuzzer targets of every reader in build-fuzz/, each run N seconds), make bench, make clean.
+# (clang libFuzzer targets of every reader in build-fuzz/, each run N seconds), make bench, make clean,
+# make fit-demo (fits the bundled example set in assets/fit, prints the before/after table).
 
 BUILD    ?= build
 SANITIZE ?= build-sanitize
@@ -19,7 +20,7 @@ DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
 # make fuzz only: Debian's clang and its libFuzzer runtime.
 FUZZ_PACKAGES := clang libclang-rt-dev
 
-.PHONY: demo test build deps configure test-sanitize test-tsan fuzz bench clean
+.PHONY: demo test build deps configure test-sanitize test-tsan fuzz bench clean fit-demo fit-assets
 
 deps:
 	@missing=$$(for p in $(DEBIAN_PACKAGES) $(EXTRA_PACKAGES); do \
@@ -47,6 +48,20 @@ demo: build
 	  xvfb-run -a $(BUILD)/bin/exo-viewer assets/arm.obj --spec assets/demo/arm-ffd.json --size 960x540 --screenshot out/arm-ffd.png && \
 	  echo "demo: out/arm-ffd.png is exo-viewer's picture of the lattice and the arm it bends"; fi
 	@echo "demo: wrote out/arm-deformed.obj (taper + twist + bend), out/arm-cage.obj (Catmull-Clark cage) and out/arm-ffd.obj (FFD lattice); a report beside each"
+
+# The fitting example set (assets/fit, docs/fit.md): the arm's elbow bent 30°, 60°, 90° and 120°,
+# its targets the skin of a sculpted rig (arm-sculpted.rig.json: the same lattice with a creasing
+# muscle); fit-demo fits the plain rig to them and prints the before/after table.
+FIT_BENDS := 30 60 90 120
+
+fit-assets: build
+	for a in $(FIT_BENDS); do $(BUILD)/bin/exo pose assets/gltf/arm.glb --rig assets/fit/arm-sculpted.rig.json \
+	  --pose assets/fit/bend$$a.pose.json -o assets/fit/bend$$a.obj || exit 1; done
+
+fit-demo: build
+	@mkdir -p out
+	$(BUILD)/bin/exo fit assets/gltf/arm.glb --rig assets/fit/arm.rig.json --targets assets/fit/targets.json \
+	  -o out/arm-fitted.rig.json --report out/arm-fit.json
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)

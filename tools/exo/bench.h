@@ -38,6 +38,7 @@ void RunSkinningBenchmarks(const BenchOptions& options, std::vector<nlohmann::js
 void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);
 void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // rig and crowd
 void RunRigLoadBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_load.cpp
+void RunFitBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_fit.cpp
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds (wall
 /// clock; the process's CPU time under `exo bench --cpu-time`).

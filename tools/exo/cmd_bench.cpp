@@ -24,6 +24,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"ffd", RunFfdBenchmarks},
     {"rig+crowd", RunRigBenchmarks},  // --filter rig: both; --filter crowd: the crowd alone
     {"rig-load", RunRigLoadBenchmarks},  // needs --character
+    {"fit", RunFitBenchmarks},
 };
 
 // --cpu-time: runs are timed by the process's CPU time (every thread's) instead of the wall clock.
