@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 #include <cstring>
 #include <numbers>
@@ -441,6 +443,7 @@ TEST(CageBind, FastApplyEqualsReferenceForAnyThreadsAndSplits) {
   SerialRunner serial;
   CageBindOptions o;
   o.csr_fill = 0.0;  // dense
+  o.tolerance = 0.0;  // the exact table
   CageBindSummary s;
   const CageTable table = BindCage(r, pts, o, serial, &s);
   EXPECT_TRUE(table.dense);
@@ -617,6 +620,214 @@ TEST(CageBind, PruningStaysWithinItsBound) {
   for (std::size_t i = 0; i < a.size(); ++i) worst = std::max(worst, static_cast<double>((a[i] - b[i]).norm()));
   EXPECT_GT(worst, 0.0);
   EXPECT_LE(worst, s.prune_l1_max * spread + 1e-5);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The compressed layout.
+
+// The arm's cage of assets/arm_cage.obj (an 8-sided prism, radius 0.18, z from −0.1 to 1.1, 24
+// rings, fan caps with infinitely sharp rims): 194 points.
+Cage ArmLikeCage() {
+  std::vector<Eigen::Vector3f> p;
+  std::vector<std::vector<std::int32_t>> f;
+  const int around = 8, rings = 24;
+  for (int j = 0; j < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const float a = 2.0f * std::numbers::pi_v<float> * (static_cast<float>(i) + 0.5f) / around;
+      p.emplace_back(0.18f * std::cos(a), 0.18f * std::sin(a), -0.1f + 1.2f * static_cast<float>(j) / (rings - 1));
+    }
+  p.emplace_back(0.0f, 0.0f, -0.1f);
+  p.emplace_back(0.0f, 0.0f, 1.1f);
+  const int bottom = around * rings, top = bottom + 1;
+  for (int j = 0; j + 1 < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const int i1 = (i + 1) % around;
+      f.push_back({j * around + i, j * around + i1, (j + 1) * around + i1, (j + 1) * around + i});
+    }
+  for (int i = 0; i < around; ++i) {
+    const int i1 = (i + 1) % around;
+    f.push_back({bottom, i1, i});
+    f.push_back({top, (rings - 1) * around + i, (rings - 1) * around + i1});
+  }
+  Cage c = MakeCage(p, f);
+  for (int i = 0; i < around; ++i) {
+    c.creases.push_back({i, (i + 1) % around, 10.0f});
+    c.creases.push_back({(rings - 1) * around + i, (rings - 1) * around + (i + 1) % around, 10.0f});
+  }
+  return c;
+}
+
+// Points on an arm's skin (radius 0.1, z in [0.05, 0.95]) ring by ring, like a mesh's vertices,
+// a few of them inside it.
+std::vector<Vec3f> ArmSkin(int around, int rings) {
+  std::vector<Vec3f> p;
+  for (int j = 0; j < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / around;
+      const float radius = i % 7 == 3 ? 0.05f : 0.1f;
+      p.emplace_back(radius * std::cos(a), radius * std::sin(a), 0.05f + 0.9f * static_cast<float>(j) / (rings - 1));
+    }
+  return p;
+}
+
+// Cage points bent: above z = 0.5 turned about the x axis through (0, −0.6, 0.5), by up to 60°.
+std::vector<Vec3f> BentArmCage(const RefinedCage& r) {
+  std::vector<Vec3f> p(static_cast<std::size_t>(r.coarse_count));
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const Eigen::Vector3d x = r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
+    const double a = std::max(0.0, x.z() - 0.5) * 2.0;  // up to 1.2 rad
+    const Eigen::Vector3d c(0.0, -0.6, 0.5);
+    const Eigen::Vector3d y = c + Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) * (x - c);
+    p[k] = y.cast<float>();
+  }
+  return p;
+}
+
+double CageSize(const RefinedCage& r) { return (r.points.colwise().maxCoeff() - r.points.colwise().minCoeff()).norm(); }
+
+TEST(CageCompressed, WithinItsBudgetOfTheExactTable) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(32, 24);  // 768 points: 3 regions
+  ThreadPool pool(2);
+  CageBindOptions exact_options;
+  exact_options.tolerance = 0.0;
+  const CageTable exact = BindCage(r, pts, exact_options, pool);
+  CageBindOptions o;  // the default budget
+  ASSERT_EQ(o.tolerance, 1e-4);
+  CageBindSummary s;
+  const CageTable c = BindCage(r, pts, o, pool, &s);
+  std::string why;
+  ASSERT_TRUE(c.IsValid(&why)) << why;
+  ASSERT_TRUE(c.compressed());
+  EXPECT_TRUE(s.compressed);
+  EXPECT_EQ(s.regions, 3u);
+  EXPECT_GT(s.regions_low_rank, 0u);
+  EXPECT_LT(c.bytes(), exact.bytes()) << s.inside << " inside, " << s.outside << " outside, ranks "
+                                            << ::testing::PrintToString(c.region_rank);  // the point of it
+  EXPECT_GT(s.weight_error_l1_max, 0.0);
+  EXPECT_LE(s.weight_error_l1_max, o.tolerance);
+  EXPECT_NEAR(s.cage_size, CageSize(r), 1e-12);
+  // Row by row: ‖w' − w‖₁ within the budget (Weight rounds each to float: #C half-ulps more),
+  // and the affine moments kept.
+  const std::size_t C = c.cage_point_count();
+  double worst_l1 = 0.0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    double l1 = 0.0, sum_c = 0.0, sum_e = 0.0;
+    Eigen::Vector3d m_c = Eigen::Vector3d::Zero(), m_e = Eigen::Vector3d::Zero();
+    for (std::size_t k = 0; k < C; ++k) {
+      const double wc = c.Weight(i, k), we = exact.Weight(i, k);
+      const Eigen::Vector3d P = r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
+      l1 += std::abs(wc - we);
+      sum_c += wc;
+      sum_e += we;
+      m_c += wc * P;
+      m_e += we * P;
+    }
+    worst_l1 = std::max(worst_l1, l1);
+    EXPECT_NEAR(sum_c, sum_e, 1e-6) << i;
+    EXPECT_LT((m_c - m_e).norm(), 1e-6) << i;
+  }
+  EXPECT_LE(worst_l1, o.tolerance + 1e-6);
+  EXPECT_GT(worst_l1, 1e-7);  // it is an approximation, not the exact table
+  // Applied to a bend of up to 69° (cage points moving up to half the cage's size): within the
+  // stated bound ‖w' − w‖₁ · max_k ‖D_k − a(P_k)‖ (here a = 0) and within the budget · size.
+  const std::vector<Vec3f> bent = BentArmCage(r);
+  double spread = 0.0;
+  for (std::size_t k = 0; k < C; ++k) spread = std::max(spread, static_cast<double>((bent[k] - c.rest_cage_points[k]).norm()));
+  ASSERT_GT(spread, 0.3 * s.cage_size);
+  ASSERT_LT(spread, s.cage_size);
+  const auto a = Apply(exact, bent, pool), b = Apply(c, bent, pool);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < pts.size(); ++i) worst = std::max(worst, static_cast<double>((a[i] - b[i]).norm()));
+  EXPECT_GT(worst, 0.0);
+  EXPECT_LE(worst, s.weight_error_l1_max * spread + 1e-6 * s.cage_size);
+  EXPECT_LE(worst, o.tolerance * s.cage_size);
+}
+
+TEST(CageCompressed, UnmovedIsIdentityAndAffineMapsStayExact) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(32, 16);  // 512 points
+  SerialRunner serial;
+  CageBindOptions o;
+  o.tolerance = 1e-2;  // a coarse budget: what stays exact does not come from it
+  CageBindSummary s;
+  const CageTable c = BindCage(r, pts, o, serial, &s);
+  ASSERT_TRUE(c.compressed());
+  ASSERT_GT(s.regions_low_rank, 0u);
+  EXPECT_GT(s.weight_error_l1_max, 1e-3);
+  // Unmoved: the rest points bit for bit.
+  const auto same = Apply(c, c.rest_cage_points, serial);
+  EXPECT_EQ(std::memcmp(same.data(), pts.data(), pts.size() * sizeof(Vec3f)), 0);
+  // A translation and a general affine map of the cage: the same map of the points, to float
+  // rounding (≪ the budget's 1e-2 of the cage's size).
+  Eigen::Matrix3d A;
+  A << 0.9, 0.4, 0.0, -0.2, 1.3, 0.1, 0.3, 0.0, 0.7;
+  const Eigen::Vector3d t(0.3, -0.2, 0.5);
+  const auto shifted = Apply(c, CagePoints(r, Eigen::Matrix3d::Identity(), t), serial);
+  const auto mapped = Apply(c, CagePoints(r, A, t), serial);
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    EXPECT_LT((shifted[i].cast<double>() - (pts[i].cast<double>() + t)).norm(), 2e-6 * s.cage_size) << i;
+    EXPECT_LT((mapped[i].cast<double>() - (A * pts[i].cast<double>() + t)).norm(), 1e-5 * s.cage_size) << i;
+  }
+}
+
+TEST(CageCompressed, DeterministicForAnyThreadCountAndSplit) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(30, 20);  // 600 points: the last region has 88
+  SerialRunner serial;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  ASSERT_TRUE(c.compressed());
+  const std::vector<Vec3f> bent = BentArmCage(r);
+  std::vector<Vec3f> whole(pts.size());
+  ASSERT_TRUE((CageJob{&c, bent, whole, 0}.Run()));
+  for (int threads : {1, 2, 3}) {
+    ThreadPool pool(threads);
+    const CageTable again = BindCage(r, pts, CageBindOptions{}, pool);
+    EXPECT_EQ(again.weights, c.weights) << threads;
+    EXPECT_EQ(again.region_rank, c.region_rank) << threads;
+    EXPECT_EQ(again.region_offsets, c.region_offsets) << threads;
+    const auto out = Apply(c, bent, pool);
+    EXPECT_EQ(std::memcmp(out.data(), whole.data(), whole.size() * sizeof(Vec3f)), 0) << threads;
+  }
+  // Slices that cut lane blocks and regions.
+  std::vector<Vec3f> sliced(pts.size());
+  const CageJob job{&c, bent, sliced, 0};
+  for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 3}, {3, 255}, {255, 257}, {257, 513}, {513, 600}})
+    ASSERT_TRUE(job.Slice(b0, e0).Run());
+  EXPECT_EQ(std::memcmp(sliced.data(), whole.data(), whole.size() * sizeof(Vec3f)), 0);
+}
+
+TEST(CageCompressed, ValidateRejectsBadRegions) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(32, 12);
+  SerialRunner serial;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  ASSERT_TRUE(c.compressed());
+  std::vector<Vec3f> out(pts.size());
+  const char* reason = nullptr;
+  EXPECT_TRUE((CageJob{&c, c.rest_cage_points, out, 0}.Validate(&reason)));
+  // A rank above the kernel's (with floats to match it): rejected, not run.
+  CageTable bad = c;
+  bad.region_rank[0] = CageTable::kMaxRank + 1;
+  bad.weights.assign(bad.weights.size() + CageRegionFloats(std::min(CageTable::kRegionRows, pts.size()), CageTable::kMaxRank + 1, c.cage_point_count()) -
+                         (c.region_offsets[1] - c.region_offsets[0]), 0.0f);
+  for (std::size_t j = 0; j < c.region_count(); ++j)
+    bad.region_offsets[j + 1] = bad.region_offsets[j] + CageRegionFloats(std::min(CageTable::kRegionRows, pts.size() - j * CageTable::kRegionRows), bad.region_rank[j], c.cage_point_count());
+  ASSERT_EQ(bad.region_offsets.back(), bad.weights.size());
+  EXPECT_FALSE((CageJob{&bad, c.rest_cage_points, out, 0}.Validate(&reason)));
+  EXPECT_FALSE(bad.IsValid(nullptr));
+  bad = c;
+  bad.region_rank[0] += 1;  // its floats no longer match
+  EXPECT_FALSE((CageJob{&bad, c.rest_cage_points, out, 0}.Validate(&reason)));
+  bad = c;
+  bad.affine_fit.pop_back();
+  EXPECT_FALSE((CageJob{&bad, c.rest_cage_points, out, 0}.Validate(&reason)));
+  bad = c;
+  bad.dense = true;
+  EXPECT_FALSE(bad.IsValid(nullptr));
+  CageBindOptions o;
+  o.tolerance = -1e-4;
+  EXPECT_FALSE(o.IsValid(nullptr));
 }
 
 }  // namespace

@@ -755,7 +755,9 @@ TEST(RigAsset, TheStoredStructuresHaveTheFieldsTheFormatKnows) {
   EXPECT_EQ(sizeof(rig::RigSecondary), 28u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdBinding), 312u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdLattice), 84u) << kMessage;
-  EXPECT_EQ(sizeof(core::CageTable), 128u) << kMessage;
+  // 200: the compressed layout's region_rank, region_offsets and affine_fit are not stored
+  // (rigs bind their cages exactly, rig_build.cpp; the format's tables are dense or CSR).
+  EXPECT_EQ(sizeof(core::CageTable), 200u) << kMessage;
   EXPECT_EQ(sizeof(core::PolylineBinding), 104u) << kMessage;
   EXPECT_EQ(sizeof(rig::Skeleton), 72u) << kMessage;
   EXPECT_EQ(sizeof(rig::Transform), 48u) << kMessage;

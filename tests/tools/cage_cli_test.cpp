@@ -55,6 +55,21 @@ TEST(CageCli, ScaledAndShiftedCageMovesInsidePointsByTheSameMapAndKeepsOutsideOn
   EXPECT_EQ(d["points_outside"], 1);
   EXPECT_GT(d["table_bytes"].get<double>(), 0.0);
   EXPECT_TRUE(d.contains("bind_seconds"));
+  // The error budget (default 1e-4 of the cage's size): an 8-point cage gains nothing from the
+  // compressed layout, so its table is exact.
+  EXPECT_EQ(d["tolerance"], 1e-4);
+  EXPECT_NEAR(d["error_budget"].get<double>(), 1e-4 * d["cage_size"].get<double>(), 1e-12);
+  EXPECT_GT(d["cage_size"].get<double>(), 3.0);  // the refined cube's diagonal
+  EXPECT_EQ(d["layout"], "dense");
+  EXPECT_EQ(d["weight_error_l1_max"], 0.0);
+  EXPECT_EQ(d["error_bound"], 0.0);
+  // A budget out of range is bad input naming the field.
+  WriteText(dir / "spec.json",
+            R"({"deformers": [{"type": "cage", "cage": "cages/cage.obj", "deformed": "cages/posed.obj",
+                "tolerance": 1.5}]})");
+  const auto bad = Deform(dir);
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("deformers[0].tolerance"), std::string::npos) << bad.output;
 }
 
 TEST(CageCli, DisplacementsSidecarAndPolicies) {

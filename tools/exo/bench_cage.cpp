@@ -63,8 +63,62 @@ std::vector<core::Vec3f> InsidePoints(std::size_t n) {
   return p;
 }
 
+// The arm's cage (assets/arm_cage.obj): the prism turned by π/8, radius 0.18, z from −0.1 to
+// 1.1, its two cap rims infinitely sharp (assets/arm_cage.cage.json).
+core::Cage ArmCage() {
+  core::Cage c = PrismCage(8, 24);
+  c.name = "bench-arm-cage";
+  const float turn = std::numbers::pi_v<float> / 8;
+  for (Eigen::Index v = 0; v < c.mesh.positions.rows(); ++v) {
+    const float x = c.mesh.positions(v, 0), y = c.mesh.positions(v, 1), z = c.mesh.positions(v, 2);
+    c.mesh.positions.row(v) << 0.18f * (std::cos(turn) * x - std::sin(turn) * y),
+        0.18f * (std::sin(turn) * x + std::cos(turn) * y), -0.1f + 1.2f * z;
+  }
+  for (int i = 0; i < 8; ++i) {
+    c.creases.push_back({i, (i + 1) % 8, 10.0f});
+    c.creases.push_back({184 + i, 184 + (i + 1) % 8, 10.0f});
+  }
+  return c;
+}
+
+// `rings` rings of `around` points on the arm's skin (radius 0.1, z in [0, 1]), ring by ring
+// like a mesh's vertices.
+std::vector<core::Vec3f> ArmPoints(int around, int rings) {
+  std::vector<core::Vec3f> p;
+  for (int j = 0; j < rings; ++j)
+    for (int i = 0; i < around; ++i) {
+      const float a = 2.0f * std::numbers::pi_v<float> * static_cast<float>(i) / static_cast<float>(around);
+      p.emplace_back(0.1f * std::cos(a), 0.1f * std::sin(a), static_cast<float>(j) / static_cast<float>(rings - 1));
+    }
+  return p;
+}
+
+// A compressed table's regions repeated to `vertices` rows (the bound sample is a whole number
+// of regions; a last, shorter region keeps the prefix of its source: its first rows' floats).
+core::CageTable TileRegions(const core::CageTable& t, std::size_t vertices) {
+  core::CageTable out;
+  out.rest_cage_points = t.rest_cage_points;
+  out.dense = false;
+  out.affine_fit = t.affine_fit;
+  const std::size_t C = t.cage_point_count(), B = t.point_count(), regions = t.region_count();
+  out.rest_points.resize(vertices);
+  for (std::size_t i = 0; i < vertices; ++i) out.rest_points[i] = t.rest_points[i % B];
+  out.region_offsets.push_back(0);
+  for (std::size_t j = 0; j < out.region_count(); ++j) {
+    const std::size_t src = j % regions;
+    const std::size_t rows = std::min(core::CageTable::kRegionRows, vertices - j * core::CageTable::kRegionRows);
+    const std::size_t n = core::CageRegionFloats(rows, t.region_rank[src], C);
+    const auto from = t.weights.begin() + static_cast<std::ptrdiff_t>(t.region_offsets[src]);
+    out.weights.insert(out.weights.end(), from, from + static_cast<std::ptrdiff_t>(n));
+    out.region_rank.push_back(t.region_rank[src]);
+    out.region_offsets.push_back(out.weights.size());
+  }
+  return out;
+}
+
 // The bound sample's rows repeated to `vertices` rows.
 core::CageTable Tile(const core::CageTable& t, std::size_t vertices) {
+  if (t.compressed()) return TileRegions(t, vertices);
   core::CageTable out;
   out.rest_cage_points = t.rest_cage_points;
   out.dense = t.dense;
@@ -93,23 +147,29 @@ core::CageTable Tile(const core::CageTable& t, std::size_t vertices) {
 void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& results) {
   const int level = 2;
   struct Config {
+    const char* shape;
     int around, rings;
   };
-  // 26, 98 and 194 cage points (the last is the size of assets/arm_cage.obj: 200 faces).
-  for (const Config cfg : {Config{8, 3}, Config{8, 12}, Config{8, 24}}) {
-    const core::Cage cage = PrismCage(cfg.around, cfg.rings);
+  // 26, 98 and 194 cage points (the last is the size of assets/arm_cage.obj: 200 faces), random
+  // points inside; then the arm's own cage with points on the arm's skin, ring by ring.
+  for (const Config cfg : {Config{"prism", 8, 3}, Config{"prism", 8, 12}, Config{"prism", 8, 24}, Config{"arm", 8, 24}}) {
+    const bool arm = std::string(cfg.shape) == "arm";
+    const core::Cage cage = arm ? ArmCage() : PrismCage(cfg.around, cfg.rings);
     const core::RefinedCage refined = core::RefineCage(cage, level);
-    const std::vector<core::Vec3f> sample = InsidePoints(512);
+    // A whole number of compressed regions (2 of 256 rows; the arm: 16, 4,096 points).
+    const std::vector<core::Vec3f> sample = arm ? ArmPoints(64, 64) : InsidePoints(512);
     const int C = refined.coarse_count;
     core::SerialRunner serial;
 
     // Bind: mean value coordinates + composition, points per second.
-    for (int threads : o.threads) {
+    for (int threads : arm ? std::vector<int>{} : o.threads) {
       core::ThreadPool pool(threads);
       const std::size_t n = 128 * static_cast<std::size_t>(threads);
       const std::span<const core::Vec3f> pts(sample.data(), std::min(n, sample.size()));
-      const double s = MedianSeconds(std::min(o.repeats, 3), [&] { core::BindCage(refined, pts, {}, pool); });
-      nlohmann::json r = {{"kernel", "cage_bind"}, {"cage_points", C}, {"level", level},
+      core::CageBindOptions exact;
+      exact.tolerance = 0.0;
+      const double s = MedianSeconds(std::min(o.repeats, 3), [&] { core::BindCage(refined, pts, exact, pool); });
+      nlohmann::json r = {{"kernel", "cage_bind"}, {"cage", cfg.shape}, {"cage_points", C}, {"level", level},
                           {"triangles", refined.triangles.size()}, {"threads", threads},
                           {"vertices", pts.size()}, {"mverts_per_s", static_cast<double>(pts.size()) / s / 1e6}};
       if (o.verbose)
@@ -119,17 +179,27 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
       results.push_back(r);
     }
 
-    // Apply: dense, CSR with every weight, CSR after pruning at 1% (renormalised).
+    // Apply: dense, CSR with every weight, CSR after pruning at 1% (renormalised), and the
+    // compressed layout at the default budget (CageBindOptions::tolerance, 1e-4 of the cage's size).
     struct Layout {
       const char* name;
-      double csr_fill, prune;
+      double csr_fill, prune, tolerance;
     };
-    for (const Layout layout : {Layout{"dense", 0.0, 0.0}, Layout{"csr", 1.0, 0.0}, Layout{"csr_pruned", 1.0, 0.01}}) {
+    const core::CageBindOptions defaults;
+    const std::vector<Layout> layouts =
+        arm ? std::vector<Layout>{{"dense", 0.0, 0.0, 0.0}, {"compressed", 0.0, 0.0, defaults.tolerance}}
+            : std::vector<Layout>{{"dense", 0.0, 0.0, 0.0}, {"csr", 1.0, 0.0, 0.0}, {"csr_pruned", 1.0, 0.01, 0.0},
+                                  {"compressed", 0.0, 0.0, defaults.tolerance}};
+    for (const Layout& layout : layouts) {
       core::CageBindOptions bo;
       bo.csr_fill = layout.csr_fill;
       bo.prune = layout.prune;
+      bo.tolerance = layout.tolerance;
+      core::ThreadPool bind_pool(o.threads.back());
+      core::CageBindSummary summary;
+      const core::CageTable bound = core::BindCage(refined, sample, bo, bind_pool, &summary);
       const std::size_t vertices = std::min(o.vertices, (std::size_t{32} << 20) / static_cast<std::size_t>(C));
-      const core::CageTable table = Tile(core::BindCage(refined, sample, bo, serial), vertices);
+      const core::CageTable table = Tile(bound, vertices);
       std::vector<core::Vec3f> cage_points(table.rest_cage_points);
       for (auto& p : cage_points) p += core::Vec3f(0.01f, 0.02f, -0.01f) * p.z();
       std::vector<core::Vec3f> out(vertices);
@@ -138,14 +208,24 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
         const double s = MedianSeconds(o.repeats, [&] {
           core::RunParallel(core::CageJob{&table, cage_points, out, 0}, pool);
         });
-        nlohmann::json r = {{"kernel", "cage"}, {"cage_points", C}, {"level", level}, {"layout", layout.name},
+        nlohmann::json r = {{"kernel", "cage"}, {"cage", cfg.shape}, {"cage_points", C}, {"level", level},
+                            {"layout", layout.name},
                             {"nonzeros_per_vertex", static_cast<double>(table.nonzeros()) / static_cast<double>(vertices)},
+                            {"bytes_per_vertex", static_cast<double>(table.bytes()) / static_cast<double>(vertices)},
                             {"threads", threads}, {"vertices", vertices},
                             {"mverts_per_s", static_cast<double>(vertices) / s / 1e6}};
+        if (layout.tolerance > 0.0) {
+          r["tolerance"] = layout.tolerance;
+          r["weight_error_l1_max"] = summary.weight_error_l1_max;
+          r["regions_low_rank"] = summary.regions_low_rank;
+          r["regions"] = summary.regions;
+          r["mean_rank"] = summary.mean_rank;
+        }
         if (o.verbose)
-          std::fprintf(stderr, "%-40s %8.1f M vertices/s\n",
-                       ("cage C=" + std::to_string(C) + " " + layout.name + " threads=" + std::to_string(threads)).c_str(),
-                       r["mverts_per_s"].get<double>());
+          std::fprintf(stderr, "%-40s %8.1f M vertices/s  %6.0f bytes/vertex\n",
+                       ("cage " + std::string(cfg.shape) + " C=" + std::to_string(C) + " " + layout.name +
+                        " threads=" + std::to_string(threads)).c_str(),
+                       r["mverts_per_s"].get<double>(), r["bytes_per_vertex"].get<double>());
         results.push_back(r);
       }
     }

@@ -1,5 +1,10 @@
 // BindCage: W = B·S, mean value coordinates of each point (B, #B by #R) composed with the
-// Catmull-Clark stencils (S, #R by #C), one row per point, in parallel over the points.
+// Catmull-Clark stencils (S, #R by #C), one row per point, in parallel over regions of
+// CageTable::kRegionRows points; each region is stored as it is bound (exact rows, CSR rows, or
+// the compressed layout's α·F + U·Vᵀ), so no #B by #C matrix is ever held.
+#include <Eigen/Dense>
+
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -18,6 +23,7 @@ bool CageBindOptions::IsValid(std::string* error) const {
     return fail("falloff must be a distance > 0");
   if (!(prune >= 0.0 && prune < 1.0)) return fail("prune must be in [0, 1)");
   if (!(csr_fill >= 0.0 && csr_fill <= 1.0)) return fail("csr_fill must be in [0, 1]");
+  if (!(tolerance >= 0.0 && tolerance < 1.0)) return fail("tolerance must be in [0, 1)");
   return true;
 }
 
@@ -35,6 +41,116 @@ struct Counts {
   double prune_l1 = 0.0;
 };
 
+// One region as bound: exact rows (dense in blocks of 4, or CSR when few are nonzero), or the
+// compressed layout's floats.
+struct RegionOut {
+  int rank = -1;
+  bool csr = false;
+  std::vector<float> floats;            // dense rows / compressed floats / CSR values
+  std::vector<std::int32_t> columns;    // CSR
+  std::vector<std::int32_t> row_nnz;    // CSR: nonzeros per row
+  std::size_t nnz = 0;
+  double error_l1 = 0.0;
+};
+
+// Exact rows of W (n by C, double) into the region: dense rows, or CSR when their fill is at most
+// csr_fill (the table's layout is chosen from all regions once bound).
+void StoreExact(const Eigen::MatrixXd& W, std::size_t n, double csr_fill, RegionOut& out) {
+  const std::size_t C = static_cast<std::size_t>(W.cols());
+  std::size_t nnz = 0;
+  for (std::size_t l = 0; l < n; ++l)
+    for (std::size_t k = 0; k < C; ++k) nnz += static_cast<float>(W(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(k))) != 0.0f;
+  out.nnz = nnz;
+  out.rank = -1;
+  if (static_cast<double>(nnz) <= csr_fill * static_cast<double>(n * C)) {
+    out.csr = true;
+    for (std::size_t l = 0; l < n; ++l) {
+      std::int32_t count = 0;
+      for (std::size_t k = 0; k < C; ++k) {
+        const float v = static_cast<float>(W(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(k)));
+        if (v == 0.0f) continue;
+        out.columns.push_back(static_cast<std::int32_t>(k));
+        out.floats.push_back(v);
+        ++count;
+      }
+      out.row_nnz.push_back(count);
+    }
+    return;
+  }
+  out.floats.assign(CageRegionFloats(n, -1, C), 0.0f);
+  for (std::size_t l = 0; l < n; ++l)
+    for (std::size_t k = 0; k < C; ++k)
+      out.floats[(l / 4) * 4 * C + 4 * k + l % 4] = static_cast<float>(W(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(k)));
+}
+
+// ‖e_i‖₁ of every row of the stored (float) compressed region against W; the largest.
+double CompressedError(const Eigen::MatrixXd& W, std::size_t n, const std::vector<float>& f, const Eigen::MatrixXd& F,
+                       std::size_t R) {
+  const std::size_t C = static_cast<std::size_t>(W.cols()), Q = R + 4, L = CageTable::kLaneRows;
+  Eigen::MatrixXd basis(static_cast<Eigen::Index>(Q), static_cast<Eigen::Index>(C));  // [F; Vᵀ] as stored
+  basis.topRows(4) = F;
+  for (std::size_t k = 0; k < C; ++k)
+    for (std::size_t q = 0; q < R; ++q) basis(static_cast<Eigen::Index>(4 + q), static_cast<Eigen::Index>(k)) = f[k * R + q];
+  Eigen::MatrixXd coeff(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(Q));
+  const float* c = f.data() + C * R;
+  for (std::size_t l = 0; l < n; ++l)
+    for (std::size_t q = 0; q < Q; ++q)
+      coeff(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(q)) = c[(l / L) * L * Q + L * q + l % L];
+  return (coeff * basis - W.topRows(static_cast<Eigen::Index>(n))).rowwise().lpNorm<1>().maxCoeff();
+}
+
+// The compressed region of least floats whose rows are within `tolerance` (‖e_i‖₁) of W's, or
+// the exact rows when they take fewer. F = (AᵀA)⁻¹Aᵀ as stored (float values), A = [1, P − o].
+void StoreCompressed(const Eigen::MatrixXd& W, std::size_t n, const Eigen::MatrixXd& A, const Eigen::MatrixXd& F,
+                     double tolerance, double csr_fill, RegionOut& out) {
+  const std::size_t C = static_cast<std::size_t>(W.cols());
+  const Eigen::Index N = static_cast<Eigen::Index>(n);
+  const Eigen::MatrixXd Wn = W.topRows(N);
+  const Eigen::MatrixXd alpha = Wn * A;               // n by 4: the rows' affine moments
+  const Eigen::MatrixXd Wp = Wn - alpha * F;          // what W has beyond them (Wp·A ≈ 0)
+  // Wp's right singular vectors from the eigenvectors of WpᵀWp (C by C), largest first.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Wp.transpose() * Wp);
+  const std::size_t dense_floats = CageRegionFloats(n, -1, C);
+  Eigen::MatrixXd E = Wp;
+  std::size_t R = 0;
+  const std::size_t max_rank = std::min<std::size_t>(CageTable::kMaxRank, C);
+  for (;;) {
+    if (CageRegionFloats(n, static_cast<int>(R), C) >= dense_floats || R > max_rank) {
+      StoreExact(W, n, csr_fill, out);
+      return;
+    }
+    if (E.rowwise().lpNorm<1>().maxCoeff() <= tolerance) {
+      // The candidate in floats, checked against W as stored.
+      std::vector<float> f(CageRegionFloats(n, static_cast<int>(R), C), 0.0f);
+      const Eigen::MatrixXd V = eig.eigenvectors().rightCols(static_cast<Eigen::Index>(R)).rowwise().reverse();
+      const Eigen::MatrixXd U = Wp * V;  // n by R
+      const std::size_t Q = R + 4, L = CageTable::kLaneRows;
+      for (std::size_t k = 0; k < C; ++k)
+        for (std::size_t q = 0; q < R; ++q)
+          f[k * R + q] = static_cast<float>(V(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(q)));
+      float* c = f.data() + C * R;
+      for (std::size_t l = 0; l < n; ++l)
+        for (std::size_t q = 0; q < Q; ++q)
+          c[(l / L) * L * Q + L * q + l % L] = static_cast<float>(
+              q < 4 ? alpha(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(q))
+                    : U(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(q - 4)));
+      const double err = CompressedError(W, n, f, F, R);
+      if (err <= tolerance) {
+        out.rank = static_cast<int>(R);
+        out.floats = std::move(f);
+        out.error_l1 = err;
+        out.nnz = out.floats.size();
+        return;
+      }
+    }
+    if (R < C) {
+      const Eigen::VectorXd v = eig.eigenvectors().col(static_cast<Eigen::Index>(C - 1 - R));
+      E -= (Wp * v) * v.transpose();
+    }
+    ++R;
+  }
+}
+
 }  // namespace
 
 CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, const CageBindOptions& options,
@@ -47,74 +163,102 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   // The winding number is needed for keep and falloff; with `all` it only feeds the counts of
   // the summary (a complex multiply per triangle, a few percent of the bind).
   const bool need_winding = true;
+  const bool compress = options.tolerance > 0.0 && C > 0;
 
   CageTable table;
   table.rest_points.assign(points.begin(), points.end());
   table.rest_cage_points.resize(C);
   for (std::size_t k = 0; k < C; ++k)
     table.rest_cage_points[k] = refined.coarse_points.row(static_cast<Eigen::Index>(k)).transpose().cast<float>();
-  std::vector<float> dense(table.padded_point_count() * C, 0.0f);
+  // The affine basis A = [1, P − o] (o the mean rest cage point) and F = (AᵀA)⁻¹Aᵀ, as stored.
+  Eigen::MatrixXd A(static_cast<Eigen::Index>(C), 4), F;
+  if (compress) {
+    const Eigen::RowVector3d o = refined.coarse_points.colwise().mean();
+    for (std::size_t k = 0; k < C; ++k) {
+      const Eigen::Index ki = static_cast<Eigen::Index>(k);
+      A(ki, 0) = 1.0;
+      A.block<1, 3>(ki, 1) = refined.coarse_points.row(ki) - o;
+    }
+    F = (A.transpose() * A).ldlt().solve(A.transpose());
+    table.affine_fit.resize(4 * C);
+    for (std::size_t q = 0; q < 4; ++q)
+      for (std::size_t k = 0; k < C; ++k) {
+        table.affine_fit[q * C + k] = static_cast<float>(F(static_cast<Eigen::Index>(q), static_cast<Eigen::Index>(k)));
+        F(static_cast<Eigen::Index>(q), static_cast<Eigen::Index>(k)) = table.affine_fit[q * C + k];
+      }
+  }
 
+  const std::size_t regions = (B + CageTable::kRegionRows - 1) / CageTable::kRegionRows;
+  std::vector<RegionOut> stored(regions);
   std::mutex mutex;  // guards counts and progress
   Counts total;
   std::atomic<std::size_t> done{0};
   std::size_t scratch_bytes = 0;
-  const std::size_t grain = 32;
-  runner.ParallelFor(B, grain, [&](std::size_t begin, std::size_t end) {
+  runner.ParallelFor(regions, 1, [&](std::size_t region_begin, std::size_t region_end) {
     MeanValueScratch scratch;
     std::vector<double> b(R), w(C);
+    Eigen::MatrixXd W(static_cast<Eigen::Index>(CageTable::kRegionRows), static_cast<Eigen::Index>(C));
     Counts counts;
-    for (std::size_t i = begin; i < end; ++i) {
-      const Eigen::Vector3d x = points[i].cast<double>();
-      const MeanValuePoint mv = MeanValueCoordinates(mesh, x, b, scratch, need_winding);
-      const std::size_t row = table.DenseIndex(i, 0);  // W_ik at dense[row + kRowBlock·k]
-      if (!mv.finite) {
-        ++counts.degenerate;
-        continue;  // zero row: the point stays where it is
-      }
-      const bool inside = mv.on_surface || std::abs(mv.winding) >= 0.5;
-      double scale = 1.0;
-      if (mv.on_surface) ++counts.on_surface;
-      else if (inside) ++counts.inside;
-      else {
-        ++counts.outside;
-        if (options.outside == CageOutside::kKeep) continue;
-        if (options.outside == CageOutside::kFalloff) {
-          scale = Falloff(DistanceToTriangles(refined.points, refined.triangles, x) / options.falloff);
-          if (scale == 0.0) continue;
+    for (std::size_t j = region_begin; j < region_end; ++j) {
+      const std::size_t first = j * CageTable::kRegionRows, n = std::min(CageTable::kRegionRows, B - first);
+      W.setZero();
+      for (std::size_t l = 0; l < n; ++l) {
+        const std::size_t i = first + l;
+        const Eigen::Vector3d x = points[i].cast<double>();
+        const MeanValuePoint mv = MeanValueCoordinates(mesh, x, b, scratch, need_winding);
+        if (!mv.finite) {
+          ++counts.degenerate;
+          continue;  // zero row: the point stays where it is
         }
-        ++counts.outside_moved;
-      }
-      // w = b·S (1 by #C)
-      std::fill(w.begin(), w.end(), 0.0);
-      for (std::size_t r = 0; r < R; ++r) {
-        const double br = b[r];
-        if (br == 0.0) continue;
-        for (std::int32_t n = refined.stencil_offsets[r]; n < refined.stencil_offsets[r + 1]; ++n)
-          w[static_cast<std::size_t>(refined.stencil_indices[static_cast<std::size_t>(n)])] +=
-              br * refined.stencil_weights[static_cast<std::size_t>(n)];
-      }
-      if (options.prune > 0.0) {
-        double wmax = 0.0;
-        for (double v : w) wmax = std::max(wmax, std::abs(v));
-        const double cut = options.prune * wmax;
-        double kept = 0.0, kept_l1 = 0.0, dropped_l1 = 0.0;
-        for (double v : w) {
-          if (std::abs(v) < cut) dropped_l1 += std::abs(v);
-          else {
-            kept += v;
-            kept_l1 += std::abs(v);
+        const bool inside = mv.on_surface || std::abs(mv.winding) >= 0.5;
+        double scale = 1.0;
+        if (mv.on_surface) ++counts.on_surface;
+        else if (inside) ++counts.inside;
+        else {
+          ++counts.outside;
+          if (options.outside == CageOutside::kKeep) continue;
+          if (options.outside == CageOutside::kFalloff) {
+            scale = Falloff(DistanceToTriangles(refined.points, refined.triangles, x) / options.falloff);
+            if (scale == 0.0) continue;
+          }
+          ++counts.outside_moved;
+        }
+        // w = b·S (1 by #C)
+        std::fill(w.begin(), w.end(), 0.0);
+        for (std::size_t r = 0; r < R; ++r) {
+          const double br = b[r];
+          if (br == 0.0) continue;
+          for (std::int32_t n2 = refined.stencil_offsets[r]; n2 < refined.stencil_offsets[r + 1]; ++n2)
+            w[static_cast<std::size_t>(refined.stencil_indices[static_cast<std::size_t>(n2)])] +=
+                br * refined.stencil_weights[static_cast<std::size_t>(n2)];
+        }
+        if (options.prune > 0.0) {
+          double wmax = 0.0;
+          for (double v : w) wmax = std::max(wmax, std::abs(v));
+          const double cut = options.prune * wmax;
+          double kept = 0.0, kept_l1 = 0.0, dropped_l1 = 0.0;
+          for (double v : w) {
+            if (std::abs(v) < cut) dropped_l1 += std::abs(v);
+            else {
+              kept += v;
+              kept_l1 += std::abs(v);
+            }
+          }
+          if (kept != 0.0 && std::isfinite(kept)) {
+            for (double& v : w) v = std::abs(v) < cut ? 0.0 : v / kept;
+            // ‖w' − w‖₁ = dropped + |1/s − 1|·‖w_K‖₁
+            counts.prune_l1 = std::max(counts.prune_l1, dropped_l1 + std::abs(1.0 / kept - 1.0) * kept_l1);
           }
         }
-        if (kept != 0.0 && std::isfinite(kept)) {
-          for (double& v : w) v = std::abs(v) < cut ? 0.0 : v / kept;
-          // ‖w' − w‖₁ = dropped + |1/s − 1|·‖w_K‖₁
-          counts.prune_l1 = std::max(counts.prune_l1, dropped_l1 + std::abs(1.0 / kept - 1.0) * kept_l1);
-        }
+        for (std::size_t k = 0; k < C; ++k)
+          W(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(k)) = scale * w[k];
       }
-      for (std::size_t k = 0; k < C; ++k) dense[row + CageTable::kRowBlock * k] = static_cast<float>(scale * w[k]);
+      if (compress) StoreCompressed(W, n, A, F, options.tolerance, options.csr_fill, stored[j]);
+      else StoreExact(W, n, options.csr_fill, stored[j]);
+      const std::size_t now = done.fetch_add(n) + n;
+      std::lock_guard lock(mutex);
+      if (options.progress) options.progress(now, B);
     }
-    const std::size_t now = done.fetch_add(end - begin) + (end - begin);
     std::lock_guard lock(mutex);
     total.inside += counts.inside;
     total.on_surface += counts.on_surface;
@@ -122,29 +266,104 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     total.outside_moved += counts.outside_moved;
     total.degenerate += counts.degenerate;
     total.prune_l1 = std::max(total.prune_l1, counts.prune_l1);
-    scratch_bytes = std::max(scratch_bytes, scratch.bytes() + (R + C) * sizeof(double));
-    if (options.progress) options.progress(now, B);
+    scratch_bytes = std::max(scratch_bytes, scratch.bytes() + (R + C) * sizeof(double) +
+                                                CageTable::kRegionRows * C * sizeof(double) * 3 + C * C * sizeof(double) * 2);
   });
 
-  std::size_t nnz = 0;
-  for (float v : dense) nnz += v != 0.0f;
-  if (B * C > 0 && static_cast<double>(nnz) <= options.csr_fill * static_cast<double>(B * C)) {
+  // The table from the regions, in order.
+  std::size_t nnz = 0, low_rank = 0, stored_bytes = 0;
+  double err = 0.0, rank_sum = 0.0;
+  bool any_compressed = false;
+  for (const RegionOut& g : stored) {
+    nnz += g.nnz;
+    err = std::max(err, g.error_l1);
+    stored_bytes += g.floats.size() * sizeof(float) + g.columns.size() * sizeof(std::int32_t);
+    if (g.rank >= 0) {
+      any_compressed = true;
+      ++low_rank;
+      rank_sum += g.rank;
+    }
+  }
+  if (!any_compressed) table.affine_fit.clear();  // no region gained from it: the exact table
+  if (any_compressed) {
+    // Compressed: every region as it is, CSR regions back to dense rows (a region is CSR only
+    // when its exact rows are few; it then keeps the dense rows of the compressed layout).
+    table.dense = false;
+    table.region_rank.reserve(regions);
+    table.region_offsets.reserve(regions + 1);
+    table.region_offsets.push_back(0);
+    std::size_t floats = 0;
+    for (std::size_t j = 0; j < regions; ++j) {
+      const std::size_t n = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
+      floats += CageRegionFloats(n, stored[j].rank, C);
+    }
+    table.weights.reserve(floats);
+    for (std::size_t j = 0; j < regions; ++j) {
+      RegionOut& g = stored[j];
+      const std::size_t n = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
+      if (g.csr) {
+        const std::size_t base = table.weights.size();
+        table.weights.resize(base + CageRegionFloats(n, -1, C), 0.0f);
+        std::size_t e = 0;
+        for (std::size_t l = 0; l < n; ++l)
+          for (std::int32_t m = 0; m < g.row_nnz[l]; ++m, ++e)
+            table.weights[base + (l / 4) * 4 * C + 4 * static_cast<std::size_t>(g.columns[e]) + l % 4] = g.floats[e];
+      } else {
+        table.weights.insert(table.weights.end(), g.floats.begin(), g.floats.end());
+      }
+      table.region_rank.push_back(g.rank);
+      table.region_offsets.push_back(table.weights.size());
+      std::vector<float>().swap(g.floats);
+      std::vector<std::int32_t>().swap(g.columns);
+    }
+  } else if (B * C > 0 && static_cast<double>(nnz) <= options.csr_fill * static_cast<double>(B * C)) {
     // CSR when the nonzeros are few: 8 bytes each (weight + column) against 4 per dense entry.
     table.dense = false;
     table.row_offsets.reserve(B + 1);
     table.columns.reserve(nnz);
     table.weights.reserve(nnz);
     table.row_offsets.push_back(0);
-    for (std::size_t i = 0; i < B; ++i) {
-      for (std::size_t k = 0; k < C; ++k)
-        if (dense[table.DenseIndex(i, k)] != 0.0f) {
-          table.columns.push_back(static_cast<std::int32_t>(k));
-          table.weights.push_back(dense[table.DenseIndex(i, k)]);
+    for (std::size_t j = 0; j < regions; ++j) {
+      RegionOut& g = stored[j];
+      const std::size_t n = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
+      std::size_t e = 0;
+      for (std::size_t l = 0; l < n; ++l) {
+        if (g.csr) {
+          for (std::int32_t m = 0; m < g.row_nnz[l]; ++m, ++e) {
+            table.columns.push_back(g.columns[e]);
+            table.weights.push_back(g.floats[e]);
+          }
+        } else {
+          for (std::size_t k = 0; k < C; ++k) {
+            const float v = g.floats[(l / 4) * 4 * C + 4 * k + l % 4];
+            if (v == 0.0f) continue;
+            table.columns.push_back(static_cast<std::int32_t>(k));
+            table.weights.push_back(v);
+          }
         }
-      table.row_offsets.push_back(static_cast<std::int32_t>(table.columns.size()));
+        table.row_offsets.push_back(static_cast<std::int32_t>(table.columns.size()));
+      }
+      std::vector<float>().swap(g.floats);
+      std::vector<std::int32_t>().swap(g.columns);
     }
   } else {
-    table.weights = std::move(dense);
+    // Dense: the regions' blocks of 4 rows are the table's (kRegionRows is a multiple of 4).
+    table.weights.assign(table.padded_point_count() * C, 0.0f);
+    for (std::size_t j = 0; j < regions; ++j) {
+      RegionOut& g = stored[j];
+      const std::size_t first = j * CageTable::kRegionRows, n = std::min(CageTable::kRegionRows, B - first);
+      float* dst = table.weights.data() + first * C;
+      if (g.csr) {
+        std::size_t e = 0;
+        for (std::size_t l = 0; l < n; ++l)
+          for (std::int32_t m = 0; m < g.row_nnz[l]; ++m, ++e)
+            dst[(l / 4) * 4 * C + 4 * static_cast<std::size_t>(g.columns[e]) + l % 4] = g.floats[e];
+      } else {
+        std::copy(g.floats.begin(), g.floats.end(), dst);
+      }
+      std::vector<float>().swap(g.floats);
+      std::vector<std::int32_t>().swap(g.columns);
+    }
   }
   if (summary) {
     summary->points = B;
@@ -156,12 +375,20 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     summary->coarse_points = refined.coarse_count;
     summary->refined_points = refined.point_count();
     summary->triangles = static_cast<std::int32_t>(refined.triangles.size());
-    summary->nonzeros = nnz;  // nonzero weights (a dense table also stores its zeros)
+    summary->nonzeros = nnz;  // nonzero weights (a dense table also stores its zeros; compressed: its floats)
     summary->dense = table.dense;
     summary->prune_l1_max = total.prune_l1;
     summary->table_bytes = table.bytes();
-    summary->scratch_bytes = scratch_bytes * static_cast<std::size_t>(runner.thread_count()) +
-                             B * C * sizeof(float) * (table.dense ? 0 : 1);
+    // Per thread: one region's rows and its factorisation; then the regions as bound until the
+    // table is assembled.
+    summary->scratch_bytes = scratch_bytes * static_cast<std::size_t>(runner.thread_count()) + stored_bytes;
+    summary->compressed = table.compressed();
+    summary->cage_size = mesh.scale;
+    summary->tolerance = options.tolerance;
+    summary->weight_error_l1_max = err;
+    summary->regions = regions;
+    summary->regions_low_rank = low_rank;
+    summary->mean_rank = low_rank ? rank_sum / static_cast<double>(low_rank) : 0.0;
     summary->mvc_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   return table;

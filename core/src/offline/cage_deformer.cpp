@@ -100,6 +100,11 @@ class CageDeformer final : public Deformer {
     } else if (options_.outside == CageOutside::kFalloff) {
       entry.FailAt(".falloff", "required with \"outside\": \"falloff\" (the distance where the effect ends)");
     }
+    if (auto t = entry.Find("tolerance")) {
+      options_.tolerance = t->Number();
+      if (!(options_.tolerance >= 0.0 && options_.tolerance < 1.0))
+        t->Fail("tolerance must be in [0, 1) (relative to the cage's size; 0: the exact table)");
+    }
     if (std::string why; !cage_.IsValid(&why)) throw InputError(cage_.name + ": " + why);
 
     const std::int32_t C = cage_.mesh.vertex_count();
@@ -174,7 +179,15 @@ class CageDeformer final : public Deformer {
     out["points_degenerate"] = s.degenerate;
     out["refine_seconds"] = refine_seconds_;
     out["mvc_seconds"] = s.mvc_seconds;
-    out["layout"] = s.dense ? "dense" : "csr";
+    out["layout"] = s.compressed ? "compressed" : s.dense ? "dense" : "csr";
+    out["tolerance"] = s.tolerance;
+    out["cage_size"] = s.cage_size;
+    out["error_budget"] = s.tolerance * s.cage_size;
+    out["weight_error_l1_max"] = s.weight_error_l1_max;
+    out["error_bound"] = s.weight_error_l1_max * s.cage_size;
+    out["regions"] = s.regions;
+    out["regions_low_rank"] = s.regions_low_rank;
+    out["mean_rank"] = s.mean_rank;
     out["nonzeros"] = s.nonzeros;
     out["table_bytes"] = s.table_bytes;
     out["bind_scratch_bytes"] = s.scratch_bytes;

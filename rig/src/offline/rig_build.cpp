@@ -538,6 +538,9 @@ struct Builder {
         for (std::uint32_t v : candidates) inside.push_back(skin.input.rest_positions[v]);
         core::CageBindOptions options;
         options.outside = core::CageOutside::kKeep;
+        // The exact table: the rig asset format stores the dense and CSR layouts, not the
+        // compressed one.
+        options.tolerance = 0.0;
         core::CageBindSummary summary;
         const core::CageTable probe = core::BindCage(refined, inside, options, runner, &summary);
         // Keep the rows of points inside (a nonzero row) and rebind only them.

@@ -26,30 +26,54 @@
 
 namespace exo::core {
 
-/// The bind table. Two layouts of W: dense or CSR (rows of nonzeros). The bind picks CSR when it
-/// saves memory and time (see docs/deform-spec.md, "cage"). The dense layout keeps rows in blocks
-/// of kRowBlock: weights[(i / 4)·4·#C + 4·k + i % 4] is W_ik, so the runtime reads the weights of
-/// four rows for one cage point as one vector; #B is padded with zero rows to a multiple of 4.
+/// The bind table. Three layouts of W: dense, CSR (rows of nonzeros) or compressed (regions).
+/// The exact bind picks CSR when it saves memory and time (see docs/deform-spec.md, "cage"). The
+/// dense layout keeps rows in blocks of kRowBlock: weights[(i / 4)·4·#C + 4·k + i % 4] is W_ik,
+/// so the runtime reads the weights of four rows for one cage point as one vector; #B is padded
+/// with zero rows to a multiple of 4.
+///
+/// Compressed (region_offsets not empty; dense false, no CSR arrays): rows in regions of
+/// kRegionRows (the last one shorter). W ≈ α·F + U·Vᵀ per region: F (4 by #C, `affine_fit`) is
+/// (AᵀA)⁻¹Aᵀ for A = [1, P − o] (#C by 4, o the mean rest cage point), so F·D is the least-squares affine
+/// fit of the cage displacements D; α_i (4) = W_i·A are the row's affine moments, kept exactly, so
+/// affine maps of the cage stay affine maps of the points; V (#C by r, region_rank) spans what W
+/// has beyond them (Vᵀ·A = 0). A region of rank −1 stores its rows exactly, dense in blocks of
+/// kRowBlock as above. A region of rank r ≥ 0 stores, from weights[region_offsets[j]], Vᵀ as
+/// #C groups of r floats (V[k·r + q]), then the rows' coefficients c_i = [α_i, U_i] (r + 4
+/// floats) in blocks of kLaneRows rows: coefficient q of row i at [(i' / 8)·8·(r + 4) + 8·q +
+/// i' % 8], i' = i − first row of the region (rows padded to a multiple of 8 with zeros).
 struct CageTable {
   static constexpr std::size_t kRowBlock = 4;
+  static constexpr std::size_t kRegionRows = 256;  ///< rows per region of the compressed layout
+  static constexpr std::size_t kLaneRows = 8;      ///< rows per coefficient block (one vector lane per row)
+  static constexpr int kMaxRank = 160;             ///< largest rank of a compressed region
   std::vector<Vec3f> rest_cage_points;  ///< #C by 3: P, the rest coarse cage points (world)
   std::vector<Vec3f> rest_points;       ///< #B by 3: r, the bound points at rest (world)
   bool dense = true;
   std::vector<float> weights;             ///< dense: padded #B·#C in row blocks; CSR: the nonzeros, row by row
   std::vector<std::int32_t> row_offsets;  ///< CSR: #B+1 offsets into weights and columns; dense: empty
   std::vector<std::int32_t> columns;      ///< CSR: coarse cage point of each nonzero; dense: empty
+  // Compressed layout (empty otherwise).
+  std::vector<std::int32_t> region_rank;      ///< #regions: −1 exact dense rows, else the rank r
+  std::vector<std::uint64_t> region_offsets;  ///< #regions+1 offsets into weights
+  std::vector<float> affine_fit;              ///< 4·#C: F, row-major (F[q·#C + k])
+
+  bool compressed() const { return !region_offsets.empty(); }
+  std::size_t region_count() const { return (point_count() + kRegionRows - 1) / kRegionRows; }
 
   std::size_t point_count() const { return rest_points.size(); }
   std::size_t cage_point_count() const { return rest_cage_points.size(); }
-  /// Stored weights (dense: padded #B·#C, zeros included; CSR: the nonzeros).
-  std::size_t nonzeros() const { return dense ? weights.size() : columns.size(); }
+  /// Stored weights (dense: padded #B·#C, zeros included; CSR: the nonzeros; compressed: the
+  /// floats of the regions).
+  std::size_t nonzeros() const { return dense || compressed() ? weights.size() : columns.size(); }
   /// #B rounded up to a multiple of kRowBlock (the rows of the dense layout).
   std::size_t padded_point_count() const { return (point_count() + kRowBlock - 1) / kRowBlock * kRowBlock; }
   /// Index of W_ik in the dense layout.
   std::size_t DenseIndex(std::size_t i, std::size_t k) const {
     return (i / kRowBlock) * kRowBlock * cage_point_count() + kRowBlock * k + i % kRowBlock;
   }
-  /// W_ik in either layout (CSR: a scan of the row). For tests and tools, not for kernels.
+  /// W_ik in any layout (CSR: a scan of the row; compressed: the row's α·F + U·Vᵀ, in double
+  /// rounded to float). For tests and tools, not for kernels.
   float Weight(std::size_t i, std::size_t k) const;
   /// Bytes held by the table's arrays.
   std::size_t bytes() const;
@@ -57,6 +81,9 @@ struct CageTable {
   /// O(nonzeros): call once after loading or binding, not per frame.
   bool IsValid(std::string* error) const;
 };
+
+/// Floats a region of the compressed layout holds: `rows` rows of rank r (−1: exact dense rows).
+std::size_t CageRegionFloats(std::size_t rows, int rank, std::size_t cage_points);
 
 /// The cage apply job (exo/core/job.h's contract): bound point i of [begin, end) is written to
 /// out_positions[i], x_i = r_i + Σ_k W_ik (P'_k − P_k). out_positions is a strided span (an
@@ -67,7 +94,8 @@ struct CageJob {
   StridedSpan<Vec3f> out_positions;    ///< #B by 3, world
   std::size_t begin = 0, end = kJobEnd;  ///< the bound points written
 
-  /// Shapes only (O(1)): a table of consistent sizes, #C cage points, #B outputs, the range.
+  /// Shapes only (O(1); a compressed table: O(#B / kRegionRows), each region's rank and size): a
+  /// table of consistent sizes, #C cage points, #B outputs, the range.
   bool Validate(const char** reason = nullptr) const;
   /// No allocation. False (nothing written) if !Validate().
   bool Run() const;

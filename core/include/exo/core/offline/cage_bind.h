@@ -161,6 +161,15 @@ struct CageBindOptions {
   /// `exo bench --filter cage` measured the dense kernel (4 rows per vector) about 3× faster per
   /// stored weight than CSR, and CSR costs 8 bytes per weight against 4: CSR pays below ~30% fill.
   double csr_fill = 0.25;
+  /// Error budget of the compressed layout, relative to the cage's size (the refined cage's
+  /// bounding box diagonal L): every row's weights w' differ from the exact ones w by
+  /// ‖w' − w‖₁ ≤ tolerance, and w' keeps w's affine moments (Σ w'_k = Σ w_k, Σ w'_k P_k = Σ w_k P_k),
+  /// so a point moves at most ‖w' − w‖₁ · max_k ‖D_k − a(P_k)‖ away from the exact table's result,
+  /// for every affine map a (D the cage displacements): within tolerance × L while the cage's
+  /// points stay within L of some affine image of the rest cage. Per region of
+  /// CageTable::kRegionRows rows the bind keeps the rank that meets the budget with the fewest
+  /// floats, or the exact rows when they are fewer. 0: the exact table (dense or CSR).
+  double tolerance = 1e-4;
   /// Called now and then with (points done, total) from any thread (serialised).
   std::function<void(std::size_t, std::size_t)> progress;
 
@@ -176,6 +185,13 @@ struct CageBindSummary {
   std::size_t nonzeros = 0;
   bool dense = true;
   double prune_l1_max = 0.0;  ///< max over points of ‖w' − w‖₁ (0 without pruning)
+  // The compressed layout (tolerance > 0).
+  bool compressed = false;
+  double cage_size = 0.0;              ///< L, the refined cage's bounding box diagonal
+  double tolerance = 0.0;              ///< the options' tolerance (relative to L)
+  double weight_error_l1_max = 0.0;    ///< max over points of ‖w' − w‖₁ of the stored weights (≤ tolerance)
+  std::size_t regions = 0, regions_low_rank = 0;
+  double mean_rank = 0.0;              ///< over the low-rank regions
 };
 
 /// Binds rest points to a refined cage: W = B·S, one row per point.
