@@ -165,3 +165,49 @@ TEST(Polyline, AnySplitGivesTheSameBits) {
 
 }  // namespace
 }  // namespace exo::core
+
+namespace exo::core {
+namespace {
+
+void ExpectSameBinding(const PolylineBinding& a, const PolylineBinding& b, const char* what) {
+  EXPECT_EQ(a.point_count, b.point_count) << what;
+  EXPECT_EQ(a.segments, b.segments) << what;
+  ASSERT_EQ(a.t.size(), b.t.size()) << what;
+  EXPECT_EQ(std::memcmp(a.t.data(), b.t.data(), a.t.size() * sizeof(float)), 0) << what;
+  EXPECT_EQ(std::memcmp(a.wedge.data(), b.wedge.data(), a.wedge.size() * sizeof(float)), 0) << what;
+  EXPECT_EQ(std::memcmp(a.offsets.data(), b.offsets.data(), a.offsets.size() * sizeof(Vec3f)), 0) << what;
+}
+
+TEST(PolylineBind, HierarchyGivesTheScansBitsOnLongPolylines) {
+  // A tentacle: a 1,200-segment helix tightening along z, points around it and far away.
+  std::vector<Vec3f> helix;
+  for (int k = 0; k <= 1200; ++k) {
+    const float u = static_cast<float>(k) / 1200.0f, a = 40.0f * u;
+    helix.emplace_back((0.3f - 0.2f * u) * std::cos(a), (0.3f - 0.2f * u) * std::sin(a), 2.0f * u);
+  }
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(-0.6f, 0.6f), z(-0.3f, 2.3f);
+  std::vector<Vec3f> pts;
+  for (int i = 0; i < 6000; ++i) pts.emplace_back(u(rng), u(rng), z(rng));
+  for (int i = 0; i < 200; ++i) pts.push_back(helix[static_cast<std::size_t>(i * 6)]);  // on joints
+  pts.emplace_back(0.0f, 0.0f, 1.0f);  // on the axis
+  pts.emplace_back(50.0f, -20.0f, 7.0f);
+  const PolylineBinding fast = BindPolyline(pts, helix), scan = BindPolylineReference(pts, helix);
+  ExpectSameBinding(fast, scan, "helix");
+  EXPECT_GT(fast.wedge_count(), 0u);
+  // Exact ties: a zig-zag on integer coordinates, points at integer and half-integer places
+  // equidistant from several segments; the first of them wins either way.
+  std::vector<Vec3f> zig;
+  for (int k = 0; k <= 64; ++k) zig.emplace_back(static_cast<float>(k), static_cast<float>(k % 2), 0.0f);
+  std::vector<Vec3f> ties;
+  for (int i = 0; i <= 128; ++i)
+    for (int j = -2; j <= 3; ++j) ties.emplace_back(0.5f * static_cast<float>(i), 0.5f * static_cast<float>(j), 0.0f);
+  const PolylineBinding zf = BindPolyline(ties, zig), zs = BindPolylineReference(ties, zig);
+  ExpectSameBinding(zf, zs, "zig-zag");
+  // And through the hierarchy on a short polyline too (BindPolyline scans below 16 segments).
+  const std::vector<Vec3f> shortline(zig.begin(), zig.begin() + 6);
+  ExpectSameBinding(BindPolylineWith(ties, shortline, true), BindPolylineReference(ties, shortline), "short");
+}
+
+}  // namespace
+}  // namespace exo::core
