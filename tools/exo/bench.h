@@ -39,6 +39,7 @@ void RunFfdBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& 
 void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // rig and crowd
 void RunRigLoadBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_load.cpp
 void RunFitBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_fit.cpp
+void RunBindBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);     // bench_bind.cpp
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds (wall
 /// clock; the process's CPU time under `exo bench --cpu-time`).

@@ -25,6 +25,7 @@ static const std::pair<const char*, BenchSuite> kSuites[] = {
     {"rig+crowd", RunRigBenchmarks},  // --filter rig: both; --filter crowd: the crowd alone
     {"rig-load", RunRigLoadBenchmarks},  // needs --character
     {"fit", RunFitBenchmarks},
+    {"bind", RunBindBenchmarks},  // every deformer's bind, "<type>-bind"; --filter polyline-bind: that one
 };
 
 // --cpu-time: runs are timed by the process's CPU time (every thread's) instead of the wall clock.
