@@ -310,7 +310,10 @@ TEST(GeneratedCli, BadArgumentsExitTwoNamingTheOption) {
     const auto r = Exo(c.args);
     EXPECT_EQ(r.exit_code, 2) << c.args << ": " << r.output;
     EXPECT_NE(r.output.find(c.expected), std::string::npos) << c.args << ": " << r.output;
-    EXPECT_LT(r.output.size(), 200u) << c.args << ": " << r.output;  // short: no 300-digit numbers
+    // Short: no 300-digit numbers (the test folder's path, as long as the checkout's, not counted).
+    std::string text = r.output;
+    for (std::size_t at; (at = text.find(dir.string())) != std::string::npos;) text.erase(at, dir.string().size());
+    EXPECT_LT(text.size(), 200u) << c.args << ": " << r.output;
   }
   EXPECT_TRUE(fs::is_empty(dir)) << "a refused command wrote a file";
   // A negative time is meaningful (it clamps to the first key) and stays accepted.
