@@ -434,8 +434,19 @@ FitError MeasureFitError(std::span<const Vector3d> positions, std::span<const Ve
   return e;
 }
 
+namespace {
+FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
+                            const FitOptions& options, int outer_iteration);
+}  // namespace
+
 FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
                         const FitOptions& options) {
+  return FitLinearizedStep(rig, model, target, options, 0);
+}
+
+namespace {
+FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
+                            const FitOptions& options, int outer_iteration) {
   const std::size_t V = rig.vertex_count, K = rig.point_count();
   const auto& B = model.jacobian;
   FitResult result;
@@ -694,8 +705,27 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
     o.gradient_check_relative_precision = 1e-6;
     o.logging_type = ceres::SILENT;
     o.minimizer_progress_to_stdout = false;
+    // Progress and cancel (FitOptions::on_iteration), after every iteration.
+    struct Progress final : ceres::IterationCallback {
+      const FitOptions* options = nullptr;
+      int outer = 0;
+      bool stopped = false;
+      ceres::CallbackReturnType operator()(const ceres::IterationSummary& it) override {
+        FitIteration f;
+        f.iteration = it.iteration;
+        f.outer_iteration = outer;
+        f.cost = it.cost;
+        if (options->on_iteration(f)) return ceres::SOLVER_CONTINUE;
+        stopped = true;
+        return ceres::SOLVER_ABORT;
+      }
+    } progress;
+    progress.options = &options;
+    progress.outer = outer_iteration;
+    if (options.on_iteration) o.callbacks.push_back(&progress);
     ceres::Solver::Summary s;
     ceres::Solve(o, &problem, &s);
+    result.summary.cancelled = progress.stopped;
     result.summary.iterations = static_cast<int>(s.iterations.size()) - 1;
     result.summary.termination = ceres::TerminationTypeToString(s.termination_type);
     result.summary.converged = s.termination_type == ceres::CONVERGENCE;
@@ -726,6 +756,7 @@ FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span
                               core::SignedVolume(triangles, x)});
   return result;
 }
+}  // namespace
 
 FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std::span<const Vector3d> target,
                          const FitOptions& options, core::TaskRunner& runner, const std::string& where) {
@@ -742,7 +773,7 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
   FitSummary total;
   const int outer = std::max(1, options.outer_iterations);
   for (int n = 0; n < outer; ++n) {
-    FitResult step = FitLinearized(rig, model, target, options);
+    FitResult step = FitLinearizedStep(rig, model, target, options, n);
     total.iterations += step.summary.iterations;
     total.seconds += step.summary.seconds;
     if (n == 0) total.initial_cost = step.summary.initial_cost;
@@ -753,6 +784,7 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
     total.parameters = step.summary.parameters;
     total.residuals = step.summary.residuals;
     total.outer_iterations = n + 1;
+    total.cancelled = step.summary.cancelled;
     result.offsets = std::move(step.offsets);
     if (n == 0) {
       result.volumes = std::move(step.volumes);
@@ -760,7 +792,7 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
     }
     // Without contacts the model is exact: one solve is the answer. After the last solve only the
     // skin is needed (not B).
-    if (rig.contacts.empty() || n + 1 == outer) {
+    if (rig.contacts.empty() || n + 1 == outer || total.cancelled) {
       if (!EvaluateSkin(rig, locals, result.offsets, runner, &model.positions))
         throw core::InputError(where + ": the pose does not fit the rig's skeleton");
       model.correctives = result.offsets;

@@ -21,6 +21,7 @@
 
 #include <array>
 #include <filesystem>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -58,6 +59,13 @@ enum class FitLinearSolver {
 };
 const char* ToString(FitLinearSolver s);  ///< "sparse_normal_cholesky", "dense_qr", ...
 
+/// Where a running fit is, for FitOptions::on_iteration.
+struct FitIteration {
+  int iteration = 0;        ///< Levenberg–Marquardt iterations so far in this solve (0: the start)
+  int outer_iteration = 0;  ///< re-linearisation, from 0
+  double cost = 0.0;        ///< ½ Σ residual² after it (Ceres' convention)
+};
+
 /// What the fit minimises and how (Ceres' Solver::Options in spirit).
 struct FitOptions {
   double smoothness = 0.0;  ///< λ_s, weight of ‖L γ‖² (world units squared per offset squared)
@@ -86,6 +94,11 @@ struct FitOptions {
   bool check_gradients = false;
   /// Layers (by name) whose control points are fitted; empty: every lattice layer.
   std::vector<std::string> layers;
+  /// Called after every Levenberg–Marquardt iteration (from the thread that fits, Ceres'
+  /// IterationCallback): progress for an editor. Returning false stops the fit at once; its
+  /// summary then says `cancelled` (termination USER_FAILURE) and the offsets are those of the
+  /// last accepted step. May be empty.
+  std::function<bool(const FitIteration&)> on_iteration;
 };
 
 /// One Ceres solve (the sums over outer iterations).
@@ -94,6 +107,7 @@ struct FitSummary {
   int outer_iterations = 0;
   std::string termination;          ///< Ceres' termination type of the last solve ("CONVERGENCE", ...)
   bool converged = false;           ///< the last solve converged (tolerance reached)
+  bool cancelled = false;           ///< FitOptions::on_iteration stopped it
   double initial_cost = 0.0, final_cost = 0.0;  ///< ½ Σ residual², Ceres' convention
   double seconds = 0.0;
   std::string report;               ///< Ceres' BriefReport of the last solve
