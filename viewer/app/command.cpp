@@ -65,4 +65,16 @@ bool ResetPose::Do(Document& doc, std::string* error) {
 
 void ResetPose::Undo(Document& doc) { doc.ReplacePosedJoints(before_); }
 
+bool SetPose::Do(Document& doc, std::string* error) {
+  if (!doc.scene()) {
+    if (error) *error = "this model has no skeleton";
+    return false;
+  }
+  before_ = doc.posed_joints();
+  doc.ReplacePosedJoints(after_);
+  return true;
+}
+
+void SetPose::Undo(Document& doc) { doc.ReplacePosedJoints(before_); }
+
 }  // namespace exo::viewer

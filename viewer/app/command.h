@@ -75,4 +75,18 @@ class ResetPose final : public Command {
   std::map<int, Eigen::Quaternionf> before_;
 };
 
+/// Replaces every joint rotation the user set with `after` (posing the character at a fit
+/// example's pose, say).
+class SetPose final : public Command {
+ public:
+  SetPose(std::string label, std::map<int, Eigen::Quaternionf> after) : label_(std::move(label)), after_(std::move(after)) {}
+  std::string label() const override { return label_; }
+  bool Do(Document& doc, std::string* error) override;
+  void Undo(Document& doc) override;
+
+ private:
+  std::string label_;
+  std::map<int, Eigen::Quaternionf> before_, after_;
+};
+
 }  // namespace exo::viewer

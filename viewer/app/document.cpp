@@ -385,6 +385,23 @@ void Document::ReplaceJointRotation(int j, const std::optional<Eigen::Quaternion
   Repose();
 }
 
+std::map<int, Eigen::Quaternionf> Document::PosedJointsFor(std::span<const rig::Transform> locals) const {
+  std::map<int, Eigen::Quaternionf> out;
+  if (!scene_) return out;
+  const rig::Animation* anim =
+      animation_ >= 0 && animation_ < static_cast<int>(scene_->animations.size())
+          ? &scene_->animations[static_cast<std::size_t>(animation_)]
+          : nullptr;
+  rig::ScenePose pose = pose_;
+  rig::EvaluatePose(*scene_, anim, time_, pose);
+  for (std::size_t j = 0; j < locals.size() && j < pose.locals.size(); ++j) {
+    const Eigen::Quaternionf& a = pose.locals[j].rotation;
+    const Eigen::Quaternionf& b = locals[j].rotation;
+    if (a.coeffs() != b.coeffs()) out[static_cast<int>(j)] = b;
+  }
+  return out;
+}
+
 void Document::ReplacePosedJoints(std::map<int, Eigen::Quaternionf> posed) {
   posed_joints_ = std::move(posed);
   Repose();

@@ -21,6 +21,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -135,6 +136,9 @@ class Document {
   /// For commands: sets (or with nullopt removes) the user's rotation of joint j / all of them.
   void ReplaceJointRotation(int j, const std::optional<Eigen::Quaternionf>& rotation);
   void ReplacePosedJoints(std::map<int, Eigen::Quaternionf> posed);
+  /// The user rotations that pose the character at `locals` (#J) over the current animation and
+  /// time: every joint whose rotation differs from the animation's (translations are not posed).
+  std::map<int, Eigen::Quaternionf> PosedJointsFor(std::span<const rig::Transform> locals) const;
 
   // --- editing -----------------------------------------------------------------------------
   /// Does `command` and pushes it on the undo stack (clearing redo). With `merge`, a command that

@@ -181,7 +181,8 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
         n["action"].Choice({"open", "set", "select_deformer", "select_joint", "set_rotation", "reset_pose",
                             "drag_point", "undo", "redo", "save", "screenshot", "camera", "time", "skinning",
                             "autosave", "frames", "box_select", "drag_skin", "export_mesh", "check", "set_rig",
-                            "select_layer", "drag_rig_point", "save_rig", "layer", "view", "init_rig"});
+                            "select_layer", "drag_rig_point", "save_rig", "layer", "view", "init_rig", "fit",
+                            "fit_accept", "fit_discard", "load_targets", "quit"});
     using K = ScriptAction::Kind;
     if (auto e = n.Find("expect_error")) a.expect_error = e->String();
     if (kind == "open") {
@@ -283,6 +284,23 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
         a.quality_range = v->Number();
         if (!(*a.quality_range > 0.0)) v->Fail("expected a positive fraction of the character's size");
       }
+      if (auto v = n.Find("fit_error")) a.fit_error = v->Choice({"off", "before", "after"});
+      if (auto v = n.Find("fit_example")) a.fit_example = v->json().is_string() ? v->String() : std::to_string(v->Integer());
+    } else if (kind == "fit") {
+      a.kind = K::kFit;
+      if (auto p = n.Find("targets")) a.path = p->Path();
+      a.cancel = n.Bool("cancel", false);
+    } else if (kind == "fit_accept") {
+      a.kind = K::kFitAccept;
+    } else if (kind == "fit_discard") {
+      a.kind = K::kFitDiscard;
+    } else if (kind == "load_targets") {
+      a.kind = K::kLoadTargets;
+      a.path = n["path"].Path();
+    } else if (kind == "quit") {
+      a.kind = K::kQuit;
+      a.text = n.Choice("choice", {"save", "discard", "cancel"}, "cancel");
+      if (auto p = n.Find("screenshot")) a.path = p->Path();
     } else if (kind == "init_rig") {
       a.kind = K::kInitRig;
       a.path = n["path"].Path();

@@ -45,7 +45,12 @@ struct ScriptAction {
     kSaveRig,         ///< optional path (save as)
     kInitRig,         ///< path: an automatic rig of the character, written there and opened
     kLayer,           ///< joint = rig layer, optional visible, color
-    kView,            ///< optional split, compare (text: lbs|dqs), quality, quality_range
+    kView,            ///< optional split, compare (text: lbs|dqs), quality, quality_range, fit_error, fit_example
+    kFit,             ///< optional path (the targets file; default: the one loaded), cancel: runs the fit, waits, prints
+    kFitAccept,       ///< the fit's corrective sets become an (undoable) edit of the rig
+    kFitDiscard,      ///< drops the fit's result
+    kLoadTargets,     ///< path: reads a targets file (docs/fit.md)
+    kQuit,            ///< text = the answer to the unsaved-changes prompt: save|discard|cancel
   };
   Kind kind = Kind::kUndo;
   std::string where;  ///< "script.json: [3]" for messages
@@ -67,6 +72,8 @@ struct ScriptAction {
   std::optional<Eigen::Vector3f> color;
   std::optional<bool> split, quality;
   std::optional<double> quality_range;
+  std::optional<std::string> fit_error, fit_example, quality_measure;
+  bool cancel = false;
   std::optional<std::string> check_title, check_joint;
 };
 

@@ -37,7 +37,7 @@ void Viewer::RenderSplit(const ViewParams& view) {
   const auto draw = [&](const ViewParams& v, bool shown) {
     if (show_grid_) renderer_->DrawLines(v, GroundGrid(grid_height_, grid_extent_, grid_spacing_, grid_center_), true);
     renderer_->DrawMesh(v, style_);
-    if (shown && quality_) DrawQualityOverlay(v);
+    if (shown) DrawSkinOverlay(v);
     if (show_overlays_) {
       DrawOverlays(v);
       DrawRigOverlays(v);
@@ -63,15 +63,18 @@ void Viewer::RenderSplit(const ViewParams& view) {
 }
 
 void Viewer::DrawQualityOverlay(const ViewParams& view) {
-  // The skin's triangles coloured by the per-vertex difference to LBS (or the split view's
-  // comparison skin), drawn a hair towards the eye so they lie on the skin; vertices where the
-  // difference is below 1/256 of the range are left uncoloured, so colour appears only where the
-  // measure is non-zero.
+  // The per-vertex difference to LBS (or the split view's comparison skin).
   if (!compare_.Update(doc_, split_ ? split_method_ : rig::SkinningMethod::kLinear, compare_runner_)) return;
+  DrawVertexOverlay(view, compare_.difference(), quality_range_);
+}
+
+void Viewer::DrawVertexOverlay(const ViewParams& view, std::span<const float> d, float range) {
+  // The skin's triangles coloured by a per-vertex measure, drawn a hair towards the eye so they
+  // lie on the skin; vertices where it is below 1/256 of the range are left uncoloured, so colour
+  // appears only where the measure is non-zero.
   const core::Mesh& m = doc_.deformed_mesh();
-  const std::vector<float>& d = compare_.difference();
-  if (static_cast<Eigen::Index>(d.size()) != m.positions.rows()) return;
-  const float range = quality_range_, floor = range / 256.0f;
+  if (static_cast<Eigen::Index>(d.size()) != m.positions.rows() || !(range > 0.0f)) return;
+  const float floor = range / 256.0f;
   const float lift = 2e-3f * camera_.scene_radius;
   std::vector<OverlayVertex> corners;
   for (std::int32_t f = 0; f < m.face_count(); ++f) {
@@ -91,16 +94,7 @@ void Viewer::DrawQualityOverlay(const ViewParams& view) {
   renderer_->DrawTriangles(view, corners, true);
 }
 
-void Viewer::DrawQualityLegend() {
-  if (!quality_ || !doc_.scene()) return;
-  const ImGuiIO& io = ImGui::GetIO();
-  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, io.DisplaySize.y - 150), ImGuiCond_FirstUseEver, ImVec2(1, 1));
-  if (!ImGui::Begin("Quality", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
-    ImGui::End();
-    return;
-  }
-  const char* against = split_ ? MethodName(split_method_) : "LBS";
-  ImGui::Text("Difference to %s (fraction of the character's size)", against);
+void Viewer::DrawLegend(float range) {
   ImDrawList* dl = ImGui::GetWindowDrawList();
   const ImVec2 at = ImGui::GetCursorScreenPos();
   const float w = 240.0f, h = 14.0f;
@@ -112,7 +106,20 @@ void Viewer::DrawQualityLegend() {
   ImGui::Dummy(ImVec2(w, h));
   ImGui::Text("0");
   ImGui::SameLine(w - 40.0f);
-  ImGui::Text("%.3g", quality_range_);
+  ImGui::Text("%.3g", range);
+}
+
+void Viewer::DrawQualityLegend() {
+  if (!quality_ || !doc_.scene()) return;
+  const ImGuiIO& io = ImGui::GetIO();
+  ImGui::SetNextWindowPos(ImVec2(io.DisplaySize.x - 8, io.DisplaySize.y - 150), ImGuiCond_FirstUseEver, ImVec2(1, 1));
+  if (!ImGui::Begin("Quality", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::End();
+    return;
+  }
+  const char* against = split_ ? MethodName(split_method_) : "LBS";
+  ImGui::Text("Difference to %s (fraction of the character's size)", against);
+  DrawLegend(quality_range_);
   ImGui::SliderFloat("range", &quality_range_, 1e-4f, 0.2f, "%.4f", ImGuiSliderFlags_Logarithmic);
   ImGui::Text("this pose: max %.4f, mean %.5f", compare_.max_difference(), compare_.mean_difference());
   ImGui::End();
@@ -322,6 +329,36 @@ bool Viewer::RunRigAction(const ScriptAction& a, std::string* error) {
     if (a.quality) quality_ = *a.quality;
     if (a.quality_range) quality_range_ = static_cast<float>(*a.quality_range);
     compare_.Invalidate();
+    if (a.fit_example) {
+      int e = -1;
+      if (fit_targets_)
+        for (std::size_t i = 0; i < fit_targets_->examples.size(); ++i)
+          if (fit_targets_->examples[i].name == *a.fit_example || std::to_string(i) == *a.fit_example) e = static_cast<int>(i);
+      if (e < 0) {
+        *error = "no fit example \"" + *a.fit_example + "\"" + (fit_targets_ ? "" : " (no targets file loaded)");
+        return false;
+      }
+      if (!PoseFitExample(e, error)) return false;
+    }
+    if (a.fit_error) {
+      fit_overlay_ = *a.fit_error == "before" ? FitOverlay::kBefore : *a.fit_error == "after" ? FitOverlay::kAfter : FitOverlay::kOff;
+      if (fit_overlay_ != FitOverlay::kOff) {
+        const std::span<const float> d = FitOverlayValues();
+        if (d.empty()) {
+          *error = "no fit result to show (run the fit first)";
+          return false;
+        }
+        double sum = 0.0;
+        float max = 0.0f;
+        for (float x : d) {
+          sum += x;
+          max = std::max(max, x);
+        }
+        std::printf("exo-viewer: fit error %s (%s): max %.6g, mean %.6g of the character's size (legend 0 to %.6g)\n",
+                    a.fit_error->c_str(), fit_outcome_->examples[static_cast<std::size_t>(fit_example_)].name.c_str(), max,
+                    sum / static_cast<double>(d.size()), FitRange());
+      }
+    }
     if (quality_) {
       compare_.Update(doc_, split_ ? split_method_ : rig::SkinningMethod::kLinear, compare_runner_);
       std::printf("exo-viewer: difference to %s: max %.6g, mean %.6g of the character's size\n",

@@ -64,6 +64,7 @@ void Viewer::DrawUi() {
   DrawMenuBar();
   DrawOutliner();
   DrawRigPanel();
+  DrawFitPanel();
   DrawQualityLegend();
   if (doc_.scene()) {
     DrawJointPanel();
@@ -125,7 +126,9 @@ void Viewer::DrawMenuBar() {
 void Viewer::DrawOutliner() {
   const ImGuiIO& io = ImGui::GetIO();
   ImGui::SetNextWindowPos(ImVec2(8, 28), ImGuiCond_FirstUseEver);
-  ImGui::SetNextWindowSize(ImVec2(340, std::min(460.0f, io.DisplaySize.y - 70.0f)), ImGuiCond_FirstUseEver);
+  // With a rig open, the Fit panel goes below (platform/fit_ui.cpp).
+  const float outliner_h = doc_.rig() ? std::min(460.0f, 0.42f * io.DisplaySize.y) : std::min(460.0f, io.DisplaySize.y - 70.0f);
+  ImGui::SetNextWindowSize(ImVec2(340, outliner_h), ImGuiCond_FirstUseEver);
   if (!ImGui::Begin("Outliner")) {
     ImGui::End();
     return;
@@ -426,30 +429,50 @@ void Viewer::DrawWarnings() {
   if (!open) warnings_dismissed_ = w.size();
 }
 
+std::string Viewer::UnsavedText() const {
+  std::string what;
+  if (doc_.rig() && doc_.rig()->modified()) what = "the rig " + doc_.rig()->path().filename().string();
+  if (doc_.spec_modified())
+    what += (what.empty() ? "the spec " : " and the spec ") +
+            (doc_.spec_path().empty() ? std::string("(not saved yet)") : doc_.spec_path().filename().string());
+  return what.empty() ? "nothing" : what;
+}
+
+void Viewer::ResolvePrompt(PromptChoice choice) {
+  const Pending what = pending_;
+  if (choice == PromptChoice::kCancel) {
+    pending_ = Pending::kNone;
+    return;
+  }
+  if (choice == PromptChoice::kSave && !SaveWithReport()) return;  // the prompt stays pending (Save as, or the error)
+  pending_ = Pending::kNone;
+  if (what == Pending::kQuit) quit_ = true;
+  if (what == Pending::kOpen) Open(pending_path_);
+}
+
 void Viewer::DrawPrompts() {
   if (open_prompt_) {
     ImGui::OpenPopup("Unsaved changes");
     open_prompt_ = false;
   }
   if (ImGui::BeginPopupModal("Unsaved changes", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
-    ImGui::Text(doc_.rig() && doc_.rig()->modified() ? "The rig or the spec has unsaved changes. Save them first?"
-                                                      : "The spec has unsaved changes. Save them first?");
-    const auto proceed = [&] {
-      if (pending_ == Pending::kQuit) quit_ = true;
-      if (pending_ == Pending::kOpen) Open(pending_path_);
-      pending_ = Pending::kNone;
+    if (pending_ == Pending::kNone) {  // answered elsewhere (a script)
       ImGui::CloseCurrentPopup();
-    };
-    if (ImGui::Button("Save")) {
-      if (SaveWithReport()) proceed();
-      else ImGui::CloseCurrentPopup();
-    }
-    ImGui::SameLine();
-    if (ImGui::Button("Discard")) proceed();
-    ImGui::SameLine();
-    if (ImGui::Button("Cancel")) {
-      pending_ = Pending::kNone;
-      ImGui::CloseCurrentPopup();
+    } else {
+      const std::string text = "Unsaved changes in " + UnsavedText() + ". Save them first?";
+      ImGui::TextUnformatted(text.c_str());
+      const char* then = pending_ == Pending::kQuit ? "(then quit)" : "(then open the file)";
+      ImGui::TextDisabled("%s", then);
+      std::optional<PromptChoice> choice;
+      if (ImGui::Button("Save")) choice = PromptChoice::kSave;
+      ImGui::SameLine();
+      if (ImGui::Button("Discard")) choice = PromptChoice::kDiscard;
+      ImGui::SameLine();
+      if (ImGui::Button("Cancel")) choice = PromptChoice::kCancel;
+      if (choice) {
+        ResolvePrompt(*choice);
+        ImGui::CloseCurrentPopup();
+      }
     }
     ImGui::EndPopup();
   }

@@ -215,7 +215,7 @@ void Viewer::RenderScene(const ViewParams& view) {
     renderer_->DrawLines(view, grid, true);
   }
   if (doc_.has_model()) renderer_->DrawMesh(view, style_);
-  if (quality_) DrawQualityOverlay(view);
+  DrawSkinOverlay(view);
   if (show_overlays_) DrawOverlays(view);
   if (show_overlays_) DrawRigOverlays(view);
 }
@@ -365,6 +365,7 @@ int Viewer::Run() {
       status_ = "autosaved " + doc_.rig()->AutosavePath().string();
     if (!error.empty()) ReportError("autosave: " + error);
 
+    PollFit();
     Advance(ImGui::GetIO().DeltaTime);
     ReportNewWarnings();
     window_.BeginUiFrame();
@@ -787,6 +788,13 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
       return RunRigAction(a, error);
     case K::kInitRig:
       return InitRigWithReport(a.path, error);
+    case K::kFit:
+    case K::kFitAccept:
+    case K::kFitDiscard:
+    case K::kLoadTargets:
+      return RunFitAction(a, error);
+    case K::kQuit:
+      return RunQuitAction(a, error);
     case K::kAutosave:
       try {
         // With a rig open, the spec's autosave only when the spec has changes (not beside the model).
@@ -801,11 +809,34 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
   return false;
 }
 
+bool Viewer::RunQuitAction(const ScriptAction& a, std::string* error) {
+  GuardUnsaved(Pending::kQuit);
+  if (quit_) {
+    std::printf("exo-viewer: quit: nothing unsaved\n");
+    return true;
+  }
+  // The prompt is open (Unsaved changes: Save / Discard / Cancel): drawn in the next UI frame, so a
+  // screenshot with the panels shows it; the script answers it.
+  std::printf("exo-viewer: quit: unsaved changes in %s: Save / Discard / Cancel? %s\n", UnsavedText().c_str(), a.text.c_str());
+  if (!a.path.empty() && !Screenshot(a.path, true, error)) return false;
+  ResolvePrompt(a.text == "save" ? PromptChoice::kSave : a.text == "discard" ? PromptChoice::kDiscard : PromptChoice::kCancel);
+  open_prompt_ = false;
+  if (a.text == "save" && !quit_) {
+    *error = "quit: the save failed: " + last_error_;
+    pending_ = Pending::kNone;
+    return false;
+  }
+  std::printf("exo-viewer: quit: %s\n", quit_ ? "quits" : "stays");
+  std::fflush(stdout);
+  return true;
+}
+
 int Viewer::RunScript(const std::vector<ScriptAction>& actions) {
   viewport_width_ = options_.width;  // scripted screen coordinates are those of the screenshots
   viewport_height_ = options_.height;
   int failures = 0;
-  for (const ScriptAction& a : actions) {
+  for (std::size_t i = 0; i < actions.size() && !quit_; ++i) {
+    const ScriptAction& a = actions[i];
     std::string error;
     const bool ok = RunAction(a, &error);
     ReportNewWarnings();

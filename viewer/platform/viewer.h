@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "app/document.h"
+#include "app/fit_job.h"
 #include "app/skin_compare.h"
 #include "app/script.h"
 #include "render/camera.h"
@@ -109,6 +110,33 @@ class Viewer {
   /// The rig's script actions; false with *error when the action failed.
   bool RunRigAction(const ScriptAction& a, std::string* error);
 
+  // Fitting (platform/fit_ui.cpp): the Fit panel, the background job, the error overlay, actions.
+  void DrawFitPanel();
+  /// Each frame: takes the outcome of a finished job; cancels one whose rig was closed.
+  void PollFit();
+  bool LoadTargets(const std::filesystem::path& path, std::string* error);
+  bool StartFit(std::string* error);
+  bool AcceptFit(std::string* error);
+  /// Poses the character at fit example `example` (an undoable pose edit).
+  bool PoseFitExample(int example, std::string* error);
+  /// The per-vertex values the fit overlay shows (empty: none) and their legend's top.
+  std::span<const float> FitOverlayValues() const;
+  bool RunFitAction(const ScriptAction& a, std::string* error);
+  /// The skin's triangles coloured by `values` (#V) over [0, range], drawn on the skin.
+  void DrawVertexOverlay(const ViewParams& view, std::span<const float> values, float range);
+  /// The colour on the skin: the fit's error when shown, else the quality overlay when on.
+  void DrawSkinOverlay(const ViewParams& view);
+  float FitRange() const;
+  /// The colour scale over [0, range] in the current ImGui window.
+  void DrawLegend(float range);
+  /// The unsaved-changes prompt's answers (the modal's buttons and the script's `quit`).
+  enum class PromptChoice { kSave, kDiscard, kCancel };
+  void ResolvePrompt(PromptChoice choice);
+  /// "the rig arm.rig.json and the spec s.json": what has unsaved changes.
+  std::string UnsavedText() const;
+  /// The script's `quit`: asks as Ctrl+Q does, prints the question, answers it with the choice.
+  bool RunQuitAction(const ScriptAction& a, std::string* error);
+
   ViewerOptions options_;
   Window window_;
   std::unique_ptr<SceneRenderer> renderer_;
@@ -157,6 +185,18 @@ class Viewer {
   float quality_range_ = 0.02f;  // the legend's top: this fraction of the character's diagonal
   SkinComparison compare_;
   core::SerialRunner compare_runner_;
+  // Fitting.
+  std::optional<rig::FitTargets> fit_targets_;
+  std::unique_ptr<FitJob> fit_job_;
+  std::optional<FitOutcome> fit_outcome_;
+  int fit_example_ = 0;
+  enum class FitOverlay { kOff, kBefore, kAfter };
+  FitOverlay fit_overlay_ = FitOverlay::kOff;
+  float fit_range_ = 0.0f;  // the legend's top (fraction of the character's size); 0: the example's max error before
+  int fit_frames_ = 0;      // frames drawn while the job ran
+  bool fit_cancelled_ = false;  // the last job was cancelled
+  std::string fit_error_;       // the last job failed: why
+  char targets_buffer_[1024] = {};
 };
 
 }  // namespace exo::viewer

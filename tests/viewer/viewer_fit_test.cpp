@@ -1,0 +1,165 @@
+// Fitting in exo-viewer (docs/viewer.md, "Fit") and quitting with unsaved changes, through --script
+// under `xvfb-run -a`: the bundled arm (assets/fit) fitted to its sculpted targets, the error the
+// viewer reports and draws before and after, accept and undo, the saved rig against `exo fit`'s,
+// a cancelled fit, and the unsaved-changes prompt answered by the script.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "viewer_test_util.h"
+
+namespace exo::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// assets/fit and the arm copied to `dir` (fit/ and gltf/, so the rig's "../gltf/arm.glb" holds).
+fs::path CopyFitAssets(const fs::path& dir) {
+  fs::create_directories(dir / "gltf");
+  fs::copy(AssetsDir() / "fit", dir / "fit", fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  fs::copy_file(GltfAsset("arm.glb"), dir / "gltf" / "arm.glb", fs::copy_options::overwrite_existing);
+  return dir / "fit";
+}
+
+/// The JSON after "exo-viewer: fit: " on the n-th such line of `output`.
+nlohmann::json FitReport(const std::string& output, int n) {
+  const std::string key = "exo-viewer: fit: ";
+  std::size_t at = 0;
+  for (int i = 0; i <= n; ++i) {
+    at = output.find(key, i == 0 ? 0 : at + 1);
+    if (at == std::string::npos) return nullptr;
+  }
+  const std::size_t end = output.find('\n', at);
+  return nlohmann::json::parse(output.substr(at + key.size(), end - at - key.size()));
+}
+
+TEST(ViewerFit, AScriptedFitLowersTheErrorShownAcceptIsUndoableAndTheSavedRigIsExoFits) {
+  EXO_NEED_XVFB();
+  const fs::path dir = CopyFitAssets(TempDir("viewer_fit"));
+  WriteText(dir / "script.json", R"([
+    {"action": "fit", "targets": "targets.json"},
+    {"action": "view", "fit_example": "bend90", "fit_error": "off"},
+    {"action": "camera", "view": "front", "frame": true},
+    {"action": "screenshot", "path": "plain.png"},
+    {"action": "view", "fit_error": "before"},
+    {"action": "screenshot", "path": "before.png"},
+    {"action": "view", "fit_error": "after"},
+    {"action": "screenshot", "path": "after.png"},
+    {"action": "view", "fit_error": "off"},
+    {"action": "check", "rig_modified": false, "rig_builds": 1},
+    {"action": "fit_accept"},
+    {"action": "check", "rig_modified": true},
+    {"action": "screenshot", "path": "accepted.png"},
+    {"action": "undo"},
+    {"action": "check", "rig_modified": false},
+    {"action": "screenshot", "path": "undone.png"},
+    {"action": "redo"},
+    {"action": "fit", "cancel": true},
+    {"action": "check", "rig_modified": true, "rig_builds": 4},
+    {"action": "quit", "choice": "cancel", "screenshot": "prompt.png"},
+    {"action": "check", "rig_modified": true},
+    {"action": "quit", "choice": "save"},
+    {"action": "check", "rig_modified": true, "title_contains": "not reached: the script ends at the quit"}
+  ])");
+  const auto r = Viewer(ShellQuote(dir.parent_path() / "gltf" / "arm.glb") + " --rig " + ShellQuote(dir / "arm.rig.json") +
+                        " --size 480x270 --no-overlays --script " + ShellQuote(dir / "script.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+
+  // The numbers the viewer reports: every example's error falls by more than 99 %.
+  const nlohmann::json fit = FitReport(r.output, 0);
+  ASSERT_TRUE(fit.is_object()) << r.output;
+  EXPECT_FALSE(fit["cancelled"].get<bool>());
+  ASSERT_EQ(fit["examples"].size(), 4u);
+  for (const nlohmann::json& e : fit["examples"]) {
+    SCOPED_TRACE(e["name"].get<std::string>());
+    EXPECT_GT(e["before"]["rms_relative"].get<double>(), 3e-4);
+    EXPECT_LT(e["after"]["rms_relative"].get<double>(), 0.01 * e["before"]["rms_relative"].get<double>());
+    EXPECT_LT(e["after"]["max_relative"].get<double>(), 0.01 * e["before"]["max_relative"].get<double>());
+  }
+  EXPECT_NE(r.output.find("exo-viewer: fit error before (bend90): max 0.00835"), std::string::npos) << r.output;
+  // The cancelled fit changed nothing (rig_builds: the open, the accept, the undo; the redo binds again).
+  const nlohmann::json cancelled = FitReport(r.output, 1);
+  ASSERT_TRUE(cancelled.is_object()) << r.output;
+  EXPECT_TRUE(cancelled["cancelled"].get<bool>());
+  EXPECT_FALSE(cancelled.contains("examples"));
+
+  // The picture: colour on the skin before (the elbow's crease), none after (below 1/256 of the
+  // legend, which goes to the largest error before).
+  const Image plain = ReadPng(dir / "plain.png"), before = ReadPng(dir / "before.png"), after = ReadPng(dir / "after.png");
+  ASSERT_FALSE(plain.empty());
+  const long coloured_before = DifferentPixels(plain, before), coloured_after = DifferentPixels(plain, after);
+  EXPECT_GT(coloured_before, 400);
+  EXPECT_LT(coloured_after, coloured_before / 50) << coloured_after;
+  // Accepting moves the skin (the corrective); undo gives the picture back bit for bit.
+  const Image accepted = ReadPng(dir / "accepted.png"), undone = ReadPng(dir / "undone.png");
+  EXPECT_GT(DifferentPixels(plain, accepted), 0);
+  EXPECT_EQ(DifferentPixels(plain, undone), 0);
+
+  // The prompt was asked, answered, and the second quit saved and quit (the last check never ran).
+  EXPECT_NE(r.output.find("exo-viewer: quit: unsaved changes in the rig arm.rig.json: Save / Discard / Cancel? cancel"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("exo-viewer: quit: stays"), std::string::npos);
+  EXPECT_NE(r.output.find("exo-viewer: quit: quits"), std::string::npos);
+  EXPECT_GT(DifferentPixels(ReadPng(dir / "prompt.png"), plain), 1000);  // the dialog and the panels
+
+  // What was saved is what `exo fit` writes from the same targets (the same corrective sets).
+  const auto e = Exo("fit " + ShellQuote(dir.parent_path() / "gltf" / "arm.glb") + " --rig " + ShellQuote(AssetsDir() / "fit" / "arm.rig.json") +
+                     " --targets " + ShellQuote(dir / "targets.json") + " -o " + ShellQuote(dir / "exo.rig.json") + " --threads 1");
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  const nlohmann::json saved = nlohmann::json::parse(ReadText(dir / "arm.rig.json"));
+  const nlohmann::json exo = nlohmann::json::parse(ReadText(dir / "exo.rig.json"));
+  ASSERT_EQ(saved["correctives"].size(), 1u);
+  ASSERT_EQ(exo["correctives"].size(), 1u);
+  const nlohmann::json &a = saved["correctives"][0], &b = exo["correctives"][0];
+  EXPECT_EQ(a["layer"], b["layer"]);
+  EXPECT_EQ(a["joints"], b["joints"]);
+  EXPECT_EQ(a["features"], b["features"]);
+  ASSERT_EQ(a["offsets"].size(), b["offsets"].size());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < a["offsets"].size(); ++i)
+    for (std::size_t k = 0; k < a["offsets"][i].size(); ++k)
+      for (int c = 0; c < 3; ++c)
+        worst = std::max(worst, std::abs(a["offsets"][i][k][c].get<double>() - b["offsets"][i][k][c].get<double>()));
+  EXPECT_LT(worst, 1e-9);
+}
+
+TEST(ViewerFit, QuittingWithNothingUnsavedAsksNothingAndQuits) {
+  EXO_NEED_XVFB();
+  const fs::path dir = CopyFitAssets(TempDir("viewer_quit"));
+  const std::string before = ReadText(dir / "arm.rig.json");
+  WriteText(dir / "script.json", R"([
+    {"action": "quit", "choice": "cancel"},
+    {"action": "set_rig", "pointer": "/layers/0/secondary/frequency", "value": 2.0},
+    {"action": "quit", "choice": "discard"},
+    {"action": "check", "title_contains": "not reached"}
+  ])");
+  const auto r = Viewer(ShellQuote(dir.parent_path() / "gltf" / "arm.glb") + " --rig " + ShellQuote(dir / "arm.rig.json") +
+                        " --size 320x180 --script " + ShellQuote(dir / "script.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // The first quit had nothing to ask... and so quit: the edit and the second quit never ran.
+  EXPECT_NE(r.output.find("exo-viewer: quit: nothing unsaved"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("Save / Discard / Cancel"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(dir / "arm.rig.json"), before);
+}
+
+TEST(ViewerFit, DiscardQuitsAndLeavesTheRigFileAsItWas) {
+  EXO_NEED_XVFB();
+  const fs::path dir = CopyFitAssets(TempDir("viewer_quit_discard"));
+  const std::string before = ReadText(dir / "arm.rig.json");
+  WriteText(dir / "script.json", R"([
+    {"action": "set_rig", "pointer": "/layers/0/secondary/frequency", "value": 2.0},
+    {"action": "check", "rig_modified": true},
+    {"action": "quit", "choice": "discard"},
+    {"action": "check", "title_contains": "not reached"}
+  ])");
+  const auto r = Viewer(ShellQuote(dir.parent_path() / "gltf" / "arm.glb") + " --rig " + ShellQuote(dir / "arm.rig.json") +
+                        " --size 320x180 --script " + ShellQuote(dir / "script.json"));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("Save / Discard / Cancel? discard"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("exo-viewer: quit: quits"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(dir / "arm.rig.json"), before);
+}
+
+}  // namespace
+}  // namespace exo::test
