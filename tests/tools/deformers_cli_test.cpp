@@ -121,8 +121,8 @@ TEST(DeformersCli, BadInputExitsTwoNamingThePlace) {
       // twist
       {kTri, R"({"deformers": [{"type": "twist", "rate": "fast"}]})", "deformers[0].rate: expected a number"},
       {kTri, R"({"deformers": [{"type": "twist", "axis": "w"}]})", "deformers[0].axis: \"w\" is not one of"},
-      {kTri, R"({"deformers": [{"type": "twist", "rate": 1e400}]})", "invalid JSON: number overflow"},
-      {kTri, R"({"deformers": [{"type": "twist", "rate": NaN}]})", "spec.json:1:"},
+      {kTri, R"({"deformers": [{"type": "twist", "rate": 1e400}]})", "spec.json:1:42: invalid JSON: number '1e400' is beyond the range of a double"},
+      {kTri, R"({"deformers": [{"type": "twist", "rate": NaN}]})", "spec.json:1:42: invalid JSON: 'NaN' is not JSON (JSON has no NaN or infinity)"},
       {kTri, R"({"deformers": [{"type": "twist", "frame": {"x": [1,0,0], "y": [0,2,0], "z": [0,0,1]}}]})", "deformers[0].frame: axes x, y, z must be orthonormal"},
       // bend
       {kTri, R"({"deformers": [{"type": "bend", "zmin": 1, "zmax": 1}]})", "deformers[0].zmax: zmax must be greater than zmin"},

@@ -237,7 +237,7 @@ TEST(GltfCli, MalformedFilesExitTwoNamingTheElement) {
   WriteText(dir / "bad.gltf", ReadText(dir / "SimpleSkin.gltf").substr(0, 700));
   auto r = Exo("info " + ShellQuote(dir / "bad.gltf"));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("bad.gltf:43:13: invalid JSON"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("bad.gltf:43:7: invalid JSON: unterminated string (no closing quote before the end of the text)\n"), std::string::npos) << r.output;
   const std::string glb = ReadText(Asset("Fox/glTF-Binary/Fox.glb"));
   WriteText(dir / "cut.glb", glb.substr(0, glb.size() / 3));
   r = Exo("pose " + ShellQuote(dir / "cut.glb") + " -o " + ShellQuote(dir / "cut.obj"));

@@ -1,9 +1,11 @@
 #include "exo/core/offline/spec_node.h"
 
 #include <cmath>
+#include <tuple>
 
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/json_syntax.h"
 
 namespace exo::core {
 
@@ -171,27 +173,20 @@ SpecNode ParseSpecText(std::string_view text, const std::filesystem::path& file)
   auto doc = std::make_shared<Json>();
   try {
     *doc = Json::parse(text.begin(), text.end());
-  } catch (const Json::parse_error& e) {
-    // Turn the byte offset into line:column.
-    std::size_t line = 1, col = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        col = 1;
-      } else {
-        ++col;
-      }
-    }
-    std::string what = e.what();
-    if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
-    throw InputError(file.string() + ":" + std::to_string(line) + ":" + std::to_string(col) +
-                     ": invalid JSON: " + what);
   } catch (const Json::exception& e) {
-    // Numbers that overflow a double (1e400) and other non-syntax failures of the parser.
-    std::string what = e.what();
-    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
-    throw InputError(file.string() + ": invalid JSON: " + what);
+    // The library's message quotes raw bytes in its own words; the error is found again and told
+    // in ours. Should the two grammars ever disagree, the library's place is kept, not its words.
+    std::size_t line = 0, column = 0;
+    std::string what = "invalid JSON";
+    if (const auto found = FindJsonSyntaxError(text)) {
+      line = found->line;
+      column = found->column;
+      what += ": " + found->message;
+    } else if (const auto* p = dynamic_cast<const Json::parse_error*>(&e)) {
+      std::tie(line, column) = JsonLineColumn(text, p->byte == 0 ? 0 : p->byte - 1);
+    }
+    throw InputError(file.string() + (line > 0 ? ":" + std::to_string(line) + ":" + std::to_string(column) : std::string()) +
+                     ": " + what);
   }
   return SpecNode(doc.get(), std::make_shared<const std::filesystem::path>(file), "", doc);
 }
