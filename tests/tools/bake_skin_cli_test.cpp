@@ -121,7 +121,7 @@ void CheckSkinBake(const Case& c, const fs::path& dir) {
   }
 
   // Frame k: LBS of the bake at t_k (with its morph weights) against the source's own pose.
-  double size = 0.0, moved = 0.0, largest = 0.0;
+  double size = 0.0, moved = 0.0, largest = 0.0, largest_normal = 0.0;
   core::ObjMesh first;
   for (const int k : {0, frames / 3, 2 * frames / 3, frames - 1}) {
     SCOPED_TRACE(k);
@@ -142,15 +142,19 @@ void CheckSkinBake(const Case& c, const fs::path& dir) {
     // the frame's scale (√3/65534 of the largest correction, well under 1e-5 of the size here).
     EXPECT_LE(error, tolerance + 1e-5 * size);
     largest = std::max(largest, error);
-    if (!c.corrected && src.has_normals()) {  // Fox has none: the bake computes them
+    if (src.has_normals()) {  // Fox has none: the bake computes them
+      // A vertex whose normal LBS turns more than --normal-tolerance (0.01) from the result's gets
+      // a corrective even within the position tolerance; the int16 rounding adds a little.
       ASSERT_TRUE(baked.has_normals());
-      EXPECT_LT((src.normals - baked.normals).rowwise().norm().maxCoeff(), 1e-3);
+      const double normal_error = static_cast<double>((src.normals - baked.normals).rowwise().norm().maxCoeff());
+      EXPECT_LT(normal_error, c.corrected ? 0.01 + 2e-3 : 1e-3);
+      largest_normal = std::max(largest_normal, normal_error);
     }
     moved = std::max(moved, Largest(src.positions, first.positions));
   }
   EXPECT_GT(moved, 0.05 * size);  // the character moves: the frames are not all the first
-  std::printf("[ %s ] %d frames, %d corrective targets, largest error %.3g (%.3g of the size), tolerance %.3g\n",
-              c.name.c_str(), frames, targets, largest, largest / size, tolerance);
+  std::printf("[ %s ] %d frames, %d corrective targets, largest error %.3g (%.3g of the size), tolerance %.3g, largest normal error %.3g\n",
+              c.name.c_str(), frames, targets, largest, largest / size, tolerance, largest_normal);
   EXO_VALIDATE_GLTF(out, c.no_warnings);
 }
 

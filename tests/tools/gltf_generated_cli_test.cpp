@@ -510,14 +510,18 @@ struct BakedFile {
   }
 };
 
-core::Points3f PoseObj(const fs::path& dir, const fs::path& file, const std::string& args, double time) {
+core::Points3f PoseObj(const fs::path& dir, const fs::path& file, const std::string& args, double time,
+                       core::Points3f* normals = nullptr) {
   char t[32];
   std::snprintf(t, sizeof t, "%.9g", static_cast<double>(static_cast<float>(time)));
   const fs::path obj = dir / "pose.obj";
   fs::remove(obj);
   const auto r = Exo("pose " + ShellQuote(file) + " " + args + " --time " + t + " -o " + ShellQuote(obj));
   EXPECT_EQ(r.exit_code, 0) << r.output;
-  return r.exit_code == 0 ? core::ReadObj(obj).positions : core::Points3f();
+  if (r.exit_code != 0) return core::Points3f();
+  core::ObjMesh mesh = core::ReadObj(obj);
+  if (normals) *normals = mesh.normals;
+  return mesh.positions;
 }
 
 double Largest(const core::Points3f& a, const core::Points3f& b) {
@@ -560,7 +564,8 @@ std::string Glb(const nlohmann::json& doc, std::string bin) {
 // the rest diagonal, or --tolerance) or the int16 rounding of the frame's scale s_k,
 // √3·s_k/65534, whichever is larger. A vertex that moves less than the tolerance stores nothing:
 // the elbow's bake is a small fraction of the dense one, and a larger tolerance stores fewer
-// deltas. All validate, declaring KHR_mesh_quantization as used and required.
+// deltas (the coarse bake has a coarser --normal-tolerance too, normals keeping vertices of their
+// own). All validate, declaring KHR_mesh_quantization as used and required.
 TEST(GeneratedBakeCli, SparseBakesMatchThePoseWithinTheTolerance) {
   const auto dir = TempDir("generated_bake_sparse");
   const fs::path figure = GltfAsset("figure.glb"), elbow = dir / "elbow.glb";
@@ -583,7 +588,7 @@ TEST(GeneratedBakeCli, SparseBakesMatchThePoseWithinTheTolerance) {
     r = Exo("bake " + ShellQuote(source) + " --mode sparse -q -o " + ShellQuote(sparse));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const double tolerance = NumberAfter(r.output, "tolerance ");
-    r = Exo("bake " + ShellQuote(source) + " --mode sparse --tolerance 0.01 -q -o " + ShellQuote(coarse));
+    r = Exo("bake " + ShellQuote(source) + " --mode sparse --tolerance 0.01 --normal-tolerance 0.2 -q -o " + ShellQuote(coarse));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     EXPECT_NE(r.output.find("tolerance 0.01)"), std::string::npos) << r.output;
     const BakedFile d(dense), s(sparse), c(coarse);
@@ -598,8 +603,14 @@ TEST(GeneratedBakeCli, SparseBakesMatchThePoseWithinTheTolerance) {
     double moved = 0.0, coarse_error = 0.0;
     for (std::size_t k : {0u, 5u, 13u, 30u, 44u, 60u}) {
       SCOPED_TRACE(k);
-      const core::Points3f posed = PoseObj(dir, source, "", static_cast<double>(k) / 30.0);
+      core::Points3f posed_normals, sparse_normals;
+      const core::Points3f posed = PoseObj(dir, source, "", static_cast<double>(k) / 30.0, &posed_normals);
       EXPECT_LT(Largest(d.MorphFrame(k), posed), 1e-5 * size);
+      // Normals: a vertex whose normal turned more than --normal-tolerance (0.01) from frame 0's
+      // is kept even when it moved less than the tolerance; the int16 rounding adds a little.
+      PoseObj(dir, sparse, "", static_cast<double>(k) / 30.0, &sparse_normals);
+      ASSERT_GT(posed_normals.rows(), 0);
+      EXPECT_LT(Largest(sparse_normals, posed_normals), 0.01 + 2e-3);
       const double rounding = std::sqrt(3.0) * static_cast<double>(s.Scale(k)) / 65534.0;
       EXPECT_LE(Largest(s.MorphFrame(k), posed), std::max(tolerance, rounding) + 1e-6 * size);
       const double coarse_k = Largest(c.MorphFrame(k), posed);
@@ -619,16 +630,21 @@ TEST(GeneratedBakeCli, SparseBakesMatchThePoseWithinTheTolerance) {
   }
 }
 
-// --tolerance is refused without --mode sparse, and when negative or not a number.
+// --tolerance and --normal-tolerance are refused without --mode sparse or skin, and out of range.
 TEST(GeneratedBakeCli, ToleranceNeedsTheSparseMode) {
   const auto dir = TempDir("generated_bake_tolerance");
   const std::string arm = ShellQuote(GltfAsset("arm.glb"));
-  for (const char* args : {"--tolerance 0.1", "--mode sparse --tolerance -1", "--mode sparse --tolerance nan", "--mode sprase"}) {
+  for (const char* args : {"--tolerance 0.1", "--mode sparse --tolerance -1", "--mode sparse --tolerance nan", "--mode sprase",
+                           "--normal-tolerance 0.1", "--mode skin --normal-tolerance 2.5", "--mode sparse --normal-tolerance -0.1"}) {
     SCOPED_TRACE(args);
     WriteText(dir / "out.glb", "old");
     const auto r = Exo("bake " + arm + " " + args + " -q -o " + ShellQuote(dir / "out.glb"));
     EXPECT_EQ(r.exit_code, 2) << r.output;
-    EXPECT_NE(r.output.find(std::string(args).find("--tolerance") != std::string::npos ? "--tolerance" : "--mode"), std::string::npos)
+    const std::string a = args;
+    EXPECT_NE(r.output.find(a.find("--normal-tolerance") != std::string::npos ? "--normal-tolerance"
+                            : a.find("--tolerance") != std::string::npos  ? "--tolerance"
+                                                                          : "--mode"),
+              std::string::npos)
         << r.output;
     EXPECT_EQ(ReadText(dir / "out.glb"), "old");
   }

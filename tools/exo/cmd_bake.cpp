@@ -1,5 +1,5 @@
 // exo bake FILE.gltf [--animation NAME|INDEX] [--fps 30] [--skinning lbs|dqs | --rig R.rig.json
-//          [--allow-changed-character]] [--mode dense|sparse|skin] [--tolerance T] [--meshopt] -o OUT.glb
+//          [--allow-changed-character]] [--mode dense|sparse|skin] [--tolerance T] [--normal-tolerance N] [--meshopt] -o OUT.glb
 #include <unistd.h>
 
 #include <cstdio>
@@ -17,7 +17,7 @@ namespace exo::cli {
 void AddBakeCommand(CLI::App& app, int* exit_code) {
   struct Options {
     std::string file, animation, skinning = "lbs", out, rig, mode = "dense";
-    double fps = 30.0, tolerance = -1.0;
+    double fps = 30.0, tolerance = -1.0, normal_tolerance = 0.01;
     int threads = 0;
     bool quiet = false, allow_changed = false, meshopt = false;
   };
@@ -53,14 +53,21 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       "with --mode sparse: a vertex that moved at most this far (world units) stores no delta; with --mode skin: a vertex "
       "at most this far from LBS stores no corrective (default: 1e-4 of the diagonal of the first frame's bounding box)");
   tolerance->check(NumberIn(0.0, 1e30, false));
+  CLI::Option* normal_tolerance = cmd->add_option(
+      "--normal-tolerance", opt->normal_tolerance,
+      "with --mode sparse or skin: a vertex is also kept when its unit normal turned farther than this (the chord between "
+      "unit normals, about the angle in radians) from the first frame's (sparse) or from LBS's (skin); 2: by position only");
+  normal_tolerance->check(NumberIn(0.0, 2.0, false))->capture_default_str();
   cmd->add_flag("--meshopt", opt->meshopt,
                 "compress the buffer (not images) with EXT_meshopt_compression, lossless; players need the extension");
   cmd->add_option("--threads", opt->threads, "worker threads (0: all cores)")->check(ThreadCount());
   cmd->add_flag("-q,--quiet", opt->quiet, "no progress bar");
-  cmd->callback([opt, anim, tolerance, exit_code] {
+  cmd->callback([opt, anim, tolerance, normal_tolerance, exit_code] {
     *exit_code = RunGuarded([&] {
       if (tolerance->count() > 0 && opt->mode == "dense")
         throw core::InputError("--tolerance: only with --mode sparse or skin (a dense bake keeps every vertex)");
+      if (normal_tolerance->count() > 0 && opt->mode == "dense")
+        throw core::InputError("--normal-tolerance: only with --mode sparse or skin (a dense bake keeps every vertex)");
       core::ThreadPool pool(opt->threads);
       const rig::LoadedRig loaded = LoadCharacterAndRig(opt->file, opt->rig, opt->allow_changed, pool);
       const rig::LoadedCharacter& character = loaded.character;
@@ -71,6 +78,7 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       bake.skinning = ParseSkinning(opt->skinning);
       bake.mode = opt->mode == "sparse" ? rig::BakeMode::kSparse : opt->mode == "skin" ? rig::BakeMode::kSkin : rig::BakeMode::kDense;
       bake.tolerance = tolerance->count() > 0 ? opt->tolerance : -1.0;
+      bake.normal_tolerance = opt->normal_tolerance;
       bake.meshopt = opt->meshopt;
       const bool tty = !opt->quiet && isatty(fileno(stderr));
       if (tty)

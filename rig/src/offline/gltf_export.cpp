@@ -28,6 +28,10 @@ bool BakeOptions::IsValid(std::string* error) const {
     if (error) *error = "fps must be a positive number (at most 10000)";
     return false;
   }
+  if (!(normal_tolerance >= 0.0 && normal_tolerance <= 2.0)) {
+    if (error) *error = "the normal tolerance must be a number in [0, 2]";
+    return false;
+  }
   return true;
 }
 
@@ -494,12 +498,13 @@ Eigen::Matrix4f BlendedSkinMatrix(const ScenePose& pose, const Primitive& prim, 
 
 // kSkin: the corrective of one primitive at one frame. For each vertex, L, t: its blended skin
 // matrix (Σ w_i world_from_bind_i, as LBS blends them) or its node's world matrix when unskinned;
-// a vertex whose result x is farther than the tolerance from LBS, L p + t, keeps
+// a vertex whose result x is farther than the tolerance from LBS, L p + t, or whose result's unit
+// normal is farther than normal_tolerance from LBS's, normalize(cof(L) n_p), keeps
 // δ = L⁻¹ (x − t) − p and δn = sign(det L) · normalize(Lᵀ n_x) − n_p, so that LBS of p + δ is x
 // and the cofactor of L maps n_p + δn along n_x (exoskin's and glTF's normal transform).
 void SkinCorrective(const Scene& scene, const ScenePose& pose, const MeshInstance& inst, const Primitive& prim,
                     const core::Points3f& rest_p, const core::Points3f& rest_n, const core::Points3f& x, const core::Points3f& xn,
-                    double tolerance, FrameDeltas& out) {
+                    double tolerance, double normal_tolerance, FrameDeltas& out) {
   const Eigen::Index n = rest_p.rows();
   out.d.resize(n, 3);
   out.dn.resize(n, 3);
@@ -512,11 +517,17 @@ void SkinCorrective(const Scene& scene, const ScenePose& pose, const MeshInstanc
     const Eigen::Matrix3d l = m.topLeftCorner<3, 3>().cast<double>();
     const Eigen::Vector3d t = m.topRightCorner<3, 1>().cast<double>();
     const Eigen::Vector3d p = rest_p.row(v).transpose().cast<double>(), target = x.row(v).transpose().cast<double>();
-    if (!((target - (l * p + t)).norm() > tolerance)) continue;
+    const bool far = (target - (l * p + t)).norm() > tolerance;
+    if (!far && !(normal_tolerance < 2.0)) continue;
     const double det = l.determinant(), size = l.norm();
     if (!(std::abs(det) > 1e-9 * size * size * size)) continue;  // a collapsed vertex cannot be corrected
+    const Eigen::Vector3d nx = xn.row(v).transpose().cast<double>().normalized(), n0 = rest_n.row(v).transpose().cast<double>();
+    if (!far) {  // LBS's normal, cof(L) n ∝ sign(det L) L⁻ᵀ n, against the result's
+      const Eigen::Vector3d lbs = ((det > 0 ? 1.0 : -1.0) * l.inverse().transpose() * n0).normalized();
+      if (!((lbs - nx).norm() > normal_tolerance)) continue;
+    }
     out.d.row(v) = (l.inverse() * (target - t) - p).transpose().cast<float>();
-    const Eigen::Vector3d np = (det > 0 ? 1.0 : -1.0) * (l.transpose() * xn.row(v).transpose().cast<double>()).normalized();
+    const Eigen::Vector3d np = (det > 0 ? 1.0 : -1.0) * (l.transpose() * nx).normalized();
     out.dn.row(v) = np.cast<float>().transpose() - rest_n.row(v);
     out.kept.push_back(static_cast<std::uint32_t>(v));
   }
@@ -773,13 +784,19 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
           FrameDeltas& x = b.deltas;
           if (skin_mode) {
             const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(b.primitive)];
-            SkinCorrective(scene, pose, inst, prim, b.base_positions, b.base_normals, b.positions, b.normals, tolerance, x);
+            // Normals the source does not have (computed from the triangles) are compared by position only:
+            // LBS of the computed bind normals is as good a normal as the posed triangles'.
+            const double normal_tolerance = prim.normals.rows() == prim.positions.rows() ? options.normal_tolerance : 2.0;
+            SkinCorrective(scene, pose, inst, prim, b.base_positions, b.base_normals, b.positions, b.normals, tolerance,
+                           normal_tolerance, x);
           } else {
             x.d = b.positions - b.base_positions;
             x.dn = b.normals - b.base_normals;
             x.kept.clear();
             for (Eigen::Index v = 0; v < x.d.rows(); ++v)
-              if (static_cast<double>(x.d.row(v).norm()) > tolerance) x.kept.push_back(static_cast<std::uint32_t>(v));
+              if (static_cast<double>(x.d.row(v).norm()) > tolerance ||
+                  static_cast<double>((b.normals.row(v).normalized() - b.base_normals.row(v)).norm()) > options.normal_tolerance)
+                x.kept.push_back(static_cast<std::uint32_t>(v));
           }
           any = any || !x.kept.empty();
         }

@@ -30,7 +30,7 @@ namespace exo::rig {
 /// How frames are stored (docs/gltf.md, "Baking"):
 ///  - kDense: one morph target per frame holding every vertex (frame_k − base, float);
 ///  - kSparse: one morph target per frame holding only the vertices that moved more than the
-///    tolerance from the base (glTF sparse accessors), POSITION deltas quantised to normalized
+///    tolerance (or whose normal turned more than the normal tolerance) from the base (glTF sparse accessors), POSITION deltas quantised to normalized
 ///    int16 (KHR_mesh_quantization) with a per-target scale carried by the animated weight:
 ///    target k stores round(Δ / s_k · 32767), weight k at frame k is s_k (s_k: the largest delta
 ///    component of the mesh instance's vertices at frame k), NORMAL deltas as floats Δn / s_k.
@@ -42,7 +42,8 @@ namespace exo::rig {
 ///    (LINEAR: at t_k exactly the sampled pose), so any glTF player's linear blend skinning
 ///    plays it. Where the baked deformation is not LBS of the rest mesh (DQS, a rig, the
 ///    source's own morph targets) each frame k whose result moves a vertex more than the
-///    tolerance away from LBS gets one corrective morph target, stored as kSparse's are: the
+///    tolerance away from LBS, or turns its normal more than the normal tolerance from LBS's,
+///    gets one corrective morph target, stored as kSparse's are: the
 ///    bind-space δ with L_v (p_v + δ) + t_v = x_v (x_v: the frame's result, L_v, t_v: the
 ///    vertex's blended skin matrix; the node's world matrix for an unskinned mesh), and
 ///    NORMAL δ such that cof(L_v)(n_v + δn) points along the result's normal; its LINEAR
@@ -63,6 +64,11 @@ struct BakeOptions {
   /// no delta; kSkin: a vertex whose result is at most this far from LBS stores no corrective.
   /// Negative: 1e-4 of the diagonal of the first frame's bounding box.
   double tolerance = -1.0;
+  /// kSparse, kSkin: a vertex is also kept when its unit normal is farther than this (the chord
+  /// between unit normals, about the angle in radians) from the base's normal (kSparse) or from
+  /// LBS's normal (kSkin; when the source primitive has normals), so shading follows the result
+  /// too. 2 keeps vertices by position only.
+  double normal_tolerance = 0.01;
   /// Encode the buffer's views (not images) with EXT_meshopt_compression (meshoptimizer's vertex
   /// codec, ATTRIBUTES mode, lossless) where that makes them smaller; the extension is then
   /// required, the decoded bytes living in a fallback buffer without data.
