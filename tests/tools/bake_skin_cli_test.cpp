@@ -12,6 +12,7 @@
 #include <cstdio>
 
 #include "exo/core/offline/obj.h"
+#include "gltf_builder.h"
 #include "test_util.h"
 
 namespace exo::test {
@@ -69,6 +70,7 @@ struct Case {
   double fps;
   bool corrected;         // expects corrective targets
   bool no_warnings;       // the validator finds no warnings either
+  int morphs = 0;         // the source's morph targets, kept before the correctives
 };
 
 // Bakes the case, then compares frames 0, ~1/3, ~2/3 and the last with the source's pose and
@@ -85,6 +87,8 @@ void CheckSkinBake(const Case& c, const fs::path& dir) {
   const double tolerance = NumberAfter(r.output, "tolerance ");
   const double duration = NumberAfter(r.output, "primitives (");
   const int targets = static_cast<int>(NumberAfter(r.output, "joint channels, "));
+  const int morphs = c.morphs > 0 ? static_cast<int>(NumberAfter(r.output, "corrective targets, ")) : 0;
+  EXPECT_EQ(morphs, c.morphs) << r.output;
   ASSERT_GT(frames, 2) << r.output;
   ASSERT_GT(tolerance, 0.0) << r.output;
 
@@ -103,20 +107,25 @@ void CheckSkinBake(const Case& c, const fs::path& dir) {
   EXPECT_TRUE(skinned);
   EXPECT_TRUE(joints);
   int rotations = 0, weights = 0;
+  for (const json& m : doc["meshes"])
+    if (m.contains("weights")) {
+      EXPECT_EQ(m["weights"].size(), doc_targets);
+    }
   for (const json& ch : doc["animations"][0]["channels"]) {
     rotations += ch["target"]["path"] == "rotation";
     weights += ch["target"]["path"] == "weights";
   }
   EXPECT_GT(rotations, 0);
   for (const json& s : doc["animations"][0]["samplers"]) EXPECT_EQ(s["interpolation"], "LINEAR");
+  // The source's morph targets come first, with their sampled weights in the same channel.
   if (c.corrected) {
     EXPECT_GT(targets, 0) << r.output;
     EXPECT_GT(weights, 0);
-    EXPECT_GT(doc_targets, 0u);
+    EXPECT_EQ(doc_targets, static_cast<std::size_t>(c.morphs + targets));
   } else {
     EXPECT_EQ(targets, 0) << r.output;
-    EXPECT_EQ(weights, 0);
-    EXPECT_EQ(doc_targets, 0u);
+    EXPECT_EQ(weights, c.morphs > 0 ? 1 : 0);
+    EXPECT_EQ(doc_targets, static_cast<std::size_t>(c.morphs));
     EXPECT_FALSE(doc.contains("extensionsRequired"));
   }
 
@@ -183,14 +192,54 @@ TEST(SkinBakeCli, TheFigureBakedWithItsSkinPlaysAsDqs) {
   CheckSkinBake({"figure-dqs", GltfAsset("figure.glb"), "", "--skinning dqs", 30, true, true}, dir);
 }
 
-// The blob has morph targets and no skin: its node's transform and its morph weights become
-// correctives on a rigid mesh.
-TEST(SkinBakeCli, MorphTargetsOfTheSourceBecomeCorrectives) {
+// The source's morph targets stay morph targets (targets 0 … T − 1 of every primitive, as the
+// source has them) and their weights are sampled into the weights channel, LINEAR at the frames'
+// times; correctives, when the result is not LBS, follow them in the same channel. Generated
+// skinned tubes with an animated "bulge" target (float, and KHR_mesh_quantization's SHORT deltas),
+// baked with LBS (no corrective at all) and DQS.
+TEST(SkinBakeCli, TheSourcesMorphTargetsStayMorphTargetsWithTheirAnimatedWeights) {
+  const fs::path dir = TempDir("bake_skin_morph");
+  TubeOptions o;
+  o.morph = true;
+  o.keys = 13;
+  TubeCharacter(o).Write(dir / "tube.glb");
+  o.quantized = true;
+  TubeCharacter(o).Write(dir / "quantized.glb");
+  CheckSkinBake({"morph-lbs", dir / "tube.glb", "bend", "", 24, false, true, 1}, dir);
+  CheckSkinBake({"morph-dqs", dir / "tube.glb", "bend", "--skinning dqs", 30, true, true, 1}, dir);
+  CheckSkinBake({"morph-quantized-lbs", dir / "quantized.glb", "bend", "", 30, false, true, 1}, dir);
+
+  // The kept target is the source's bulge and its weight the source's, sampled at every frame.
+  const json doc = Document(dir / "morph-lbs.glb");
+  ASSERT_EQ(doc["animations"][0]["channels"].size(), doc["animations"][0]["samplers"].size());
+  int found = 0;
+  for (const json& ch : doc["animations"][0]["channels"]) {
+    if (ch["target"]["path"] != "weights") continue;
+    ++found;
+    const json& sampler = doc["animations"][0]["samplers"][ch["sampler"].get<std::size_t>()];
+    const json& input = doc["accessors"][sampler["input"].get<std::size_t>()];
+    const json& output = doc["accessors"][sampler["output"].get<std::size_t>()];
+    EXPECT_EQ(input["count"], 25);  // 1 s at 24 fps, both ends
+    EXPECT_EQ(output["count"], 25);  // one weight per frame: the bulge's
+  }
+  EXPECT_EQ(found, 1);
+  for (const json& p : doc["meshes"][0]["primitives"]) {
+    ASSERT_EQ(p["targets"].size(), 1u);
+    const json& position = doc["accessors"][p["targets"][0]["POSITION"].get<std::size_t>()];
+    EXPECT_EQ(position["componentType"], 5126);  // floats, as decoded
+    EXPECT_GT(position["max"][0].get<double>(), 0.09);  // the bulge pushes x out by up to 0.1
+  }
+}
+
+// The blob has morph targets and no skin: its targets stay targets with their weights, and its
+// node's transform is the joint channels.
+TEST(SkinBakeCli, MorphTargetsOfAnUnskinnedMeshStayMorphTargets) {
   const fs::path dir = TempDir("bake_skin_blob");
   const fs::path out = dir / "blob.gltf";
   const auto r = Exo("bake " + ShellQuote(GltfAsset("morph_blob.gltf")) + " --mode skin -q -o " + ShellQuote(out));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_GT(NumberAfter(r.output, "joint channels, "), 0) << r.output;
+  EXPECT_EQ(NumberAfter(r.output, "joint channels, "), 0) << r.output;  // no corrective: LBS of the morphed rest is the result
+  EXPECT_GT(NumberAfter(r.output, "corrective targets, "), 0) << r.output;
   const double tolerance = NumberAfter(r.output, "tolerance ");
   for (const float t : {0.0f, 0.5f, 1.0f}) {
     const core::ObjMesh src = Pose(dir, GltfAsset("morph_blob.gltf"), "", t), baked = Pose(dir, out, "", t);

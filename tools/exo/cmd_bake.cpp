@@ -44,8 +44,8 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--mode", opt->mode,
                   "dense: every vertex of every frame (float); sparse: only the vertices that moved more than --tolerance, "
                   "deltas quantised to int16 (KHR_mesh_quantization); skin: the skin and the joints sampled at every frame (LINEAR), "
-                  "plus per frame a sparse corrective target of the vertices farther than --tolerance from LBS (DQS, --rig, "
-                  "morph targets)")
+                  "plus per frame a sparse corrective target of the vertices farther than --tolerance from LBS (DQS, --rig); "
+                  "the source's morph targets stay morph targets with their sampled weights")
       ->check(CLI::IsMember({"dense", "sparse", "skin"}))
       ->capture_default_str();
   CLI::Option* tolerance = cmd->add_option(
@@ -92,7 +92,9 @@ void AddBakeCommand(CLI::App& app, int* exit_code) {
       const rig::BakeSummary s = rig::BakeGltf(character, bake, opt->out, pool);
       std::cerr << "exo: baked " << s.frames << " frames of " << s.primitives << " primitives ("
                 << s.duration_in_seconds << " s) into " << opt->out << " (" << s.bytes << " bytes";
-      if (bake.mode == rig::BakeMode::kSkin) std::cerr << ", " << s.channels << " joint channels, " << s.targets << " corrective targets";
+      if (bake.mode == rig::BakeMode::kSkin)
+        std::cerr << ", " << s.channels << " joint channels, " << s.targets << " corrective targets, " << s.morph_targets
+                  << " morph targets kept";
       if (bake.mode != rig::BakeMode::kDense) std::cerr << ", " << s.deltas << " vertex deltas, tolerance " << s.tolerance;
       std::cerr << ")\n";
       return 0;

@@ -637,13 +637,14 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     core::Points3f base_positions, base_normals, positions, normals;  // base, frame k
     FrameDeltas deltas;
     json attributes, targets = json::array();
+    core::Points3f morphed_positions, morphed_normals;  // kSkin: the base with the source's morph targets at frame k
   };
   std::vector<Baked> baked;
   std::vector<std::size_t> first_of_instance;  // baked[first_of_instance[i]...] are instance i's
   for (std::size_t i = 0; i < scene.instances.size(); ++i) {
     first_of_instance.push_back(baked.size());
     for (std::size_t p = 0; p < scene.meshes[static_cast<std::size_t>(scene.instances[i].mesh)].primitives.size(); ++p)
-      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}, {}, {}, {}, json(), json::array()});
+      baked.push_back({static_cast<std::int32_t>(i), static_cast<std::int32_t>(p), {}, {}, {}, {}, {}, json(), json::array(), {}, {}});
   }
   first_of_instance.push_back(baked.size());
   ScenePose pose;
@@ -669,6 +670,18 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   std::vector<Transform> sampled;
   if (skin_mode) sampled.reserve(static_cast<std::size_t>(frames) * joints);
   std::vector<std::vector<int>> target_frames(scene.instances.size());
+  // kSkin: per instance, the source's morph targets kept as targets 0 … T − 1 (the correctives
+  // follow them), and every frame's sampled morph weights (ScenePose::weights, frame-major).
+  std::vector<std::size_t> morphs(scene.instances.size(), 0);
+  for (std::size_t i = 0; i < scene.instances.size() && skin_mode; ++i) {
+    const MeshInstance& inst = scene.instances[i];
+    std::size_t t = static_cast<std::size_t>(std::max(0, inst.weight_count));
+    for (const Primitive& p : scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives)
+      t = std::min(t, static_cast<std::size_t>(std::max(0, p.target_count)));
+    morphs[i] = t;
+  }
+  std::vector<float> sampled_weights;
+  if (skin_mode) sampled_weights.reserve(static_cast<std::size_t>(frames) * scene.rest_weights.size());
   double tolerance = 0.0;
   std::size_t deltas = 0;
   for (int k = 0; k < frames; ++k) {
@@ -678,7 +691,10 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     } else {
       EvaluatePose(scene, anim, BakeFrameTime(k, duration, options.fps), pose);
     }
-    if (skin_mode) sampled.insert(sampled.end(), pose.locals.begin(), pose.locals.end());
+    if (skin_mode) {
+      sampled.insert(sampled.end(), pose.locals.begin(), pose.locals.end());
+      sampled_weights.insert(sampled_weights.end(), pose.weights.begin(), pose.weights.end());
+    }
     for (std::size_t bi = 0; bi < baked.size(); ++bi) {
       Baked& b = baked[bi];
       const MeshInstance& inst = scene.instances[static_cast<std::size_t>(b.instance)];
@@ -732,6 +748,16 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
           b.attributes[a.name] = bin.Accessor({{"bufferView", bin.View(data, a.values.size() * 4, kArrayBuffer)},
                                                {"componentType", kFloat}, {"count", n}, {"type", a.type}});
         }
+        // kSkin: the source's morph targets, as the source has them (bind space, floats); a
+        // target without NORMAL deltas gets a zero NORMAL accessor, as the correctives have one.
+        for (std::size_t t = 0; skin_mode && t < morphs[static_cast<std::size_t>(b.instance)] && n > 0; ++t) {
+          json target = {{"POSITION", bin.Vec3(prim.morph_positions.data() + 3 * t * n, n, true)}};
+          if (prim.morph_normals.rows() == prim.morph_positions.rows())
+            target["NORMAL"] = bin.Vec3(prim.morph_normals.data() + 3 * t * n, n, false);
+          else
+            target["NORMAL"] = bin.Accessor({{"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
+          b.targets.push_back(std::move(target));
+        }
         if (skin_mode && inst.skin >= 0 && n > 0) {
           const std::size_t influences = static_cast<std::size_t>(prim.influences);
           std::vector<std::uint16_t> j4(4 * n);
@@ -784,11 +810,27 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
           FrameDeltas& x = b.deltas;
           if (skin_mode) {
             const Primitive& prim = scene.meshes[static_cast<std::size_t>(inst.mesh)].primitives[static_cast<std::size_t>(b.primitive)];
-            // Normals the source does not have (computed from the triangles) are compared by position only:
-            // LBS of the computed bind normals is as good a normal as the posed triangles'.
+            // The base a player morphs: bind positions + Σ w_t Δ_t, normals n + Σ w_t Δn_t (not
+            // normalised: the corrective's normal delta completes that sum).
+            const core::Points3f* base_p = &b.base_positions;
+            const core::Points3f* base_n = &b.base_normals;
+            const Eigen::Index n = b.base_positions.rows();
+            const float* w = pose.weights.data() + inst.weights_offset;
+            bool morphed = false;
+            for (std::size_t t = 0; t < morphs[i]; ++t) {
+              if (w[t] == 0.0f) continue;
+              if (!morphed) {
+                b.morphed_positions = b.base_positions;
+                b.morphed_normals = b.base_normals;
+                morphed = true;
+              }
+              const Eigen::Index row = static_cast<Eigen::Index>(t) * n;
+              b.morphed_positions += w[t] * prim.morph_positions.middleRows(row, n);
+              if (prim.morph_normals.rows() == prim.morph_positions.rows()) b.morphed_normals += w[t] * prim.morph_normals.middleRows(row, n);
+            }
+            if (morphed) base_p = &b.morphed_positions, base_n = &b.morphed_normals;
             const double normal_tolerance = prim.normals.rows() == prim.positions.rows() ? options.normal_tolerance : 2.0;
-            SkinCorrective(scene, pose, inst, prim, b.base_positions, b.base_normals, b.positions, b.normals, tolerance,
-                           normal_tolerance, x);
+            SkinCorrective(scene, pose, inst, prim, *base_p, *base_n, b.positions, b.normals, tolerance, normal_tolerance, x);
           } else {
             x.d = b.positions - b.base_positions;
             x.dn = b.normals - b.base_normals;
@@ -817,7 +859,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
     if (options.progress) options.progress(k + 1, frames);
   }
   for (Baked& b : baked) {  // only the JSON is needed from here on
-    b.base_positions = b.positions = b.base_normals = b.normals = core::Points3f();
+    b.base_positions = b.positions = b.base_normals = b.normals = b.morphed_positions = b.morphed_normals = core::Points3f();
     b.deltas = FrameDeltas();
   }
 
@@ -831,7 +873,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
                          {"count", frames}, {"type", "SCALAR"}, {"min", {times.front()}}, {"max", {times.back()}}});
   };
   json doc = {{"asset", {{"version", "2.0"}, {"generator", "exoskin exo bake"}}}, {"scene", 0}};
-  int primitive_count = 0, target_count = 0, channel_count = 0;
+  int primitive_count = 0, target_count = 0, channel_count = 0, morph_count = 0;
   auto primitive_json = [&](const Primitive& prim, Baked& bk) {
     json jp = {{"attributes", std::move(bk.attributes)}, {"mode", 4}};
     if (!prim.triangles.empty())
@@ -947,11 +989,15 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
       for (std::size_t p = 0; p < sm.primitives.size(); ++p, ++b) prims.push_back(primitive_json(sm.primitives[p], baked[b]));
       json mesh = {{"name", sm.name.empty() ? inst.name : sm.name}, {"primitives", prims}};
       const std::vector<int>& tf = target_frames[i];
-      if (!tf.empty()) {
-        std::vector<float> w0(tf.size(), 0.0f);  // the weights at frame 0, for a viewer that does not play
-        if (tf[0] == 0) w0[0] = scales[i][0];
+      const std::size_t kept = morphs[i];
+      if (kept + tf.size() > 0) {
+        // The weights at frame 0, for a viewer that does not play: the source's, then the correctives'.
+        std::vector<float> w0(kept + tf.size(), 0.0f);
+        for (std::size_t t = 0; t < kept; ++t) w0[t] = sampled_weights[static_cast<std::size_t>(inst.weights_offset) + t];
+        if (!tf.empty() && tf[0] == 0) w0[kept] = scales[i][0];
         mesh["weights"] = w0;
         target_count += static_cast<int>(tf.size());
+        morph_count += static_cast<int>(kept);
       }
       meshes.push_back(std::move(mesh));
     }
@@ -1033,12 +1079,24 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
         }
       }
       channel_count = static_cast<int>(channels.size());
+      // Per instance: the source's morph weights sampled at every frame (when they change), then
+      // each corrective's (s_k at its frame, 0 elsewhere).
+      const std::size_t all_weights = scene.rest_weights.size();
       for (std::size_t i = 0; i < scene.instances.size(); ++i) {
         const std::vector<int>& tf = target_frames[i];
-        if (tf.empty()) continue;
-        values.assign(static_cast<std::size_t>(frames) * tf.size(), 0.0f);
+        const std::size_t kept = morphs[i], width = kept + tf.size();
+        const std::size_t off = static_cast<std::size_t>(scene.instances[i].weights_offset);
+        bool varies = !tf.empty();
+        for (int k = 1; k < frames && !varies; ++k)
+          for (std::size_t t = 0; t < kept; ++t)
+            varies = varies || sampled_weights[static_cast<std::size_t>(k) * all_weights + off + t] != sampled_weights[off + t];
+        if (width == 0 || !varies) continue;
+        values.assign(static_cast<std::size_t>(frames) * width, 0.0f);
+        for (int k = 0; k < frames; ++k)
+          for (std::size_t t = 0; t < kept; ++t)
+            values[static_cast<std::size_t>(k) * width + t] = sampled_weights[static_cast<std::size_t>(k) * all_weights + off + t];
         for (std::size_t t = 0; t < tf.size(); ++t)
-          values[static_cast<std::size_t>(tf[t]) * tf.size() + t] = scales[i][static_cast<std::size_t>(tf[t])];
+          values[static_cast<std::size_t>(tf[t]) * width + kept + t] = scales[i][static_cast<std::size_t>(tf[t])];
         channel(static_cast<std::size_t>(scene.instances[i].joint), "weights", values, "SCALAR");
       }
       if (!channels.empty())
@@ -1065,6 +1123,7 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
   summary.deltas = deltas;
   summary.targets = target_count;
   summary.channels = channel_count;
+  summary.morph_targets = morph_count;
   return summary;
 }
 

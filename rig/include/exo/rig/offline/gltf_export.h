@@ -40,14 +40,16 @@ namespace exo::rig {
 ///    skins' joints and inverse binds, JOINTS_n / WEIGHTS_n, bind-space positions and normals)
 ///    and the animation is the joints' sampled translation, rotation and scale at every frame
 ///    (LINEAR: at t_k exactly the sampled pose), so any glTF player's linear blend skinning
-///    plays it. Where the baked deformation is not LBS of the rest mesh (DQS, a rig, the
-///    source's own morph targets) each frame k whose result moves a vertex more than the
+///    plays it. The source's morph targets stay morph targets 0 … T − 1 (floats, bind space) with
+///    their weights sampled at every frame into the mesh node's LINEAR `weights` channel. Where
+///    the baked deformation is not LBS of the morphed rest mesh (DQS, a rig) each frame k whose
+///    result moves a vertex more than the
 ///    tolerance away from LBS, or turns its normal more than the normal tolerance from LBS's,
 ///    gets one corrective morph target, stored as kSparse's are: the
-///    bind-space δ with L_v (p_v + δ) + t_v = x_v (x_v: the frame's result, L_v, t_v: the
+///    bind-space δ with L_v (p_v + δ) + t_v = x_v (p_v: the morphed bind position, x_v: the frame's result, L_v, t_v: the
 ///    vertex's blended skin matrix; the node's world matrix for an unskinned mesh), and
 ///    NORMAL δ such that cof(L_v)(n_v + δn) points along the result's normal; its LINEAR
-///    weight is s_k at t_k, 0 at the other frames. A plain LBS bake has no targets at all.
+///    weight is s_k at t_k, 0 at the other frames. A plain LBS bake has no correctives at all.
 ///    A skinned mesh's node becomes a root of the scene when nothing hangs from it and it is
 ///    no joint (glTF ignores its parents' transforms), so validators do not warn.
 enum class BakeMode : std::uint8_t { kDense, kSparse, kSkin };
@@ -88,6 +90,7 @@ struct BakeSummary {
   std::size_t deltas = 0;            ///< vertex deltas stored over all targets
   int targets = 0;                   ///< morph targets written, over all meshes
   int channels = 0;                  ///< kSkin: joint channels (translation, rotation, scale) written
+  int morph_targets = 0;             ///< kSkin: the source's morph targets kept, over all meshes
 };
 
 /// Bakes `options.animation` of `character.scene` into `out` (.glb: binary; .gltf: JSON with an
