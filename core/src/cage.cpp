@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "cage_kernel.h"
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 
 namespace exo::core {
@@ -180,12 +182,17 @@ void DenseRows(const float* w0, std::size_t C, const Vec3f* rest, const Vec3f* m
   }
 }
 
+// Bytes from one output to the next.
+std::size_t OutStride(const std::span<Vec3f>&) { return sizeof(Vec3f); }
+std::size_t OutStride(const StridedSpan<Vec3f>& s) { return s.stride(); }
+
 // Compressed rows [first, end): per region, G = [F·D; Vᵀ·D] ((r + 4) by 3, on the stack), then
 // x_i = r_i + c_i·G. G depends only on the region (its sums run over k in order), and each row's
 // sum runs over q in order with separate multiplies and adds, in a block of kLaneRows or alone:
 // any split gives the same bits.
 template <class Out>
-void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out) {
+void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out,
+                    bool avx2) {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
   constexpr std::size_t kL = CageTable::kLaneRows;
@@ -207,6 +214,25 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
       continue;
     }
     const std::size_t R = static_cast<std::size_t>(g.rank), Q = R + 4;
+    if (avx2) {
+      static_assert(sizeof(Vec3f) == 3 * sizeof(float));
+      cage_detail::RegionArgs a;
+      a.vt = w;
+      a.coeff = w + C * R;
+      a.moved = moved->data();
+      a.rest = rest->data();
+      a.affine = &M[0][0];
+      a.rest_points = r0->data();
+      a.out = reinterpret_cast<unsigned char*>(&out[g.first]);
+      a.stride = OutStride(out);
+      a.C = C;
+      a.R = R;
+      a.rows = g.rows;
+      a.lo = lo;
+      a.hi = hi;
+      cage_detail::CompressedRegionAvx2(a);
+      continue;
+    }
     for (std::size_t q = 0; q < 4; ++q)
       for (std::size_t c = 0; c < 3; ++c) G[q][c] = M[q][c];
     for (std::size_t q = 4; q < Q; ++q) G[q][0] = G[q][1] = G[q][2] = 0.0f;
@@ -253,10 +279,10 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
 
 // Rows [first, end) of the job into `out` (a packed std::span or a StridedSpan, indexed by row).
 template <class Out>
-void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out) {
+void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out, bool avx2) {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
-  if (t.compressed()) return CompressedRows(t, moved, first, end, out);
+  if (t.compressed()) return CompressedRows(t, moved, first, end, out, avx2);
   if (t.dense) return DenseRows(t.weights.data(), C, rest, moved, t.rest_points.data(), first, end, 0, out);
   for (std::size_t row = first; row < end; ++row) {
     const Vec3f* r = t.rest_points.data() + row;
@@ -278,8 +304,9 @@ void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::si
 bool CageJob::Run() const {
   if (!Validate()) return false;
   const ResolvedRange r = ResolveJobRange(begin, end, size());
-  if (out_positions.packed()) CageRows(*table, cage_points.data(), r.begin, r.end, out_positions.as_span());
-  else CageRows(*table, cage_points.data(), r.begin, r.end, out_positions);
+  const bool avx2 = EXO_AVX2_BUILD && kernel == CageKernel::kAuto && CpuHasAvx2Fma();
+  if (out_positions.packed()) CageRows(*table, cage_points.data(), r.begin, r.end, out_positions.as_span(), avx2);
+  else CageRows(*table, cage_points.data(), r.begin, r.end, out_positions, avx2);
   return true;
 }
 

@@ -11,6 +11,7 @@
 #include <numbers>
 #include <random>
 
+#include "exo/core/cpu.h"
 #include "exo/core/job.h"
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/error.h"
@@ -795,6 +796,92 @@ TEST(CageCompressed, DeterministicForAnyThreadCountAndSplit) {
   for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 3}, {3, 255}, {255, 257}, {257, 513}, {513, 600}})
     ASSERT_TRUE(job.Slice(b0, e0).Run());
   EXPECT_EQ(std::memcmp(sliced.data(), whole.data(), whole.size() * sizeof(Vec3f)), 0);
+}
+
+// The compressed layout's two kernels (CageKernel): each within float rounding of the table's
+// formula evaluated in double, G = [F·D; Vᵀ·D] and x_i = r_i + c_i·G, by the bound the header
+// states; the AVX2 build bit for bit the same through a strided output and any slice.
+TEST(CageCompressed, FastKernelEqualsReferenceWithinRounding) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(31, 23);  // 713 points: 3 regions, the last of 201 rows
+  SerialRunner serial;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  ASSERT_TRUE(c.compressed());
+  std::size_t low_rank = 0;
+  for (int rank : c.region_rank) low_rank += rank >= 0;
+  ASSERT_GT(low_rank, 0u);
+  // The bend, plus a non-affine jitter of every cage point.
+  std::vector<Vec3f> moved = BentArmCage(r);
+  std::mt19937 rng(9);
+  std::normal_distribution<float> jitter(0.0f, 0.02f);
+  for (Vec3f& p : moved) p += Vec3f(jitter(rng), jitter(rng), jitter(rng));
+  const std::size_t B = pts.size(), C = c.cage_point_count();
+  std::vector<Vec3f> fast(B), ref(B);
+  ASSERT_TRUE((CageJob{&c, moved, fast, 0}.Run()));
+  CageJob reference{&c, moved, ref, 0};
+  reference.kernel = CageKernel::kPortable;
+  ASSERT_TRUE(reference.Run());
+  std::vector<Eigen::Vector3d> D(C);
+  for (std::size_t k = 0; k < C; ++k) D[k] = (moved[k] - c.rest_cage_points[k]).cast<double>();
+  const double u = std::ldexp(1.0, -22);
+  std::size_t differ = 0;
+  double worst = 0.0, worst_bound = 0.0;
+  for (std::size_t j = 0; j < c.region_count(); ++j) {
+    const int rank = c.region_rank[j];
+    const std::size_t first = j * CageTable::kRegionRows, rows = std::min(CageTable::kRegionRows, B - first);
+    if (rank < 0) {  // exact rows: one kernel
+      for (std::size_t l = 0; l < rows; ++l) EXPECT_EQ(fast[first + l], ref[first + l]);
+      continue;
+    }
+    const std::size_t R = static_cast<std::size_t>(rank), Q = R + 4;
+    const float* w = c.weights.data() + c.region_offsets[j];
+    // Row q of [F; Vᵀ] at cage point k; G and Σ_k |basis| |D| in double.
+    auto basis = [&](std::size_t q, std::size_t k) {
+      return static_cast<double>(q < 4 ? c.affine_fit[q * C + k] : w[k * R + q - 4]);
+    };
+    std::vector<Eigen::Vector3d> G(Q, Eigen::Vector3d::Zero()), Gabs(Q, Eigen::Vector3d::Zero());
+    for (std::size_t q = 0; q < Q; ++q)
+      for (std::size_t k = 0; k < C; ++k) {
+        G[q] += basis(q, k) * D[k];
+        Gabs[q] += std::abs(basis(q, k)) * D[k].cwiseAbs();
+      }
+    for (std::size_t l = 0; l < rows; ++l) {
+      const float* coeff = w + C * R + (l / 8) * 8 * Q + l % 8;
+      Eigen::Vector3d x = pts[first + l].cast<double>(), s1 = Eigen::Vector3d::Zero(), s2 = Eigen::Vector3d::Zero();
+      for (std::size_t q = 0; q < Q; ++q) {
+        const double cq = coeff[8 * q];
+        x += cq * G[q];
+        s1 += std::abs(cq) * G[q].cwiseAbs();
+        s2 += std::abs(cq) * Gabs[q];
+      }
+      const Eigen::Vector3d bound =
+          u * (static_cast<double>(C + 2) * s2 + static_cast<double>(Q + 2) * s1 + pts[first + l].cast<double>().cwiseAbs());
+      const std::size_t i = first + l;
+      EXPECT_TRUE(((fast[i].cast<double>() - x).cwiseAbs().array() <= bound.array()).all())
+          << i << ": " << (fast[i].cast<double>() - x).transpose() << " bound " << bound.transpose();
+      EXPECT_TRUE(((ref[i].cast<double>() - x).cwiseAbs().array() <= bound.array()).all()) << i;
+      differ += fast[i] != ref[i];
+      worst = std::max(worst, static_cast<double>((fast[i] - ref[i]).cwiseAbs().maxCoeff()));
+      worst_bound = std::max(worst_bound, bound.maxCoeff());
+    }
+  }
+  // The bound is the worst case; the two kernels meet far closer, within 1e-6 of the cage's size
+  // (a rank left out of the sum is 5e-6 away here).
+  EXPECT_LT(worst_bound, 1e-3);
+  EXPECT_LE(worst, 1e-6 * CageSize(r));
+  // Two builds on an AVX2 machine (fused multiply-adds round differently), one otherwise.
+  if (CpuHasAvx2Fma()) EXPECT_GT(differ, 0u);
+  else EXPECT_EQ(differ, 0u);
+  // Through an interleaved buffer (stride 20 bytes) and in slices cutting blocks of 8 and regions.
+  std::vector<float> buffer(5 * B, -1.0f);
+  const StridedSpan<Vec3f> strided(reinterpret_cast<Vec3f*>(buffer.data()), B, 20);
+  const CageJob job{&c, moved, strided, 0};
+  for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 5}, {5, 13}, {13, 250}, {250, 262}, {262, 700}, {700, 713}})
+    ASSERT_TRUE(job.Slice(b0, e0).Run());
+  for (std::size_t i = 0; i < B; ++i) {
+    EXPECT_EQ(strided[i], fast[i]) << i;
+    EXPECT_EQ(buffer[5 * i + 3], -1.0f);  // the bytes between outputs untouched
+  }
 }
 
 TEST(CageCompressed, ValidateRejectsBadRegions) {

@@ -85,6 +85,17 @@ struct CageTable {
 /// Floats a region of the compressed layout holds: `rows` rows of rank r (−1: exact dense rows).
 std::size_t CageRegionFloats(std::size_t rows, int rank, std::size_t cage_points);
 
+/// The kernel of the compressed layout's low-rank regions. The AVX2 build sums with fused
+/// multiply-adds, 8 ranks or 8 rows to a vector; the portable one with separate multiplies and
+/// adds: they agree within float rounding (|Δx| ≤ 2⁻²²·((#C + 2)·Σ_q |c_q| Σ_k |V_kq| |D_k| +
+/// (r + 6)·Σ_q |c_q| |G_q| + |r_i|), tested; on the arm's cage they meet within 1e-6 of the cage's
+/// size, tested too), each is bit for bit the same for any split, and both
+/// give the rest points bit for bit for an unmoved cage. Dense, CSR and exact regions have one kernel.
+enum class CageKernel : unsigned char {
+  kAuto,      ///< AVX2 + FMA when core::CpuHasAvx2Fma() (exo/core/cpu.h), else portable
+  kPortable,  ///< the reference
+};
+
 /// The cage apply job (exo/core/job.h's contract): bound point i of [begin, end) is written to
 /// out_positions[i], x_i = r_i + Σ_k W_ik (P'_k − P_k). out_positions is a strided span (an
 /// attribute of an interleaved buffer; packed is the fast path, any stride gives the same bits).
@@ -93,6 +104,7 @@ struct CageJob {
   std::span<const Vec3f> cage_points;  ///< #C by 3: P', the deformed coarse cage points (world)
   StridedSpan<Vec3f> out_positions;    ///< #B by 3, world
   std::size_t begin = 0, end = kJobEnd;  ///< the bound points written
+  CageKernel kernel = CageKernel::kAuto;
 
   /// Shapes only (O(1); a compressed table: O(#B / kRegionRows), each region's rank and size): a
   /// table of consistent sizes, #C cage points, #B outputs, the range.

@@ -1,0 +1,158 @@
+// The AVX2 + FMA build of the compressed cage layout's kernel (cage_kernel.h), compiled for those
+// instructions between EXO_AVX2_BEGIN and EXO_AVX2_END (exo/core/cpu.h); cage.cpp calls it only
+// when core::CpuHasAvx2Fma(). Per region: G = [M; Vᵀ·D] with 8 ranks to a vector (D computed per
+// cage point as the portable kernel does), then 16 rows at a time (one vector lane per row, the
+// region's G broadcast from L1): x_l = r_l + Σ_q c_lq G_q, fused multiply-adds in q order.
+#include <cstddef>
+#include <cstdint>
+
+#include "cage_kernel.h"
+#include "exo/core/cpu.h"
+
+#if EXO_AVX2_BUILD
+#include <immintrin.h>
+
+EXO_AVX2_BEGIN
+namespace exo::core::cage_detail {
+namespace {
+
+constexpr std::size_t kMaxQ = 160 + 4 + 8;  // CageTable::kMaxRank + 4, and a vector of slack
+constexpr std::size_t kPrefetchAhead = 2048;  // floats (8 KB): a few blocks of rows ahead
+
+// The first n (1..8) lanes on.
+__m256i FirstLanes(std::size_t n) {
+  static const std::int32_t m[16] = {-1, -1, -1, -1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0};
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(m + 8 - n));
+}
+
+// G rows 4 + q0 .. 4 + q0 + n of Vᵀ·D (n ≤ 8·NC): NC vectors of 8 ranks, summed over k in order.
+// With NC ≤ 2 the even and odd k go to two sums (more chains in flight), added at the end.
+template <int NC>
+void ProjectChunks(const RegionArgs& a, std::size_t q0, std::size_t n, float* gx, float* gy, float* gz) {
+  constexpr int kSets = NC <= 2 ? 2 : 1;
+  __m256 ax[kSets][NC], ay[kSets][NC], az[kSets][NC];
+  __m256i mask[NC];
+  for (int c = 0; c < NC; ++c) {
+    const std::size_t done = 8 * static_cast<std::size_t>(c);
+    mask[c] = FirstLanes(n - done < 8 ? n - done : 8);
+    for (int s = 0; s < kSets; ++s) ax[s][c] = ay[s][c] = az[s][c] = _mm256_setzero_ps();
+  }
+  const std::size_t C = a.C, R = a.R;
+  std::size_t k = 0;
+  for (; k + static_cast<std::size_t>(kSets) <= C; k += kSets)
+    for (int s = 0; s < kSets; ++s) {
+      const std::size_t kk = k + static_cast<std::size_t>(s);
+      const float* m = a.moved + 3 * kk;
+      const float* p = a.rest + 3 * kk;
+      const __m256 dx = _mm256_set1_ps(m[0] - p[0]), dy = _mm256_set1_ps(m[1] - p[1]), dz = _mm256_set1_ps(m[2] - p[2]);
+      const float* v = a.vt + kk * R + q0;
+      _mm_prefetch(reinterpret_cast<const char*>(v + kPrefetchAhead), _MM_HINT_T0);
+      for (int c = 0; c < NC; ++c) {
+        const __m256 vv = _mm256_maskload_ps(v + 8 * c, mask[c]);
+        ax[s][c] = _mm256_fmadd_ps(vv, dx, ax[s][c]);
+        ay[s][c] = _mm256_fmadd_ps(vv, dy, ay[s][c]);
+        az[s][c] = _mm256_fmadd_ps(vv, dz, az[s][c]);
+      }
+    }
+  for (; k < C; ++k) {  // kSets = 2 and C odd: the last k into the first sum
+    const float* m = a.moved + 3 * k;
+    const float* p = a.rest + 3 * k;
+    const __m256 dx = _mm256_set1_ps(m[0] - p[0]), dy = _mm256_set1_ps(m[1] - p[1]), dz = _mm256_set1_ps(m[2] - p[2]);
+    const float* v = a.vt + k * R + q0;
+    for (int c = 0; c < NC; ++c) {
+      const __m256 vv = _mm256_maskload_ps(v + 8 * c, mask[c]);
+      ax[0][c] = _mm256_fmadd_ps(vv, dx, ax[0][c]);
+      ay[0][c] = _mm256_fmadd_ps(vv, dy, ay[0][c]);
+      az[0][c] = _mm256_fmadd_ps(vv, dz, az[0][c]);
+    }
+  }
+  for (int c = 0; c < NC; ++c) {
+    __m256 x = ax[0][c], y = ay[0][c], z = az[0][c];
+    if constexpr (kSets == 2) {
+      x = _mm256_add_ps(x, ax[1][c]);
+      y = _mm256_add_ps(y, ay[1][c]);
+      z = _mm256_add_ps(z, az[1][c]);
+    }
+    _mm256_storeu_ps(gx + 4 + q0 + 8 * static_cast<std::size_t>(c), x);
+    _mm256_storeu_ps(gy + 4 + q0 + 8 * static_cast<std::size_t>(c), y);
+    _mm256_storeu_ps(gz + 4 + q0 + 8 * static_cast<std::size_t>(c), z);
+  }
+}
+
+// Rows [b, b + 8·NB) of the region's blocks (NB = 1 or 2), those in [lo, hi) written.
+template <int NB>
+void Rows(const RegionArgs& a, std::size_t b, const float* gx, const float* gy, const float* gz) {
+  const std::size_t Q = a.R + 4;
+  const float* c = a.coeff + b * Q;  // block b / 8 starts at (b / 8)·8·Q
+  __m256 x[NB], y[NB], z[NB];
+  for (int j = 0; j < NB; ++j) x[j] = y[j] = z[j] = _mm256_setzero_ps();
+  // One cache line of coefficients per q for two blocks: the line as far ahead as kPrefetchAhead
+  // floats (then the next region's Vᵀ and coefficients, which follow in the table).
+  const float* ahead = c + 8 * NB * Q + kPrefetchAhead;
+  for (std::size_t q = 0; q < Q; ++q) {
+    _mm_prefetch(reinterpret_cast<const char*>(ahead + 16 * q), _MM_HINT_T0);
+    const __m256 g0 = _mm256_broadcast_ss(gx + q), g1 = _mm256_broadcast_ss(gy + q), g2 = _mm256_broadcast_ss(gz + q);
+    for (int j = 0; j < NB; ++j) {
+      const __m256 u = _mm256_loadu_ps(c + static_cast<std::size_t>(j) * 8 * Q + 8 * q);
+      x[j] = _mm256_fmadd_ps(u, g0, x[j]);
+      y[j] = _mm256_fmadd_ps(u, g1, y[j]);
+      z[j] = _mm256_fmadd_ps(u, g2, z[j]);
+    }
+  }
+  alignas(32) float sx[8 * NB], sy[8 * NB], sz[8 * NB];
+  for (int j = 0; j < NB; ++j) {
+    _mm256_store_ps(sx + 8 * j, x[j]);
+    _mm256_store_ps(sy + 8 * j, y[j]);
+    _mm256_store_ps(sz + 8 * j, z[j]);
+  }
+  for (std::size_t i = 0; i < 8 * NB; ++i) {
+    const std::size_t l = b + i;
+    if (l < a.lo || l >= a.hi) continue;
+    const float* r = a.rest_points + 3 * l;
+    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
+    o[0] = r[0] + sx[i];
+    o[1] = r[1] + sy[i];
+    o[2] = r[2] + sz[i];
+  }
+}
+
+}  // namespace
+
+void CompressedRegionAvx2(const RegionArgs& a) {
+  alignas(32) float gx[kMaxQ], gy[kMaxQ], gz[kMaxQ];
+  for (std::size_t q = 0; q < 4; ++q) {
+    gx[q] = a.affine[3 * q];
+    gy[q] = a.affine[3 * q + 1];
+    gz[q] = a.affine[3 * q + 2];
+  }
+  for (std::size_t q0 = 0; q0 < a.R; q0 += 32) {
+    const std::size_t n = a.R - q0 < 32 ? a.R - q0 : 32;
+    switch ((n + 7) / 8) {
+      case 1: ProjectChunks<1>(a, q0, n, gx, gy, gz); break;
+      case 2: ProjectChunks<2>(a, q0, n, gx, gy, gz); break;
+      case 3: ProjectChunks<3>(a, q0, n, gx, gy, gz); break;
+      default: ProjectChunks<4>(a, q0, n, gx, gy, gz); break;
+    }
+  }
+  std::size_t b = a.lo / 8 * 8;
+  while (b < a.hi) {
+    if (b + 8 < a.hi) {  // the next block has rows to write too (and is within the padded rows)
+      Rows<2>(a, b, gx, gy, gz);
+      b += 16;
+    } else {
+      Rows<1>(a, b, gx, gy, gz);
+      b += 8;
+    }
+  }
+}
+
+}  // namespace exo::core::cage_detail
+EXO_AVX2_END
+
+#else
+
+namespace exo::core::cage_detail {
+void CompressedRegionAvx2(const RegionArgs&) {}
+}  // namespace exo::core::cage_detail
+
+#endif
