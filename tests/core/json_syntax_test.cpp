@@ -100,6 +100,22 @@ TEST(JsonSyntax, EachKindOfErrorIsToldInTheProjectsWordsAtItsLineAndColumn) {
   }
 }
 
+// Keys and values of a file quoted in messages are printable: control characters (from \u
+// escapes), DEL and bytes that are not UTF-8 become \xNN; well-formed UTF-8 stays.
+TEST(JsonSyntax, MessagesQuoteTheFilesTextPrintably) {
+  EXPECT_EQ(PrintableText("caf\xC3\xA9 \x1b[31m\x7f \xC3( \xED\xA0\x80 \xF0\x9F\x98\x80"),
+            "caf\xC3\xA9 \\x1b[31m\\x7f \\xc3( \\xed\\xa0\\x80 \xF0\x9F\x98\x80");
+  const std::string once = PrintableText("a\x01\xff");
+  EXPECT_EQ(PrintableText(once), once);
+  try {
+    const SpecNode root = ParseSpecText(R"({"k\u001b": {"x": "\u0007"}})", "spec.json");
+    root.Find("k\x1b")->Finish();
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), "spec.json: k\\x1b.x: unknown field");
+  }
+}
+
 // The scanner and the library agree on every text: valid documents damaged at random (a byte
 // inserted, deleted or replaced, from JSON's punctuation, letters, digits, controls and non-ASCII
 // bytes) are accepted by both or rejected by both.

@@ -122,6 +122,9 @@ TEST(DeformersCli, BadInputExitsTwoNamingThePlace) {
       {kTri, R"({"deformers": [{"type": "twist", "rate": "fast"}]})", "deformers[0].rate: expected a number"},
       {kTri, R"({"deformers": [{"type": "twist", "axis": "w"}]})", "deformers[0].axis: \"w\" is not one of"},
       {kTri, R"({"deformers": [{"type": "twist", "rate": 1e400}]})", "spec.json:1:42: invalid JSON: number '1e400' is beyond the range of a double"},
+      // the file's own bytes in a message are printable: escapes decoding to control characters
+      {kTri, R"({"deformers": [{"type": "tw\u001b[31mist"}]})", "deformers[0].type: unknown deformer type \"tw\\x1b[31mist\""},
+      {kTri, R"({"deformers": [{"type": "twist", "r\u0007": 1}]})", "deformers[0].r\\x07: unknown field"},
       {kTri, R"({"deformers": [{"type": "twist", "rate": NaN}]})", "spec.json:1:42: invalid JSON: 'NaN' is not JSON (JSON has no NaN or infinity)"},
       {kTri, R"({"deformers": [{"type": "twist", "frame": {"x": [1,0,0], "y": [0,2,0], "z": [0,0,1]}}]})", "deformers[0].frame: axes x, y, z must be orthonormal"},
       // bend

@@ -61,6 +61,14 @@ std::string Excerpt(std::string_view t, std::size_t from, std::size_t to) {
   return s;
 }
 
+/// s in single quotes, built by appends (GCC 12 warns falsely, -Wrestrict, on "'" + string).
+std::string Quoted(std::string_view s) {
+  std::string q = "'";
+  q.append(s);
+  q.push_back('\'');
+  return q;
+}
+
 bool IsDigit(char c) { return c >= '0' && c <= '9'; }
 bool IsWordChar(char c) {
   return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || IsDigit(c) || c == '_';
@@ -170,7 +178,7 @@ bool Scanner::Number() {
   const auto token = [&] {
     std::size_t e = i_;
     while (e < t_.size() && (IsWordChar(t_[e]) || t_[e] == '.' || t_[e] == '+' || t_[e] == '-')) ++e;
-    return "'" + Excerpt(t_, start, e) + "'";
+    return Quoted(Excerpt(t_, start, e));
   };
   if (t_[i_] == '-') ++i_;
   if (Eof() || !IsDigit(t_[i_])) {
@@ -207,7 +215,7 @@ bool Scanner::Word() {
   const std::string_view w = t_.substr(start, i_ - start);
   if (w == "true" || w == "false" || w == "null") return true;
   if (w == "NaN" || w == "nan" || w == "Infinity" || w == "inf" || w == "infinity")
-    return Fail(start, "'" + std::string(w) + "' is not JSON (JSON has no NaN or infinity)");
+    return Fail(start, Quoted(w) + " is not JSON (JSON has no NaN or infinity)");
   return Fail(start, "unknown word '" + Excerpt(t_, start, i_) + "' (JSON's words are true, false and null; strings take double quotes)");
 }
 
@@ -324,6 +332,25 @@ std::optional<JsonSyntaxError> FindJsonSyntaxError(std::string_view text) {
     e->column = column;
   }
   return e;
+}
+
+std::string PrintableText(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    const std::size_t n = c >= 0x20 && c != 0x7F ? Utf8Length(text, i) : 0;
+    if (n == 0) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", static_cast<unsigned>(c));
+      out += b;
+      ++i;
+    } else {
+      out.append(text.substr(i, n));
+      i += n;
+    }
+  }
+  return out;
 }
 
 std::pair<std::size_t, std::size_t> JsonLineColumn(std::string_view text, std::size_t offset) {

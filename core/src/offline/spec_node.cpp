@@ -25,15 +25,16 @@ SpecNode::SpecNode(const Json* value, std::shared_ptr<const std::filesystem::pat
       used_(std::make_shared<std::set<std::string>>()),
       owner_(std::move(owner)) {}
 
+// The place and the message in printable text (keys and quoted values are the file's own bytes).
 void SpecNode::Fail(const std::string& message) const {
-  throw InputError(file_->string() + ": " + (path_.empty() ? std::string("(root)") : path_) + ": " + message);
+  throw InputError(file_->string() + ": " + PrintableText((path_.empty() ? std::string("(root)") : path_) + ": " + message));
 }
 
 void SpecNode::FailAt(const std::string& suffix, const std::string& message) const {
   std::string p = path_;
   if (!suffix.empty() && suffix[0] == '.' && p.empty()) p = suffix.substr(1);
   else p += suffix;
-  throw InputError(file_->string() + ": " + p + ": " + message);
+  throw InputError(file_->string() + ": " + PrintableText(p + ": " + message));
 }
 
 std::string SpecNode::Describe() const {

@@ -8,6 +8,7 @@
 
 #include "exo/core/offline/atomic_file.h"
 #include "exo/core/offline/error.h"
+#include "exo/core/offline/json_syntax.h"
 #include "exo/core/offline/spec_node.h"
 
 namespace exo::rig::gltf {
@@ -50,42 +51,7 @@ const char* TypeName(Type type) {
   return "?";
 }
 
-std::string Printable(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  auto hex = [&](unsigned char c) {
-    static const char* k = "0123456789abcdef";
-    out += "\\x";
-    out.push_back(k[c >> 4]);
-    out.push_back(k[c & 15]);
-  };
-  for (std::size_t i = 0; i < s.size();) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    if (c < 0x80) {
-      if (c < 0x20 || c == 0x7f) hex(c);
-      else out.push_back(static_cast<char>(c));
-      ++i;
-      continue;
-    }
-    // A well-formed UTF-8 sequence (no overlong forms, no surrogates) is kept.
-    const int len = c >= 0xc2 && c <= 0xdf ? 2 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
-    bool ok = len > 0 && i + static_cast<std::size_t>(len) <= s.size();
-    for (int k = 1; ok && k < len; ++k) ok = (static_cast<unsigned char>(s[i + static_cast<std::size_t>(k)]) & 0xc0) == 0x80;
-    if (ok && len >= 3) {
-      const auto c1 = static_cast<unsigned char>(s[i + 1]);
-      if ((c == 0xe0 && c1 < 0xa0) || (c == 0xed && c1 >= 0xa0) || (c == 0xf0 && c1 < 0x90) || (c == 0xf4 && c1 >= 0x90))
-        ok = false;
-    }
-    if (!ok) {
-      hex(c);
-      ++i;
-      continue;
-    }
-    out.append(s.substr(i, static_cast<std::size_t>(len)));
-    i += static_cast<std::size_t>(len);
-  }
-  return out;
-}
+std::string Printable(std::string_view s) { return core::PrintableText(s); }
 
 namespace {
 

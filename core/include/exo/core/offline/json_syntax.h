@@ -27,6 +27,10 @@ struct JsonSyntaxError {
 /// \u surrogates, numbers within a double's range, no comments).
 std::optional<JsonSyntaxError> FindJsonSyntaxError(std::string_view text);
 
+/// `text` as messages show it: control characters, DEL and bytes that are not well-formed UTF-8
+/// written `\xNN` (lowercase hex), well-formed UTF-8 kept. Idempotent.
+std::string PrintableText(std::string_view text);
+
 /// Line and column (from 1; columns in characters) of a byte offset of `text`.
 std::pair<std::size_t, std::size_t> JsonLineColumn(std::string_view text, std::size_t offset);
 
