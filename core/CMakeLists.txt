@@ -32,10 +32,11 @@ if(EXO_SANITIZE)
 endif()
 # The mean value coordinates' per-edge loop vectorises only without errno, FP traps and CGAL's
 # -frounding-math (these files use no CGAL). Its two builds (mean_value_kernel.h) give the same bits
-# only without FMA contraction, which GCC does by default in C++ once FMA is enabled.
+# only without FMA contraction, which GCC does by default in C++ once FMA is enabled. Its four-point
+# kernel passes 32-byte vectors between inline functions of the file (-Wno-psabi: no ABI is crossed).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value_avx2.cpp
-  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math;-ffp-contract=off")
+  PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math;-ffp-contract=off;-Wno-psabi")
 
 # exo_core_offline's one Ceres translation unit (volume-preserving FFD, exo/core/offline/ffd_volume.h),
 # apart so that Ceres' and glog's usage requirements stay out of the other sources (as in rig/).

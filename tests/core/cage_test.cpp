@@ -745,6 +745,108 @@ TEST(CageCompressed, WithinItsBudgetOfTheExactTable) {
   EXPECT_LE(worst, o.tolerance * s.cage_size);
 }
 
+TEST(MeanValue, FourLanesEqualOnePointAtATime) {
+  // MeanValueCoordinatesLanes against MeanValueCoordinates, point by point, on the arm's cage at
+  // level 2: points inside and outside, four to a call in every mix; points on a vertex, on a
+  // face, and a hair off a face's plane are left to the one-point kernel (their bit is 0).
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const MeanValueMesh mesh = MakeMeanValueMesh(r.points, r.triangles);
+  const std::size_t R = static_cast<std::size_t>(r.point_count());
+  std::vector<Eigen::Vector3d> xs;
+  for (const Vec3f& p : ArmSkin(12, 6)) xs.push_back(p.cast<double>());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.4, 1.4);
+  for (int k = 0; k < 40; ++k) xs.emplace_back(0.3 * u(rng), 0.3 * u(rng), u(rng));  // some outside
+  const std::size_t special = xs.size();
+  const Eigen::Vector3d a = r.points.row(r.triangles[100][0]), b = r.points.row(r.triangles[100][1]),
+                        c = r.points.row(r.triangles[100][2]);
+  const Eigen::Vector3d normal = (b - a).cross(c - a).normalized();
+  xs.push_back(a);                                                      // on a vertex
+  xs.push_back((a + b + c) / 3.0);                                      // on a face
+  xs.push_back((a + b + c) / 3.0 + 1e-9 * normal);                      // a hair off it
+  xs.push_back(a + 2.0 * (b - a) + 1e-9 * normal);                      // in the face's plane, off the face
+  while (xs.size() % 4) xs.emplace_back(0.0, 0.0, 0.5);
+  MeanValueScratch scratch;
+  MeanValueLanesScratch lanes;
+  std::vector<double> one(R);
+  int computed = 0, left = 0;
+  for (std::size_t g = 0; g < xs.size(); g += 4) {
+    MeanValuePoint out[4];
+    const unsigned bits = MeanValueCoordinatesLanes(mesh, &xs[g], lanes, out);
+    for (std::size_t l = 0; l < 4; ++l) {
+      const std::size_t i = g + l;
+      if (i >= special && i < special + 4) {
+        EXPECT_FALSE(bits >> l & 1u) << i;
+      }
+      if (!(bits >> l & 1u)) {
+        ++left;
+        continue;
+      }
+      ++computed;
+      const MeanValuePoint p = MeanValueCoordinates(mesh, xs[i], one, scratch);
+      ASSERT_FALSE(p.on_surface) << i;
+      EXPECT_EQ(out[l].finite, p.finite) << i;
+      EXPECT_FALSE(out[l].on_surface) << i;
+      EXPECT_NEAR(out[l].winding, p.winding, 1e-9) << i;
+      double worst = 0.0, l1 = 0.0, sum = 0.0;
+      for (std::size_t k = 0; k < R; ++k) {
+        worst = std::max(worst, std::abs(lanes.weights[4 * k + l] - one[k]));
+        l1 += std::abs(one[k]);
+        sum += lanes.weights[4 * k + l];
+      }
+      // Outside, the coordinates cancel (positive and negative triangles): rounding grows with it.
+      EXPECT_LT(worst, (std::abs(p.winding) > 0.5 ? 1e-13 : 1e-11) * l1) << i;
+      EXPECT_NEAR(sum, 1.0, 1e-12) << i;
+    }
+  }
+  EXPECT_GT(computed, 100);
+  EXPECT_GE(left, 4);
+}
+
+TEST(CageBind, ExactTableEqualsTheTextbookBind) {
+  // The bind's exact table (tolerance 0: four-lane coordinates, the one-point kernel near the
+  // surface, w = b·S by columns) against the reference: the textbook coordinates of every point,
+  // times the stencils, in double. Within 1e-6 per weight (the table stores floats).
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  std::vector<Vec3f> pts = ArmSkin(16, 8);
+  // Points on the refined surface and a hair off it, which the one-point kernel binds.
+  for (int t : {7, 900, 2001}) {
+    const Eigen::Vector3d a = r.points.row(r.triangles[static_cast<std::size_t>(t)][0]),
+                          b = r.points.row(r.triangles[static_cast<std::size_t>(t)][1]),
+                          c = r.points.row(r.triangles[static_cast<std::size_t>(t)][2]);
+    pts.push_back(((a + b + c) / 3.0).cast<float>());
+    pts.push_back(a.cast<float>());
+  }
+  ThreadPool pool(2);
+  CageBindOptions o;
+  o.tolerance = 0.0;
+  o.csr_fill = 0.0;
+  o.outside = CageOutside::kAll;
+  CageBindSummary s;
+  const CageTable table = BindCage(r, pts, o, pool, &s);
+  ASSERT_TRUE(table.dense);
+  EXPECT_GE(s.on_surface, 6u);
+  const std::size_t C = table.cage_point_count(), R = static_cast<std::size_t>(r.point_count());
+  std::vector<double> b(R);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const MeanValuePoint p = MeanValueCoordinatesReference(r.points, r.triangles, pts[i].cast<double>(), b);
+    ASSERT_TRUE(p.finite);
+    std::vector<double> w(C, 0.0);
+    for (std::size_t q = 0; q < R; ++q)
+      for (std::int32_t n = r.stencil_offsets[q]; n < r.stencil_offsets[q + 1]; ++n)
+        w[static_cast<std::size_t>(r.stencil_indices[static_cast<std::size_t>(n)])] +=
+            b[q] * r.stencil_weights[static_cast<std::size_t>(n)];
+    for (std::size_t k = 0; k < C; ++k) {
+      worst = std::max(worst, std::abs(static_cast<double>(table.Weight(i, k)) - w[k]));
+      ASSERT_NEAR(table.Weight(i, k), w[k], 1e-6) << i << " " << k;
+    }
+  }
+  EXPECT_GT(worst, 0.0);
+  ThreadPool one(1);
+  EXPECT_EQ(BindCage(r, pts, o, one).weights, table.weights);  // 1 and 2 threads: the same bits
+}
+
 TEST(CageCompressed, UnmovedIsIdentityAndAffineMapsStayExact) {
   const RefinedCage r = RefineCage(ArmLikeCage(), 2);
   const std::vector<Vec3f> pts = ArmSkin(32, 16);  // 512 points

@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <mutex>
 
 #include "exo/core/offline/cage_bind.h"
@@ -194,64 +195,92 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   Counts total;
   std::atomic<std::size_t> done{0};
   std::size_t scratch_bytes = 0;
+  // S by columns (rows increasing in each), for the four-lane w = b·S.
+  std::vector<std::int32_t> col_offsets(C + 1, 0), col_rows(refined.stencil_indices.size());
+  std::vector<double> col_values(refined.stencil_indices.size());
+  for (std::int32_t k : refined.stencil_indices) ++col_offsets[static_cast<std::size_t>(k) + 1];
+  for (std::size_t k = 0; k < C; ++k) col_offsets[k + 1] += col_offsets[k];
+  {
+    std::vector<std::int32_t> fill(col_offsets.begin(), col_offsets.end() - 1);
+    for (std::size_t r = 0; r < R; ++r)
+      for (std::int32_t n = refined.stencil_offsets[r]; n < refined.stencil_offsets[r + 1]; ++n) {
+        const std::size_t k = static_cast<std::size_t>(refined.stencil_indices[static_cast<std::size_t>(n)]);
+        const std::size_t at = static_cast<std::size_t>(fill[k]++);
+        col_rows[at] = static_cast<std::int32_t>(r);
+        col_values[at] = refined.stencil_weights[static_cast<std::size_t>(n)];
+      }
+  }
+  constexpr std::size_t kLanes = kMeanValueLanes;
   runner.ParallelFor(regions, 1, [&](std::size_t region_begin, std::size_t region_end) {
     MeanValueScratch scratch;
-    std::vector<double> b(R), w(C);
+    MeanValueLanesScratch lanes_scratch;
+    std::vector<double> b(R), w_storage(kLanes * C + 4);
+    double* w4 = w_storage.data() + ((32 - reinterpret_cast<std::uintptr_t>(w_storage.data()) % 32) % 32) / sizeof(double);
+    std::vector<double> w(C);
     Eigen::MatrixXd W(static_cast<Eigen::Index>(CageTable::kRegionRows), static_cast<Eigen::Index>(C));
     Counts counts;
     for (std::size_t j = region_begin; j < region_end; ++j) {
       const std::size_t first = j * CageTable::kRegionRows, n = std::min(CageTable::kRegionRows, B - first);
       W.setZero();
-      for (std::size_t l = 0; l < n; ++l) {
-        const std::size_t i = first + l;
-        const Eigen::Vector3d x = points[i].cast<double>();
-        const MeanValuePoint mv = MeanValueCoordinates(mesh, x, b, scratch, need_winding);
-        if (!mv.finite) {
-          ++counts.degenerate;
-          continue;  // zero row: the point stays where it is
+      // Four points at a time (the last group of a region padded with its last point): the lanes'
+      // coordinates, MeanValueCoordinates for the lanes on or near the surface, then w = b·S.
+      for (std::size_t g = 0; g < n; g += kLanes) {
+        const std::size_t lanes = std::min(kLanes, n - g);
+        Eigen::Vector3d xs[kLanes];
+        for (std::size_t l = 0; l < kLanes; ++l) xs[l] = points[first + g + std::min(l, lanes - 1)].cast<double>();
+        MeanValuePoint mvs[kLanes];
+        const unsigned computed = MeanValueCoordinatesLanes(mesh, xs, lanes_scratch, mvs);
+        double* bl = lanes_scratch.weights;
+        for (std::size_t l = 0; l < lanes; ++l) {
+          if (computed >> l & 1u) continue;
+          mvs[l] = MeanValueCoordinates(mesh, xs[l], b, scratch, need_winding);
+          for (std::size_t r = 0; r < R; ++r) bl[kLanes * r + l] = b[r];
         }
-        const bool inside = mv.on_surface || std::abs(mv.winding) >= 0.5;
-        double scale = 1.0;
-        if (mv.on_surface) ++counts.on_surface;
-        else if (inside) ++counts.inside;
-        else {
-          ++counts.outside;
-          if (options.outside == CageOutside::kKeep) continue;
-          if (options.outside == CageOutside::kFalloff) {
-            scale = Falloff(DistanceToTriangles(refined.points, refined.triangles, x) / options.falloff);
-            if (scale == 0.0) continue;
+        ComposeLanes(C, col_offsets.data(), col_rows.data(), col_values.data(), bl, w4);
+        for (std::size_t l = 0; l < lanes; ++l) {
+          const std::size_t row = g + l;
+          const Eigen::Vector3d& x = xs[l];
+          const MeanValuePoint& mv = mvs[l];
+          if (!mv.finite) {
+            ++counts.degenerate;
+            continue;  // zero row: the point stays where it is
           }
-          ++counts.outside_moved;
-        }
-        // w = b·S (1 by #C)
-        std::fill(w.begin(), w.end(), 0.0);
-        for (std::size_t r = 0; r < R; ++r) {
-          const double br = b[r];
-          if (br == 0.0) continue;
-          for (std::int32_t n2 = refined.stencil_offsets[r]; n2 < refined.stencil_offsets[r + 1]; ++n2)
-            w[static_cast<std::size_t>(refined.stencil_indices[static_cast<std::size_t>(n2)])] +=
-                br * refined.stencil_weights[static_cast<std::size_t>(n2)];
-        }
-        if (options.prune > 0.0) {
-          double wmax = 0.0;
-          for (double v : w) wmax = std::max(wmax, std::abs(v));
-          const double cut = options.prune * wmax;
-          double kept = 0.0, kept_l1 = 0.0, dropped_l1 = 0.0;
-          for (double v : w) {
-            if (std::abs(v) < cut) dropped_l1 += std::abs(v);
-            else {
-              kept += v;
-              kept_l1 += std::abs(v);
+          const bool inside = mv.on_surface || std::abs(mv.winding) >= 0.5;
+          double scale = 1.0;
+          if (mv.on_surface) ++counts.on_surface;
+          else if (inside) ++counts.inside;
+          else {
+            ++counts.outside;
+            if (options.outside == CageOutside::kKeep) continue;
+            if (options.outside == CageOutside::kFalloff) {
+              scale = Falloff(DistanceToTriangles(refined.points, refined.triangles, x) / options.falloff);
+              if (scale == 0.0) continue;
+            }
+            ++counts.outside_moved;
+          }
+          // w = b·S (1 by #C), this lane's
+          for (std::size_t k = 0; k < C; ++k) w[k] = w4[kLanes * k + l];
+          if (options.prune > 0.0) {
+            double wmax = 0.0;
+            for (double v : w) wmax = std::max(wmax, std::abs(v));
+            const double cut = options.prune * wmax;
+            double kept = 0.0, kept_l1 = 0.0, dropped_l1 = 0.0;
+            for (double v : w) {
+              if (std::abs(v) < cut) dropped_l1 += std::abs(v);
+              else {
+                kept += v;
+                kept_l1 += std::abs(v);
+              }
+            }
+            if (kept != 0.0 && std::isfinite(kept)) {
+              for (double& v : w) v = std::abs(v) < cut ? 0.0 : v / kept;
+              // ‖w' − w‖₁ = dropped + |1/s − 1|·‖w_K‖₁
+              counts.prune_l1 = std::max(counts.prune_l1, dropped_l1 + std::abs(1.0 / kept - 1.0) * kept_l1);
             }
           }
-          if (kept != 0.0 && std::isfinite(kept)) {
-            for (double& v : w) v = std::abs(v) < cut ? 0.0 : v / kept;
-            // ‖w' − w‖₁ = dropped + |1/s − 1|·‖w_K‖₁
-            counts.prune_l1 = std::max(counts.prune_l1, dropped_l1 + std::abs(1.0 / kept - 1.0) * kept_l1);
-          }
+          for (std::size_t k = 0; k < C; ++k)
+            W(static_cast<Eigen::Index>(row), static_cast<Eigen::Index>(k)) = scale * w[k];
         }
-        for (std::size_t k = 0; k < C; ++k)
-          W(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(k)) = scale * w[k];
       }
       if (compress) StoreCompressed(W, n, A, F, options.tolerance, options.csr_fill, stored[j]);
       else StoreExact(W, n, options.csr_fill, stored[j]);
@@ -266,7 +295,8 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     total.outside_moved += counts.outside_moved;
     total.degenerate += counts.degenerate;
     total.prune_l1 = std::max(total.prune_l1, counts.prune_l1);
-    scratch_bytes = std::max(scratch_bytes, scratch.bytes() + (R + C) * sizeof(double) +
+    scratch_bytes = std::max(scratch_bytes, scratch.bytes() + lanes_scratch.bytes() + (R + C) * sizeof(double) +
+                                                w_storage.capacity() * sizeof(double) +
                                                 CageTable::kRegionRows * C * sizeof(double) * 3 + C * C * sizeof(double) * 2);
   });
 

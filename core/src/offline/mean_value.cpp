@@ -7,6 +7,8 @@
 // core::CpuHasAvx2Fma() (mean_value_avx2.cpp).
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <numbers>
 #include <unordered_map>
 
@@ -39,7 +41,39 @@ MeanValuePoint OnTriangle(const Eigen::Vector3i& v, const double st[3], const do
 namespace mean_value_detail {
 MeanValuePoint MeanValueAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                              MeanValueScratch& s, bool want_winding);
+unsigned MeanValueLanesAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d* x, double* U, double* W,
+                            MeanValuePoint* out);
+void ComposeLanesAvx2(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
+                      const double* b, double* w);
 }  // namespace mean_value_detail
+
+namespace {
+// A 32-byte aligned view of n doubles in v.
+double* Aligned32(std::vector<double>& v, std::size_t n) {
+  v.resize(n + 4);
+  const auto a = reinterpret_cast<std::uintptr_t>(v.data());
+  return v.data() + ((32 - a % 32) % 32) / sizeof(double);
+}
+}  // namespace
+
+unsigned MeanValueCoordinatesLanes(const MeanValueMesh& mesh, const Eigen::Vector3d x[kMeanValueLanes],
+                                   MeanValueLanesScratch& s, MeanValuePoint out[kMeanValueLanes]) {
+  const std::size_t R = static_cast<std::size_t>(mesh.points->rows());
+  double* U = Aligned32(s.vertices, 16 * R);
+  s.weights = Aligned32(s.weight_storage, 4 * R);
+  if (CpuHasAvx2Fma()) return mean_value_detail::MeanValueLanesAvx2(mesh, x, U, s.weights, out);
+  return MeanValueLanesKernel(mesh, x, reinterpret_cast<Lane*>(U), reinterpret_cast<Lane*>(s.weights), out);
+}
+
+std::size_t MeanValueLanesScratch::bytes() const {
+  return sizeof(double) * (vertices.capacity() + weight_storage.capacity());
+}
+
+void ComposeLanes(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
+                  const double* b, double* w) {
+  if (CpuHasAvx2Fma()) return mean_value_detail::ComposeLanesAvx2(C, col_offsets, rows, values, b, w);
+  ComposeLanesKernel(C, col_offsets, rows, values, reinterpret_cast<const Lane*>(b), reinterpret_cast<Lane*>(w));
+}
 
 MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::Vector3i> triangles) {
   MeanValueMesh m;

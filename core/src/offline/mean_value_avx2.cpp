@@ -3,6 +3,7 @@
 // core::CpuHasAvx2Fma(). Compiled with the options of mean_value.cpp (core/CMakeLists.txt).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <unordered_map>
 
@@ -10,6 +11,7 @@
 #include "exo/core/offline/cage_bind.h"
 
 #if EXO_AVX2_BUILD
+#include <immintrin.h>
 
 EXO_AVX2_BEGIN
 #if defined(__GNUC__) && !defined(__clang__)
@@ -20,13 +22,25 @@ EXO_AVX2_BEGIN
 namespace exo::core::mean_value_detail {
 namespace {
 
+#define EXO_MEAN_VALUE_AVX2 1
 #include "mean_value_kernel.h"
+#undef EXO_MEAN_VALUE_AVX2
 
 }  // namespace
 
 MeanValuePoint MeanValueAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                              MeanValueScratch& s, bool want_winding) {
   return MeanValueKernel(mesh, x, weights, s, want_winding);
+}
+
+unsigned MeanValueLanesAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d* x, double* U, double* W,
+                            MeanValuePoint* out) {
+  return MeanValueLanesKernel(mesh, x, reinterpret_cast<Lane*>(U), reinterpret_cast<Lane*>(W), out);
+}
+
+void ComposeLanesAvx2(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
+                      const double* b, double* w) {
+  ComposeLanesKernel(C, col_offsets, rows, values, reinterpret_cast<const Lane*>(b), reinterpret_cast<Lane*>(w));
 }
 
 }  // namespace exo::core::mean_value_detail
@@ -39,6 +53,8 @@ MeanValuePoint MeanValueAvx2(const MeanValueMesh&, const Eigen::Vector3d&, std::
                              bool) {
   return {};  // never called: no AVX2 build here
 }
+unsigned MeanValueLanesAvx2(const MeanValueMesh&, const Eigen::Vector3d*, double*, double*, MeanValuePoint*) { return 0; }
+void ComposeLanesAvx2(std::size_t, const std::int32_t*, const std::int32_t*, const double*, const double*, double*) {}
 }  // namespace exo::core::mean_value_detail
 
 #endif

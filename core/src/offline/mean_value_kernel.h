@@ -250,3 +250,149 @@ MeanValuePoint MeanValueKernel(const MeanValueMesh& mesh, const Eigen::Vector3d&
   const double wn = winding[0].Winding() + winding[1].Winding() + winding[2].Winding() + winding[3].Winding();
   return Normalise(weights, sum, 4.0 * kPi * wn);
 }
+
+// ---- Four points at once -------------------------------------------------------------------------
+// The same coordinates for kMeanValueLanes points, one per lane of a 4-double vector (GCC/Clang
+// vector extensions: AVX in the AVX2 build, SSE2 pairs in the baseline), so every load of the
+// cage's data serves four points and nothing is gathered. Each triangle evaluates its three edges
+// itself (an edge is evaluated twice, once per triangle) instead of reading a per-edge scratch:
+// the only per-point scratch is the unit vectors (#R × 4 lanes × 4 doubles, in L2), where the
+// edge scratch of four points would not fit. The formulas are MeanValueKernel's with each
+// triangle's own orientation: c_i = u_{i+1} × u_{i+2}, θ_i = atan2(|c_i|, u_{i+1}·u_{i+2}),
+// m = ½ Σ θ_j c_j / |c_j|, w_i = (c_i·m) / (det · d_i) (MeanValueKernel's (n_i·m) sin θ_i / (det · d_i),
+// n_i = c_i / |c_i|), so the two agree to rounding. A lane whose point is within kVertexEps of a
+// vertex or nearer than kFaceEps to a triangle's plane (where MeanValueKernel snaps to the
+// surface or skips the triangle) is not computed: its bit in the result is 0 and the caller runs
+// MeanValueKernel for it.
+typedef double Lane __attribute__((vector_size(32)));
+
+inline Lane Splat(double v) { return Lane{v, v, v, v}; }
+inline Lane LaneSqrt(Lane v) {
+#if defined(EXO_MEAN_VALUE_AVX2)
+  return (Lane)_mm256_sqrt_pd((__m256d)v);
+#else
+  return Lane{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+#endif
+}
+inline Lane LaneAbs(Lane v) { return v < 0.0 ? -v : v; }
+
+// AtanRatio and Atan2FirstQuadrant, lane by lane.
+inline Lane LaneAtanRatio(Lane n, Lane d) {
+  const auto big = n > 0.66 * d;
+  const Lane a = (big ? n - d : n) / (big ? n + d : d);
+  const Lane z = a * a;
+  const Lane p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z -
+                   7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z -
+                 6.485021904942025371773e1;
+  const Lane q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z +
+                   4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z +
+                 1.945506571482613964425e2;
+  const Lane r = a + a * (z * p / q);
+  return big ? 0.25 * kPi + (r + 0.5 * 6.123233995736765886130e-17) : r;
+}
+inline Lane LaneAtan2FirstQuadrant(Lane y, Lane x) {
+  const auto swap = y > x;
+  const Lane num = swap ? x : y, den = swap ? y : x;
+  const Lane a = LaneAtanRatio(num, den < 1e-300 ? Splat(1e-300) : den);
+  return swap ? 0.5 * kPi - a : a;
+}
+
+// Returns the lanes computed (bit l for lane l); their weights, normalised, are
+// weights[kMeanValueLanes·r + l] (#R × 4, 32-byte aligned), with `out[l]`.
+unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* x, Lane* __restrict U,
+                              Lane* __restrict W, MeanValuePoint* out) {
+  const Points3d& P = *mesh.points;
+  const std::size_t R = static_cast<std::size_t>(P.rows()), T = mesh.triangles.size();
+  const Lane X = {x[0].x(), x[1].x(), x[2].x(), x[3].x()};
+  const Lane Y = {x[0].y(), x[1].y(), x[2].y(), x[3].y()};
+  const Lane Z = {x[0].z(), x[1].z(), x[2].z(), x[3].z()};
+  const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
+  const double* p = P.data();
+  auto bad = X != X;  // all false: the lanes left to MeanValueKernel
+  for (std::size_t j = 0; j < R; ++j) {
+    const Lane dx = p[3 * j] - X, dy = p[3 * j + 1] - Y, dz = p[3 * j + 2] - Z;
+    const Lane d = LaneSqrt(dx * dx + dy * dy + dz * dz);
+    bad |= d < eps_vertex;
+    const Lane inv = 1.0 / d;
+    U[4 * j] = dx * inv;
+    U[4 * j + 1] = dy * inv;
+    U[4 * j + 2] = dz * inv;
+    U[4 * j + 3] = inv;
+    W[j] = Splat(0.0);
+  }
+  Lane sum = Splat(0.0), re = Splat(1.0), im = Splat(0.0), turns = Splat(0.0);
+  for (std::size_t t = 0; t < T; ++t) {
+    const Eigen::Vector3i& v = mesh.triangles[t];
+    const Lane* A = U + 4 * static_cast<std::size_t>(v[0]);
+    const Lane* B = U + 4 * static_cast<std::size_t>(v[1]);
+    const Lane* C = U + 4 * static_cast<std::size_t>(v[2]);
+    const Lane ax = A[0], ay = A[1], az = A[2], bx = B[0], by = B[1], bz = B[2], cx = C[0], cy = C[1], cz = C[2];
+    // c_0 = u_1 × u_2, c_1 = u_2 × u_0, c_2 = u_0 × u_1; det = u_0 · c_0.
+    const Lane c0x = by * cz - bz * cy, c0y = bz * cx - bx * cz, c0z = bx * cy - by * cx;
+    const Lane c1x = cy * az - cz * ay, c1y = cz * ax - cx * az, c1z = cx * ay - cy * ax;
+    const Lane c2x = ay * bz - az * by, c2y = az * bx - ax * bz, c2z = ax * by - ay * bx;
+    const Lane det = ax * c0x + ay * c0y + az * c0z;
+    const Lane inv_ddd = A[3] * B[3] * C[3];
+    bad |= ~(LaneAbs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd);
+    const Lane d0 = bx * cx + by * cy + bz * cz, d1 = cx * ax + cy * ay + cz * az, d2 = ax * bx + ay * by + az * bz;
+    const Lane s0 = LaneSqrt(c0x * c0x + c0y * c0y + c0z * c0z);
+    const Lane s1 = LaneSqrt(c1x * c1x + c1y * c1y + c1z * c1z);
+    const Lane s2 = LaneSqrt(c2x * c2x + c2y * c2y + c2z * c2z);
+    const Lane g0 = LaneAtan2FirstQuadrant(s0, LaneAbs(d0)), g1 = LaneAtan2FirstQuadrant(s1, LaneAbs(d1)),
+               g2 = LaneAtan2FirstQuadrant(s2, LaneAbs(d2));
+    const Lane th0 = d0 < 0.0 ? kPi - g0 : g0, th1 = d1 < 0.0 ? kPi - g1 : g1, th2 = d2 < 0.0 ? kPi - g2 : g2;
+    const Lane k0 = 0.5 * th0 / (s0 < 1e-300 ? Splat(1e-300) : s0);
+    const Lane k1 = 0.5 * th1 / (s1 < 1e-300 ? Splat(1e-300) : s1);
+    const Lane k2 = 0.5 * th2 / (s2 < 1e-300 ? Splat(1e-300) : s2);
+    const Lane mx = k0 * c0x + k1 * c1x + k2 * c2x, my = k0 * c0y + k1 * c1y + k2 * c2y,
+               mz = k0 * c0z + k1 * c1z + k2 * c2z;
+    const Lane inv_det = 1.0 / det;
+    const Lane w0 = (c0x * mx + c0y * my + c0z * mz) * inv_det * A[3];
+    const Lane w1 = (c1x * mx + c1y * my + c1z * mz) * inv_det * B[3];
+    const Lane w2 = (c2x * mx + c2y * my + c2z * mz) * inv_det * C[3];
+    W[v[0]] += w0;
+    W[v[1]] += w1;
+    W[v[2]] += w2;
+    sum += w0 + w1 + w2;
+    // The winding number as in WindingAccumulator::Add, one product per lane.
+    const Lane zr = 1.0 + d0 + d1 + d2, zi = det;
+    const Lane nr = re * zr - im * zi, ni = re * zi + im * zr;
+    turns += ((zi > 0.0) & (im >= 0.0) & (ni < 0.0)) ? Splat(1.0) : Splat(0.0);
+    turns -= ((zi < 0.0) & (im < 0.0) & (ni >= 0.0)) ? Splat(1.0) : Splat(0.0);
+    const Lane m = LaneAbs(nr) > LaneAbs(ni) ? LaneAbs(nr) : LaneAbs(ni);
+    const Lane f = m > 0x1p200 ? Splat(0x1p-200) : (m < 0x1p-200) & (m > 0.0) ? Splat(0x1p200) : Splat(1.0);
+    re = nr * f;
+    im = ni * f;
+  }
+  // Normalise; a lane whose sum vanished, or with a weight that is no number, is not finite.
+  const Lane inv = 1.0 / sum;
+  auto finite = (sum == sum) & (LaneAbs(sum) < std::numeric_limits<double>::infinity()) & (sum != 0.0);
+  for (std::size_t j = 0; j < R; ++j) {
+    const Lane w = W[j] * inv;
+    finite &= LaneAbs(w) < std::numeric_limits<double>::infinity();  // false for NaN too
+    W[j] = w;
+  }
+  unsigned done = 0;
+  for (int l = 0; l < 4; ++l) {
+    if (bad[l]) continue;
+    done |= 1u << l;
+    out[l] = MeanValuePoint{};
+    out[l].winding = turns[l] + std::atan2(im[l], re[l]) / (2.0 * kPi);
+    if (!finite[l]) {
+      out[l].finite = false;
+      for (std::size_t j = 0; j < R; ++j) W[j][l] = 0.0;
+    }
+  }
+  return done;
+}
+
+// w = b·S for the four lanes: w[4k + l] = Σ_n S(rows[n], k) · b[4·rows[n] + l] over the column's
+// entries in increasing row order (the order of the scalar b·S of BindCage before).
+void ComposeLanesKernel(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
+                        const Lane* __restrict b, Lane* __restrict w) {
+  for (std::size_t k = 0; k < C; ++k) {
+    Lane acc = Splat(0.0);
+    for (std::int32_t n = col_offsets[k]; n < col_offsets[k + 1]; ++n) acc += values[n] * b[rows[n]];
+    w[k] = acc;
+  }
+}

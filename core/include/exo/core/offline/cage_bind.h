@@ -128,6 +128,37 @@ struct MeanValueScratch {
 MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vector3d& x, std::span<double> weights,
                                     MeanValueScratch& scratch, bool winding = true);
 
+/// How many points MeanValueCoordinatesLanes computes at once.
+inline constexpr int kMeanValueLanes = 4;
+
+/// Per-thread scratch of MeanValueCoordinatesLanes (sized on first use).
+struct MeanValueLanesScratch {
+  std::vector<double> vertices, weight_storage;
+  /// The last call's weights: lane l's weight of refined point r at weights[kMeanValueLanes·r + l]
+  /// (#R × 4, 32-byte aligned, in weight_storage). Writable: BindCage puts the lanes that
+  /// MeanValueCoordinates computed there.
+  double* weights = nullptr;
+  std::size_t bytes() const;
+};
+
+/// MeanValueCoordinates of four points at once, one per lane of a 4-double vector (AVX2, or SSE2
+/// pairs in the portable build): each triangle is read once for the four points and evaluates its
+/// own three edges. The same formulas as MeanValueCoordinates (to rounding: ~1e-15 of the
+/// weights' size apart) for points off the surface; a point within 1e-12 × scale of a cage vertex,
+/// or nearer than 1e-6 × scale to the plane of some triangle (where MeanValueCoordinates snaps to
+/// the surface or skips a triangle), is not computed here: its lane's bit is 0 in the result and
+/// the caller runs MeanValueCoordinates for it. Computed lanes have on_surface false and, like
+/// MeanValueCoordinates, zero weights when !finite.
+/// @return the lanes computed (bit l: lane l, x[l], out[l], scratch.weights)
+unsigned MeanValueCoordinatesLanes(const MeanValueMesh& mesh, const Eigen::Vector3d x[kMeanValueLanes],
+                                   MeanValueLanesScratch& scratch, MeanValuePoint out[kMeanValueLanes]);
+
+/// w = b·S for four lanes at once: w[4k + l] = Σ_n values[n] · b[4·rows[n] + l] for n in
+/// [col_offsets[k], col_offsets[k+1]), in that order (S by columns, rows increasing).
+/// b: #R × 4, w: #C × 4, both 32-byte aligned.
+void ComposeLanes(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
+                  const double* b, double* w);
+
 /// The same coordinates computed the textbook way, Figure 4 of the paper line by line
 /// (θ_i = 2 asin(l_i/2), h = Σθ_i/2, c_i = 2 sin h sin(h − θ_i)/(sin θ_{i+1} sin θ_{i−1}) − 1,
 /// s_i = sign(det[u_1 u_2 u_3]) √(1 − c_i²), w_i = (θ_i − c_{i+1}θ_{i−1} − c_{i−1}θ_{i+1})/(d_i sin θ_{i+1} s_{i−1});
