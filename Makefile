@@ -14,7 +14,7 @@ JOBS     ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
 DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
-  libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libdraco-dev libmeshoptimizer-dev libceres-dev \
+  libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libdraco-dev libmeshoptimizer-dev libceres-dev libsuitesparse-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
   libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
 # make fuzz only: Debian's clang and its libFuzzer runtime.

@@ -45,3 +45,19 @@ if(NOT TARGET exo::opensubdiv)
     IMPORTED_LOCATION ${EXO_OSD_CPU_LIBRARY}
     INTERFACE_INCLUDE_DIRECTORIES ${EXO_OSD_INCLUDE_DIR})
 endif()
+
+# CHOLMOD (SuiteSparse): the heat method's sparse Cholesky factorisations (geodesic_distances.cpp,
+# through Eigen's CholmodSupport). Debian 12's SuiteSparse 5.12 ships no CMake package, so find the
+# library and header directly and make an imported target (libcholmod pulls AMD, COLAMD, CAMD,
+# CCOLAMD and SuiteSparse_config in through its own dependencies).
+if(NOT TARGET exo::cholmod)
+  find_library(EXO_CHOLMOD_LIBRARY cholmod)
+  find_path(EXO_CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+  if(NOT EXO_CHOLMOD_LIBRARY OR NOT EXO_CHOLMOD_INCLUDE_DIR)
+    exoskin_dependency_missing("CHOLMOD not found: libcholmod and suitesparse/cholmod.h (Debian: libsuitesparse-dev)")
+  endif()
+  add_library(exo::cholmod UNKNOWN IMPORTED)
+  set_target_properties(exo::cholmod PROPERTIES
+    IMPORTED_LOCATION ${EXO_CHOLMOD_LIBRARY}
+    INTERFACE_INCLUDE_DIRECTORIES ${EXO_CHOLMOD_INCLUDE_DIR})
+endif()

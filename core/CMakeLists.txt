@@ -19,7 +19,7 @@ file(GLOB EXO_CORE_OFFLINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}
 add_library(exo_core_offline ${EXO_CORE_OFFLINE_SOURCES})
 target_link_libraries(exo_core_offline
   PUBLIC exo_core nlohmann_json::nlohmann_json
-  PRIVATE CGAL::CGAL exo::opensubdiv)
+  PRIVATE CGAL::CGAL exo::opensubdiv exo::cholmod)
 exo_use_warnings(exo_core_offline)
 set_target_properties(exo_core_offline PROPERTIES EXPORT_NAME core_offline)
 

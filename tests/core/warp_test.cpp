@@ -258,6 +258,51 @@ TEST(Warp, HeatGeodesicsOnAPatchStayCloseToGreatCircles) {
   EXPECT_GT(unreached, static_cast<int>(V));  // the patch really was smaller than the sphere
 }
 
+TEST(Warp, CachedHeatFactorisationsGiveTheDistancesOfFreshOnes) {
+  // The heat method's cache: a later call on an equal mesh (other sources, another order) solves
+  // with the cached factorisations and gets the distances a fresh factorisation gives; a mesh of
+  // the same topology with other points (the icosphere scaled by 2) is another mesh, factorised
+  // anew, its distances twice the first's; patches are cached too.
+  const Mesh ico = Icosphere(4);
+  Mesh big = ico;
+  big.positions *= 2.0f;
+  const std::size_t V = static_cast<std::size_t>(ico.vertex_count());
+  const std::int32_t ab[] = {0, 1000}, ba[] = {1000, 0};
+  SetGeodesicCacheLimit(0);  // uncached: every call factorises
+  ClearGeodesicCache();
+  const auto fresh = GeodesicDistances(ico, ab, GeodesicMethod::kHeat);
+  const auto fresh_patch = GeodesicDistances(ico, ab, GeodesicMethod::kHeat, 0.5);
+  EXPECT_EQ(GeodesicCacheStatistics().entries, 0u);
+  EXPECT_EQ(GeodesicCacheStatistics().factorisations, 3u);  // the whole mesh once, a patch per source
+
+  SetGeodesicCacheLimit(kDefaultGeodesicCacheVertices);
+  const auto first = GeodesicDistances(ico, ab, GeodesicMethod::kHeat);
+  const auto again = GeodesicDistances(ico, ba, GeodesicMethod::kHeat);
+  const auto scaled = GeodesicDistances(big, ab, GeodesicMethod::kHeat);
+  const auto patch1 = GeodesicDistances(ico, ab, GeodesicMethod::kHeat, 0.5);
+  const auto patch2 = GeodesicDistances(ico, ba, GeodesicMethod::kHeat, 0.5);
+  const GeodesicCacheStats st = GeodesicCacheStatistics();
+  EXPECT_EQ(st.factorisations, 7u);  // uncached 3, then the icosphere, the big one, two patches
+  EXPECT_EQ(st.hits, 3u);            // `again` and the second call's two patches
+  EXPECT_EQ(st.entries, 4u);
+  for (std::size_t s = 0; s < 2; ++s)
+    for (std::size_t v = 0; v < V; ++v) {
+      const std::size_t k = s * V + v, r = (1 - s) * V + v;  // `again` and patch2 have the sources swapped
+      ASSERT_TRUE(std::isfinite(fresh[k])) << k;
+      EXPECT_NEAR(first[k], fresh[k], 1e-12) << k;
+      EXPECT_NEAR(again[r], fresh[k], 1e-12) << k;
+      EXPECT_NEAR(scaled[k], 2.0 * fresh[k], 1e-6) << k;
+      if (std::isinf(fresh_patch[k])) {
+        EXPECT_TRUE(std::isinf(patch1[k]) && std::isinf(patch2[r])) << k;
+      } else {
+        EXPECT_NEAR(patch1[k], fresh_patch[k], 1e-12) << k;
+        EXPECT_NEAR(patch2[r], fresh_patch[k], 1e-12) << k;
+      }
+    }
+  ClearGeodesicCache();
+  EXPECT_EQ(GeodesicCacheStatistics().entries, 0u);
+}
+
 TEST(Warp, GeodesicRejectsNonManifoldMeshes) {
   Mesh m;
   m.positions.resize(5, 3);

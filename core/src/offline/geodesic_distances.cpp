@@ -1,10 +1,15 @@
 // Geodesic distances through CGAL. This is the one translation unit that includes CGAL's
-// Surface_mesh, Heat_method_3 and Surface_mesh_shortest_path (slow to compile: keep it alone).
+// Surface_mesh, Heat_method_3 and Surface_mesh_shortest_path (slow to compile: keep it alone), and
+// CHOLMOD (Eigen's CholmodSupport), the heat method's sparse Cholesky factorisations.
 #ifndef CGAL_EIGEN3_ENABLED
 #define CGAL_EIGEN3_ENABLED 1
 #endif
 #include "exo/core/offline/geodesic_distances.h"
 
+#include <Eigen/CholmodSupport>
+
+#include <CGAL/Eigen_solver_traits.h>
+#include <CGAL/Eigen_sparse_matrix.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Heat_method_3/Surface_mesh_geodesic_distances_3.h>
 #include <CGAL/Surface_mesh.h>
@@ -13,8 +18,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <list>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <string>
 
@@ -32,7 +40,112 @@ std::int32_t Find(std::vector<std::int32_t>& parent, std::int32_t a) {
   return a;
 }
 
+// The heat method with CHOLMOD's supernodal Cholesky (both of its matrices, M + tL and L + 1e-8·I,
+// are symmetric positive definite) instead of CGAL's default, Eigen's SimplicialLDLT: the
+// supernodal factorisation runs dense BLAS kernels on the supernodes and is many times faster on
+// large meshes.
+using HeatSolver = CGAL::Eigen_solver_traits<Eigen::CholmodSupernodalLLT<CGAL::Eigen_sparse_matrix<double>::EigenType>>;
+using Heat = CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<SurfaceMesh, CGAL::Heat_method_3::Intrinsic_Delaunay,
+                                                                    CGAL::Default, HeatSolver>;
+
+// A mesh with its heat method (the intrinsic Delaunay triangulation and both factorisations, with
+// the time step CGAL derives from the mesh's mean edge length), kept for later calls with the same
+// mesh. The key is the mesh itself: its points (as CGAL holds them) and triangles.
+struct HeatEntry {
+  std::vector<double> points;                          // x, y, z per vertex
+  std::vector<std::array<std::int32_t, 3>> triangles;  // as added to `mesh`
+  std::uint64_t hash = 0;
+  SurfaceMesh mesh;
+  std::unique_ptr<Heat> heat;  // refers to `mesh`
+  std::mutex mutex;            // one solve at a time (the heat object keeps its sources)
+};
+
+std::uint64_t HashBytes(std::uint64_t h, const void* data, std::size_t n) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ULL;  // FNV-1a
+  return h;
+}
+
+class HeatCache {
+ public:
+  // The entry for this mesh: from the cache when an equal mesh is there, else a new one (the
+  // factorisations happen here), cached when it fits. `mesh` is consumed.
+  std::shared_ptr<HeatEntry> Get(SurfaceMesh&& mesh, std::vector<std::array<std::int32_t, 3>>&& triangles) {
+    auto e = std::make_shared<HeatEntry>();
+    e->points.reserve(3 * mesh.number_of_vertices());
+    for (VertexIndex v : mesh.vertices()) {
+      const Kernel::Point_3& p = mesh.point(v);
+      e->points.insert(e->points.end(), {p.x(), p.y(), p.z()});
+    }
+    e->triangles = std::move(triangles);
+    std::uint64_t h = 0xcbf29ce484222325ULL;
+    h = HashBytes(h, e->points.data(), e->points.size() * sizeof(double));
+    h = HashBytes(h, e->triangles.data(), e->triangles.size() * sizeof(e->triangles[0]));
+    e->hash = h;
+    std::lock_guard lock(mutex_);
+    for (auto it = entries_.begin(); it != entries_.end(); ++it) {
+      const HeatEntry& c = **it;
+      if (c.hash == h && c.points == e->points && c.triangles == e->triangles) {
+        ++stats_.hits;
+        entries_.splice(entries_.begin(), entries_, it);  // most recently used first
+        return entries_.front();
+      }
+    }
+    // Factorised under the lock: two binds of one mesh then share a single factorisation.
+    e->mesh = std::move(mesh);
+    e->heat = std::make_unique<Heat>(e->mesh);
+    ++stats_.factorisations;
+    const std::size_t nv = e->mesh.number_of_vertices();
+    if (nv <= limit_) {
+      entries_.push_front(e);
+      vertices_ += nv;
+      while (vertices_ > limit_) {
+        vertices_ -= entries_.back()->mesh.number_of_vertices();
+        entries_.pop_back();
+      }
+    }
+    return e;
+  }
+  GeodesicCacheStats Stats() {
+    std::lock_guard lock(mutex_);
+    GeodesicCacheStats s = stats_;
+    s.entries = entries_.size();
+    s.vertices = vertices_;
+    s.limit_vertices = limit_;
+    return s;
+  }
+  void Clear() {
+    std::lock_guard lock(mutex_);
+    entries_.clear();
+    vertices_ = 0;
+    stats_ = {};
+  }
+  void SetLimit(std::size_t vertices) {
+    std::lock_guard lock(mutex_);
+    limit_ = vertices;
+    while (vertices_ > limit_) {
+      vertices_ -= entries_.back()->mesh.number_of_vertices();
+      entries_.pop_back();
+    }
+  }
+
+ private:
+  std::mutex mutex_;
+  std::list<std::shared_ptr<HeatEntry>> entries_;
+  std::size_t vertices_ = 0, limit_ = kDefaultGeodesicCacheVertices;
+  GeodesicCacheStats stats_;
+};
+
+HeatCache& TheHeatCache() {
+  static HeatCache cache;
+  return cache;
+}
+
 }  // namespace
+
+GeodesicCacheStats GeodesicCacheStatistics() { return TheHeatCache().Stats(); }
+void ClearGeodesicCache() { TheHeatCache().Clear(); }
+void SetGeodesicCacheLimit(std::size_t vertices) { TheHeatCache().SetLimit(vertices); }
 
 std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpans faces,
                                       std::span<const std::int32_t> sources, GeodesicMethod method,
@@ -94,6 +207,7 @@ std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpan
     SurfaceMesh mesh;
     std::vector<std::int32_t> of;      // CGAL-local vertex → patch vertex, or −1
     std::vector<std::int32_t> origin;  // patch vertex → CGAL-local vertex
+    std::vector<std::array<std::int32_t, 3>> triangles;  // patch vertices
   };
   auto make_patch = [&](std::int32_t source_local, double reach, std::size_t max_triangles, Patch& patch) {
     patch.of.assign(global.size(), -1);
@@ -117,13 +231,15 @@ std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpan
       if (!(near[t[0]] || near[t[1]] || near[t[2]])) continue;
       const VertexIndex a = vertex(t[0]), b = vertex(t[1]), c = vertex(t[2]);
       if (patch.mesh.add_face(a, b, c) == SurfaceMesh::null_face()) return false;
+      patch.triangles.push_back({static_cast<std::int32_t>(a), static_cast<std::int32_t>(b), static_cast<std::int32_t>(c)});
     }
     return true;
   };
 
-  using Heat = CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<SurfaceMesh, CGAL::Heat_method_3::Intrinsic_Delaunay>;
   using Paths = CGAL::Surface_mesh_shortest_path<CGAL::Surface_mesh_shortest_path_traits<Kernel, SurfaceMesh>>;
-  std::unique_ptr<Heat> whole_heat;  // built once, on first use: the factorisation is the cost
+  // The heat method's factorisations are the cost: the whole mesh's comes from the cache (or is
+  // made once, on first use, for all sources of this call), each patch's too.
+  std::shared_ptr<HeatEntry> whole_heat;
   for (std::size_t s = 0; s < sources.size(); ++s) {
     double* row = out.data() + s * static_cast<std::size_t>(nv);
     const std::int32_t l = local[sources[s]];
@@ -136,21 +252,31 @@ std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpan
                      ? make_patch(l, max_distance + longest_edge, triangles.size(), patch)
                      : make_patch(l, 2.0 * max_distance + longest_edge, triangles.size() / 2, patch);
     }
-    SurfaceMesh& target = on_patch ? patch.mesh : sm;
     const VertexIndex source(static_cast<std::uint32_t>(on_patch ? patch.of[l] : l));
-    // (Returns the existing map when there is one.)
-    auto distance_map = target.add_property_map<VertexIndex, double>("v:exo_distance", kInf).first;
+    std::shared_ptr<HeatEntry> heat;
     if (method == GeodesicMethod::kHeat) {
       if (on_patch) {
-        Heat heat(target);
-        heat.add_source(source);
-        heat.estimate_geodesic_distances(distance_map);
+        heat = TheHeatCache().Get(std::move(patch.mesh), std::move(patch.triangles));
       } else {
-        if (!whole_heat) whole_heat = std::make_unique<Heat>(sm);
-        whole_heat->clear_sources();
-        whole_heat->add_source(source);
-        whole_heat->estimate_geodesic_distances(distance_map);
+        if (!whole_heat) {
+          SurfaceMesh copy = sm;
+          std::vector<std::array<std::int32_t, 3>> tris = triangles;
+          whole_heat = TheHeatCache().Get(std::move(copy), std::move(tris));
+        }
+        heat = whole_heat;
       }
+    }
+    SurfaceMesh& target = heat ? heat->mesh : on_patch ? patch.mesh : sm;
+    // A cached mesh is shared with other calls: its distance map and sources are ours until the
+    // distances are copied out.
+    std::unique_lock<std::mutex> heat_lock;
+    if (heat) heat_lock = std::unique_lock<std::mutex>(heat->mutex);
+    // (Returns the existing map when there is one.)
+    auto distance_map = target.add_property_map<VertexIndex, double>("v:exo_distance", kInf).first;
+    if (heat) {
+      heat->heat->clear_sources();
+      heat->heat->add_source(source);
+      heat->heat->estimate_geodesic_distances(distance_map);
     } else {
       Paths paths(target);
       paths.add_source_point(source);

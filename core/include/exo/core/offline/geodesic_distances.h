@@ -2,6 +2,7 @@
 // through CGAL (kept inside geodesic_distances.cpp; this header has no CGAL in it).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <span>
@@ -13,12 +14,34 @@ namespace exo::core {
 
 enum class GeodesicMethod {
   /// The heat method (Crane, Weischedel, Wardetzky 2013; CGAL Heat_method_3 on an intrinsic
-  /// Delaunay triangulation): one factorisation, then two sparse solves per source. Approximate.
+  /// Delaunay triangulation, CHOLMOD's supernodal Cholesky): two factorisations per mesh (M + tL
+  /// and L, t the squared mean edge length), kept in a process-wide cache across calls, then two
+  /// sparse solves per source. Approximate.
   kHeat,
   /// Exact polyhedral shortest paths (Xin & Wang 2009; CGAL Surface_mesh_shortest_path). Slow:
   /// O(#V²) per source in the worst case.
   kExact,
 };
+
+/// What the heat method's cache holds and did (since the last ClearGeodesicCache). The cache keeps
+/// each mesh (the whole mesh, or a source's patch) with its intrinsic Delaunay triangulation and
+/// both factorisations, keyed by the mesh itself (its points and triangles, compared in full), so
+/// later calls on an equal mesh — other sources, another bind — only solve. Least recently used
+/// meshes leave first once the cached meshes hold more than the limit's vertices.
+struct GeodesicCacheStats {
+  std::size_t hits = 0;            ///< meshes found in the cache
+  std::size_t factorisations = 0;  ///< meshes factorised (not found)
+  std::size_t entries = 0, vertices = 0;  ///< cached meshes now, their vertices
+  std::size_t limit_vertices = 0;
+};
+/// 2,000,000 vertices: a bit more than one million-vertex mesh's factorisations (about 1 GB each).
+inline constexpr std::size_t kDefaultGeodesicCacheVertices = 2'000'000;
+GeodesicCacheStats GeodesicCacheStatistics();
+/// Empties the cache and zeroes its counts.
+void ClearGeodesicCache();
+/// At most `vertices` vertices in cached meshes (0: nothing is cached; every call factorises, once
+/// for all of its sources on the whole mesh).
+void SetGeodesicCacheLimit(std::size_t vertices);
 
 /// Distances along the surface of `faces` over `positions` (polygons are triangulated as fans) from each source
 /// vertex to every vertex, one source at a time.
@@ -26,7 +49,9 @@ enum class GeodesicMethod {
 /// @param[in]  max_distance  only distances below it are needed: the exact method then works on
 ///                           the patch of triangles that can hold such paths (much faster on big
 ///                           meshes); larger distances come back as +infinity or as any value
-///                           ≥ max_distance. The heat method always solves on the whole mesh.
+///                           ≥ max_distance. The heat method solves on a patch twice as wide (its Poisson
+///                           step is global), or on the whole mesh when that patch would hold
+///                           more than half of the triangles.
 /// @return #S by #V distances, row-major (source s, vertex j at s·#V + j); +infinity where j
 ///         is not on the source's connected component (and for vertices in no face).
 /// @throws InputError when the mesh is no surface CGAL accepts (a non-manifold edge, a degenerate
