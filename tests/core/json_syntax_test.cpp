@@ -81,6 +81,8 @@ TEST(JsonSyntax, EachKindOfErrorIsToldInTheProjectsWordsAtItsLineAndColumn) {
       {"\xC3\xA9\xC3\xA9 [", "spec.json:1:1: invalid JSON: expected a value, got character U+00E9"},
       {"[\"\xC3\xA9\xC3\xA9\", -]", "spec.json:1:8: invalid JSON: invalid number '-': expected a digit after '-'"},  // columns count characters
       {"\x1b[31m", "spec.json:1:1: invalid JSON: expected a value, got control character 0x1B"},
+      {std::string("[1,\0]", 5), "spec.json:1:4: invalid JSON: unexpected end of the text, expected a value (1 unclosed '{' or '['); a NUL byte ends the text"},
+      {std::string("{\"a\0\"}", 6), "spec.json:1:4: invalid JSON: control character 0x00 in a string (write it as \\u0000)"},
   };
   for (const Case& c : cases) {
     EXPECT_FALSE(LibraryAccepts(c.text)) << c.text;
@@ -93,7 +95,7 @@ TEST(JsonSyntax, EachKindOfErrorIsToldInTheProjectsWordsAtItsLineAndColumn) {
   // 4-byte UTF-8, the number forms, deep nesting.
   const std::string good[] = {"\xEF\xBB\xBF{\"a\": [1, -0, 0.5, 1E+5, -2e-3, 1e-400, 123456789012345678901234567890]}",
                               "[\"\\\" \\\\ \\/ \\b \\f \\n \\r \\t \\u00e9 \\uD83D\\uDE00 \xF0\x9F\x98\x80 \xE2\x82\xAC\"]",
-                              " \t\r\n true ", "null", "\"x\"", std::string(100000, '[') + std::string(100000, ']')};
+                              " \t\r\n true ", "null", "\"x\"", std::string("{} \0 trailing bytes after a NUL", 31), std::string(100000, '[') + std::string(100000, ']')};
   for (const std::string& g : good) {
     EXPECT_TRUE(LibraryAccepts(g)) << g.substr(0, 40);
     EXPECT_FALSE(FindJsonSyntaxError(g).has_value()) << g.substr(0, 40) << ": " << FindJsonSyntaxError(g)->message;

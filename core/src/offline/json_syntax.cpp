@@ -242,7 +242,9 @@ std::optional<JsonSyntaxError> Scanner::Run() {
   const auto after_value = [&] { return stack_.empty() ? Want::kEnd : Want::kCommaOrClose; };
   for (;;) {
     SkipSpace();
-    const bool eof = Eof();
+    // A NUL byte where a token may start ends the text, as the JSON library reads it (what
+    // follows is ignored); inside a string it is a control character.
+    const bool eof = Eof() || t_[i_] == '\0';
     const char c = eof ? '\0' : t_[i_];
     switch (want) {
       case Want::kValue:
@@ -255,9 +257,10 @@ std::optional<JsonSyntaxError> Scanner::Run() {
           break;
         }
         if (eof) {
-          Fail(i_, stack_.empty() ? "no JSON value (the text is empty)"
-                                  : "unexpected end of the text, expected a value (" + std::to_string(stack_.size()) +
-                                        " unclosed '{' or '[')");
+          Fail(i_, (stack_.empty() ? std::string("no JSON value (the text is empty)")
+                                   : "unexpected end of the text, expected a value (" + std::to_string(stack_.size()) +
+                                         " unclosed '{' or '[')") +
+                       (Eof() ? "" : "; a NUL byte ends the text"));
           return error_;
         }
         const bool container = c == '{' || c == '[';
