@@ -815,18 +815,18 @@ BakeSummary BakeGltf(const LoadedCharacter& character, const BakeOptions& option
             const core::Points3f* base_p = &b.base_positions;
             const core::Points3f* base_n = &b.base_normals;
             const Eigen::Index n = b.base_positions.rows();
-            const float* w = pose.weights.data() + inst.weights_offset;
             bool morphed = false;
             for (std::size_t t = 0; t < morphs[i]; ++t) {
-              if (w[t] == 0.0f) continue;
+              const float wt = pose.weights[static_cast<std::size_t>(inst.weights_offset) + t];
+              if (wt == 0.0f) continue;
               if (!morphed) {
                 b.morphed_positions = b.base_positions;
                 b.morphed_normals = b.base_normals;
                 morphed = true;
               }
               const Eigen::Index row = static_cast<Eigen::Index>(t) * n;
-              b.morphed_positions += w[t] * prim.morph_positions.middleRows(row, n);
-              if (prim.morph_normals.rows() == prim.morph_positions.rows()) b.morphed_normals += w[t] * prim.morph_normals.middleRows(row, n);
+              b.morphed_positions += wt * prim.morph_positions.middleRows(row, n);
+              if (prim.morph_normals.rows() == prim.morph_positions.rows()) b.morphed_normals += wt * prim.morph_normals.middleRows(row, n);
             }
             if (morphed) base_p = &b.morphed_positions, base_n = &b.morphed_normals;
             const double normal_tolerance = prim.normals.rows() == prim.positions.rows() ? options.normal_tolerance : 2.0;
