@@ -299,6 +299,20 @@ TEST(Warp, CachedHeatFactorisationsGiveTheDistancesOfFreshOnes) {
         EXPECT_NEAR(patch2[r], fresh_patch[k], 1e-12) << k;
       }
     }
+  // The same mesh with its zeros negated (−0 where +0 was: what a file may hold, and a warp by 0
+  // gives back as +0) is the same mesh.
+  Mesh negated_zeros = ico;
+  int zeros = 0;
+  for (Eigen::Index v = 0; v < negated_zeros.positions.rows(); ++v)
+    for (Eigen::Index c = 0; c < 3; ++c)
+      if (negated_zeros.positions(v, c) == 0.0f) {
+        negated_zeros.positions(v, c) = -0.0f;
+        ++zeros;
+      }
+  ASSERT_GT(zeros, 0);
+  const auto same = GeodesicDistances(negated_zeros, ab, GeodesicMethod::kHeat);
+  EXPECT_EQ(GeodesicCacheStatistics().hits, 4u);
+  EXPECT_EQ(same, first);
   ClearGeodesicCache();
   EXPECT_EQ(GeodesicCacheStatistics().entries, 0u);
 }

@@ -75,7 +75,9 @@ class HeatCache {
     e->points.reserve(3 * mesh.number_of_vertices());
     for (VertexIndex v : mesh.vertices()) {
       const Kernel::Point_3& p = mesh.point(v);
-      e->points.insert(e->points.end(), {p.x(), p.y(), p.z()});
+      // + 0.0 makes −0 into +0: the same point whichever zero it has (a warp that moved it by 0
+      // gives +0), as the byte hash needs.
+      e->points.insert(e->points.end(), {p.x() + 0.0, p.y() + 0.0, p.z() + 0.0});
     }
     e->triangles = std::move(triangles);
     std::uint64_t h = 0xcbf29ce484222325ULL;
