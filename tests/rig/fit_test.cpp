@@ -360,6 +360,125 @@ TEST(Fit, FoldOverBarrierKeepsTheLatticeFromFolding) {
   EXPECT_LT(b.summary.final_cost, 0.5 * b.summary.initial_cost) << b.summary.report;
 }
 
+// d = det J / det J̄ of the rig's own lattice map (core::EvaluateFfd's analytic Jacobian of the
+// points EvaluateRig poses with `offsets`) at a barrier sample: the second path.
+double RigLatticeRatio(const Rig& rig, const std::vector<Transform>& locals, const std::vector<Vector3d>& offsets,
+                       const FoldBarrierSample& sample) {
+  core::SerialRunner serial;
+  RigInstance in;
+  in.Resize(rig);
+  in.locals = locals;
+  in.correctives.resize(rig.point_count());
+  for (std::size_t k = 0; k < offsets.size(); ++k) in.correctives[k] = offsets[k].cast<float>();
+  EXPECT_TRUE(EvaluateRig(rig, in, 0.0, serial));
+  const RigLayer& layer = rig.layers[sample.layer];
+  const core::FfdLattice& lattice = layer.ffd->lattice;
+  const std::size_t n = layer.point_end - layer.point_begin;
+  const Vector3d p = lattice.WorldFromLocal(sample.parameter);
+  Eigen::Matrix3d posed, rest;
+  core::EvaluateFfd(lattice, std::span<const Vec3f>(in.points.data() + layer.point_begin, n), p, &posed);
+  core::EvaluateFfd(lattice, std::span<const Vec3f>(rig.point_rest.data() + layer.point_begin, n), p, &rest);
+  return posed.determinant() / rest.determinant();
+}
+
+// The barrier's analytic Jacobian (the cost functions the fit gives Ceres) against central
+// differences of its own residual at every sample where it is active (and stays active on both
+// sides of the difference: the hinge at d = 2ε has no derivative), and its d and ∂d/∂γ against
+// the rig's own lattice map (finite differences of EvaluateRig, float), at offsets that fold the
+// elbow lattice, at rest, bent, and bent with a non-uniform scale (R_k not orthogonal: Rᵀ and R⁻¹
+// differ). Ceres' GradientChecker (Ridders' extrapolation from a step of 1 % of each parameter)
+// agrees to 3e-10 here except at samples within its step of the hinge (up to 44 % off there).
+TEST(Fit, FoldOverBarrierJacobianMatchesCentralDifferences) {
+  const Case c = SmallCase(false, false);
+  core::SerialRunner serial;
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  const core::FfdLattice& lattice = rig.layers[0].ffd->lattice;
+  const double h = lattice.axes.col(2).norm() / lattice.divisions[2];
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> u(-0.3 * h, 0.3 * h);
+  std::vector<Vector3d> offsets(rig.point_count(), Vector3d::Zero());
+  for (Vector3d& g : offsets) g = Vector3d(u(rng), u(rng), u(rng));
+  for (int i = 0; i <= 1; ++i)
+    for (int j = 0; j <= 1; ++j) {
+      offsets[static_cast<std::size_t>(lattice.Index(i, j, 2))] += Vector3d(1.5 * h, 0.1 * h, -0.2 * h);
+      offsets[static_cast<std::size_t>(lattice.Index(i, j, 3))] += Vector3d(-1.5 * h, 0.0, 0.15 * h);
+    }
+  FitOptions options;
+  options.fold = 9.0;
+  options.fold_epsilon = 0.3;
+  options.fold_samples = 3;
+  const double threshold = 2.0 * options.fold_epsilon, weight = 3.0;
+  for (int pose = 0; pose < 3; ++pose) {
+    std::vector<Transform> locals = Bent(c.scene, pose == 0 ? 0.0f : 55.0f, 0.0f);
+    if (pose == 2) locals[1].scale = Eigen::Vector3f(1.3f, 0.8f, 1.1f);
+    RigLinearization m;
+    ASSERT_TRUE(LinearizeRig(rig, locals, {}, serial, &m));
+    const std::vector<FoldBarrierSample> samples = EvaluateFoldBarrier(rig, m, offsets, options);
+    auto at = [&](const std::vector<Vector3d>& o, std::size_t n) {
+      const std::vector<FoldBarrierSample> t = EvaluateFoldBarrier(rig, m, o, options);
+      EXPECT_EQ(t.size(), samples.size());
+      return n < t.size() ? t[n] : FoldBarrierSample{};
+    };
+    const double step = 1e-6 * h;
+    std::size_t checked = 0, folded = 0, inactive = 0, lowest = 0;
+    double worst = 0.0, largest = 0.0, worst_d = 0.0;
+    for (std::size_t n = 0; n < samples.size(); ++n) {
+      const FoldBarrierSample& s = samples[n];
+      ASSERT_EQ(s.jacobian.size(), s.points.size());
+      EXPECT_DOUBLE_EQ(s.residual, s.d < threshold ? weight * (threshold - s.d) : 0.0);
+      worst_d = std::max(worst_d, std::abs(s.d - RigLatticeRatio(rig, locals, offsets, s)));
+      if (s.d < samples[lowest].d) lowest = n;
+      if (s.d >= threshold) {
+        ++inactive;
+        for (const Vector3d& j : s.jacobian) EXPECT_EQ(j.squaredNorm(), 0.0);
+        continue;
+      }
+      folded += s.d < 0.0;
+      bool smooth = true;
+      std::vector<Vector3d> numeric(s.points.size());
+      for (std::size_t i = 0; i < s.points.size() && smooth; ++i)
+        for (int a = 0; a < 3 && smooth; ++a) {
+          std::vector<Vector3d> plus = offsets, minus = offsets;
+          plus[s.points[i]][a] += step;
+          minus[s.points[i]][a] -= step;
+          const FoldBarrierSample p = at(plus, n), q = at(minus, n);
+          smooth = p.d < threshold && q.d < threshold;
+          numeric[i][a] = (p.residual - q.residual) / (2.0 * step);
+        }
+      if (!smooth) continue;
+      ++checked;
+      for (std::size_t i = 0; i < s.points.size(); ++i) {
+        largest = std::max(largest, s.jacobian[i].cwiseAbs().maxCoeff());
+        worst = std::max(worst, (s.jacobian[i] - numeric[i]).cwiseAbs().maxCoeff());
+      }
+    }
+    // ∂d/∂γ = −∂r/∂γ / √λ_F at the most folded sample against finite differences of the rig.
+    const FoldBarrierSample& s = samples[lowest];
+    ASSERT_LT(s.d, 0.0);
+    const double rig_step = 1e-3 * h;
+    double worst_rig = 0.0, largest_rig = 0.0;
+    for (std::size_t i = 0; i < s.points.size(); ++i)
+      for (int a = 0; a < 3; ++a) {
+        std::vector<Vector3d> plus = offsets, minus = offsets;
+        plus[s.points[i]][a] += rig_step;
+        minus[s.points[i]][a] -= rig_step;
+        const double numeric = (RigLatticeRatio(rig, locals, plus, s) - RigLatticeRatio(rig, locals, minus, s)) / (2.0 * rig_step);
+        const double analytic = -s.jacobian[i][a] / weight;
+        largest_rig = std::max(largest_rig, std::abs(analytic));
+        worst_rig = std::max(worst_rig, std::abs(analytic - numeric));
+      }
+    std::cout << "pose " << pose << ": " << samples.size() << " samples, " << checked << " active checked (" << folded << " folded), "
+              << inactive << " inactive; largest |∂r/∂γ| " << largest << ", worst difference " << worst << "; d against the rig's map "
+              << worst_d << "; ∂d/∂γ at d = " << s.d << " against the rig: " << worst_rig << " of " << largest_rig << "\n";
+    EXPECT_GT(checked, 20u);
+    EXPECT_GT(folded, 0u);
+    EXPECT_GT(inactive, 0u);
+    EXPECT_LT(worst, 1e-6 * largest);
+    EXPECT_LT(worst_d, 1e-4);
+    EXPECT_LT(worst_rig, 2e-3 * largest_rig);
+  }
+}
+
 // A closed box cage [lo, hi] (8 vertices, 6 quads, outward).
 core::Cage BoxCage(const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
   core::Cage cage;

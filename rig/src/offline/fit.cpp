@@ -107,6 +107,7 @@ class VolumeCost final : public ceres::CostFunction {
 
 // A sample point of a lattice cell: its control points' weight gradients ∇w_k = ∂w_k/∂(s,t,u).
 struct LatticeSample {
+  Vector3d parameter;               // (s, t, u) in the lattice, [0, 1]³
   std::vector<std::size_t> points;  // rig control point indices
   std::vector<Vector3d> gradients;
   double rest_det = 0.0;            // det ∂X̄/∂(s,t,u) with the rest control points
@@ -146,6 +147,7 @@ std::vector<LatticeSample> LatticeSamples(const Rig& rig, std::uint32_t l, int n
               const core::FfdAxisWeights wt = core::EvaluateFfdAxis(lattice, 1, x[1]);
               const core::FfdAxisWeights wu = core::EvaluateFfdAxis(lattice, 2, x[2]);
               LatticeSample sample;
+              sample.parameter = Vector3d(x[0], x[1], x[2]);
               for (int i = 0; i < ws.order; ++i)
                 for (int j = 0; j < wt.order; ++j)
                   for (int k = 0; k < wu.order; ++k) {
@@ -173,10 +175,16 @@ class FoldCost final : public ceres::CostFunction {
     set_num_residuals(1);
     mutable_parameter_block_sizes()->assign(points_.size(), 3);
   }
-  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+  // M at the parameters.
+  Matrix3d Map(double const* const* parameters) const {
     Matrix3d m = fixed_;
     for (std::size_t b = 0; b < points_.size(); ++b)
       m += (points_[b] + linear_[b] * Eigen::Map<const Vector3d>(parameters[b])) * gradients_[b].transpose();
+    return m;
+  }
+  double Ratio(double const* const* parameters) const { return Map(parameters).determinant() / rest_det_; }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const Matrix3d m = Map(parameters);
     const double d = m.determinant() / rest_det_;
     const bool on = d < threshold_;
     residuals[0] = on ? weight_ * (threshold_ - d) : 0.0;
@@ -200,6 +208,31 @@ class FoldCost final : public ceres::CostFunction {
   std::vector<Vector3d> gradients_;
   double rest_det_, threshold_, weight_;
 };
+
+// The barrier's cost at one sample: the sample's control points that are parameters (`active`)
+// become its parameter blocks (`params`: their offsets in `gamma`, 3 per point), the others enter
+// M at `fixed_offsets`.
+FoldCost* MakeFoldCost(const LatticeSample& sample, const RigLinearization& model, const std::vector<char>& active,
+                       std::span<const Vector3d> fixed_offsets, double* gamma, double threshold, double weight,
+                       std::vector<double*>* params) {
+  Matrix3d fixed = Matrix3d::Zero();
+  std::vector<Vector3d> points, gradients;
+  std::vector<Matrix3d> linear;
+  params->clear();
+  for (std::size_t i = 0; i < sample.points.size(); ++i) {
+    const std::size_t k = sample.points[i];
+    if (active[k]) {
+      points.push_back(model.points[k]);
+      linear.push_back(model.point_linear[k]);
+      gradients.push_back(sample.gradients[i]);
+      params->push_back(gamma + 3 * k);
+    } else {
+      fixed += (model.points[k] + model.point_linear[k] * fixed_offsets[k]) * sample.gradients[i].transpose();
+    }
+  }
+  if (params->empty()) return nullptr;
+  return new FoldCost(fixed, std::move(points), std::move(linear), std::move(gradients), sample.rest_det, threshold, weight);
+}
 
 ceres::LinearSolverType CeresSolver(FitLinearSolver s) {
   switch (s) {
@@ -263,6 +296,36 @@ double MinLatticeDeterminant(const Rig& rig, const RigLinearization& model, std:
       any = true;
     }
   return lowest;
+}
+
+std::vector<FoldBarrierSample> EvaluateFoldBarrier(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> offsets,
+                                                   const FitOptions& options) {
+  const std::size_t K = rig.point_count();
+  if (offsets.size() != K || model.points.size() != K || model.point_linear.size() != K)
+    throw core::InputError("fold-over barrier: " + std::to_string(offsets.size()) + " offsets and a model of " +
+                           std::to_string(model.points.size()) + " points for a rig of " + std::to_string(K));
+  std::vector<double> gamma(3 * K);
+  for (std::size_t k = 0; k < K; ++k) Eigen::Map<Vector3d>{&gamma[3 * k]} = offsets[k];
+  const std::vector<char> active(K, 1);
+  std::vector<FoldBarrierSample> out;
+  std::vector<double*> params;
+  for (std::uint32_t l : FittedLayers(rig, options))
+    for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples)) {
+      const std::unique_ptr<FoldCost> cost(
+          MakeFoldCost(sample, model, active, offsets, gamma.data(), 2.0 * options.fold_epsilon, std::sqrt(options.fold), &params));
+      if (!cost) continue;
+      FoldBarrierSample s;
+      s.layer = l;
+      s.parameter = sample.parameter;
+      s.points = sample.points;
+      s.jacobian.assign(params.size(), Vector3d::Zero());
+      std::vector<double*> jacobians;
+      for (Vector3d& j : s.jacobian) jacobians.push_back(j.data());
+      if (!cost->Evaluate(params.data(), &s.residual, jacobians.data())) continue;
+      s.d = cost->Ratio(params.data());
+      out.push_back(std::move(s));
+    }
+  return out;
 }
 
 const char* ToString(FitLinearSolver s) {
@@ -654,28 +717,13 @@ FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::
   // Fold-over barrier: one residual per sample point of each fitted lattice's cells.
   if (options.fold > 0.0) {
     const double threshold = 2.0 * options.fold_epsilon, weight = std::sqrt(options.fold);
+    std::vector<double*> params;
     for (std::uint32_t l : layers)
-      for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples)) {
-        Matrix3d fixed = Matrix3d::Zero();
-        std::vector<Vector3d> points, gradients;
-        std::vector<Matrix3d> linear;
-        std::vector<double*> params;
-        for (std::size_t i = 0; i < sample.points.size(); ++i) {
-          const std::size_t k = sample.points[i];
-          if (active[k]) {
-            points.push_back(model.points[k]);
-            linear.push_back(model.point_linear[k]);
-            gradients.push_back(sample.gradients[i]);
-            params.push_back(&gamma[3 * k]);
-          } else {
-            fixed += (model.points[k] + model.point_linear[k] * result.offsets[k]) * sample.gradients[i].transpose();
-          }
+      for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples))
+        if (FoldCost* cost = MakeFoldCost(sample, model, active, result.offsets, gamma.data(), threshold, weight, &params)) {
+          problem.AddResidualBlock(cost, nullptr, params);
+          residuals += 1;
         }
-        if (params.empty()) continue;
-        problem.AddResidualBlock(new FoldCost(fixed, std::move(points), std::move(linear), std::move(gradients), sample.rest_det, threshold, weight),
-                                 nullptr, params);
-        residuals += 1;
-      }
   }
   result.summary.residuals = residuals;
   result.summary.parameters = 3 * static_cast<std::size_t>(std::count(active.begin(), active.end(), 1));

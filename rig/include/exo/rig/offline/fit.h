@@ -157,6 +157,24 @@ std::vector<std::vector<std::array<std::int32_t, 3>>> SkinClosedComponents(const
 double MinLatticeDeterminant(const Rig& rig, const RigLinearization& model, std::span<const Eigen::Vector3d> offsets,
                              const FitOptions& options);
 
+/// The fold-over barrier at one sample point (FitOptions::fold): what the fit's Ceres cost function
+/// for that sample returns.
+struct FoldBarrierSample {
+  std::uint32_t layer = 0;          ///< the lattice layer
+  Eigen::Vector3d parameter = Eigen::Vector3d::Zero();  ///< (s, t, u) of the sample in its lattice, [0, 1]³
+  std::vector<std::size_t> points;  ///< the control points the sample's cell depends on
+  double d = 0.0;                   ///< det J / det J̄
+  double residual = 0.0;            ///< √λ_F (2ε − d) where d < 2ε, else 0
+  std::vector<Eigen::Vector3d> jacobian;  ///< per entry of `points`, ∂residual/∂γ_k (analytic)
+};
+
+/// The barrier's residuals and analytic Jacobians at every sample point of the fitted lattices,
+/// with every control point of a sample a parameter, at `offsets` (#K): the cost functions the fit
+/// gives Ceres, evaluated outside a solve (what the tests check against finite differences).
+/// @throws core::InputError when `offsets` or `model` do not have the rig's #K points.
+std::vector<FoldBarrierSample> EvaluateFoldBarrier(const Rig& rig, const RigLinearization& model,
+                                                   std::span<const Eigen::Vector3d> offsets, const FitOptions& options);
+
 /// Per glTF mesh (Scene::meshes' order), the names of its morph targets from mesh.extras.targetNames
 /// (the common convention; Blender's exporter writes it), or none (extras are free-form: anything
 /// but an array of strings is ignored).
