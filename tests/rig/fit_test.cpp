@@ -566,6 +566,111 @@ TEST(Fit, CageAndPolylineOffsetsThatMadeTheTargetAreRecovered) {
   }
 }
 
+// The elbow lattice with two muscle channels: creasing (driven by the bend) and width_left (a
+// constant drive of 1).
+Case MuscledCase(double creasing, double width) {
+  Case c = SmallCase(false, false);
+  MuscleDef crease;
+  crease.name = "creasing";
+  crease.value = creasing;
+  MuscleDef side;
+  side.name = "width_left";
+  side.value = width;
+  side.driver.curve_x = {0.0, 3.0};
+  side.driver.curve_y = {1.0, 1.0};
+  c.def.layers[0].muscles = {crease, side};
+  return c;
+}
+
+// ∂x/∂value of each muscle against finite differences of rigs built with the value moved.
+TEST(Fit, MuscleJacobianMatchesFiniteDifferencesOfTheRig) {
+  core::SerialRunner serial;
+  const Case c = MuscledCase(0.4, 0.2);
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial);
+  ASSERT_EQ(rig.muscles.size(), 2u);
+  const std::vector<Transform> locals = Bent(c.scene, 75.0f, 10.0f);
+  RigLinearization m;
+  ASSERT_TRUE(LinearizeRig(rig, locals, {}, serial, &m));
+  ASSERT_EQ(m.muscle_jacobian.cols(), 2);
+  const double h = 0.05;
+  for (int which = 0; which < 2; ++which) {
+    Case moved = c;
+    moved.def.layers[0].muscles[static_cast<std::size_t>(which)].value += h;
+    RigLinearization at;
+    ASSERT_TRUE(LinearizeRig(BuildRig(moved.scene, moved.def, {}, serial), locals, {}, serial, &at));
+    const Eigen::VectorXd numeric = (Flat(at.positions) - Flat(m.positions)) / h;
+    const Eigen::VectorXd analytic = Eigen::VectorXd(m.muscle_jacobian.col(which));
+    EXPECT_GT(analytic.cwiseAbs().maxCoeff(), 1e-2) << which;
+    EXPECT_LT((numeric - analytic).cwiseAbs().maxCoeff(), 1e-4) << which;  // float rig over a step of 0.05
+  }
+}
+
+// Targets made by the rig with its muscle values changed (0.4 → 0.9, 0.2 → −0.15) at four bends:
+// the joint fit recovers the values and reaches the targets, with offsets near zero; without the
+// option the fit is the per-example one, bit for bit, and leaves the muscles alone.
+TEST(Fit, MuscleValuesThatMadeTheTargetsAreRecovered) {
+  core::SerialRunner serial;
+  const Case c = MuscledCase(0.4, 0.2), truth = MuscledCase(0.9, -0.15);
+  const Rig rig = BuildRig(c.scene, c.def, {}, serial), made = BuildRig(truth.scene, truth.def, {}, serial);
+  std::vector<FitPoseTarget> examples;
+  for (float bend : {30.0f, 60.0f, 90.0f, 120.0f}) {
+    FitPoseTarget e;
+    e.locals = Bent(c.scene, bend, 0.0f);
+    RigLinearization m;
+    EXPECT_TRUE(LinearizeRig(made, e.locals, {}, serial, &m));
+    e.target = m.positions;
+    e.where = "bend " + std::to_string(static_cast<int>(bend));
+    examples.push_back(std::move(e));
+  }
+  FitOptions options;
+  options.magnitude = 1e-4;
+  options.fit_muscles = true;
+  const FitJointResult fit = FitJointly(rig, examples, options, serial);
+  ASSERT_EQ(fit.muscles.size(), 2u);
+  ASSERT_EQ(fit.examples.size(), examples.size());
+  std::cout << "muscles: " << fit.muscles[0].layer << "/" << fit.muscles[0].name << " " << fit.muscles[0].before << " → "
+            << fit.muscles[0].after << ", " << fit.muscles[1].name << " " << fit.muscles[1].before << " → " << fit.muscles[1].after << "; "
+            << fit.summary.report << "\n";
+  EXPECT_EQ(fit.muscles[0].layer, "elbow_lattice");
+  EXPECT_EQ(fit.muscles[0].name, "creasing");
+  EXPECT_EQ(fit.muscles[0].before, 0.4f);
+  EXPECT_NEAR(fit.muscles[0].after, 0.9, 1e-4);
+  EXPECT_NEAR(fit.muscles[1].after, -0.15, 1e-4);
+  EXPECT_TRUE(fit.summary.converged) << fit.summary.report;
+  for (const FitResult& r : fit.examples) {
+    std::cout << "  rms " << r.before.rms << " → " << r.after.rms << ", largest offset " << Flat(r.offsets).cwiseAbs().maxCoeff() << "\n";
+    EXPECT_GT(r.before.rms, 1e-3);
+    EXPECT_LT(r.after.rms, 1e-6);
+    EXPECT_LT(Flat(r.offsets).cwiseAbs().maxCoeff(), 1e-4);
+  }
+  // Offsets alone (the per-example fit) reach the targets too, but with offsets, not values.
+  FitOptions plain = options;
+  plain.fit_muscles = false;
+  const FitJointResult apart = FitJointly(rig, examples, plain, serial);
+  EXPECT_TRUE(apart.muscles.empty());
+  ASSERT_EQ(apart.examples.size(), examples.size());
+  for (std::size_t e = 0; e < examples.size(); ++e) {
+    const FitResult one = FitCorrectives(rig, examples[e].locals, examples[e].target, plain, serial, examples[e].where);
+    EXPECT_EQ(Flat(apart.examples[e].offsets), Flat(one.offsets)) << e;
+    EXPECT_EQ(apart.examples[e].after.rms, one.after.rms);
+    EXPECT_GT(Flat(one.offsets).cwiseAbs().maxCoeff(), 1e-3);
+  }
+  // Bad selections are input errors naming what there is.
+  options.muscles = {"elbow_lattice/bicep"};
+  try {
+    FitJointly(rig, examples, options, serial);
+    ADD_FAILURE() << "an unknown muscle was accepted";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("\"elbow_lattice/creasing\""), std::string::npos) << e.what();
+  }
+  options.muscles = {"elbow_lattice/width_left"};
+  const FitJointResult one = FitJointly(rig, examples, options, serial);
+  ASSERT_EQ(one.muscles.size(), 1u);
+  EXPECT_EQ(one.muscles[0].name, "width_left");
+  options.volume = 1.0;
+  EXPECT_THROW(FitJointly(rig, examples, options, serial), core::InputError);
+}
+
 TEST(Fit, MorphTargetsByNameAreTargets) {
   Case c = SmallCase(false, false);
   Primitive& p = c.scene.meshes[0].primitives[0];

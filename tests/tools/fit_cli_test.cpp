@@ -116,6 +116,69 @@ TEST(FitCli, FittedCorrectivesReproduceTheTargetsAtTheExamplePoses) {
   EXPECT_EQ(ReadText(fitted), kept);
 }
 
+// "muscles": true fits the knee's creasing value (shared by the examples) with the offsets: targets
+// made by the rig with creasing 0.8 give back 0.8 in the report and in the fitted rig file, whose
+// exo pose reaches the targets; an unknown channel exits 2 naming the file, the place and the
+// channels there are.
+TEST(FitCli, MuscleValuesAreFittedJointly) {
+  const fs::path dir = TempDir("fit_cli_muscles");
+  const fs::path glb = dir / "tube.glb";
+  TubeOptions o;
+  o.rings = 41;
+  o.around = 16;
+  TubeCharacter(o).Write(glb);
+  const fs::path rig = Write(dir / "tube.rig.json", TubeRig(glb, 0.3));
+  const fs::path strong = Write(dir / "strong.rig.json", TubeRig(glb, 0.8));
+  json examples = json::array();
+  std::vector<fs::path> poses, targets;
+  for (double degrees : {40.0, 80.0, 110.0}) {
+    const double h = degrees * 3.14159265358979 / 360.0;
+    const std::string name = "bend" + std::to_string(static_cast<int>(degrees));
+    poses.push_back(Write(dir / (name + ".pose.json"), {{"joints", {{"joint2", {{"rotation", {std::sin(h), 0, 0, std::cos(h)}}}}}}}));
+    targets.push_back(dir / (name + ".obj"));
+    auto r = Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(strong) + " --pose " + ShellQuote(poses.back()) + " -o " +
+                 ShellQuote(targets.back()));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    examples.push_back({{"name", name}, {"pose", poses.back().filename().string()}, {"target", targets.back().filename().string()}});
+  }
+  const fs::path spec = Write(dir / "targets.json", {{"examples", examples}, {"weights", {{"magnitude", 1e-4}}}, {"muscles", true}});
+  const fs::path fitted = dir / "fitted.rig.json", report = dir / "fit.json";
+  auto r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " + ShellQuote(spec) + " -o " + ShellQuote(fitted) +
+               " --report " + ShellQuote(report));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("muscle knee/creasing: 0.3 -> 0.8"), std::string::npos) << r.output;
+  const json j = json::parse(ReadText(report));
+  ASSERT_EQ(j["muscles"].size(), 1u);
+  EXPECT_EQ(j["muscles"][0]["layer"], "knee");
+  EXPECT_EQ(j["muscles"][0]["name"], "creasing");
+  EXPECT_NEAR(j["muscles"][0]["before"].get<double>(), 0.3, 1e-6);
+  EXPECT_NEAR(j["muscles"][0]["after"].get<double>(), 0.8, 1e-3) << j["muscles"].dump();
+  EXPECT_TRUE(j["ceres"]["converged"].get<bool>()) << j["ceres"].dump();
+  for (const json& e : j["examples"]) EXPECT_LT(e["after"]["rms"].get<double>(), 0.01 * e["before"]["rms"].get<double>()) << e.dump();
+  const json written = json::parse(ReadText(fitted));
+  EXPECT_NEAR(written["layers"][0]["muscles"][0]["value"].get<double>(), 0.8, 1e-3) << written["layers"][0].dump();
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const fs::path before = dir / ("before" + std::to_string(i) + ".obj"), after = dir / ("after" + std::to_string(i) + ".obj");
+    ASSERT_EQ(Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --pose " + ShellQuote(poses[i]) + " -o " + ShellQuote(before)).exit_code, 0);
+    r = Exo("pose " + ShellQuote(glb) + " --rig " + ShellQuote(fitted) + " --pose " + ShellQuote(poses[i]) + " -o " + ShellQuote(after));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_LT(Rms(after, targets[i]), 0.01 * Rms(before, targets[i]));
+  }
+
+  const std::string kept = ReadText(fitted);
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " +
+          ShellQuote(Write(dir / "bad.json", {{"examples", examples}, {"muscles", {"knee/bicep"}}})) + " -o " + ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad.json: muscles"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"knee/creasing\""), std::string::npos) << r.output;
+  r = Exo("fit " + ShellQuote(glb) + " --rig " + ShellQuote(rig) + " --targets " +
+          ShellQuote(Write(dir / "bad2.json", {{"examples", examples}, {"weights", {{"fold", 1.0}}}, {"muscles", true}})) + " -o " +
+          ShellQuote(fitted));
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("bad2.json: muscles"), std::string::npos) << r.output;
+  EXPECT_EQ(ReadText(fitted), kept);
+}
+
 // A glTF morph target of the character by name as the target; an unknown name exits 2 naming the
 // file and the place.
 TEST(FitCli, MorphTargetsByNameAreTargets) {

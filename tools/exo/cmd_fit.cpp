@@ -72,12 +72,29 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       std::vector<std::vector<Eigen::Vector3d>> offsets;
       std::vector<std::vector<rig::Transform>> poses;
       bool converged = true;
+      // Every example at the character first (a bad one fails before any solve).
+      std::vector<rig::FitPoseTarget> resolved;
+      for (std::size_t i = 0; i < targets.examples.size(); ++i) {
+        rig::ResolvedFitExample r = rig::ResolveFitExample(scene, loaded.character.file, targets, i, rig.skinning, V, pool);
+        resolved.push_back({std::move(r.locals), std::move(r.target),
+                            opt->targets + ": examples[" + std::to_string(i) + "].target (" + targets.examples[i].target.string() + ")"});
+      }
+      // Per example its own problem, or with muscles one problem over every example.
+      rig::FitJointResult joint;
+      if (targets.options.fit_muscles) {
+        try {
+          (void)rig::FitMuscleChannels(rig, targets.options);
+        } catch (const core::InputError& error) {
+          const std::string what = error.what(), prefix = "fit: ";
+          throw core::InputError(opt->targets + ": " + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what));
+        }
+        joint = rig::FitJointly(rig, resolved, targets.options, pool);
+      }
       for (std::size_t i = 0; i < targets.examples.size(); ++i) {
         const rig::FitExample& e = targets.examples[i];
-        const std::string where = opt->targets + ": examples[" + std::to_string(i) + "].target (" + e.target.string() + ")";
-        const rig::ResolvedFitExample resolved =
-            rig::ResolveFitExample(scene, loaded.character.file, targets, i, rig.skinning, V, pool);
-        const rig::FitResult fit = rig::FitCorrectives(rig, resolved.locals, resolved.target, targets.options, pool, where);
+        const rig::FitResult fit = targets.options.fit_muscles
+                                       ? joint.examples[i]
+                                       : rig::FitCorrectives(rig, resolved[i].locals, resolved[i].target, targets.options, pool, resolved[i].where);
         converged = converged && fit.summary.converged;
         std::cerr << "exo fit: " << e.name << ": rms " << fit.before.rms << " → " << fit.after.rms << " (" << fit.summary.iterations
                   << " iterations, " << fit.summary.termination << ")\n";
@@ -106,7 +123,18 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
                               {"residuals", fit.summary.residuals},
                               {"report", fit.summary.report}}}});
         offsets.push_back(fit.offsets);
-        poses.push_back(resolved.locals);
+        poses.push_back(resolved[i].locals);
+      }
+      // The fitted muscle values go into the rig file (the correctives were fitted with them).
+      nlohmann::json muscles = nlohmann::json::array();
+      for (const rig::FitMuscleValue& m : joint.muscles) {
+        const auto layer = std::find_if(rig.layers.begin(), rig.layers.end(), [&](const rig::RigLayer& l) { return l.name == m.layer; });
+        const auto def = std::find_if(definition.layers.begin(), definition.layers.end(), [&](const rig::LayerDef& l) { return l.name == m.layer; });
+        if (layer == rig.layers.end() || def == definition.layers.end()) continue;
+        const std::size_t index = m.muscle - layer->muscle_begin;
+        if (index < def->muscles.size()) def->muscles[index].value = m.after;
+        muscles.push_back({{"layer", m.layer}, {"name", m.name}, {"before", m.before}, {"after", m.after}});
+        std::cerr << "exo fit: muscle " << m.layer << "/" << m.name << ": " << m.before << " → " << m.after << "\n";
       }
       // One corrective set per fitted layer, over its joints' rotations.
       definition.correctives = rig::MakeCorrectiveSets(rig, scene, definition, targets, offsets, poses);
@@ -115,6 +143,19 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       definition.character = fs::relative(fs::absolute(opt->file), out.parent_path());
       rig::WriteRigFile(out, definition);
       report["examples"] = examples;
+      if (targets.options.fit_muscles) {
+        report["muscles"] = muscles;
+        report["ceres"] = {{"iterations", joint.summary.iterations},
+                           {"outer_iterations", joint.summary.outer_iterations},
+                           {"termination", joint.summary.termination},
+                           {"converged", joint.summary.converged},
+                           {"initial_cost", joint.summary.initial_cost},
+                           {"final_cost", joint.summary.final_cost},
+                           {"seconds", joint.summary.seconds},
+                           {"parameters", joint.summary.parameters},
+                           {"residuals", joint.summary.residuals},
+                           {"report", joint.summary.report}};
+      }
       report["converged"] = converged;
       report["vertices"] = V;
       report["control_points"] = rig.point_count();
@@ -130,7 +171,8 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
                            {"linear_solver", rig::ToString(targets.options.linear_solver)},
                            {"max_iterations", targets.options.max_iterations},
                            {"outer_iterations", targets.options.outer_iterations},
-                           {"kernel", rig::ToString(targets.kernel)}};
+                           {"kernel", rig::ToString(targets.kernel)},
+                           {"muscles", targets.options.fit_muscles}};
       if (!opt->report.empty()) core::WriteFileAtomically(opt->report, report.dump(2) + "\n");
       // The before/after table (stdout).
       std::printf("%-16s %12s %12s %12s %12s %6s  %s\n", "example", "rms before", "rms after", "max before", "max after", "iters",
@@ -139,6 +181,9 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
         std::printf("%-16s %12.4e %12.4e %12.4e %12.4e %6d  %s\n", e["name"].get<std::string>().c_str(), e["before"]["rms"].get<double>(),
                     e["after"]["rms"].get<double>(), e["before"]["max"].get<double>(), e["after"]["max"].get<double>(),
                     e["ceres"]["iterations"].get<int>(), e["ceres"]["termination"].get<std::string>().c_str());
+      for (const nlohmann::json& m : muscles)
+        std::printf("muscle %s/%s: %.6g -> %.6g\n", m["layer"].get<std::string>().c_str(), m["name"].get<std::string>().c_str(),
+                    m["before"].get<double>(), m["after"].get<double>());
       std::printf("(%zu vertices, %zu control points, bounding box diagonal %.4g; wrote %s)\n", V, rig.point_count(), diagonal,
                   opt->out.c_str());
       if (!converged) std::cerr << "exo fit: warning: a solve did not converge (its best result is written)\n";

@@ -27,16 +27,17 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using SparseB = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
-// r = c + Σ_b A_b p_b, 3n residuals, one 3-vector parameter block per term: the data term of a
-// group of vertices that depend on the same control points (A_b: their rows of B for point b),
+// r = c + Σ_b A_b p_b, 3n residuals, one parameter block per term (a control point's 3-vector
+// offset, or a muscle's value): the data term of a group of vertices that depend on the same
+// parameters (A_b: their rows of B for point b, of ∂x/∂θ for a muscle),
 // the Laplacian of a control point (deg·I, −I for its neighbours) and the magnitude (I), each
 // scaled by √λ. Its Jacobian blocks are the A_b themselves.
 class LinearCost final : public ceres::CostFunction {
  public:
-  using Block = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+  using Block = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   LinearCost(Eigen::VectorXd c, std::vector<Block> a) : c_(std::move(c)), a_(std::move(a)) {
     set_num_residuals(static_cast<int>(c_.size()));
-    mutable_parameter_block_sizes()->assign(a_.size(), 3);
+    for (const Block& b : a_) mutable_parameter_block_sizes()->push_back(static_cast<std::int32_t>(b.cols()));
   }
   LinearCost(const Vector3d& c, const std::vector<Matrix3d>& a) : c_(c) {
     for (const Matrix3d& m : a) a_.emplace_back(m);
@@ -47,11 +48,16 @@ class LinearCost final : public ceres::CostFunction {
     const Eigen::Index n = c_.size();
     Eigen::Map<Eigen::VectorXd> r(residuals, n);
     r = c_;
-    for (std::size_t b = 0; b < a_.size(); ++b) r.noalias() += a_[b] * Eigen::Map<const Vector3d>(parameters[b]);
+    for (std::size_t b = 0; b < a_.size(); ++b) {
+      if (a_[b].cols() == 3)
+        r.noalias() += a_[b] * Eigen::Map<const Vector3d>(parameters[b]);
+      else
+        r.noalias() += a_[b] * Eigen::Map<const Eigen::VectorXd>(parameters[b], a_[b].cols());
+    }
     if (jacobians)
       for (std::size_t b = 0; b < a_.size(); ++b)
         if (jacobians[b]) {
-          Eigen::Map<Block> j(jacobians[b], n, 3);
+          Eigen::Map<Block> j(jacobians[b], n, a_[b].cols());
           j = a_[b];
         }
     return true;
@@ -481,6 +487,31 @@ bool LinearizeRig(const Rig& rig, std::span<const Transform> locals, std::span<c
   }
   out->jacobian.resize(static_cast<Eigen::Index>(3 * V), static_cast<Eigen::Index>(3 * K));
   out->jacobian.setFromTriplets(triplets.begin(), triplets.end());
+
+  // ∂x/∂value_m = Σ_k B_vk d_m basis_mk: the muscle's offsets d_m basis_mk are carried like γ_k.
+  out->drives.assign(in.drives.begin(), in.drives.end());
+  out->muscle_jacobian.resize(static_cast<Eigen::Index>(3 * V), static_cast<Eigen::Index>(rig.muscles.size()));
+  if (!rig.muscles.empty()) {
+    // Per control point, its muscles' (m, d_m basis_mk).
+    std::vector<std::vector<std::pair<int, Vector3d>>> of_point(K);
+    for (const RigLayer& layer : rig.layers)
+      for (std::uint32_t m = layer.muscle_begin; m < layer.muscle_end; ++m) {
+        const RigMuscle& muscle = rig.muscles[m];
+        const double drive = muscle.driver < 0 ? 1.0 : static_cast<double>(in.drives[static_cast<std::size_t>(muscle.driver)]);
+        if (drive == 0.0) continue;
+        for (std::uint32_t k = layer.point_begin; k < layer.point_end; ++k) {
+          const Vector3d u = drive * rig.muscle_basis[muscle.basis_offset + (k - layer.point_begin)].cast<double>();
+          if (!u.isZero(0.0)) of_point[k].push_back({static_cast<int>(m), u});
+        }
+      }
+    std::vector<Eigen::Triplet<double>> mt;
+    const SparseB& B = out->jacobian;
+    for (Eigen::Index r = 0; r < B.outerSize(); ++r)
+      for (SparseB::InnerIterator it(B, r); it; ++it)
+        for (const auto& [m, u] : of_point[static_cast<std::size_t>(it.col()) / 3])
+          mt.emplace_back(static_cast<int>(r), m, it.value() * u[static_cast<int>(it.col() % 3)]);
+    out->muscle_jacobian.setFromTriplets(mt.begin(), mt.end());  // duplicates summed
+  }
   return true;
 }
 
@@ -498,24 +529,24 @@ FitError MeasureFitError(std::span<const Vector3d> positions, std::span<const Ve
 }
 
 namespace {
-FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
-                            const FitOptions& options, int outer_iteration);
-}  // namespace
 
-FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
-                        const FitOptions& options) {
-  return FitLinearizedStep(rig, model, target, options, 0);
-}
+// The muscle channels fitted jointly with the examples' offsets: their Rig::muscles indices, and
+// their values (the models' linearisation point in, the solution out).
+struct JointMuscles {
+  std::vector<std::size_t> channels;
+  std::vector<double> values;
+};
 
-namespace {
-FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
-                            const FitOptions& options, int outer_iteration) {
-  const std::size_t V = rig.vertex_count, K = rig.point_count();
-  const auto& B = model.jacobian;
-  FitResult result;
-  result.offsets = model.correctives;
-  result.offsets.resize(K, Vector3d::Zero());
-  result.before = MeasureFitError(model.positions, target);
+// One Ceres problem over the examples: per example e its offsets γᵉ (its own parameter blocks and
+// terms), and with `muscles` one 1-parameter block per fitted channel shared by every example
+// (∂xᵉ/∂θ_m = models[e].muscle_jacobian's column: the data terms see it, the regularisers hold γ
+// only). One example without muscles is the per-example fit.
+std::vector<FitResult> SolveLinearized(const Rig& rig, std::span<const RigLinearization* const> models,
+                                       std::span<const std::span<const Vector3d>> targets, const FitOptions& options,
+                                       JointMuscles* muscles, int outer_iteration, FitSummary* summary) {
+  const std::size_t V = rig.vertex_count, K = rig.point_count(), E = models.size();
+  const std::size_t M = muscles ? muscles->channels.size() : 0;
+  std::vector<FitResult> results(E);
 
   const std::vector<std::uint32_t> layers = FittedLayers(rig, options);
   std::vector<char> fitted(K, 0);
@@ -524,209 +555,275 @@ FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::
   const bool regularised = options.smoothness > 0.0 || options.magnitude > 0.0 || options.fold > 0.0;
 
   // Squared column norms: a point no vertex depends on is left out unless a regulariser holds it.
-  std::vector<double> column(K, 0.0);
-  for (Eigen::Index r = 0; r < B.outerSize(); ++r)
-    for (SparseB::InnerIterator it(B, r); it; ++it) column[static_cast<std::size_t>(it.col()) / 3] += it.value() * it.value();
-  std::vector<char> active(K, 0);
+  std::vector<std::vector<char>> actives(E);
   double scale = 0.0;
   std::size_t reached = 0;
-  for (std::size_t k = 0; k < K; ++k) {
-    active[k] = fitted[k] && (regularised || column[k] > 0.0);
-    if (fitted[k] && column[k] > 0.0) {
-      scale += column[k] / 3.0;
-      ++reached;
+  for (std::size_t e = 0; e < E; ++e) {
+    const auto& B = models[e]->jacobian;
+    std::vector<double> column(K, 0.0);
+    for (Eigen::Index r = 0; r < B.outerSize(); ++r)
+      for (SparseB::InnerIterator it(B, r); it; ++it) column[static_cast<std::size_t>(it.col()) / 3] += it.value() * it.value();
+    std::vector<char>& active = actives[e];
+    active.assign(K, 0);
+    for (std::size_t k = 0; k < K; ++k) {
+      active[k] = fitted[k] && (regularised || column[k] > 0.0);
+      if (fitted[k] && column[k] > 0.0) {
+        scale += column[k] / 3.0;
+        ++reached;
+      }
     }
   }
   scale = reached ? scale / static_cast<double>(reached) : 1.0;
 
-  std::vector<double> gamma(3 * K);
-  for (std::size_t k = 0; k < K; ++k) Eigen::Map<Vector3d>{&gamma[3 * k]} = result.offsets[k];
+  std::vector<std::vector<double>> gammas(E, std::vector<double>(3 * K));
+  for (std::size_t e = 0; e < E; ++e) {
+    results[e].offsets = models[e]->correctives;
+    results[e].offsets.resize(K, Vector3d::Zero());
+    results[e].before = MeasureFitError(models[e]->positions, targets[e]);
+    for (std::size_t k = 0; k < K; ++k) Eigen::Map<Vector3d>{&gammas[e][3 * k]} = results[e].offsets[k];
+  }
+  std::vector<double> theta = muscles ? muscles->values : std::vector<double>{};
+  const std::vector<double> theta0 = theta;
 
   ceres::Problem::Options problem_options;
   ceres::Problem problem(problem_options);
   std::size_t residuals = 0;
-  // Data: per vertex, r_v = x_v(γ₀) − x̂_v + Σ_k B_vk (γ_k − γ₀_k). With Huber's loss one residual
-  // block per vertex (the loss acts on each vertex's error); without, one per group of vertices
-  // that depend on the same control points (the vertices of one lattice cell, of one cage...):
-  // the same least squares, but Ceres' normal equations are formed from a few hundred blocks
-  // instead of one per vertex (most of the solve's time otherwise).
-  struct Group {
-    std::vector<std::size_t> points;
-    std::vector<std::size_t> vertices;
-  };
-  std::vector<Group> groups;
-  std::map<std::vector<std::size_t>, std::size_t> group_of;
   double dropped_cost = 0.0;  // ½‖(Qᵀc)₂‖² of the compressed groups
-  for (std::size_t v = 0; v < V; ++v) {
-    std::vector<std::size_t> points;
-    for (int row = 0; row < 3; ++row)
-      for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row))); it; ++it)
-        if (active[static_cast<std::size_t>(it.col()) / 3]) points.push_back(static_cast<std::size_t>(it.col()) / 3);
-    if (points.empty()) continue;
-    std::sort(points.begin(), points.end());
-    points.erase(std::unique(points.begin(), points.end()), points.end());
-    if (options.huber > 0.0) {
-      groups.push_back({std::move(points), {v}});
-      continue;
+  std::vector<std::vector<std::vector<std::array<std::int32_t, 3>>>> components_of(E);
+  for (std::size_t e = 0; e < E; ++e) {
+    const RigLinearization& model = *models[e];
+    const std::span<const Vector3d> target = targets[e];
+    const auto& B = model.jacobian;
+    const std::vector<char>& active = actives[e];
+    double* gamma = gammas[e].data();
+    FitResult& result = results[e];
+    // ∂x/∂θ of the fitted channels, rows of vertices (3v + row), when muscles are fitted.
+    Eigen::SparseMatrix<double, Eigen::RowMajor> C;
+    if (M > 0) {
+      if (model.muscle_jacobian.cols() != static_cast<Eigen::Index>(rig.muscles.size()))
+        throw core::InputError("fit: the linearisation has no muscle Jacobian");
+      std::vector<Eigen::Triplet<double>> t;
+      for (Eigen::Index r = 0; r < model.muscle_jacobian.outerSize(); ++r)
+        for (SparseB::InnerIterator it(model.muscle_jacobian, r); it; ++it)
+          for (std::size_t m = 0; m < M; ++m)
+            if (static_cast<std::size_t>(it.col()) == muscles->channels[m] && it.value() != 0.0)
+              t.emplace_back(static_cast<int>(r), static_cast<int>(m), it.value());
+      C.resize(static_cast<Eigen::Index>(3 * V), static_cast<Eigen::Index>(M));
+      C.setFromTriplets(t.begin(), t.end());
     }
-    auto [it, added] = group_of.try_emplace(points, groups.size());
-    if (added) groups.push_back({std::move(points), {}});
-    groups[it->second].vertices.push_back(v);
-  }
-  for (const Group& g : groups) {
-    const Eigen::Index n = static_cast<Eigen::Index>(3 * g.vertices.size());
-    Eigen::VectorXd c(n);
-    std::vector<LinearCost::Block> a(g.points.size(), LinearCost::Block::Zero(n, 3));
-    std::vector<double*> params;
-    for (std::size_t k : g.points) params.push_back(&gamma[3 * k]);
-    for (std::size_t i = 0; i < g.vertices.size(); ++i) {
-      const std::size_t v = g.vertices[i];
-      const Eigen::Index r0 = static_cast<Eigen::Index>(3 * i);
-      c.segment<3>(r0) = model.positions[v] - target[v];
-      for (int row = 0; row < 3; ++row)
-        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row))); it; ++it) {
-          const std::size_t k = static_cast<std::size_t>(it.col()) / 3;
-          if (!active[k]) continue;
-          const auto b = static_cast<std::size_t>(std::lower_bound(g.points.begin(), g.points.end(), k) - g.points.begin());
-          a[b](r0 + row, static_cast<int>(it.col() % 3)) = it.value();
-        }
-      for (std::size_t b = 0; b < g.points.size(); ++b) c.segment<3>(r0) -= a[b].middleRows<3>(r0) * model.correctives[g.points[b]];
-    }
-    const Eigen::Index cols = static_cast<Eigen::Index>(3 * g.points.size());
-    // (Not under check_gradients: R's round-off zeros would read as mismatches.)
-    if (options.huber == 0.0 && n > cols && !options.check_gradients) {
-      // ‖A γ + c‖² = ‖R γ + (Qᵀc)₁‖² + ‖(Qᵀc)₂‖² with A = QR: the group's residuals compressed to
-      // its 3p columns. JᵀJ and Jᵀr are unchanged, so are Levenberg–Marquardt's steps (and the
-      // least-norm solution); the constant is added back to the reported costs.
-      Eigen::MatrixXd dense(n, cols);
-      for (std::size_t b = 0; b < a.size(); ++b) dense.middleCols(static_cast<Eigen::Index>(3 * b), 3) = a[b];
-      const Eigen::HouseholderQR<Eigen::MatrixXd> qr(dense);
-      const Eigen::VectorXd qtc = qr.householderQ().transpose() * c;
-      const Eigen::MatrixXd r = qr.matrixQR().topRows(cols).triangularView<Eigen::Upper>();
-      dropped_cost += 0.5 * qtc.tail(n - cols).squaredNorm();
-      for (std::size_t b = 0; b < a.size(); ++b) a[b] = r.middleCols(static_cast<Eigen::Index>(3 * b), 3);
-      c = qtc.head(cols);
-    }
-    ceres::LossFunction* loss = options.huber > 0.0 ? new ceres::HuberLoss(options.huber) : nullptr;
-    problem.AddResidualBlock(new LinearCost(std::move(c), std::move(a)), loss, params);
-    residuals += static_cast<std::size_t>(n);
-  }
-  // Smoothness: (L γ)_k = Σ_n (γ_k − γ_n) over the lattice grid's neighbours.
-  if (options.smoothness > 0.0) {
-    const double w = std::sqrt(options.smoothness);
-    for (std::uint32_t l : layers) {
-      const RigLayer& layer = rig.layers[l];
-      if (layer.kind == LayerKind::kPolyline) {  // the chain's neighbours
-        for (std::uint32_t k = layer.point_begin; k < layer.point_end; ++k) {
-          std::vector<Matrix3d> a{Matrix3d::Zero()};
-          std::vector<double*> params{&gamma[3 * k]};
-          for (std::uint32_t n : {k - 1, k + 1}) {
-            if (n < layer.point_begin || n >= layer.point_end || (n == k - 1 && k == 0)) continue;
-            a[0] += w * Matrix3d::Identity();
-            a.push_back(-w * Matrix3d::Identity());
-            params.push_back(&gamma[3 * n]);
-          }
-          if (params.size() == 1) continue;
-          problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::move(a)), nullptr, params);
-          residuals += 3;
-        }
+    // Data: per vertex, r_v = x_v(γ₀, θ₀) − x̂_v + Σ_k B_vk (γ_k − γ₀_k) [+ Σ_m C_vm (θ_m − θ₀_m)].
+    // With Huber's loss one residual block per vertex (the loss acts on each vertex's error);
+    // without, one per group of vertices that depend on the same parameters (the vertices of one
+    // lattice cell, of one cage...): the same least squares, but Ceres' normal equations are
+    // formed from a few hundred blocks instead of one per vertex (most of the solve's time
+    // otherwise). A group's key lists its control points k and its muscles as K + m.
+    struct Group {
+      std::vector<std::size_t> points;
+      std::vector<std::size_t> vertices;
+    };
+    std::vector<Group> groups;
+    std::map<std::vector<std::size_t>, std::size_t> group_of;
+    for (std::size_t v = 0; v < V; ++v) {
+      std::vector<std::size_t> points;
+      for (int row = 0; row < 3; ++row) {
+        const auto r = static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row));
+        for (SparseB::InnerIterator it(B, r); it; ++it)
+          if (active[static_cast<std::size_t>(it.col()) / 3]) points.push_back(static_cast<std::size_t>(it.col()) / 3);
+        if (M > 0)
+          for (SparseB::InnerIterator it(C, r); it; ++it) points.push_back(K + static_cast<std::size_t>(it.col()));
+      }
+      if (points.empty()) continue;
+      std::sort(points.begin(), points.end());
+      points.erase(std::unique(points.begin(), points.end()), points.end());
+      if (options.huber > 0.0) {
+        groups.push_back({std::move(points), {v}});
         continue;
       }
-      if (layer.kind != LayerKind::kLattice || !layer.ffd) continue;  // cages: no grid (the magnitude term holds them)
-      const core::FfdLattice& lattice = layer.ffd->lattice;
-      const auto& d = lattice.divisions;
-      for (int i = 0; i <= d[0]; ++i)
-        for (int j = 0; j <= d[1]; ++j)
-          for (int k = 0; k <= d[2]; ++k) {
+      auto [it, added] = group_of.try_emplace(points, groups.size());
+      if (added) groups.push_back({std::move(points), {}});
+      groups[it->second].vertices.push_back(v);
+    }
+    for (const Group& g : groups) {
+      const Eigen::Index n = static_cast<Eigen::Index>(3 * g.vertices.size());
+      Eigen::VectorXd c(n);
+      std::vector<LinearCost::Block> a;
+      std::vector<double*> params;
+      for (std::size_t k : g.points) {
+        a.push_back(LinearCost::Block::Zero(n, k < K ? 3 : 1));
+        params.push_back(k < K ? gamma + 3 * k : &theta[k - K]);
+      }
+      const auto block_of = [&](std::size_t key) {
+        return static_cast<std::size_t>(std::lower_bound(g.points.begin(), g.points.end(), key) - g.points.begin());
+      };
+      for (std::size_t i = 0; i < g.vertices.size(); ++i) {
+        const std::size_t v = g.vertices[i];
+        const Eigen::Index r0 = static_cast<Eigen::Index>(3 * i);
+        c.segment<3>(r0) = model.positions[v] - target[v];
+        for (int row = 0; row < 3; ++row) {
+          const auto r = static_cast<Eigen::Index>(3 * v + static_cast<std::size_t>(row));
+          for (SparseB::InnerIterator it(B, r); it; ++it) {
+            const std::size_t k = static_cast<std::size_t>(it.col()) / 3;
+            if (!active[k]) continue;
+            a[block_of(k)](r0 + row, static_cast<int>(it.col() % 3)) = it.value();
+          }
+          if (M > 0)
+            for (SparseB::InnerIterator it(C, r); it; ++it) a[block_of(K + static_cast<std::size_t>(it.col()))](r0 + row, 0) = it.value();
+        }
+        for (std::size_t b = 0; b < g.points.size(); ++b) {
+          const std::size_t k = g.points[b];
+          if (k < K)
+            c.segment<3>(r0) -= a[b].middleRows<3>(r0) * model.correctives[k];
+          else
+            c.segment<3>(r0) -= a[b].middleRows<3>(r0) * theta0[k - K];
+        }
+      }
+      Eigen::Index cols = 0;
+      for (const LinearCost::Block& block : a) cols += block.cols();
+      // (Not under check_gradients: R's round-off zeros would read as mismatches.)
+      if (options.huber == 0.0 && n > cols && !options.check_gradients) {
+        // ‖A γ + c‖² = ‖R γ + (Qᵀc)₁‖² + ‖(Qᵀc)₂‖² with A = QR: the group's residuals compressed to
+        // its columns. JᵀJ and Jᵀr are unchanged, so are Levenberg–Marquardt's steps (and the
+        // least-norm solution); the constant is added back to the reported costs.
+        Eigen::MatrixXd dense(n, cols);
+        Eigen::Index col = 0;
+        for (const LinearCost::Block& block : a) {
+          dense.middleCols(col, block.cols()) = block;
+          col += block.cols();
+        }
+        const Eigen::HouseholderQR<Eigen::MatrixXd> qr(dense);
+        const Eigen::VectorXd qtc = qr.householderQ().transpose() * c;
+        const Eigen::MatrixXd r = qr.matrixQR().topRows(cols).triangularView<Eigen::Upper>();
+        dropped_cost += 0.5 * qtc.tail(n - cols).squaredNorm();
+        col = 0;
+        for (LinearCost::Block& block : a) {
+          const Eigen::Index w = block.cols();
+          block = r.middleCols(col, w);
+          col += w;
+        }
+        c = qtc.head(cols);
+      }
+      ceres::LossFunction* loss = options.huber > 0.0 ? new ceres::HuberLoss(options.huber) : nullptr;
+      problem.AddResidualBlock(new LinearCost(std::move(c), std::move(a)), loss, params);
+      residuals += static_cast<std::size_t>(n);
+    }
+    // Smoothness: (L γ)_k = Σ_n (γ_k − γ_n) over the lattice grid's neighbours.
+    if (options.smoothness > 0.0) {
+      const double w = std::sqrt(options.smoothness);
+      for (std::uint32_t l : layers) {
+        const RigLayer& layer = rig.layers[l];
+        if (layer.kind == LayerKind::kPolyline) {  // the chain's neighbours
+          for (std::uint32_t k = layer.point_begin; k < layer.point_end; ++k) {
             std::vector<Matrix3d> a{Matrix3d::Zero()};
-            std::vector<double*> params{&gamma[3 * (layer.point_begin + static_cast<std::size_t>(lattice.Index(i, j, k)))]};
-            const int n[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
-            for (const auto& q : n) {
-              if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[0] > d[0] || q[1] > d[1] || q[2] > d[2]) continue;
+            std::vector<double*> params{gamma + 3 * k};
+            for (std::uint32_t n : {k - 1, k + 1}) {
+              if (n < layer.point_begin || n >= layer.point_end || (n == k - 1 && k == 0)) continue;
               a[0] += w * Matrix3d::Identity();
               a.push_back(-w * Matrix3d::Identity());
-              params.push_back(&gamma[3 * (layer.point_begin + static_cast<std::size_t>(lattice.Index(q[0], q[1], q[2])))]);
+              params.push_back(gamma + 3 * n);
             }
             if (params.size() == 1) continue;
             problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::move(a)), nullptr, params);
             residuals += 3;
           }
-    }
-  }
-  if (options.magnitude > 0.0) {
-    const double w = std::sqrt(options.magnitude);
-    for (std::size_t k = 0; k < K; ++k)
-      if (active[k]) {
-        problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::vector<Matrix3d>{w * Matrix3d::Identity()}), nullptr, &gamma[3 * k]);
-        residuals += 3;
+          continue;
+        }
+        if (layer.kind != LayerKind::kLattice || !layer.ffd) continue;  // cages: no grid (the magnitude term holds them)
+        const core::FfdLattice& lattice = layer.ffd->lattice;
+        const auto& d = lattice.divisions;
+        for (int i = 0; i <= d[0]; ++i)
+          for (int j = 0; j <= d[1]; ++j)
+            for (int k = 0; k <= d[2]; ++k) {
+              std::vector<Matrix3d> a{Matrix3d::Zero()};
+              std::vector<double*> params{gamma + 3 * (layer.point_begin + static_cast<std::size_t>(lattice.Index(i, j, k)))};
+              const int n[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
+              for (const auto& q : n) {
+                if (q[0] < 0 || q[1] < 0 || q[2] < 0 || q[0] > d[0] || q[1] > d[1] || q[2] > d[2]) continue;
+                a[0] += w * Matrix3d::Identity();
+                a.push_back(-w * Matrix3d::Identity());
+                params.push_back(gamma + 3 * (layer.point_begin + static_cast<std::size_t>(lattice.Index(q[0], q[1], q[2]))));
+              }
+              if (params.size() == 1) continue;
+              problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::move(a)), nullptr, params);
+              residuals += 3;
+            }
       }
-  }
-  // Volume: one residual per closed component of the skin, over the active points its vertices
-  // depend on.
-  std::vector<std::vector<std::array<std::int32_t, 3>>> components;
-  if (options.volume > 0.0) components = SkinClosedComponents(rig);
-  for (const auto& triangles : components) {
-    const double target_volume = core::SignedVolume(triangles, target);
-    if (!(std::abs(target_volume) > 0.0)) continue;
-    std::vector<std::int32_t> local_of(V, -1);
-    std::vector<std::uint32_t> vertices;
-    std::vector<std::array<std::int32_t, 3>> local;
-    for (const auto& t : triangles) {
-      std::array<std::int32_t, 3> l{};
-      for (int c = 0; c < 3; ++c) {
-        const auto v = static_cast<std::size_t>(t[static_cast<std::size_t>(c)]);
-        if (local_of[v] < 0) {
-          local_of[v] = static_cast<std::int32_t>(vertices.size());
-          vertices.push_back(static_cast<std::uint32_t>(v));
+    }
+    if (options.magnitude > 0.0) {
+      const double w = std::sqrt(options.magnitude);
+      for (std::size_t k = 0; k < K; ++k)
+        if (active[k]) {
+          problem.AddResidualBlock(new LinearCost(Vector3d::Zero(), std::vector<Matrix3d>{w * Matrix3d::Identity()}), nullptr, gamma + 3 * k);
+          residuals += 3;
         }
-        l[static_cast<std::size_t>(c)] = local_of[v];
+    }
+    // Volume: one residual per closed component of the skin, over the active points its vertices
+    // depend on.
+    std::vector<std::vector<std::array<std::int32_t, 3>>>& components = components_of[e];
+    if (options.volume > 0.0) components = SkinClosedComponents(rig);
+    for (const auto& triangles : components) {
+      const double target_volume = core::SignedVolume(triangles, target);
+      if (!(std::abs(target_volume) > 0.0)) continue;
+      std::vector<std::int32_t> local_of(V, -1);
+      std::vector<std::uint32_t> vertices;
+      std::vector<std::array<std::int32_t, 3>> local;
+      for (const auto& t : triangles) {
+        std::array<std::int32_t, 3> l{};
+        for (int c = 0; c < 3; ++c) {
+          const auto v = static_cast<std::size_t>(t[static_cast<std::size_t>(c)]);
+          if (local_of[v] < 0) {
+            local_of[v] = static_cast<std::int32_t>(vertices.size());
+            vertices.push_back(static_cast<std::uint32_t>(v));
+          }
+          l[static_cast<std::size_t>(c)] = local_of[v];
+        }
+        local.push_back(l);
       }
-      local.push_back(l);
+      std::map<std::size_t, int> block_of;
+      for (std::uint32_t v : vertices)
+        for (int row = 0; row < 3; ++row)
+          for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::uint32_t>(row))); it; ++it)
+            if (active[static_cast<std::size_t>(it.col()) / 3]) block_of.emplace(static_cast<std::size_t>(it.col()) / 3, 0);
+      if (block_of.empty()) continue;
+      std::vector<Vector3d> gamma0;
+      std::vector<double*> params;
+      for (auto& [k, b] : block_of) {
+        b = static_cast<int>(params.size());
+        params.push_back(gamma + 3 * k);
+        gamma0.push_back(model.correctives[k]);
+      }
+      std::vector<Eigen::Triplet<double>> triplets;
+      std::vector<Vector3d> x0(vertices.size());
+      for (std::size_t i = 0; i < vertices.size(); ++i) {
+        x0[i] = model.positions[vertices[i]];
+        for (int row = 0; row < 3; ++row)
+          for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * vertices[i] + static_cast<std::uint32_t>(row))); it; ++it) {
+            const auto found = block_of.find(static_cast<std::size_t>(it.col()) / 3);
+            if (found == block_of.end()) continue;
+            triplets.emplace_back(static_cast<int>(3 * i) + row, 3 * found->second + static_cast<int>(it.col() % 3), it.value());
+          }
+      }
+      SparseB sub(static_cast<Eigen::Index>(3 * vertices.size()), static_cast<Eigen::Index>(3 * params.size()));
+      sub.setFromTriplets(triplets.begin(), triplets.end());
+      const double scale_v = std::sqrt(options.volume) / std::cbrt(target_volume * target_volume);
+      problem.AddResidualBlock(new VolumeCost(std::move(local), std::move(x0), std::move(gamma0), std::move(sub), target_volume, scale_v),
+                               nullptr, params);
+      residuals += 1;
     }
-    std::map<std::size_t, int> block_of;
-    for (std::uint32_t v : vertices)
-      for (int row = 0; row < 3; ++row)
-        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * v + static_cast<std::uint32_t>(row))); it; ++it)
-          if (active[static_cast<std::size_t>(it.col()) / 3]) block_of.emplace(static_cast<std::size_t>(it.col()) / 3, 0);
-    if (block_of.empty()) continue;
-    std::vector<Vector3d> gamma0;
-    std::vector<double*> params;
-    for (auto& [k, b] : block_of) {
-      b = static_cast<int>(params.size());
-      params.push_back(&gamma[3 * k]);
-      gamma0.push_back(model.correctives[k]);
+    // Fold-over barrier: one residual per sample point of each fitted lattice's cells.
+    if (options.fold > 0.0) {
+      const double threshold = 2.0 * options.fold_epsilon, weight = std::sqrt(options.fold);
+      std::vector<double*> params;
+      for (std::uint32_t l : layers)
+        for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples))
+          if (FoldCost* cost = MakeFoldCost(sample, model, active, result.offsets, gamma, threshold, weight, &params)) {
+            problem.AddResidualBlock(cost, nullptr, params);
+            residuals += 1;
+          }
     }
-    std::vector<Eigen::Triplet<double>> triplets;
-    std::vector<Vector3d> x0(vertices.size());
-    for (std::size_t i = 0; i < vertices.size(); ++i) {
-      x0[i] = model.positions[vertices[i]];
-      for (int row = 0; row < 3; ++row)
-        for (SparseB::InnerIterator it(B, static_cast<Eigen::Index>(3 * vertices[i] + static_cast<std::uint32_t>(row))); it; ++it) {
-          const auto found = block_of.find(static_cast<std::size_t>(it.col()) / 3);
-          if (found == block_of.end()) continue;
-          triplets.emplace_back(static_cast<int>(3 * i) + row, 3 * found->second + static_cast<int>(it.col() % 3), it.value());
-        }
-    }
-    SparseB sub(static_cast<Eigen::Index>(3 * vertices.size()), static_cast<Eigen::Index>(3 * params.size()));
-    sub.setFromTriplets(triplets.begin(), triplets.end());
-    const double scale_v = std::sqrt(options.volume) / std::cbrt(target_volume * target_volume);
-    problem.AddResidualBlock(new VolumeCost(std::move(local), std::move(x0), std::move(gamma0), std::move(sub), target_volume, scale_v),
-                             nullptr, params);
-    residuals += 1;
   }
-  // Fold-over barrier: one residual per sample point of each fitted lattice's cells.
-  if (options.fold > 0.0) {
-    const double threshold = 2.0 * options.fold_epsilon, weight = std::sqrt(options.fold);
-    std::vector<double*> params;
-    for (std::uint32_t l : layers)
-      for (const LatticeSample& sample : LatticeSamples(rig, l, options.fold_samples))
-        if (FoldCost* cost = MakeFoldCost(sample, model, active, result.offsets, gamma.data(), threshold, weight, &params)) {
-          problem.AddResidualBlock(cost, nullptr, params);
-          residuals += 1;
-        }
-  }
-  result.summary.residuals = residuals;
-  result.summary.parameters = 3 * static_cast<std::size_t>(std::count(active.begin(), active.end(), 1));
+  summary->residuals = residuals;
+  summary->parameters = M;
+  for (const std::vector<char>& active : actives) summary->parameters += 3 * static_cast<std::size_t>(std::count(active.begin(), active.end(), 1));
   if (problem.NumResidualBlocks() > 0) {
     ceres::Solver::Options o;
     o.minimizer_type = ceres::TRUST_REGION;
@@ -773,38 +870,62 @@ FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::
     if (options.on_iteration) o.callbacks.push_back(&progress);
     ceres::Solver::Summary s;
     ceres::Solve(o, &problem, &s);
-    result.summary.cancelled = progress.stopped;
-    result.summary.iterations = static_cast<int>(s.iterations.size()) - 1;
-    result.summary.termination = ceres::TerminationTypeToString(s.termination_type);
-    result.summary.converged = s.termination_type == ceres::CONVERGENCE;
-    result.summary.initial_cost = s.initial_cost + dropped_cost;
-    result.summary.final_cost = s.final_cost + dropped_cost;
-    result.summary.seconds = s.total_time_in_seconds;
-    result.summary.report = s.BriefReport();
-    if (s.termination_type == ceres::FAILURE) result.summary.report += " (" + s.message + ")";
+    summary->cancelled = progress.stopped;
+    summary->iterations = static_cast<int>(s.iterations.size()) - 1;
+    summary->termination = ceres::TerminationTypeToString(s.termination_type);
+    summary->converged = s.termination_type == ceres::CONVERGENCE;
+    summary->initial_cost = s.initial_cost + dropped_cost;
+    summary->final_cost = s.final_cost + dropped_cost;
+    summary->seconds = s.total_time_in_seconds;
+    summary->report = s.BriefReport();
+    if (s.termination_type == ceres::FAILURE) summary->report += " (" + s.message + ")";
   } else {
-    result.summary.termination = "CONVERGENCE";
-    result.summary.converged = true;
-    result.summary.report = "nothing to fit: no fitted control point reaches the skin";
+    summary->termination = "CONVERGENCE";
+    summary->converged = true;
+    summary->report = "nothing to fit: no fitted control point reaches the skin";
   }
-  result.summary.outer_iterations = 1;
-  for (std::size_t k = 0; k < K; ++k) result.offsets[k] = Eigen::Map<const Vector3d>(&gamma[3 * k]);
+  summary->outer_iterations = 1;
+  if (muscles) muscles->values = theta;
 
-  // The affine model at the result.
-  Eigen::VectorXd delta(static_cast<Eigen::Index>(3 * K));
-  for (std::size_t k = 0; k < K; ++k) delta.segment<3>(static_cast<Eigen::Index>(3 * k)) = result.offsets[k] - model.correctives[k];
-  const Eigen::VectorXd moved = B * delta;
-  std::vector<Vector3d> x(V);
-  for (std::size_t v = 0; v < V; ++v) x[v] = model.positions[v] + moved.segment<3>(static_cast<Eigen::Index>(3 * v));
-  result.after = MeasureFitError(x, target);
-  result.min_det_before = MinLatticeDeterminant(rig, model, model.correctives, options);
-  result.min_det_after = MinLatticeDeterminant(rig, model, result.offsets, options);
-  for (const auto& triangles : components)
-    result.volumes.push_back({triangles.size(), core::SignedVolume(triangles, target), core::SignedVolume(triangles, model.positions),
-                              core::SignedVolume(triangles, x)});
-  return result;
+  for (std::size_t e = 0; e < E; ++e) {
+    const RigLinearization& model = *models[e];
+    FitResult& result = results[e];
+    result.summary = *summary;
+    for (std::size_t k = 0; k < K; ++k) result.offsets[k] = Eigen::Map<const Vector3d>(&gammas[e][3 * k]);
+    // The affine model at the result.
+    Eigen::VectorXd delta(static_cast<Eigen::Index>(3 * K));
+    for (std::size_t k = 0; k < K; ++k) delta.segment<3>(static_cast<Eigen::Index>(3 * k)) = result.offsets[k] - model.correctives[k];
+    Eigen::VectorXd moved = model.jacobian * delta;
+    for (std::size_t m = 0; m < M; ++m) moved += model.muscle_jacobian.col(static_cast<Eigen::Index>(muscles->channels[m])) * (theta[m] - theta0[m]);
+    std::vector<Vector3d> x(V);
+    for (std::size_t v = 0; v < V; ++v) x[v] = model.positions[v] + moved.segment<3>(static_cast<Eigen::Index>(3 * v));
+    result.after = MeasureFitError(x, targets[e]);
+    result.min_det_before = MinLatticeDeterminant(rig, model, model.correctives, options);
+    result.min_det_after = MinLatticeDeterminant(rig, model, result.offsets, options);
+    for (const auto& triangles : components_of[e])
+      result.volumes.push_back({triangles.size(), core::SignedVolume(triangles, targets[e]), core::SignedVolume(triangles, model.positions),
+                                core::SignedVolume(triangles, x)});
+  }
+  return results;
+}
+
+}  // namespace
+
+namespace {
+FitResult FitLinearizedStep(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
+                            const FitOptions& options, int outer_iteration) {
+  const RigLinearization* models[] = {&model};
+  const std::span<const Vector3d> targets[] = {target};
+  FitSummary summary;
+  std::vector<FitResult> results = SolveLinearized(rig, models, targets, options, nullptr, outer_iteration, &summary);
+  return std::move(results[0]);
 }
 }  // namespace
+
+FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span<const Vector3d> target,
+                        const FitOptions& options) {
+  return FitLinearizedStep(rig, model, target, options, 0);
+}
 
 FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std::span<const Vector3d> target,
                          const FitOptions& options, core::TaskRunner& runner, const std::string& where) {
@@ -858,6 +979,137 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
       result.volumes[c].after = core::SignedVolume(components[c], model.positions);
   }
   return result;
+}
+
+std::vector<std::size_t> FitMuscleChannels(const Rig& rig, const FitOptions& options) {
+  std::vector<std::size_t> out;
+  if (options.muscles.empty()) {
+    for (std::size_t m = 0; m < rig.muscles.size(); ++m) out.push_back(m);
+    if (out.empty()) throw core::InputError("fit: muscles: the rig has no muscles to fit");
+    return out;
+  }
+  for (const std::string& name : options.muscles) {
+    const std::size_t slash = name.rfind('/');
+    bool found = false;
+    for (const RigLayer& layer : rig.layers)
+      for (std::uint32_t m = layer.muscle_begin; m < layer.muscle_end; ++m)
+        if (slash != std::string::npos && layer.name == name.substr(0, slash) && rig.muscles[m].name == name.substr(slash + 1)) {
+          if (std::find(out.begin(), out.end(), m) == out.end()) out.push_back(m);
+          found = true;
+        }
+    if (!found) {
+      std::string list;
+      for (const RigLayer& layer : rig.layers)
+        for (std::uint32_t m = layer.muscle_begin; m < layer.muscle_end; ++m)
+          list += (list.empty() ? "\"" : ", \"") + layer.name + "/" + rig.muscles[m].name + "\"";
+      throw core::InputError("fit: muscles: no muscle \"" + name + "\" (LAYER/NAME; " + (list.empty() ? "the rig has none" : "the rig has " + list) + ")");
+    }
+  }
+  return out;
+}
+
+FitJointResult FitJointly(const Rig& rig, std::span<const FitPoseTarget> examples, const FitOptions& options, core::TaskRunner& runner) {
+  FitJointResult out;
+  if (!options.fit_muscles) {
+    // The per-example fits, one problem each.
+    for (const FitPoseTarget& e : examples) {
+      out.examples.push_back(FitCorrectives(rig, e.locals, e.target, options, runner, e.where));
+      const FitSummary& s = out.examples.back().summary;
+      out.summary.iterations += s.iterations;
+      out.summary.outer_iterations = std::max(out.summary.outer_iterations, s.outer_iterations);
+      out.summary.initial_cost += s.initial_cost;
+      out.summary.final_cost += s.final_cost;
+      out.summary.seconds += s.seconds;
+      out.summary.parameters += s.parameters;
+      out.summary.residuals += s.residuals;
+      out.summary.cancelled = out.summary.cancelled || s.cancelled;
+      // Converged when every solve did; otherwise the termination and report of the last that did not.
+      if (out.examples.size() == 1 || (out.summary.converged && !s.converged)) {
+        out.summary.converged = s.converged;
+        out.summary.termination = s.termination;
+        out.summary.report = s.report;
+      }
+      if (s.cancelled) break;
+    }
+    return out;
+  }
+  for (const FitPoseTarget& e : examples) {
+    if (e.target.size() != rig.vertex_count)
+      throw core::InputError(e.where + ": " + std::to_string(e.target.size()) + " vertices, the rig's skin has " + std::to_string(rig.vertex_count));
+    for (std::size_t v = 0; v < e.target.size(); ++v)
+      if (!e.target[v].allFinite()) throw core::InputError(e.where + ": vertex " + std::to_string(v) + " is not finite");
+  }
+  if (!rig.correctives.empty()) throw core::InputError("fit: the rig already has corrective sets; fit the rig without them");
+  if (options.volume > 0.0 || options.fold > 0.0)
+    throw core::InputError("fit: muscles are fitted without the volume term and the fold-over barrier (weights.volume and weights.fold must be 0)");
+  JointMuscles jm;
+  jm.channels = FitMuscleChannels(rig, options);
+  for (std::size_t m : jm.channels) jm.values.push_back(static_cast<double>(rig.muscles[m].value));
+  Rig work = rig;  // the rig at the current muscle values
+  const std::size_t E = examples.size();
+  std::vector<RigLinearization> models(E);
+  std::vector<std::vector<Vector3d>> offsets(E);
+  std::vector<FitError> before(E);
+  std::vector<double> min_det_before(E, 1.0);
+  const int outer = std::max(1, options.outer_iterations);
+  for (int n = 0; n < outer; ++n) {
+    for (std::size_t e = 0; e < E; ++e) {
+      if (!LinearizeRig(work, examples[e].locals, offsets[e], runner, &models[e]))
+        throw core::InputError(examples[e].where + ": the pose does not fit the rig's skeleton");
+      if (n == 0) {
+        before[e] = MeasureFitError(models[e].positions, examples[e].target);
+        min_det_before[e] = MinLatticeDeterminant(rig, models[e], models[e].correctives, options);
+      }
+    }
+    std::vector<const RigLinearization*> pointers;
+    std::vector<std::span<const Vector3d>> targets;
+    for (std::size_t e = 0; e < E; ++e) {
+      pointers.push_back(&models[e]);
+      targets.push_back(examples[e].target);
+    }
+    FitSummary step;
+    std::vector<FitResult> results = SolveLinearized(work, pointers, targets, options, &jm, n, &step);
+    for (std::size_t e = 0; e < E; ++e) offsets[e] = std::move(results[e].offsets);
+    for (std::size_t i = 0; i < jm.channels.size(); ++i) work.muscles[jm.channels[i]].value = static_cast<float>(jm.values[i]);
+    out.summary.iterations += step.iterations;
+    out.summary.seconds += step.seconds;
+    if (n == 0) out.summary.initial_cost = step.initial_cost;
+    out.summary.final_cost = step.final_cost;
+    out.summary.termination = step.termination;
+    out.summary.converged = step.converged;
+    out.summary.report = step.report;
+    out.summary.parameters = step.parameters;
+    out.summary.residuals = step.residuals;
+    out.summary.outer_iterations = n + 1;
+    out.summary.cancelled = step.cancelled;
+    // Without contacts the model is exact (linear in γ and θ): one solve is the answer.
+    if (work.contacts.empty() || step.cancelled) break;
+  }
+  // The rig re-evaluated at the fitted values and offsets.
+  for (std::size_t e = 0; e < E; ++e) {
+    RigLinearization at;
+    if (!LinearizeRig(work, examples[e].locals, offsets[e], runner, &at)) throw core::InputError(examples[e].where + ": the pose does not fit the rig's skeleton");
+    FitResult r;
+    r.offsets = offsets[e];
+    r.before = before[e];
+    r.after = MeasureFitError(at.positions, examples[e].target);
+    r.min_det_before = min_det_before[e];
+    r.min_det_after = MinLatticeDeterminant(work, at, offsets[e], options);
+    r.summary = out.summary;
+    out.examples.push_back(std::move(r));
+  }
+  for (std::size_t i = 0; i < jm.channels.size(); ++i) {
+    const std::size_t m = jm.channels[i];
+    FitMuscleValue v;
+    v.muscle = m;
+    v.name = rig.muscles[m].name;
+    for (const RigLayer& layer : rig.layers)
+      if (m >= layer.muscle_begin && m < layer.muscle_end) v.layer = layer.name;
+    v.before = static_cast<double>(rig.muscles[m].value);
+    v.after = jm.values[i];
+    out.muscles.push_back(std::move(v));
+  }
+  return out;
 }
 
 std::vector<double> PoseFeatures(const Skeleton& skeleton, std::span<const Transform> locals, std::span<const std::int32_t> joints) {

@@ -140,6 +140,18 @@ FitTargets ReadFitTargets(const std::filesystem::path& file) {
   }
   if (auto l = root.Find("layers"))
     for (std::size_t i = 0; i < l->ArraySize(); ++i) t.options.layers.push_back(l->At(i).String());
+  if (auto m = root.Find("muscles")) {
+    // true: every muscle of the rig; an array: the channels as "LAYER/NAME".
+    if (m->json().is_boolean()) {
+      t.options.fit_muscles = m->Bool();
+    } else {
+      if (m->ArraySize() == 0) m->Fail("true, false or a non-empty array of \"LAYER/NAME\" strings");
+      t.options.fit_muscles = true;
+      for (std::size_t i = 0; i < m->ArraySize(); ++i) t.options.muscles.push_back(m->At(i).String());
+    }
+    if (t.options.fit_muscles && (t.options.volume > 0.0 || t.options.fold > 0.0))
+      m->Fail("muscles are fitted without the volume term and the fold-over barrier (weights.volume and weights.fold must be 0)");
+  }
   if (auto f = root.Find("features")) {
     f->ExpectObject();
     for (auto it = f->json().begin(); it != f->json().end(); ++it) {

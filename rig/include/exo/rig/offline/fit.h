@@ -44,6 +44,10 @@ struct RigLinearization {
   /// (what the fold-over barrier evaluates the lattices' maps with).
   std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::Matrix3d> point_linear;
+  /// 3·#V × #muscles (Rig::muscles), ∂x/∂value_m = Σ_k B_vk d_m basis_mk: the skin is linear in the
+  /// muscle values too (their offsets d_m basis_mk are carried like γ_k).
+  Eigen::SparseMatrix<double, Eigen::RowMajor> muscle_jacobian;
+  std::vector<float> drives;  ///< #drivers the drives d at this pose
 };
 
 /// Evaluates the rig at `locals` with the given offsets (#K, or empty for zero) and its Jacobian.
@@ -99,6 +103,12 @@ struct FitOptions {
   /// summary then says `cancelled` (termination USER_FAILURE) and the offsets are those of the
   /// last accepted step. May be empty.
   std::function<bool(const FitIteration&)> on_iteration;
+  /// FitJointly: the muscle values are unknowns too, one per channel shared by every example, so
+  /// the examples are solved in one problem (not with the volume term or the fold-over barrier).
+  bool fit_muscles = false;
+  /// With fit_muscles, the channels fitted as "LAYER/NAME" (every channel of that name in the
+  /// layer); empty: every muscle of the rig.
+  std::vector<std::string> muscles;
 };
 
 /// One Ceres solve (the sums over outer iterations).
@@ -147,6 +157,42 @@ FitResult FitCorrectives(const Rig& rig, std::span<const Transform> locals, std:
 /// measured on the affine model): what the closed-form tests check.
 FitResult FitLinearized(const Rig& rig, const RigLinearization& model, std::span<const Eigen::Vector3d> target,
                         const FitOptions& options);
+
+/// One example of a fit: a pose and its target (#V, world); `where` names the target in errors.
+struct FitPoseTarget {
+  std::vector<Transform> locals;
+  std::vector<Eigen::Vector3d> target;
+  std::string where = "target";
+};
+
+/// A fitted muscle channel (Rig::muscles index).
+struct FitMuscleValue {
+  std::size_t muscle = 0;
+  std::string layer, name;
+  double before = 0.0, after = 0.0;
+};
+
+struct FitJointResult {
+  std::vector<FitResult> examples;      ///< per example (with fit_muscles, each summary is the joint solve's)
+  std::vector<FitMuscleValue> muscles;  ///< the fitted channels (empty without fit_muscles)
+  FitSummary summary;                   ///< the joint solve, or the per-example solves summed
+};
+
+/// Fits every example. Without options.fit_muscles: FitCorrectives per example, each its own
+/// problem. With it: one problem over the examples' offsets γᵉ and the values θ of the selected
+/// muscle channels, shared by all examples,
+///   Σ_e [Σ_v ρ(‖x_v(γᵉ, θ) − x̂ᵉ_v‖²) + λ_s ‖L γᵉ‖² + λ_m ‖γᵉ‖²],
+/// linear in both (∂x/∂θ: RigLinearization::muscle_jacobian); `before` is the rig as given, `after`
+/// the rig at the fitted values and offsets. The regularisers hold γ only, so a muscle explains
+/// what the examples share in its direction when λ_s or λ_m > 0 (with both 0 the split between θ and
+/// γ is the least-norm one).
+/// @throws core::InputError as FitCorrectives, for an unknown channel in options.muscles or a rig
+///   without muscles, and for fit_muscles with options.volume or options.fold > 0.
+FitJointResult FitJointly(const Rig& rig, std::span<const FitPoseTarget> examples, const FitOptions& options, core::TaskRunner& runner);
+
+/// The Rig::muscles indices options.muscles selects (every muscle when empty).
+/// @throws core::InputError for a name that is no "LAYER/NAME" of the rig, or a rig without muscles.
+std::vector<std::size_t> FitMuscleChannels(const Rig& rig, const FitOptions& options);
 
 /// The closed components of the rig's skin (its triangles, core::FindClosedComponents): what the
 /// volume term keeps.
