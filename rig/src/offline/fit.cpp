@@ -839,7 +839,10 @@ std::vector<FitResult> SolveLinearized(const Rig& rig, std::span<const RigLinear
     // LM diagonal (the mean squared column norm, so μ scales with the problem).
     o.jacobi_scaling = false;
     o.min_lm_diagonal = o.max_lm_diagonal = scale;
-    o.initial_trust_region_radius = 1e4;
+    // μ starts at 1e-8 of D: the data terms are linear, so the first step is all but the
+    // Gauss–Newton one and the solve converges after it (1 iteration on assets/fit where 1e4 took
+    // 3; the least-norm tests still hold to 1e-6); a nonlinear term's rejected steps shrink it.
+    o.initial_trust_region_radius = 1e8;
     o.max_trust_region_radius = 1e10;
     o.max_num_iterations = options.max_iterations;
     o.function_tolerance = options.function_tolerance;
