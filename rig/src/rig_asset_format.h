@@ -327,6 +327,10 @@ void IoCage(A& a, core::CageTable& c) {
   a.Array(c.weights, "cage.weights");
   a.Array(c.row_offsets, "cage.row_offsets");
   a.Array(c.columns, "cage.columns");
+  // Version 4: the compressed layout (empty arrays for the dense and CSR ones).
+  a.Array(c.region_rank, "cage.region_rank");
+  a.Array(c.region_offsets, "cage.region_offsets");
+  a.Array(c.affine_fit, "cage.affine_fit");
 }
 
 template <class A>

@@ -511,15 +511,18 @@ TEST(Fit, CageAndPolylineOffsetsThatMadeTheTargetAreRecovered) {
   chain.chain = {"elbow", "wrist", "hand_end"};
   // The cage alone and the chain alone: each point's offset is determined by the skin, and the
   // truth comes back. Both together overlap where they blend (a combination of their offsets
-  // cancels there), so only the target is asked for.
-  for (int which = 0; which < 3; ++which) {
+  // cancels there), so only the target is asked for. Last, the cage alone bound compressed (a
+  // budget of 0.2 of its size: its table is then α·F + U·Vᵀ, which the fit reads as it is).
+  for (int which = 0; which < 4; ++which) {
     RigDefinition def;
     def.source = "fit.rig.json";
     if (which != 1) def.layers.push_back(cage);
-    if (which != 0) def.layers.push_back(chain);
+    if (which == 3) def.layers.back().cage_tolerance = 0.2;
+    if (which == 1 || which == 2) def.layers.push_back(chain);
     core::SerialRunner serial;
     const Rig rig = BuildRig(scene, def, {}, serial);
     ASSERT_EQ(rig.layers.size(), def.layers.size());
+    EXPECT_EQ(rig.layers[0].cage != nullptr && rig.layers[0].cage->compressed(), which == 3);
     const std::vector<Transform> locals = Bent(scene, 50.0f, -25.0f);
     RigLinearization m;
     ASSERT_TRUE(LinearizeRig(rig, locals, {}, serial, &m));

@@ -159,6 +159,9 @@ void ExpectSameAsset(const RigAsset& x, const RigAsset& y) {
         ExpectSameVector(ca.weights, cb.weights, la.name + ".cage.weights");
         ExpectSameVector(ca.row_offsets, cb.row_offsets, la.name + ".cage.row_offsets");
         ExpectSameVector(ca.columns, cb.columns, la.name + ".cage.columns");
+        ExpectSameVector(ca.region_rank, cb.region_rank, la.name + ".cage.region_rank");
+        ExpectSameVector(ca.region_offsets, cb.region_offsets, la.name + ".cage.region_offsets");
+        ExpectSameVector(ca.affine_fit, cb.affine_fit, la.name + ".cage.affine_fit");
       }
       if (la.polyline) {
         const core::PolylineBinding &pa = *la.polyline, &pb = *lb.polyline;
@@ -273,7 +276,7 @@ struct Everything {
   RigAsset asset;
 };
 
-Everything MakeEverything(float ring_step = 0.25f, int sides = 8) {
+Everything MakeEverything(float ring_step = 0.25f, int sides = 8, double cage_tolerance = 0.0) {
   TubeArm arm;
   arm.ring_step = ring_step;
   arm.sides = sides;
@@ -310,6 +313,7 @@ Everything MakeEverything(float ring_step = 0.25f, int sides = 8) {
   cage.kind = LayerDefKind::kCage;
   cage.cage = BoxCage(Eigen::Vector3f(arm.wrist - 0.8f, -0.7f, -0.7f), Eigen::Vector3f(arm.wrist + 0.6f, 0.7f, 0.7f));
   cage.cage_level = 1;
+  cage.cage_tolerance = cage_tolerance;
   cage.margin = 0.02;
   cage.attachments.assign(8, {{"wrist", 1.0}});
   def.layers.push_back(cage);
@@ -624,6 +628,72 @@ TEST(RigAsset, HandCraftedHostileFilesAreRejectedNamingTheSectionAndThePlace) {
   EXPECT_REJECTED(a.animations[0].samplers[0].times[1] = 0.0f, "sampler 0: key times must increase strictly");
 }
 
+// A rig whose cage layer binds the compressed layout (a budget of 0.2 of the cage's size: the
+// 8-point box cage compresses only that coarsely) round-trips field by field, evaluates bit for
+// bit as the rig it was compiled from, and hostile region arrays are rejected naming them.
+const RigAsset& CompressedCageAsset() {
+  static const Everything e = MakeEverything(0.25f, 8, 0.2);
+  return e.asset;
+}
+
+TEST(RigAsset, CompressedCageTablesRoundTripEvaluateAlikeAndHostileRegionsAreRejected) {
+  const RigAsset& a = CompressedCageAsset();
+  const RigLayer* cage = nullptr;
+  for (const RigLayer& l : a.rig.layers)
+    if (l.kind == LayerKind::kCage) cage = &l;
+  ASSERT_NE(cage, nullptr);
+  ASSERT_TRUE(cage->cage->compressed());
+  EXPECT_GT(cage->cage->region_count(), 0u);
+  std::size_t low_rank = 0;
+  for (int rank : cage->cage->region_rank) low_rank += rank >= 0;
+  EXPECT_GT(low_rank, 0u);
+  const std::vector<std::byte> bytes = RigAssetBytes(a);
+  const RigAsset b = Read(bytes);
+  ExpectSameAsset(a, b);
+  EXPECT_EQ(RigAssetBytes(b), bytes);
+  // The same bits from the rig as built and as read, at a bent elbow and wrist.
+  core::SerialRunner serial;
+  std::vector<Vec3f> out[2];
+  for (int k = 0; k < 2; ++k) {
+    const Rig& rig = k ? b.rig : a.rig;
+    RigInstance instance;
+    instance.Resize(rig);
+    instance.locals[1].rotation = Eigen::Quaternionf(Eigen::AngleAxisf(1.0f, Eigen::Vector3f::UnitZ()));
+    instance.locals[2].rotation = Eigen::Quaternionf(Eigen::AngleAxisf(0.6f, Eigen::Vector3f::UnitY()));
+    ASSERT_TRUE(EvaluateRig(rig, instance, 1.0 / 60.0, serial));
+    out[k].assign(instance.positions().begin(), instance.positions().end());
+  }
+  ASSERT_EQ(out[0].size(), out[1].size());
+  EXPECT_EQ(std::memcmp(out[0].data(), out[1].data(), out[0].size() * sizeof(Vec3f)), 0);
+  // Hostile region arrays (the writer writes them as they are, with a valid checksum).
+  auto rejection = [&](const std::function<void(core::CageTable&)>& edit) {
+    RigAsset h = a;
+    edit(Table<core::CageTable>(h, LayerKind::kCage));
+    return Rejection(Span(RigAssetBytes(h)));
+  };
+  auto expect = [&](const std::function<void(core::CageTable&)>& edit, const std::string& reason) {
+    const std::string why = rejection(edit);
+    EXPECT_NE(why.find("section \"layers\": layer 2 (wrist_cage): cage table: " + reason), std::string::npos) << why;
+  };
+  expect([](core::CageTable& c) { c.region_rank[0] = core::CageTable::kMaxRank + 1; }, "compressed table: region rank out of range");
+  expect([](core::CageTable& c) { c.region_rank[0] = -2; }, "compressed table: region rank out of range");
+  expect([](core::CageTable& c) { c.region_rank[0] += 1; }, "compressed table: region 0 size disagrees with its rank");
+  expect([](core::CageTable& c) { c.region_rank.push_back(0); }, "compressed table: #regions ranks");
+  expect([](core::CageTable& c) { c.region_offsets[0] = 4; }, "compressed table: #regions ranks");
+  expect([](core::CageTable& c) { c.region_offsets.back() += 8; }, "compressed table: region 0 size disagrees with its rank");
+  expect([](core::CageTable& c) { c.region_offsets.back() = ~std::uint64_t{0}; }, "compressed table: region 0 size disagrees with its rank");
+  expect([](core::CageTable& c) { c.weights.pop_back(); }, "compressed table: offsets disagree with weights");
+  expect([](core::CageTable& c) { c.affine_fit.pop_back(); }, "compressed table: affine fit must be 4·#C");
+  expect([](core::CageTable& c) { c.dense = true; }, "compressed table with dense or CSR arrays");
+  expect([](core::CageTable& c) { c.region_offsets.clear(); }, "region arrays without region offsets");
+  EXPECT_NE(rejection([](core::CageTable& c) { c.affine_fit[3] = std::numeric_limits<float>::quiet_NaN(); })
+                .find("cage.affine_fit: value 3 is not a finite number"),
+            std::string::npos);
+  EXPECT_NE(rejection([](core::CageTable& c) { c.weights[0] = std::numeric_limits<float>::infinity(); })
+                .find("cage.weights: value 0 is not a finite number"),
+            std::string::npos);
+}
+
 // Unusual but consistent files (tables left out that the runtime treats as optional) are read
 // and evaluate.
 TEST(RigAsset, FilesWithoutTheOptionalTablesReadAndEvaluate) {
@@ -715,7 +785,7 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
   {  // another format version names both
     RawFile f;
     f.Set<std::uint32_t>(8, 2);
-    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 3");
+    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 4");
     EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 2u);
   }
   {  // the other byte order
@@ -755,8 +825,8 @@ TEST(RigAsset, TheStoredStructuresHaveTheFieldsTheFormatKnows) {
   EXPECT_EQ(sizeof(rig::RigSecondary), 28u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdBinding), 312u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdLattice), 84u) << kMessage;
-  // 200: the compressed layout's region_rank, region_offsets and affine_fit are not stored
-  // (rigs bind their cages exactly, rig_build.cpp; the format's tables are dense or CSR).
+  // 200: every field but the runtime's none (version 4 stores the compressed layout's
+  // region_rank, region_offsets and affine_fit too).
   EXPECT_EQ(sizeof(core::CageTable), 200u) << kMessage;
   EXPECT_EQ(sizeof(core::PolylineBinding), 104u) << kMessage;
   EXPECT_EQ(sizeof(rig::Skeleton), 72u) << kMessage;

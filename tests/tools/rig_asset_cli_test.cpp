@@ -5,9 +5,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <span>
 
+#include "exo/core/cage.h"
+#include "exo/rig/rig.h"
 #include "exo/rig/rig_asset.h"
 #include "test_util.h"
 
@@ -48,7 +53,7 @@ TEST(RigAssetCli, TheCompiledArmPosesByteForByteLikeItsSource) {
   // exo rig info reads it.
   r = Exo("rig info " + ShellQuote(exo));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_NE(r.output.find("compiled rig, format version 3"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("compiled rig, format version 4"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("animations: 3 (\"bend\", \"step\", \"cubic\")"), std::string::npos) << r.output;
   r = Exo("rig info --json " + ShellQuote(exo));
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -60,6 +65,75 @@ TEST(RigAssetCli, TheCompiledArmPosesByteForByteLikeItsSource) {
   r = Exo("rig compile " + ShellQuote(glb) + " -o " + ShellQuote(plain));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   ExpectSamePose(dir, glb, "", plain, "--animation bend --time 0.7", "plain");
+}
+
+// A closed box cage [lo, hi] of n[0]·n[1]·n[2] cells' boundary points, quads outward, as rig JSON.
+json GridBoxCage(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, const std::array<int, 3>& n) {
+  std::map<std::array<int, 3>, int> index;
+  json positions = json::array(), faces = json::array();
+  auto point = [&](std::array<int, 3> g) {
+    auto [it, added] = index.try_emplace(g, static_cast<int>(index.size()));
+    if (added) {
+      json p = json::array();
+      for (int d = 0; d < 3; ++d) p.push_back(lo[d] + (hi[d] - lo[d]) * g[static_cast<std::size_t>(d)] / n[static_cast<std::size_t>(d)]);
+      positions.push_back(p);
+    }
+    return it->second;
+  };
+  for (int a = 0; a < 3; ++a) {
+    const int b = (a + 1) % 3, c = (a + 2) % 3;
+    for (int side = 0; side < 2; ++side)
+      for (int i = 0; i < n[static_cast<std::size_t>(b)]; ++i)
+        for (int j = 0; j < n[static_cast<std::size_t>(c)]; ++j) {
+          std::array<int, 4> q;
+          const int corner[4][2] = {{i, j}, {i + 1, j}, {i + 1, j + 1}, {i, j + 1}};
+          for (int k = 0; k < 4; ++k) {
+            std::array<int, 3> g{};
+            g[static_cast<std::size_t>(a)] = side ? n[static_cast<std::size_t>(a)] : 0;
+            g[static_cast<std::size_t>(b)] = corner[k][0];
+            g[static_cast<std::size_t>(c)] = corner[k][1];
+            q[static_cast<std::size_t>(k)] = point(g);
+          }
+          if (!side) std::swap(q[1], q[3]);  // b × c is +a: reversed on the low side
+          faces.push_back(q);
+        }
+  }
+  return {{"positions", positions}, {"faces", faces}};
+}
+
+// A cage layer bound compressed ("tolerance" > 0) goes into the compiled rig as it is, and the
+// compiled rig poses byte for byte like its JSON source.
+TEST(RigAssetCli, ACompressedCageLayerPosesByteForByteCompiled) {
+  const fs::path dir = TempDir("rig_asset_cli_cage");
+  const fs::path glb = dir / "arm.glb", rig = dir / "arm.rig.json", exo = dir / "arm.exo";
+  fs::copy_file(GltfAsset("arm.glb"), glb);
+  ASSERT_EQ(Exo("rig init " + ShellQuote(glb) + " -o " + ShellQuote(rig)).exit_code, 0);
+  json def = json::parse(ReadText(rig));
+  // 74 cage points around the elbow (the arm runs along x, radius ~0.1). The cage holds a few
+  // hundred of the arm's 658 vertices, too few for the compressed layout to pay below a coarse
+  // budget (its Vᵀ is 74 floats a rank): 0.2 of the cage's size.
+  def["layers"].push_back({{"name", "elbow_cage"}, {"kind", "cage"}, {"joint", "elbow"}, {"level", 1}, {"tolerance", 0.2},
+                           {"cage", GridBoxCage({0.3, -0.14, -0.14}, {0.8, 0.14, 0.14}, {8, 2, 2})}});
+  WriteText(rig, def.dump(1));
+  auto r = Exo("rig compile " + ShellQuote(rig) + " -o " + ShellQuote(exo));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string bytes = ReadText(exo);
+  rig::RigAsset asset;
+  std::string why;
+  ASSERT_TRUE(rig::ReadRigAsset(std::as_bytes(std::span<const char>(bytes.data(), bytes.size())), &asset, &why)) << why;
+  const core::CageTable* cage = nullptr;
+  for (const rig::RigLayer& l : asset.rig.layers)
+    if (l.cage) cage = l.cage.get();
+  ASSERT_NE(cage, nullptr);
+  EXPECT_EQ(cage->cage_point_count(), 74u);
+  ASSERT_TRUE(cage->compressed());
+  std::size_t low_rank = 0;
+  for (int rank : cage->region_rank) low_rank += rank >= 0;
+  EXPECT_GT(low_rank, 0u) << ::testing::PrintToString(cage->region_rank);
+  WriteText(dir / "bend.pose.json", json{{"joints", {{"nodes[2]", {{"rotation", {0, 0, std::sin(0.6), std::cos(0.6)}}}}}}}.dump());
+  ExpectSamePose(dir, glb, rig, exo, "", "rest");
+  for (const double t : {0.25, 0.9}) ExpectSamePose(dir, glb, rig, exo, "--animation bend --time " + std::to_string(t), "bend");
+  ExpectSamePose(dir, glb, rig, exo, "--pose " + ShellQuote(dir / "bend.pose.json"), "pose");
 }
 
 TEST(RigAssetCli, TheCompiledFoxPosesByteForByteLikeItsSource) {
@@ -104,7 +178,7 @@ TEST(RigAssetCli, BadCompiledRigsExitTwoWithAReasonAndCompileKeepsTheOldFile) {
   WriteText(dir / "v7.exo", bytes);
   r = Exo("pose " + ShellQuote(dir / "v7.exo") + " -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("v7.exo: header: format version 7, this build reads version 3"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("v7.exo: header: format version 7, this build reads version 4"), std::string::npos) << r.output;
   // Not a compiled rig at all.
   r = Exo("pose " + ShellQuote(dir / "missing.exo") + " -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;

@@ -431,7 +431,9 @@ bool LinearizeRig(const Rig& rig, std::span<const Transform> locals, std::span<c
       const core::CageTable& table = *layer.cage;
       for (std::size_t i = 0; i < table.point_count(); ++i) {
         const auto entry = static_cast<std::uint32_t>(layer.output_offset + i);
-        if (table.dense) {
+        if (table.compressed()) {  // the row as α·F + U·Vᵀ (CageTable::Weight)
+          for (std::size_t c = 0; c < table.cage_point_count(); ++c) add(entry, layer.point_begin + c, table.Weight(i, c));
+        } else if (table.dense) {
           for (std::size_t c = 0; c < table.cage_point_count(); ++c) add(entry, layer.point_begin + c, table.weights[table.DenseIndex(i, c)]);
         } else {
           for (auto e = table.row_offsets[i]; e < table.row_offsets[i + 1]; ++e)

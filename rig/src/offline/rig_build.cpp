@@ -538,8 +538,7 @@ struct Builder {
         for (std::uint32_t v : candidates) inside.push_back(skin.input.rest_positions[v]);
         core::CageBindOptions options;
         options.outside = core::CageOutside::kKeep;
-        // The exact table: the rig asset format stores the dense and CSR layouts, not the
-        // compressed one.
+        // The probe: which candidates the cage reaches (exact, whatever the layer's budget).
         options.tolerance = 0.0;
         core::CageBindSummary summary;
         const core::CageTable probe = core::BindCage(refined, inside, options, runner, &summary);
@@ -562,6 +561,10 @@ struct Builder {
           kept.push_back(inside[i]);
         }
         if (beta.empty()) Fail(def, path + ".cage", "no skin vertex of its bones inside the cage");
+        if (!(l.cage_tolerance >= 0.0 && l.cage_tolerance <= 0.5)) Fail(def, path + ".tolerance", "must be in [0, 0.5]");
+        // The kept points' table: exact, or compressed within the layer's budget (the compiled rig
+        // stores both layouts).
+        options.tolerance = l.cage_tolerance;
         layer.cage = std::make_shared<const core::CageTable>(core::BindCage(refined, kept, options, runner));
         layer_lattice.push_back(core::FfdLattice{});
         break;

@@ -187,6 +187,7 @@ OJson LayerJson(const LayerDef& l) {
     if (!l.joint.empty()) j["joint"] = l.joint;
     j["cage"] = CageJson(l.cage);
     j["level"] = l.cage_level;
+    if (l.cage_tolerance > 0.0) j["tolerance"] = l.cage_tolerance;
   }
   if (l.kind == LayerDefKind::kPolyline) {
     j["chain"] = l.chain;
@@ -460,7 +461,7 @@ const std::set<std::string>& FieldsOf(LayerDefKind k) {
   static const std::map<LayerDefKind, std::set<std::string>> kFields = {
       {LayerDefKind::kJointLattice, {"joint", "end_joint", "lattice", "blend_start", "blend_end", "contact", "preserve_volume", "volume_tolerance", "correction", "muscles", "point_offsets", "attachments"}},
       {LayerDefKind::kBoneLattice, {"joint", "end_joint", "lattice", "length_in", "length_out", "correction", "muscles", "point_offsets", "attachments"}},
-      {LayerDefKind::kCage, {"joint", "cage", "level", "correction", "point_offsets", "attachments"}},
+      {LayerDefKind::kCage, {"joint", "cage", "level", "tolerance", "correction", "point_offsets", "attachments"}},
       {LayerDefKind::kPolyline, {"chain", "polyline_radius"}},
       {LayerDefKind::kTravelling, {"joint", "lattice", "displacements"}},
   };
@@ -481,7 +482,7 @@ LayerDef ReadLayer(const SpecNode& n) {
   for (auto it = n.json().begin(); it != n.json().end(); ++it)
     if (!kCommon.count(it.key()) && !fields.count(it.key())) {
       static const std::set<std::string> kAll{"joint", "end_joint", "lattice", "blend_start", "blend_end", "length_in", "length_out",
-                                              "correction", "muscles", "point_offsets", "attachments", "cage", "level", "chain",
+                                              "correction", "muscles", "point_offsets", "attachments", "cage", "level", "tolerance", "chain",
                                               "polyline_radius", "displacements", "contact", "preserve_volume"};
       n.FailAt("." + it.key(), kAll.count(it.key()) ? "not a field of a " + kind + " layer" : std::string("unknown field"));
     }
@@ -526,6 +527,7 @@ LayerDef ReadLayer(const SpecNode& n) {
     if (level < 0 || level > 6) v->Fail("must be 0..6");
     l.cage_level = static_cast<int>(level);
   }
+  if (auto t = n.Find("tolerance")) l.cage_tolerance = InRange(*t, 0.0, 0.5, false, "[0, 0.5]");
   if (fields.count("chain")) {
     const SpecNode c = n["chain"];
     for (std::size_t i = 0; i < c.ArraySize(); ++i) l.chain.push_back(c.At(i).String());

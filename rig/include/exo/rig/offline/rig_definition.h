@@ -118,6 +118,9 @@ struct LayerDef {
   // Cage.
   core::Cage cage;              ///< the rest cage (closed polygon mesh, creases, corners)
   int cage_level = 2;           ///< Catmull-Clark refinement level (0..6)
+  /// Error budget of the cage's table, relative to the cage's size, in [0, 0.5] (0: the exact
+  /// table; > 0: the compressed layout within it, core::CageBindOptions::tolerance).
+  double cage_tolerance = 0.0;
 
   // Polyline.
   std::vector<std::string> chain;  ///< joints, root to tip, ≥ 2
