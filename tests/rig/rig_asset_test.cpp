@@ -812,7 +812,7 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
 TEST(RigAsset, TheStoredStructuresHaveTheFieldsTheFormatKnows) {
 #if defined(__x86_64__) && defined(__GLIBCXX__)
   const char* kMessage = "a stored structure changed: update rig/src/rig_asset_format.h and docs/asset.md, then this size";
-  EXPECT_EQ(sizeof(rig::Rig), 952u) << kMessage;
+  EXPECT_EQ(sizeof(rig::Rig), 968u) << kMessage;  // (with Rig::build_cache, which is not stored)
   EXPECT_EQ(sizeof(rig::RigCorrective), 112u) << kMessage;
   EXPECT_EQ(sizeof(rig::RigLayer), 224u) << kMessage;
   EXPECT_EQ(sizeof(rig::RigContact), 160u) << kMessage;

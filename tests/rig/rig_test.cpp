@@ -967,3 +967,130 @@ TEST(Rig, ContactAndVolumeMoveTheSkinContinuouslyWithTheBend) {
 
 }  // namespace
 }  // namespace exo::rig
+
+namespace exo::rig {
+namespace {
+
+bool SameFfdTable(const core::FfdBinding& a, const core::FfdBinding& b) {
+  return a.s == b.s && a.t == b.t && a.u == b.u && a.cell == b.cell && a.order == b.order && a.output_count == b.output_count;
+}
+
+// Every table and the skin at a bent pose of `a` equal to `b`'s, bit for bit.
+void ExpectSameRig(const Rig& a, const Rig& b, const Scene& scene) {
+  ASSERT_EQ(a.layers.size(), b.layers.size());
+  for (std::size_t l = 0; l < a.layers.size(); ++l) {
+    SCOPED_TRACE(a.layers[l].name);
+    EXPECT_EQ(a.layers[l].output_offset, b.layers[l].output_offset);
+    if (a.layers[l].ffd) EXPECT_TRUE(SameFfdTable(*a.layers[l].ffd, *b.layers[l].ffd));
+    if (a.layers[l].cage) EXPECT_EQ(a.layers[l].cage->bytes(), b.layers[l].cage->bytes());
+  }
+  EXPECT_EQ(a.blend.vertices, b.blend.vertices);
+  EXPECT_EQ(a.blend.slots, b.blend.slots);
+  EXPECT_EQ(a.blend.weights, b.blend.weights);
+  EXPECT_EQ(a.point_rest, b.point_rest);
+  core::SerialRunner serial;
+  std::vector<Transform> locals = Rest(scene);
+  locals[1].rotation = AboutZ(70);
+  locals[2].rotation = AboutZ(-40) * AboutX(20);
+  const Posed pa = Evaluate(a, locals, serial), pb = Evaluate(b, locals, serial);
+  EXPECT_EQ(pa.positions, pb.positions);
+  EXPECT_EQ(pa.normals, pb.normals);
+}
+
+TEST(RigBuild, ARebuildReusesTheLayersWhoseBindingInputsDidNotChangeAndRebindsTheOthers) {
+  const TubeArm arm;
+  const Scene scene = MakeTubeArmScene(arm);
+  core::SerialRunner serial;
+  RigDefinition def;
+  def.layers.push_back(TubeJointLattice(arm, "elbow", arm.elbow));
+  def.layers.push_back(TubeJointLattice(arm, "wrist", arm.wrist));
+  LayerDef cage;
+  cage.name = "upper_cage";
+  cage.kind = LayerDefKind::kCage;
+  cage.cage = BoxCage(Eigen::Vector3f(1.0f, -0.7f, -0.7f), Eigen::Vector3f(2.6f, 0.7f, 0.7f));
+  cage.cage_level = 1;
+  cage.margin = 0.05;
+  def.layers.push_back(cage);
+  LayerDef chain;
+  chain.name = "chain";
+  chain.kind = LayerDefKind::kPolyline;
+  chain.chain = {"elbow", "wrist", "hand_end"};
+  chain.polyline_radius = 2.0;
+  def.layers.push_back(chain);
+  RigBuildSummary s0;
+  const Rig first = BuildRig(scene, def, {}, serial, &s0);
+  ASSERT_EQ(s0.layers.size(), 4u);
+  for (const RigLayerSummary& l : s0.layers) EXPECT_FALSE(l.reused) << l.name;
+  RigBuildOptions again;
+  again.previous = &first;
+
+  // A parameter edit (muscles, secondary motion, rest point offsets, attachments' ramp): every
+  // layer reused, the cage and polyline tables shared, the rig what a fresh bind gives.
+  {
+    RigDefinition d = def;
+    d.layers[0].secondary.frequency = 3.0;
+    d.layers[0].blend_start = 0.3;
+    d.layers[2].point_offsets.assign(8, Eigen::Vector3d(0.0, 0.05, 0.0));
+    RigBuildSummary s;
+    const Rig r = BuildRig(scene, d, again, serial, &s);
+    for (const RigLayerSummary& l : s.layers) EXPECT_TRUE(l.reused) << l.name;
+    EXPECT_EQ(r.layers[2].cage.get(), first.layers[2].cage.get());
+    EXPECT_EQ(r.layers[3].polyline.get(), first.layers[3].polyline.get());
+    ExpectSameRig(r, BuildRig(scene, d, {}, serial), scene);
+  }
+  // A resolution edit of the elbow lattice: only it rebinds; the wrist lattice's table is the
+  // first build's (its β and slots did not move), and the rig is a fresh bind's bit for bit.
+  {
+    RigDefinition d = def;
+    d.layers[0].lattice.divisions = {3, 3, 8};
+    RigBuildSummary s;
+    const Rig r = BuildRig(scene, d, again, serial, &s);
+    EXPECT_FALSE(s.layers[0].reused);
+    EXPECT_TRUE(s.layers[1].reused);
+    EXPECT_TRUE(s.layers[2].reused);
+    EXPECT_TRUE(s.layers[3].reused);
+    EXPECT_TRUE(SameFfdTable(*r.layers[1].ffd, *first.layers[1].ffd));
+    EXPECT_FALSE(SameFfdTable(*r.layers[0].ffd, *first.layers[0].ffd));
+    EXPECT_EQ(r.layers[2].cage.get(), first.layers[2].cage.get());
+    ExpectSameRig(r, BuildRig(scene, d, {}, serial), scene);
+  }
+  // An extent edit of the elbow lattice (longer: it reaches other vertices, the slots of the
+  // layers after it move): the others keep their binding, sent to their new slots.
+  {
+    RigDefinition d = def;
+    d.layers[0] = TubeJointLattice(arm, "elbow", arm.elbow, 2.5f);
+    RigBuildSummary s;
+    const Rig r = BuildRig(scene, d, again, serial, &s);
+    EXPECT_FALSE(s.layers[0].reused);
+    EXPECT_TRUE(s.layers[1].reused);
+    EXPECT_TRUE(s.layers[2].reused);
+    EXPECT_TRUE(s.layers[3].reused);
+    EXPECT_NE(r.layer_buffer_size, first.layer_buffer_size);
+    ExpectSameRig(r, BuildRig(scene, d, {}, serial), scene);
+  }
+  // A cage edit rebinds the cage only; a chain edit the chain only.
+  {
+    RigDefinition d = def;
+    d.layers[2].cage_level = 2;
+    d.layers[3].polyline_radius = 1.5;
+    RigBuildSummary s;
+    const Rig r = BuildRig(scene, d, again, serial, &s);
+    EXPECT_TRUE(s.layers[0].reused);
+    EXPECT_TRUE(s.layers[1].reused);
+    EXPECT_FALSE(s.layers[2].reused);
+    EXPECT_FALSE(s.layers[3].reused);
+    ExpectSameRig(r, BuildRig(scene, d, {}, serial), scene);
+  }
+  // Another character (a finer skin): nothing is reused.
+  {
+    TubeArm finer = arm;
+    finer.ring_step = 0.04f;
+    const Scene other = MakeTubeArmScene(finer);
+    RigBuildSummary s;
+    (void)BuildRig(other, def, again, serial, &s);
+    for (const RigLayerSummary& l : s.layers) EXPECT_FALSE(l.reused) << l.name;
+  }
+}
+
+}  // namespace
+}  // namespace exo::rig

@@ -12,15 +12,31 @@
 #include <sstream>
 
 #include <meshoptimizer.h>
+#include <nlohmann/json.hpp>
 
 #include "exo/core/offline/cage_bind.h"
 #include "exo/core/offline/error.h"
 #include "exo/core/offline/polyline_bind.h"
 #include "exo/rig/offline/node_names.h"
+#include "exo/rig/offline/rig_file.h"
 
 namespace exo::rig {
 
 using core::Vec3f;
+
+// What a build keeps for the next one (RigBuildOptions::previous): per rig layer its binding
+// inputs (the key), its β and its table.
+struct RigBuildCache {
+  std::uint64_t skin_hash = 0;  // the rest skin, skin weights and rest skeleton bound to
+  struct Layer {
+    std::string key;
+    std::vector<std::pair<std::uint32_t, float>> beta;
+    std::shared_ptr<const core::FfdBinding> ffd;  // a lattice's binding before its order is sent to the slots
+    std::shared_ptr<const core::CageTable> cage;
+    std::shared_ptr<const core::PolylineBinding> polyline;
+  };
+  std::vector<Layer> layers;
+};
 
 const char* ToString(LayerDefKind k) {
   switch (k) {
@@ -206,6 +222,26 @@ struct Builder {
   std::vector<std::size_t> layer_def_index;
   std::vector<std::uint32_t> layer_driver_scratch;
   std::map<std::string, std::int32_t> driver_index;
+  // Reuse (RigBuildOptions::previous): the previous build's cache when it was of this skin, this
+  // build's, and per rig layer what it reused (null: bound here).
+  const RigBuildCache* previous_cache = nullptr;
+  std::shared_ptr<RigBuildCache> cache = std::make_shared<RigBuildCache>();
+  std::vector<const RigBuildCache::Layer*> layer_reuse;
+
+  // A layer's binding inputs: its rig file entry without what only moves or drives its points.
+  static std::string BindingKey(const LayerDef& l) {
+    nlohmann::json j = nlohmann::json::parse(LayerDefinitionToJson(l));
+    for (const char* k : {"name", "enabled", "muscles", "secondary", "point_offsets", "attachments", "correction", "contact",
+                          "preserve_volume", "volume_tolerance", "blend_start", "blend_end", "displacements"})
+      j.erase(k);
+    return j.dump();
+  }
+  const RigBuildCache::Layer* FindReuse(const std::string& key) const {
+    if (!previous_cache) return nullptr;
+    for (const RigBuildCache::Layer& c : previous_cache->layers)
+      if (c.key == key) return &c;
+    return nullptr;
+  }
 
   Builder(const Scene& s, const RigDefinition& d, core::TaskRunner& r) : scene(s), def(d), runner(r), nodes(s) {}
 
@@ -468,6 +504,9 @@ struct Builder {
     layer_def_index.push_back(index);
     std::vector<std::pair<std::uint32_t, float>> beta;
     Secondary(layer, l, path);
+    RigBuildCache::Layer cached;
+    cached.key = l.kind == LayerDefKind::kTravelling ? std::string() : BindingKey(l);  // travelling: nothing to reuse
+    const RigBuildCache::Layer* reuse = cached.key.empty() ? nullptr : FindReuse(cached.key);
     switch (l.kind) {
       case LayerDefKind::kJointLattice:
       case LayerDefKind::kBoneLattice: {
@@ -503,10 +542,12 @@ struct Builder {
         ApplyOffsets(l, path, points);
         AddPoints(layer, points, attach, static_cast<float>(l.correction.value_or(joint ? 1.0 : 0.0)));
         AddMuscles(layer, l, path, &lattice, joint || end < 0 ? j : end);
-        for (std::uint32_t v = 0; v < skin.input.rest_positions.size(); ++v) {
-          const double b = LatticeBeta(lattice, skin.input.rest_positions[v], l.margin, Owned(v, owners));
-          if (b > 0.0) beta.push_back({v, static_cast<float>(b)});
-        }
+        if (reuse) beta = reuse->beta;
+        else
+          for (std::uint32_t v = 0; v < skin.input.rest_positions.size(); ++v) {
+            const double b = LatticeBeta(lattice, skin.input.rest_positions[v], l.margin, Owned(v, owners));
+            if (b > 0.0) beta.push_back({v, static_cast<float>(b)});
+          }
         if (beta.empty()) Fail(def, path + ".lattice", "no skin vertex of its bones inside the lattice");
         if (joint && (l.contact || l.preserve_volume))
           AddContact(l, lattice, Bone(parent, j), Bone(j, end), {parent, j});
@@ -517,7 +558,6 @@ struct Builder {
         if (l.cage_level < 0 || l.cage_level > 6) Fail(def, path + ".level", "must be 0..6");
         core::Cage cage = l.cage;
         cage.name = (def.source.empty() ? std::string("rig") : def.source) + ": " + path + ".cage";
-        const core::RefinedCage refined = core::RefineCage(cage, l.cage_level);  // validates (throws, naming the path)
         layer.kind = LayerKind::kCage;
         std::vector<Vec3f> points(static_cast<std::size_t>(cage.mesh.vertex_count()));
         for (std::size_t k = 0; k < points.size(); ++k) points[k] = cage.mesh.positions.row(static_cast<Eigen::Index>(k)).transpose();
@@ -526,6 +566,13 @@ struct Builder {
         ApplyOffsets(l, path, points);
         AddPoints(layer, points, attach, static_cast<float>(l.correction.value_or(1.0)));
         AddMuscles(layer, l, path, nullptr, 0);
+        if (reuse) {
+          beta = reuse->beta;
+          layer.cage = reuse->cage;
+          layer_lattice.push_back(core::FfdLattice{});
+          break;
+        }
+        const core::RefinedCage refined = core::RefineCage(cage, l.cage_level);  // validates (throws, naming the path)
         // The vertices inside the cage; β from the distance to the cage surface (a margin of the
         // cage's size): the cage's shape says what it reaches.
         std::vector<Vec3f> inside;
@@ -592,6 +639,12 @@ struct Builder {
         if (std::string bad; !core::IsValidPolyline(points, &bad)) Fail(def, path + ".chain", bad);
         AddPoints(layer, points, attach, 0.0f);
         AddMuscles(layer, l, path, nullptr, 0);
+        if (reuse) {
+          beta = reuse->beta;
+          layer.polyline = reuse->polyline;
+          layer_lattice.push_back(core::FfdLattice{});
+          break;
+        }
         std::vector<Vec3f> reached;
         for (std::uint32_t v = 0; v < skin.input.rest_positions.size(); ++v) {
           const float owned = Owned(v, owners);
@@ -636,6 +689,11 @@ struct Builder {
         break;
       }
     }
+    cached.beta = beta;
+    cached.cage = layer.cage;
+    cached.polyline = layer.polyline;
+    cache->layers.push_back(std::move(cached));
+    layer_reuse.push_back(reuse);
     layer_beta.push_back(std::move(beta));
     rig.layers.push_back(std::move(layer));
   }
@@ -840,11 +898,14 @@ struct Builder {
         targets.push_back(direct_layer[v] == static_cast<std::int32_t>(l) ? v : static_cast<std::uint32_t>(V + slot_of[l].at(v)));
       }
       if (layer.kind == LayerKind::kLattice) {
-        core::FfdBinding binding = core::BindFfd(layer_lattice[l], positions);
+        // A reused layer has the same vertices (its β) and lattice: the same parameters and cells.
+        const RigBuildCache::Layer* reuse = layer_reuse[l];
+        core::FfdBinding binding = reuse && reuse->ffd ? *reuse->ffd : core::BindFfd(layer_lattice[l], positions);
         if (binding.order.empty()) {
           binding.order.resize(binding.size());
           for (std::size_t i = 0; i < binding.order.size(); ++i) binding.order[i] = static_cast<std::uint32_t>(i);
         }
+        cache->layers[l].ffd = reuse && reuse->ffd ? reuse->ffd : std::make_shared<const core::FfdBinding>(binding);
         for (std::uint32_t& o : binding.order) o = targets[o];
         binding.output_count = E;
         layer.ffd = std::make_shared<const core::FfdBinding>(std::move(binding));
@@ -895,6 +956,31 @@ struct Builder {
 // P_e = [1, q_e], solved per offset coordinate in double (complete orthogonal decomposition: with
 // fewer examples than polynomial terms the system is consistent but not unique, and it returns the
 // least-norm solution, which still interpolates every example).
+// FNV-1a over what every layer's binding reads of the character: the rest skin, the skin weights
+// per joint and the rest skeleton.
+std::uint64_t SkinHash(const SkinData& skin, const Scene& scene) {
+  std::uint64_t h = 1469598103934665603ull;
+  const auto add = [&](const void* data, std::size_t bytes) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  add(skin.input.rest_positions.data(), skin.input.rest_positions.size() * sizeof(Vec3f));
+  for (const auto& w : skin.joint_weights) {
+    const std::size_t n = w.size();
+    add(&n, sizeof(n));
+    for (const auto& [j, x] : w) {
+      add(&j, sizeof(j));
+      add(&x, sizeof(x));
+    }
+  }
+  ScenePose pose;
+  pose.Resize(scene);
+  EvaluatePose(scene, nullptr, 0.0f, pose);
+  for (const Eigen::Matrix4f& m : pose.world_from_joint) add(m.data(), sizeof(float) * 16);
+  add(scene.skeleton.parents.data(), scene.skeleton.parents.size() * sizeof(scene.skeleton.parents[0]));
+  return h;
+}
+
 RigCorrective BuildCorrective(const RigDefinition& def, std::size_t index, const Rig& rig, const NodeNames& nodes) {
   const CorrectiveDef& c = def.correctives[index];
   const std::string path = "correctives[" + std::to_string(index) + "]";
@@ -969,6 +1055,9 @@ Rig BuildRig(const Scene& scene, const RigDefinition& def, const RigBuildOptions
   Builder b(scene, def, runner);
   b.children = Children(scene.skeleton);
   b.skin = GatherSkin(scene);
+  b.cache->skin_hash = SkinHash(b.skin, scene);
+  if (options.previous && options.previous->build_cache && options.previous->build_cache->skin_hash == b.cache->skin_hash)
+    b.previous_cache = options.previous->build_cache.get();
   Rig& rig = b.rig;
   rig.skeleton = scene.skeleton;
   rig.skinning = def.skinning;
@@ -1023,12 +1112,14 @@ Rig BuildRig(const Scene& scene, const RigDefinition& def, const RigBuildOptions
       if (layer.cage) s.table_bytes = layer.cage->bytes();
       if (layer.polyline) s.table_bytes = layer.polyline->vertex_count() * (4 + 4 + 4 + 12);
       s.bind_seconds = seconds[l];
+      s.reused = b.layer_reuse[l] != nullptr;
       summary->layers.push_back(s);
     }
     summary->skin_only = static_cast<std::size_t>(std::count(reached.begin(), reached.end(), false));
     summary->bytes = rig.bytes();
     summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
+  b.rig.build_cache = std::move(b.cache);
   return std::move(b.rig);
 }
 

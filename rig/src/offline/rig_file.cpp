@@ -282,6 +282,8 @@ void Emit(const OJson& j, int indent, std::string& out) {
 
 }  // namespace
 
+std::string LayerDefinitionToJson(const LayerDef& layer) { return LayerJson(layer).dump(); }
+
 std::string RigDefinitionToJson(const RigDefinition& d) {
   OJson j = OJson::object();
   j["schema_version"] = d.schema_version;

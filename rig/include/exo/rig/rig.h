@@ -262,6 +262,10 @@ struct RigCorrective {
 /// The rotation vector log(q) (angle · axis, the shorter way round).
 Eigen::Vector3f RotationLog(const Eigen::Quaternionf& q);
 
+/// What the offline builder keeps of a build so that the next one rebinds only the layers whose
+/// binding inputs changed (exo/rig/offline/rig_build.h, RigBuildOptions::previous). Opaque here.
+struct RigBuildCache;
+
 /// The immutable, shareable rig. Build it with exo/rig/offline/rig_build.h (or load a compiled one).
 struct Rig {
   Skeleton skeleton;                                 ///< the character's joints (parents first)
@@ -317,6 +321,10 @@ struct Rig {
   std::vector<std::uint32_t> recompute_vertices;
   std::vector<std::uint32_t> recompute_offsets;     ///< #R+1
   std::vector<std::uint32_t> recompute_triangles;   ///< triangle indices
+
+  /// Set by BuildRig (null for a loaded rig, never saved): each layer's binding inputs, β and
+  /// table, which a later BuildRig with this rig as `previous` reuses.
+  std::shared_ptr<const RigBuildCache> build_cache;
 
   std::size_t point_count() const { return point_rest.size(); }
   /// Full consistency check (sizes, indices in range, finite values): after building or loading,

@@ -21,9 +21,17 @@ namespace exo::rig {
 struct RigBuildOptions {
   /// Called with (layer index, layer count) as layers are bound (from the calling thread).
   std::function<void(std::size_t, std::size_t)> progress;
-  /// Reuse the bound tables of `previous` for layers whose binding inputs did not change (a
-  /// parameter edit in an editor rebinds nothing). May be null.
+  /// Reuse the bindings of `previous` (a rig BuildRig made for the same character: its
+  /// Rig::build_cache) for layers whose binding inputs did not change: a resolution or extent edit
+  /// of one layer rebinds that layer only. A layer's binding inputs are its rig file entry without
+  /// what only moves or drives its control points (name, enabled, muscles, secondary,
+  /// point_offsets, attachments, correction, contact, preserve_volume, volume_tolerance,
+  /// blend_start, blend_end, displacements), and the character's rest skin, skin weights and
+  /// rest skeleton. A reused layer has the same β and the same table (cages and polylines: the
+  /// same shared table; lattices: the same FFD parameters and cells, sent to the slots of this
+  /// build). May be null.
   const Rig* previous = nullptr;
+  /// Not read (the previous rig's build cache holds what is compared); kept for callers that set it.
   const RigDefinition* previous_definition = nullptr;
 };
 

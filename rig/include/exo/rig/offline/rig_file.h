@@ -30,6 +30,8 @@ std::string Sha256FileHex(const std::filesystem::path& file);
 /// The rig file's JSON text (2-space indented, numbers that read back to the same doubles).
 /// Only the fields of each layer's kind are written; optional fields at their defaults are left out.
 std::string RigDefinitionToJson(const RigDefinition& definition);
+/// One layer's JSON as the rig file writes it (`layers[i]`).
+std::string LayerDefinitionToJson(const LayerDef& layer);
 /// Parses and checks a rig file's text; `source` names it in errors and becomes definition.source.
 /// @throws core::InputError "source: json.path: message".
 RigDefinition ParseRigDefinition(std::string_view text, const std::string& source);
