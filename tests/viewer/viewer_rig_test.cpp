@@ -255,8 +255,13 @@ TEST(ViewerRig, MuscleEditsAndRestPointDragsAreUndoableSavedAndPosedByExo) {
     {"action": "screenshot", "path": "dragged.png"},
     {"action": "export_mesh", "path": "dragged.obj"},
     {"action": "save_rig", "path": "dragged.rig.json"},
-    {"action": "check", "rig_modified": false},
+    {"action": "check", "rig_modified": false, "layers_bound": 0},
+    {"action": "set_rig", "pointer": "/layers/)" + L + R"(/lattice/divisions", "value": [3, 3, 6]},
+    {"action": "check", "layers_bound": 1},
+    {"action": "export_mesh", "path": "resolution.obj"},
+    {"action": "save_rig", "path": "resolution.rig.json"},
     {"action": "set_rig", "pointer": "/layers/)" + L + R"(/margin", "value": 0.2},
+    {"action": "check", "layers_bound": 1},
     {"action": "autosave"},
     {"action": "set_rig", "pointer": "/layers/)" + L + R"(/margin", "value": 7, "expect_error": "margin"}
   ])");
@@ -271,10 +276,11 @@ TEST(ViewerRig, MuscleEditsAndRestPointDragsAreUndoableSavedAndPosedByExo) {
   EXPECT_EQ(DifferentPixels(zero, undone), 0);    // undo: bit for bit
   EXPECT_EQ(DifferentPixels(before, undone2), 0);
   EXPECT_GT(DifferentPixels(before, dragged), 20);
-  EXPECT_TRUE(fs::exists(dir / "dragged.rig.json.autosave"));  // modified after the last save
+  EXPECT_TRUE(fs::exists(dir / "resolution.rig.json.autosave"));  // modified after the last save
   EXPECT_FALSE(fs::exists(dir / "muscle.rig.json.autosave"));
-  // The saved rigs, posed by exo at the same time, are the viewer's exports.
-  for (const char* name : {"muscle", "dragged"}) {
+  // The saved rigs, posed by exo at the same time, are the viewer's exports (the resolution edit
+  // bound one layer and reused the others' tables; exo binds them all).
+  for (const char* name : {"muscle", "dragged", "resolution"}) {
     const fs::path obj = dir / (std::string(name) + ".exo.obj");
     const auto p = Exo("pose " + ShellQuote(figure) + " --rig " + ShellQuote(dir / (std::string(name) + ".rig.json")) +
                        " --time 0.6 -o " + ShellQuote(obj));

@@ -70,7 +70,11 @@ RigDocument::RigDocument(const fs::path& path, const rig::Scene& scene, const fs
 
 void RigDocument::Bind(const rig::RigDefinition& definition, const rig::Scene& scene, core::TaskRunner& runner) {
   rig::RigBuildSummary summary;
-  rig::Rig built = rig::BuildRig(scene, definition, rig::RigBuildOptions{}, runner, &summary);
+  // Only the layers whose binding inputs changed bind again (a resolution or extent edit of one
+  // layer, a dragged rest point: none); the others keep the tables of the rig bound so far.
+  rig::RigBuildOptions options;
+  if (builds_ > 0) options.previous = &rig_;
+  rig::Rig built = rig::BuildRig(scene, definition, options, runner, &summary);
   std::vector<int> layer_definition;
   for (std::size_t i = 0; i < definition.layers.size(); ++i)
     if (definition.layers[i].enabled) layer_definition.push_back(static_cast<int>(i));

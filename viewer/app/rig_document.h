@@ -61,6 +61,12 @@ class RigDocument {
   const rig::RigBuildSummary& summary() const { return summary_; }
   /// How many times the rig was bound (BuildRig) since it was opened, the first bind included.
   int builds() const { return builds_; }
+  /// Layers the last bind bound afresh (the others reused the previous rig's tables).
+  int layers_bound() const {
+    int n = 0;
+    for (const rig::RigLayerSummary& l : summary_.layers) n += l.reused ? 0 : 1;
+    return n;
+  }
   /// CPU wall time of the last rig evaluation (pose → control points → layers → skin → blend →
   /// contacts → normals), milliseconds.
   double evaluate_ms() const { return evaluate_ms_; }

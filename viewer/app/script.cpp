@@ -257,6 +257,7 @@ std::vector<ScriptAction> ParseScript(const core::SpecNode& root, const std::fil
       if (auto w = n.Find("warnings")) a.check_warnings = static_cast<int>(w->Integer());
       if (auto m = n.Find("rig_modified")) a.check_rig_modified = m->Bool();
       if (auto b = n.Find("rig_builds")) a.check_rig_builds = static_cast<int>(b->Integer());
+      if (auto b = n.Find("layers_bound")) a.check_layers_bound = static_cast<int>(b->Integer());
     } else if (kind == "set_rig") {
       a.kind = K::kSetRig;
       a.pointer = n["pointer"].String();

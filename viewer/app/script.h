@@ -67,7 +67,7 @@ struct ScriptAction {
   bool ui = false, frame = false, frame_selected = false;
   std::optional<std::string> expect_error;
   std::optional<bool> check_modified;
-  std::optional<int> check_selected_points, check_warnings, check_rig_builds;
+  std::optional<int> check_selected_points, check_warnings, check_rig_builds, check_layers_bound;
   std::optional<bool> check_rig_modified, visible;
   std::optional<Eigen::Vector3f> color;
   std::optional<bool> split, quality;

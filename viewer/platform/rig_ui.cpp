@@ -154,6 +154,8 @@ void Viewer::DrawRigPanel() {
   ImGui::Text("%s%s", rd->path().filename().string().c_str(), rd->modified() ? "*" : "");
   ImGui::TextDisabled("%zu layers, %zu control points, bound %d time%s", rd->rig().layers.size(), rd->rig().point_count(),
                       rd->builds(), rd->builds() == 1 ? "" : "s");
+  ImGui::TextDisabled("last bind: %d of %zu layers bound, the others reused, %.1f ms", rd->layers_bound(),
+                      rd->summary().layers.size(), 1e3 * rd->summary().seconds);
   if (doc_.rig_skin()) ImGui::TextDisabled("rig evaluation %.2f ms", rd->evaluate_ms());
   ImGui::Separator();
   std::vector<RigLayerView>& layers = rd->layers();
@@ -180,7 +182,7 @@ void Viewer::DrawRigPanel() {
     ImGui::Text("%s", v.name.c_str());
     ImGui::TextDisabled("joint %s, %zu control points selected", ld.joint.c_str(), rd->selected_points.size());
     const std::string base = "/layers/" + std::to_string(d);
-    const auto edit = [&](const std::string& pointer, double value, bool activated) {
+    const auto edit = [&](const std::string& pointer, const nlohmann::json& value, bool activated) {
       std::string error;
       try {
         rig::RigDefinition next = rd->WithValue(pointer, value);
@@ -202,6 +204,37 @@ void Viewer::DrawRigPanel() {
       edit(base + "/secondary/frequency", frequency, ImGui::IsItemActivated());
     if (ImGui::DragFloat("damping ratio", &damping, 0.01f, 0.0f, 4.0f, "%.2f"))
       edit(base + "/secondary/damping_ratio", damping, ImGui::IsItemActivated());
+    // Structure (binds this layer again; the others keep their tables): resolution and extent of
+    // a lattice, a cage's subdivision level, a polyline's reach, and every layer's margin.
+    ImGui::Separator();
+    ImGui::TextDisabled("structure (binds this layer again):");
+    const bool lattice = ld.kind == rig::LayerDefKind::kJointLattice || ld.kind == rig::LayerDefKind::kBoneLattice ||
+                         ld.kind == rig::LayerDefKind::kTravelling;
+    if (lattice) {
+      int div[3] = {ld.lattice.divisions[0], ld.lattice.divisions[1], ld.lattice.divisions[2]};
+      if (ImGui::DragInt3("divisions", div, 0.05f, 1, 32)) edit(base + "/lattice/divisions", {div[0], div[1], div[2]}, ImGui::IsItemActivated());
+      float origin[3] = {static_cast<float>(ld.lattice.origin.x()), static_cast<float>(ld.lattice.origin.y()),
+                         static_cast<float>(ld.lattice.origin.z())};
+      if (ImGui::DragFloat3("origin", origin, 0.002f, 0.0f, 0.0f, "%.3f"))
+        edit(base + "/lattice/origin", {origin[0], origin[1], origin[2]}, ImGui::IsItemActivated());
+      for (int a = 0; a < 3; ++a) {
+        float axis[3] = {static_cast<float>(ld.lattice.axes(0, a)), static_cast<float>(ld.lattice.axes(1, a)),
+                         static_cast<float>(ld.lattice.axes(2, a))};
+        const std::string label = std::string("axis ") + "STU"[a];
+        if (ImGui::DragFloat3(label.c_str(), axis, 0.002f, 0.0f, 0.0f, "%.3f"))
+          edit(base + "/lattice/axes/" + std::to_string(a), {axis[0], axis[1], axis[2]}, ImGui::IsItemActivated());
+      }
+    }
+    if (ld.kind == rig::LayerDefKind::kCage) {
+      int level = ld.cage_level;
+      if (ImGui::SliderInt("level", &level, 0, 4)) edit(base + "/level", level, ImGui::IsItemActivated());
+    }
+    if (ld.kind == rig::LayerDefKind::kPolyline) {
+      float radius = static_cast<float>(ld.polyline_radius);
+      if (ImGui::DragFloat("reach", &radius, 0.002f, 0.0f, 100.0f, "%.3f")) edit(base + "/polyline_radius", radius, ImGui::IsItemActivated());
+    }
+    float margin = static_cast<float>(ld.margin);
+    if (ImGui::DragFloat("margin", &margin, 0.002f, 0.001f, 0.5f, "%.3f")) edit(base + "/margin", margin, ImGui::IsItemActivated());
     ImGui::TextDisabled("Click / drag its control points in the view:");
     ImGui::TextDisabled("a drag moves their rest (bind pose) positions");
     if (!last_error_.empty()) ImGui::TextColored(ImVec4(1, 0.5f, 0.4f, 1), "%s", last_error_.c_str());
@@ -384,7 +417,12 @@ bool Viewer::RunRigAction(const ScriptAction& a, std::string* error) {
     case K::kSetRig:
       try {
         rig::RigDefinition next = rd->WithValue(a.pointer, a.value);
-        return doc_.Execute(std::make_unique<SetRigDefinition>(a.pointer, std::move(next)), false, error);
+        const int builds = rd->builds();
+        if (!doc_.Execute(std::make_unique<SetRigDefinition>(a.pointer, std::move(next)), false, error)) return false;
+        if (doc_.rig()->builds() != builds)
+          std::printf("exo-viewer: rig bound: %d of %zu layers bound, the others reused, %.1f ms\n", doc_.rig()->layers_bound(),
+                      doc_.rig()->summary().layers.size(), 1e3 * doc_.rig()->summary().seconds);
+        return true;
       } catch (const std::exception& e) {
         *error = e.what();
         return false;

@@ -707,6 +707,8 @@ bool Viewer::RunAction(const ScriptAction& a, std::string* error) {
         why += std::string(" rig modified is ") + (doc_.rig() && doc_.rig()->modified() ? "true" : "false") + ";";
       if (a.check_rig_builds && (!doc_.rig() || doc_.rig()->builds() != *a.check_rig_builds))
         why += " the rig was bound " + std::to_string(doc_.rig() ? doc_.rig()->builds() : 0) + " times;";
+      if (a.check_layers_bound && (!doc_.rig() || doc_.rig()->layers_bound() != *a.check_layers_bound))
+        why += " the last bind bound " + std::to_string(doc_.rig() ? doc_.rig()->layers_bound() : 0) + " layers;";
       if (!why.empty()) {
         *error = "check failed:" + why;
         return false;
