@@ -1,15 +1,14 @@
 # exoskin — the two commands:
 #   make demo   install missing Debian packages, build, deform a bundled asset into out/
 #   make test   install missing Debian packages, build, run the whole suite through ctest
-# Also: make build, make test-sanitize (ASan + UBSan build in build-sanitize/), make test-tsan
+# Also: make build, make test-sanitize (clang ASan + UBSan build in build-sanitize/), make test-tsan
 # (ThreadSanitizer build of the core and rig tests and the crowd example in build-tsan/), make fuzz FUZZ_SECONDS=N
-# (clang libFuzzer targets of every reader in build-fuzz/, each run N seconds), make bench, make clean,
+# (libFuzzer targets of every reader, built in the same build-sanitize/ tree, each run N seconds), make bench, make clean,
 # make fit-demo (fits the bundled example set in assets/fit, prints the before/after table).
 
 BUILD    ?= build
 SANITIZE ?= build-sanitize
 TSAN     ?= build-tsan
-FUZZ     ?= build-fuzz
 JOBS     ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
@@ -17,8 +16,8 @@ DEBIAN_PACKAGES := cmake ninja-build g++ pkg-config ccache \
   libeigen3-dev libcgal-dev libosd-dev libglfw3-dev libdraco-dev libmeshoptimizer-dev libceres-dev libsuitesparse-dev \
   libgtest-dev libgmock-dev libbenchmark-dev libimgui-dev nlohmann-json3-dev libcli11-dev \
   libstb-dev libepoxy-dev xvfb xauth libgl1-mesa-dri
-# make fuzz only: Debian's clang and its libFuzzer runtime.
-FUZZ_PACKAGES := clang libclang-rt-dev
+# make test-sanitize and make fuzz: Debian's clang and its sanitizer and libFuzzer runtimes.
+CLANG_PACKAGES := clang libclang-rt-dev
 
 .PHONY: demo test build deps configure test-sanitize test-tsan fuzz bench clean fit-demo fit-assets
 
@@ -66,14 +65,18 @@ fit-demo: build
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-# -O1 -g1 (line tables, all a sanitizer's report needs) compiles in about half the time of
-# RelWithDebInfo's -O2 -g, which is most of what the sanitizer run costs.
+# One clang tree serves the sanitizer suite and the fuzzers (docs/testing.md): ASan + UBSan,
+# every library compiled with -fsanitize=fuzzer-no-link, the libFuzzer targets of tests/fuzz built
+# beside the tests. One tree instead of a g++ sanitizer tree and a clang fuzz tree halves what CI
+# compiles; the release build stays g++, so both compilers see the code. -O1 -g1 (line tables, all
+# a sanitizer's report needs) compiles in about half the time of RelWithDebInfo's -O2 -g.
 SANITIZE_FLAGS ?= -O1 -g1 -DNDEBUG
 
 $(SANITIZE)/build.ninja:
 	cmake -S . -B $(SANITIZE) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(SANITIZE_FLAGS)" \
-	  -DEXO_SANITIZE=ON $(CMAKE_FLAGS)
+	  -DCMAKE_CXX_COMPILER=clang++ -DEXO_SANITIZE=ON -DEXO_FUZZ=ON $(CMAKE_FLAGS)
 
+test-sanitize: EXTRA_PACKAGES = $(CLANG_PACKAGES)
 test-sanitize: deps $(SANITIZE)/build.ninja
 	cmake --build $(SANITIZE) -j $(JOBS)
 	cd $(SANITIZE) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -95,25 +98,20 @@ test-tsan: deps $(TSAN)/build.ninja $(BUILD)/build.ninja
 	  $(BUILD)/bin/exo rig compile $(TSAN)/crowd/$$c.rig.json -o $(TSAN)/crowd/$$c.exo >/dev/null || exit 1; done
 	cd $(TSAN) && TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 ctest --output-on-failure -j $(JOBS)
 
-# libFuzzer (clang) over every reader of user files, under ASan + UBSan (docs/testing.md, "Fuzzing"):
-# the libraries the readers need and one target per reader, in their own tree; each target runs
-# FUZZ_SECONDS, FUZZ_JOBS at a time; a finding fails (the input is in $(FUZZ)/fuzz/findings/).
+# libFuzzer over every reader of user files, under ASan + UBSan (docs/testing.md, "Fuzzing"): the
+# targets of the sanitizer tree; each runs FUZZ_SECONDS, FUZZ_JOBS at a time; a finding fails (the
+# input is in $(SANITIZE)/fuzz/findings/).
 FUZZ_SECONDS ?= 60
 FUZZ_JOBS ?= $(JOBS)
 FUZZ_TARGETS ?=
 
-$(FUZZ)/build.ninja:
-	cmake -S . -B $(FUZZ) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(SANITIZE_FLAGS)" \
-	  -DCMAKE_CXX_COMPILER=clang++ -DEXO_SANITIZE=ON -DEXO_FUZZ=ON \
-	  -DEXO_BUILD_TESTS=OFF -DEXO_BUILD_TOOLS=OFF -DEXO_BUILD_VIEWER=OFF $(CMAKE_FLAGS)
-
-fuzz: EXTRA_PACKAGES = $(FUZZ_PACKAGES)
-fuzz: deps $(FUZZ)/build.ninja
-	cmake --build $(FUZZ) -j $(JOBS) --target exo_fuzz
-	FUZZ_JOBS=$(FUZZ_JOBS) tests/fuzz/run $(FUZZ) $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+fuzz: EXTRA_PACKAGES = $(CLANG_PACKAGES)
+fuzz: deps $(SANITIZE)/build.ninja
+	cmake --build $(SANITIZE) -j $(JOBS) --target exo_fuzz
+	FUZZ_JOBS=$(FUZZ_JOBS) tests/fuzz/run $(SANITIZE) $(FUZZ_SECONDS) $(FUZZ_TARGETS)
 
 bench: build
 	$(BUILD)/bin/exo bench
 
 clean:
-	rm -rf $(BUILD) $(SANITIZE) $(TSAN) $(FUZZ) out
+	rm -rf $(BUILD) $(SANITIZE) $(TSAN) build-fuzz out

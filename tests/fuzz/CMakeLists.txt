@@ -1,7 +1,7 @@
 # libFuzzer targets for every reader of user files (docs/testing.md, "Fuzzing"): exo_fuzz_<name>
 # from fuzz_<name>.cpp, linked with -fsanitize=fuzzer (the libraries are built with
-# -fsanitize=fuzzer-no-link, so coverage guides the fuzzer through them). Clang only; `make fuzz`
-# configures build-fuzz/ with EXO_FUZZ=ON and runs each target.
+# -fsanitize=fuzzer-no-link, so coverage guides the fuzzer through them). Clang only; the
+# sanitizer tree build-sanitize/ is configured with EXO_FUZZ=ON and `make fuzz` runs each target.
 file(GLOB EXO_FUZZ_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_*.cpp)
 set(EXO_FUZZ_TARGETS "")
 foreach(source IN LISTS EXO_FUZZ_SOURCES)

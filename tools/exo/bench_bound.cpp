@@ -77,8 +77,9 @@ void RunWarpBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
       {"euclidean", {core::WarpMetric::kEuclidean, 0.5, 1.0, false}},
   };
   std::vector<core::Vec3f> out(V);
-  for (const auto& [name, options] : metrics) {
+  for (const auto& [name, metric_options] : metrics) {
     core::WarpTable table;
+    const auto& options = metric_options;  // a structured binding cannot be captured (C++20, clang 14)
     const double bind = SecondsOnce([&] { table = core::BindWarp(mesh, seeds, options); });
     Record(o, results, {{"kernel", "warp"}, {"stage", "bind"}, {"metric", name}, {"seeds", 4}, {"threads", 1},
                         {"table_entries", table.seeds.size()}},
