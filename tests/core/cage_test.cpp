@@ -388,7 +388,13 @@ std::vector<Vec3f> RandomPoints(std::size_t n, float lo, float hi, unsigned seed
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(lo, hi);
   std::vector<Vec3f> p(n);
-  for (auto& x : p) x = Vec3f(u(rng), u(rng), u(rng));
+  // Three statements, not Vec3f(u(rng), u(rng), u(rng)): the order a call's arguments are
+  // evaluated in is unspecified (g++ goes right to left, clang left to right), so the points, and
+  // which of them fall inside the torus, would depend on the compiler.
+  for (auto& x : p) {
+    const float a = u(rng), b = u(rng), c = u(rng);
+    x = Vec3f(a, b, c);
+  }
   return p;
 }
 
@@ -415,7 +421,11 @@ TEST(CageBind, UndeformedIsIdentityAndAffineMapsAreReproduced) {
     const double size = (r.points.colwise().maxCoeff() - r.points.colwise().minCoeff()).norm();
     CageBindOptions o;
     o.outside = CageOutside::kAll;  // affine reproduction holds outside too
-    const std::vector<Vec3f> pts = RandomPoints(150, -2.5f, 2.5f, 3);
+    std::vector<Vec3f> pts = RandomPoints(150, -2.5f, 2.5f, 3);
+    // One point surely inside each cage: the centre of the cube and the prism, the middle of the
+    // torus's tube.
+    pts.push_back(Vec3f(0.f, 0.f, 0.f));
+    pts.push_back(Vec3f(1.5f, 0.f, 0.f));
     CageBindSummary s;
     const CageTable table = BindCage(r, pts, o, serial, &s);
     EXPECT_EQ(s.degenerate, 0u);
