@@ -360,7 +360,7 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     turns += ((zi > 0.0) & (im >= 0.0) & (ni < 0.0)) ? Splat(1.0) : Splat(0.0);
     turns -= ((zi < 0.0) & (im < 0.0) & (ni >= 0.0)) ? Splat(1.0) : Splat(0.0);
     const Lane m = LaneAbs(nr) > LaneAbs(ni) ? LaneAbs(nr) : LaneAbs(ni);
-    const Lane f = m > 0x1p200 ? Splat(0x1p-200) : (m < 0x1p-200) & (m > 0.0) ? Splat(0x1p200) : Splat(1.0);
+    const Lane f = m > 0x1p200 ? Splat(0x1p-200) : ((m < 0x1p-200) & (m > 0.0)) ? Splat(0x1p200) : Splat(1.0);
     re = nr * f;
     im = ni * f;
   }
