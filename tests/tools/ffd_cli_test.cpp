@@ -117,7 +117,7 @@ TEST(FfdCli, BadSpecsExitTwoNamingThePath) {
       {R"({"deformers": [{"type": "ffd", "degree": 2}]})", "deformers[0].degree: \"degree\" applies to basis \"bspline\""},
       {R"({"deformers": [{"type": "ffd", "origin": [0, 0, "NaN"]}]})", "deformers[0].origin[2]: expected a number"},
       {R"({"deformers": [{"type": "ffd", "origin": [0, 0, NaN]}]})", "spec.json:1:"},
-      {R"({"deformers": [{"type": "ffd", "falloff": 1e999}]})", "number overflow"},
+      {R"({"deformers": [{"type": "ffd", "falloff": 1e999}]})", "number '1e999' is beyond the range of a double"},
       {R"({"deformers": [{"type": "ffd", "outside": "wrap"}]})", "deformers[0].outside: \"wrap\" is not one of"},
       {R"({"deformers": [{"type": "ffd", "outside": "falloff", "falloff": -1}]})",
        "deformers[0].falloff: falloff distance must be positive"},
