@@ -397,7 +397,13 @@ TEST(Fit, FoldOverBarrierJacobianMatchesCentralDifferences) {
   std::mt19937 rng(23);
   std::uniform_real_distribution<double> u(-0.3 * h, 0.3 * h);
   std::vector<Vector3d> offsets(rig.point_count(), Vector3d::Zero());
-  for (Vector3d& g : offsets) g = Vector3d(u(rng), u(rng), u(rng));
+  // Drawn z, y, x in three statements: Vector3d(u(rng), u(rng), u(rng)) leaves the order to the
+  // compiler (g++ right to left, clang left to right), and with clang's order these offsets did
+  // not fold the lattice. This is g++'s order, so the offsets are the ones the test was made with.
+  for (Vector3d& g : offsets) {
+    const double z = u(rng), y = u(rng), x = u(rng);
+    g = Vector3d(x, y, z);
+  }
   for (int i = 0; i <= 1; ++i)
     for (int j = 0; j <= 1; ++j) {
       offsets[static_cast<std::size_t>(lattice.Index(i, j, 2))] += Vector3d(1.5 * h, 0.1 * h, -0.2 * h);
