@@ -33,6 +33,15 @@ nlohmann::json ErrorJson(const rig::FitError& e, double diagonal) {
   return {{"rms", e.rms}, {"max", e.max}, {"rms_relative", diagonal > 0 ? e.rms / diagonal : 0.0}, {"max_relative", diagonal > 0 ? e.max / diagonal : 0.0}};
 }
 
+// The report's "ceres" object: one per example, and the joint solve's when muscles are fitted.
+nlohmann::json SummaryJson(const rig::FitSummary& s) {
+  return {{"iterations", s.iterations},     {"outer_iterations", s.outer_iterations},
+          {"termination", s.termination},   {"converged", s.converged},
+          {"initial_cost", s.initial_cost}, {"final_cost", s.final_cost},
+          {"seconds", s.seconds},           {"parameters", s.parameters},
+          {"residuals", s.residuals},       {"report", s.report}};
+}
+
 }  // namespace
 
 void AddFitCommand(CLI::App& app, int* exit_code) {
@@ -111,17 +120,7 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
                             {"after", ErrorJson(fit.after, diagonal)},
                             {"min_det_j", {{"before", fit.min_det_before}, {"after", fit.min_det_after}}},
                             {"volumes", volumes},
-                            {"ceres",
-                             {{"iterations", fit.summary.iterations},
-                              {"outer_iterations", fit.summary.outer_iterations},
-                              {"termination", fit.summary.termination},
-                              {"converged", fit.summary.converged},
-                              {"initial_cost", fit.summary.initial_cost},
-                              {"final_cost", fit.summary.final_cost},
-                              {"seconds", fit.summary.seconds},
-                              {"parameters", fit.summary.parameters},
-                              {"residuals", fit.summary.residuals},
-                              {"report", fit.summary.report}}}});
+                            {"ceres", SummaryJson(fit.summary)}});
         offsets.push_back(fit.offsets);
         poses.push_back(resolved[i].locals);
       }
@@ -145,16 +144,7 @@ void AddFitCommand(CLI::App& app, int* exit_code) {
       report["examples"] = examples;
       if (targets.options.fit_muscles) {
         report["muscles"] = muscles;
-        report["ceres"] = {{"iterations", joint.summary.iterations},
-                           {"outer_iterations", joint.summary.outer_iterations},
-                           {"termination", joint.summary.termination},
-                           {"converged", joint.summary.converged},
-                           {"initial_cost", joint.summary.initial_cost},
-                           {"final_cost", joint.summary.final_cost},
-                           {"seconds", joint.summary.seconds},
-                           {"parameters", joint.summary.parameters},
-                           {"residuals", joint.summary.residuals},
-                           {"report", joint.summary.report}};
+        report["ceres"] = SummaryJson(joint.summary);
       }
       report["converged"] = converged;
       report["vertices"] = V;
