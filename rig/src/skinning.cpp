@@ -120,7 +120,8 @@ namespace {
 // The kernel for this CPU and method over [begin, end) of a job whose attributes are packed.
 void RunPackedKernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
   if (job.method == SkinningMethod::kDualQuaternion) {
-    if (core::CpuHasAvx2Fma()) detail::RunDqsAvx2(job, begin, end);
+    if (core::CpuHasAvx512()) detail::RunDqsAvx512(job, begin, end);
+    else if (core::CpuHasAvx2Fma()) detail::RunDqsAvx2(job, begin, end);
     else detail::DqsKernel<0>(job, begin, end);
   } else if (core::CpuHasAvx2Fma()) {
     detail::RunLbsAvx2(job, begin, end);

@@ -579,7 +579,7 @@ TEST(Skinning, Avx2DqsMatchesThePortableOne) {
 }  // namespace
 }  // namespace exo::rig
 
-// The 8-lane DQS kernel against the portable one: 1..8 influences, all joints rigid, all
+// The 8- and 16-lane DQS kernels against the portable one: 1..8 influences, all joints rigid, all
 // stretched, or some stretched (blocks mixing both), some weights 0 (also the first, so the pivot
 // is a later influence), vertex counts that leave every remainder, positions alone, with normals,
 // tangents, or both.
@@ -600,12 +600,14 @@ Fixture DqsFixture(int k, std::size_t n, std::uint32_t seed, Stretch stretch) {
   return f;
 }
 
-TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
-  if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+// The lane kernel `run` (8 or 16 lanes) against the portable one, to 1e-6, over every case of
+// DqsFixture; `same_bits_as` (if any): a kernel that must give the very same bits.
+void ExpectDqsLanesMatchThePortableOne(void (*run)(const SkinningJob&, std::size_t, std::size_t),
+                                       void (*same_bits_as)(const SkinningJob&, std::size_t, std::size_t)) {
   float worst_p = 0, worst_n = 0, worst_t = 0;
   for (Stretch stretch : {Stretch::kNone, Stretch::kAll, Stretch::kSome})
     for (int k = 1; k <= 8; ++k)
-      for (std::size_t n : {1u, 5u, 8u, 13u, 1001u})
+      for (std::size_t n : {1u, 5u, 8u, 13u, 16u, 21u, 1001u})
         for (int attributes = 0; attributes < 4; ++attributes) {
           const bool normals = attributes & 1, tangents = attributes & 2;
           Fixture f = DqsFixture(k, n, 80 + static_cast<std::uint32_t>(k * 31 + n), stretch);
@@ -619,15 +621,28 @@ TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
             a.in_normals = {};
             a.out_normals = {};
           }
-          f.ResetOutputs();
-          detail::RunDqsAvx2(a, 0, f.n);
-          const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
-          const std::vector<Vec4f> ta = f.out_t;
-          f.ResetOutputs();
-          detail::DqsKernel<0>(a, 0, f.n);
           const std::string what = "stretch " + std::to_string(static_cast<int>(stretch)) + " k=" + std::to_string(k) +
                                    " n=" + std::to_string(n) + " normals=" + std::to_string(normals) +
                                    " tangents=" + std::to_string(tangents);
+          f.ResetOutputs();
+          run(a, 0, f.n);
+          const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+          const std::vector<Vec4f> ta = f.out_t;
+          if (same_bits_as) {
+            f.ResetOutputs();
+            same_bits_as(a, 0, f.n);
+            for (std::size_t v = 0; v < f.n; ++v) {
+              ASSERT_TRUE(test::SameBits(pa[v], f.out_p[v])) << what << " v=" << v;
+              if (normals) {
+                ASSERT_TRUE(test::SameBits(na[v], f.out_n[v])) << what << " v=" << v;
+              }
+              if (tangents) {
+                ASSERT_TRUE(test::SameBits(ta[v], f.out_t[v])) << what << " v=" << v;
+              }
+            }
+          }
+          f.ResetOutputs();
+          detail::DqsKernel<0>(a, 0, f.n);
           for (std::size_t v = 0; v < f.n; ++v) {
             const float dp = (pa[v] - f.out_p[v]).norm();
             ASSERT_LE(dp, 1e-6f) << what << " v=" << v << " " << pa[v].transpose() << " / " << f.out_p[v].transpose();
@@ -644,6 +659,18 @@ TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
           }
         }
   std::printf("largest difference: positions %.3g, normals %.3g, tangents %.3g\n", worst_p, worst_n, worst_t);
+}
+
+TEST(Skinning, Avx2DqsLanesMatchThePortableOne) {
+  if (!core::CpuHasAvx2Fma()) GTEST_SKIP() << "no AVX2/FMA on this CPU";
+  ExpectDqsLanesMatchThePortableOne(detail::RunDqsAvx2, nullptr);
+}
+
+// The 16-lane kernel: within 1e-6 of the portable one, and the 8-lane kernel's very bits (the same
+// operations lane by lane).
+TEST(Skinning, Avx512DqsLanesMatchThePortableOneAndTheAvx2Bits) {
+  if (!core::CpuHasAvx512()) GTEST_SKIP() << "no AVX-512 on this CPU (or EXO_KERNELS caps it)";
+  ExpectDqsLanesMatchThePortableOne(detail::RunDqsAvx512, detail::RunDqsAvx2);
 }
 
 TEST(Skinning, DqsLanesGiveTheSameBitsForAnySplitAndStride) {
