@@ -89,27 +89,34 @@ inline V3 Select8(const V3& a, const V3& b, __m256 take_b) {
   return {_mm256_blendv_ps(a.x, b.x, take_b), _mm256_blendv_ps(a.y, b.y, take_b), _mm256_blendv_ps(a.z, b.z, take_b)};
 }
 
-// NB blocks of 8 vertices, interleaved operation by operation so the blocks' long dependency
-// chains (gather, blend, square root, rotation) overlap. Block b reads jj[b][8k], ww[b][8k],
-// in_p[b][24] (in_n[b][24], in_t[b][32]) and writes out_p[b][24] (out_n[b][24], out_t[b][32]).
-// `stretch`: some joint of the job has a stretch. A vertex's operations are the same whatever NB
-// and its block.
-template <int NB, int K, bool kNormals, bool kTangents>
-inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch,
-                      const std::uint16_t* const* jj, const float* const* ww, const float* const* in_p,
-                      float* const* out_p, const float* const* in_n, float* const* out_n,
-                      const float* const* in_t, float* const* out_t) {
-  constexpr int kMax = 8;
-  const int k = K > 0 ? K : k_dyn;
-  // Byte offsets of the joints (clamped to #J − 1) in the joint table, 8 at a time (8k of them).
-  alignas(32) std::uint32_t off[NB][8 * kMax];
+constexpr int kMax = 8;  // influences
+
+// The byte offsets in the joint table of a block's 8k joints jj (clamped to #J − 1), 8 at a time.
+// The blocks' loads take their addresses from memory, one scalar load each; the kernel computes
+// them a step ahead, so those loads do not wait on the stores (the stores' lanes cannot be
+// forwarded to them), and the empty asm (a compiler barrier) keeps GCC from moving the lanes out of
+// the vectors one shuffle at a time instead.
+inline void JointOffsets8(const std::uint16_t* jj, int k, std::uint32_t last, std::uint32_t* off) {
   const __m256i last8 = _mm256_set1_epi32(static_cast<int>(last));
   const __m256i size8 = _mm256_set1_epi32(static_cast<int>(sizeof(DualQuatJoint)));
-  for (int t = 0; t < 8 * k; t += 8)
-    for (int b = 0; b < NB; ++b) {
-      const __m256i j = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(jj[b] + t)));
-      _mm256_store_si256(reinterpret_cast<__m256i*>(off[b] + t), _mm256_mullo_epi32(_mm256_min_epu32(j, last8), size8));
-    }
+  for (int t = 0; t < 8 * k; t += 8) {
+    const __m256i j = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(jj + t)));
+    _mm256_store_si256(reinterpret_cast<__m256i*>(off + t), _mm256_mullo_epi32(_mm256_min_epu32(j, last8), size8));
+  }
+  asm volatile("" : : "r"(off) : "memory");
+}
+
+// NB blocks of 8 vertices, interleaved operation by operation so the blocks' long dependency
+// chains (gather, blend, square root, rotation) overlap. Block b reads jj[b][8k] (off[b][8k], their
+// JointOffsets8), ww[b][8k], in_p[b][24] (in_n[b][24], in_t[b][32]) and writes out_p[b][24]
+// (out_n[b][24], out_t[b][32]). `stretch`: some joint of the job has a stretch. A vertex's
+// operations are the same whatever NB and its block.
+template <int NB, int K, bool kNormals, bool kTangents>
+inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch,
+                      const std::uint16_t* const* jj, const std::uint32_t* const* off, const float* const* ww,
+                      const float* const* in_p, float* const* out_p, const float* const* in_n, float* const* out_n,
+                      const float* const* in_t, float* const* out_t) {
+  const int k = K > 0 ? K : k_dyn;
   const char* real = reinterpret_cast<const char*>(dqs[0].real.coeffs().data());
   // Weights in lanes: w[b][i] = weight i of block b's 8 vertices.
   __m256 w[NB][kMax];
@@ -127,17 +134,19 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     }
   }
   // Influence i's real and dual quaternions of block b's 8 vertices, component c in q[c] (real)
-  // and d[c] (dual): the 8 rows [real | dual] (adjacent in DualQuatJoint) transposed 8×8.
+  // and d[c] (dual): register m of the loads holds vertices m and 4 + m (16 bytes each, one per
+  // 128-bit lane, put there by the loads), and one 4×4 transpose inside the lanes leaves component
+  // c of vertices 0..7 in order (8 shuffles for the real parts, 8 for the dual ones).
   auto quat = [&](int b, int i, __m256 q[4], __m256 d[4]) {
-    auto row = [&](int l) { return _mm256_loadu_ps(reinterpret_cast<const float*>(real + off[b][l * k + i])); };
-    const __m256 lo[4] = {row(0), row(1), row(2), row(3)}, hi[4] = {row(4), row(5), row(6), row(7)};
-    __m256 u[4], v[4];
-    Transpose4x4x2(lo, u);  // u[c] = [c of v0..v3 | dual c of v0..v3]
-    Transpose4x4x2(hi, v);
-    for (int c = 0; c < 4; ++c) {
-      q[c] = _mm256_permute2f128_ps(u[c], v[c], 0x20);
-      d[c] = _mm256_permute2f128_ps(u[c], v[c], 0x31);
+    auto at = [&](int l) { return reinterpret_cast<const float*>(real + off[b][l * k + i]); };
+    __m256 rq[4], rd[4];
+    for (int m = 0; m < 4; ++m) {
+      const float *lo = at(m), *hi = at(4 + m);
+      rq[m] = Load2x128(lo, hi);
+      rd[m] = Load2x128(lo + 4, hi + 4);
     }
+    Transpose4x4x2(rq, q);
+    Transpose4x4x2(rd, d);
   };
   const __m256 zero = _mm256_setzero_ps();
   // The pivot: the real part of each vertex's first influence with a weight.
@@ -312,7 +321,17 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   auto normal_at = [&](auto* base, std::size_t v) { return kNormals ? base + 3 * v : nullptr; };
   auto tangent_at = [&](auto* base, std::size_t v) { return kTangents ? base + 4 * v : nullptr; };
   std::size_t v = begin;
-  for (; v + 16 <= end; v += 16) {
+  alignas(32) std::uint32_t offsets[2][2][8 * kMax];  // this step's joint offsets and the next one's
+  if (v + 16 <= end) {
+    JointOffsets8(joints + v * kk, k, last, offsets[0][0]);
+    JointOffsets8(joints + (v + 8) * kk, k, last, offsets[0][1]);
+  }
+  for (int s = 0; v + 16 <= end; v += 16, s ^= 1) {
+    if (v + 32 <= end) {
+      JointOffsets8(joints + (v + 16) * kk, k, last, offsets[s ^ 1][0]);
+      JointOffsets8(joints + (v + 24) * kk, k, last, offsets[s ^ 1][1]);
+    }
+    const std::uint32_t* off[2] = {offsets[s][0], offsets[s][1]};
     const std::uint16_t* jj[2] = {joints + v * kk, joints + (v + 8) * kk};
     const float* ww[2] = {weights + v * kk, weights + (v + 8) * kk};
     const float* ip[2] = {in + 3 * v, in + 3 * (v + 8)};
@@ -321,9 +340,11 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
     float* on[2] = {normal_at(out_n, v), normal_at(out_n, v + 8)};
     const float* it[2] = {tangent_at(in_t, v), tangent_at(in_t, v + 8)};
     float* ot[2] = {tangent_at(out_t, v), tangent_at(out_t, v + 8)};
-    DqsBlocks<2, K, kNormals, kTangents>(dqs, last, k, stretch, jj, ww, ip, op, inn, on, it, ot);
+    DqsBlocks<2, K, kNormals, kTangents>(dqs, last, k, stretch, jj, off, ww, ip, op, inn, on, it, ot);
   }
   for (; v + 8 <= end; v += 8) {
+    JointOffsets8(joints + v * kk, k, last, offsets[0][0]);
+    const std::uint32_t* off[1] = {offsets[0][0]};
     const std::uint16_t* jj[1] = {joints + v * kk};
     const float* ww[1] = {weights + v * kk};
     const float* ip[1] = {in + 3 * v};
@@ -332,7 +353,7 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
     float* on[1] = {normal_at(out_n, v)};
     const float* it[1] = {tangent_at(in_t, v)};
     float* ot[1] = {tangent_at(out_t, v)};
-    DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, jj, ww, ip, op, inn, on, it, ot);
+    DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, jj, off, ww, ip, op, inn, on, it, ot);
   }
   if (v == end) return;
   // The last < 8 vertices: padded copies (weight 0, so the padding lanes compute nothing used).
@@ -352,7 +373,9 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   float* pon[1] = {on};
   const float* pit[1] = {itt};
   float* pot[1] = {ott};
-  DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, pj, pw, pip, pop, pinn, pon, pit, pot);
+  JointOffsets8(jj, k, last, offsets[0][0]);
+  const std::uint32_t* po[1] = {offsets[0][0]};
+  DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, pj, po, pw, pip, pop, pinn, pon, pit, pot);
   std::copy(op, op + 3 * m, out + 3 * v);
   if constexpr (kNormals) std::copy(on, on + 3 * m, out_n + 3 * v);
   if constexpr (kTangents) std::copy(ott, ott + 4 * m, out_t + 4 * v);

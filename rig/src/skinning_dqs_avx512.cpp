@@ -6,12 +6,12 @@
 // The 8-lane kernel's operations (skinning_dqs_avx2.cpp) on 16 lanes, so on the same bits as the
 // portable kernel: compiled without FMA contraction (rig/CMakeLists.txt), the blend, the
 // normalisation (square root and divide), the stretch, the rotation and the renormalisation of
-// normals and tangents in the portable kernel's order. What differs is the way the joints' dual
-// quaternions come into lanes: per influence, the 16 vertices' real parts are loaded as 16-byte
-// pieces four to a register (register m holds vertices m, 4 + m, 8 + m, 12 + m, one per 128-bit
-// lane, put there by the loads), and one 4×4 transpose inside the 128-bit lanes leaves component c
-// of vertices 0..15 in register c, in order: 8 shuffles for 16 vertices' real parts and 8 for
-// their dual parts, where the 8-lane kernel spends 24 for 8 vertices' both.
+// normals and tangents in the portable kernel's order. The joints' dual quaternions come into lanes
+// as in the 8-lane kernel: per influence, the 16 vertices' real parts are loaded as 16-byte pieces
+// four to a register (register m holds vertices m, 4 + m, 8 + m, 12 + m, one per 128-bit lane, put
+// there by the loads), and one 4×4 transpose inside the 128-bit lanes leaves component c of
+// vertices 0..15 in register c, in order: 8 shuffles for 16 vertices' real parts and 8 for their
+// dual parts.
 
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC 12's AVX-512 intrinsics start some results from _mm512_undefined_*() (`__m512 __Y = __Y;`),
@@ -121,23 +121,31 @@ inline V3 Select16(const V3& a, const V3& b, __mmask16 take_b) {
           _mm512_mask_blend_ps(take_b, a.z, b.z)};
 }
 
-// One block of 16 vertices: reads jj[16k], ww[16k], in_p[48] (in_n[48], in_t[64]) and writes
-// out_p[48] (out_n[48], out_t[64]). `stretch`: some joint of the job has a stretch. A vertex's
-// operations are those of the portable kernel, in its order, whatever its block.
-template <int K, bool kNormals, bool kTangents>
-inline void DqsBlock16(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch, const std::uint16_t* jj,
-                       const float* ww, const float* in_p, float* out_p, const float* in_n, float* out_n,
-                       const float* in_t, float* out_t) {
-  constexpr int kMax = 8;
-  const int k = K > 0 ? K : k_dyn;
-  // Byte offsets of the joints (clamped to #J − 1) in the joint table, 16 at a time (16k of them).
-  alignas(64) std::uint32_t off[16 * kMax];
+constexpr int kMax = 8;  // influences
+
+// The byte offsets in the joint table of a block's 16k joints jj (clamped to #J − 1), 16 at a time.
+// The block's loads take their addresses from memory, one scalar load each: computed in scalar code
+// (clamp, multiply) they cost 5 instructions apiece, and GCC moves vector lanes out one shuffle at a
+// time. The kernel computes them a block ahead, so the loads do not wait on the stores; the empty
+// asm (a compiler barrier) keeps GCC from forwarding the stores' lanes anyway.
+inline void JointOffsets16(const std::uint16_t* jj, int k, std::uint32_t last, std::uint32_t* off) {
   const __m512i last16 = _mm512_set1_epi32(static_cast<int>(last));
   const __m512i size16 = _mm512_set1_epi32(static_cast<int>(sizeof(DualQuatJoint)));
   for (int t = 0; t < 16 * k; t += 16) {
     const __m512i j = _mm512_cvtepu16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(jj + t)));
     _mm512_store_si512(off + t, _mm512_mullo_epi32(_mm512_min_epu32(j, last16), size16));
   }
+  asm volatile("" : : "r"(off) : "memory");
+}
+
+// One block of 16 vertices: reads jj[16k] (off[16k], their JointOffsets16), ww[16k], in_p[48] (in_n[48], in_t[64]) and writes
+// out_p[48] (out_n[48], out_t[64]). `stretch`: some joint of the job has a stretch. A vertex's
+// operations are those of the portable kernel, in its order, whatever its block.
+template <int K, bool kNormals, bool kTangents>
+inline void DqsBlock16(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, bool stretch, const std::uint16_t* jj,
+                       const std::uint32_t* off, const float* ww, const float* in_p, float* out_p, const float* in_n,
+                       float* out_n, const float* in_t, float* out_t) {
+  const int k = K > 0 ? K : k_dyn;
   const char* real = reinterpret_cast<const char*>(dqs[0].real.coeffs().data());
   // Weights in lanes: w[i] = weight i of the 16 vertices.
   __m512 w[kMax];
@@ -308,10 +316,14 @@ void DqsLanes16(const SkinningJob& job, std::size_t begin, std::size_t end, bool
   auto normal_at = [&](auto* base, std::size_t v) { return kNormals ? base + 3 * v : nullptr; };
   auto tangent_at = [&](auto* base, std::size_t v) { return kTangents ? base + 4 * v : nullptr; };
   std::size_t v = begin;
-  for (; v + 16 <= end; v += 16)
-    DqsBlock16<K, kNormals, kTangents>(dqs, last, k, stretch, joints + v * kk, weights + v * kk, in + 3 * v,
+  alignas(64) std::uint32_t off[2][16 * kMax];  // this block's joint offsets and the next one's
+  if (v + 16 <= end) JointOffsets16(joints + v * kk, k, last, off[0]);
+  for (int b = 0; v + 16 <= end; v += 16, b ^= 1) {
+    if (v + 32 <= end) JointOffsets16(joints + (v + 16) * kk, k, last, off[b ^ 1]);
+    DqsBlock16<K, kNormals, kTangents>(dqs, last, k, stretch, joints + v * kk, off[b], weights + v * kk, in + 3 * v,
                                        out + 3 * v, normal_at(in_n, v), normal_at(out_n, v), tangent_at(in_t, v),
                                        tangent_at(out_t, v));
+  }
   if (v == end) return;
   // The last < 16 vertices: padded copies (weight 0, so the padding lanes compute nothing used).
   const std::size_t m = end - v;
@@ -322,7 +334,8 @@ void DqsLanes16(const SkinningJob& job, std::size_t begin, std::size_t end, bool
   std::copy(in + 3 * v, in + 3 * end, ip);
   if constexpr (kNormals) std::copy(in_n + 3 * v, in_n + 3 * end, inn);
   if constexpr (kTangents) std::copy(in_t + 4 * v, in_t + 4 * end, itt);
-  DqsBlock16<K, kNormals, kTangents>(dqs, last, k, stretch, jj, ww, ip, op, inn, on, itt, ott);
+  JointOffsets16(jj, k, last, off[0]);
+  DqsBlock16<K, kNormals, kTangents>(dqs, last, k, stretch, jj, off[0], ww, ip, op, inn, on, itt, ott);
   std::copy(op, op + 3 * m, out + 3 * v);
   if constexpr (kNormals) std::copy(on, on + 3 * m, out_n + 3 * v);
   if constexpr (kTangents) std::copy(ott, ott + 4 * m, out_t + 4 * v);
