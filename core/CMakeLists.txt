@@ -31,11 +31,12 @@ if(EXO_SANITIZE)
     PROPERTIES COMPILE_OPTIONS -fno-sanitize=bool)
 endif()
 # The mean value coordinates' per-edge loop vectorises only without errno, FP traps and CGAL's
-# -frounding-math (these files use no CGAL). Its two builds (mean_value_kernel.h) give the same bits
-# only without FMA contraction, which GCC does by default in C++ once FMA is enabled. Its four-point
-# kernel passes 32-byte vectors between inline functions of the file (-Wno-psabi: no ABI is crossed).
+# -frounding-math (these files use no CGAL). Its builds (mean_value_kernel.h) give the same bits
+# only without FMA contraction, which GCC does by default in C++ once FMA is enabled. Its lanes
+# kernels pass 32- and 64-byte vectors between inline functions of a file (-Wno-psabi: no ABI is crossed).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value_avx2.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/offline/mean_value_avx512.cpp
   PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-fno-rounding-math;-ffp-contract=off;-Wno-psabi")
 
 # exo_core_offline's one Ceres translation unit (volume-preserving FFD, exo/core/offline/ffd_volume.h),

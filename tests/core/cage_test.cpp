@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/Eigenvalues>
 
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <numbers>
@@ -803,9 +804,9 @@ TEST(CageCompressed, RanksAreThoseOfTheExactEigenvectors) {
   EXPECT_GT(compared, 0u);
 }
 
-TEST(MeanValue, FourLanesEqualOnePointAtATime) {
+TEST(MeanValue, LanesEqualOnePointAtATime) {
   // MeanValueCoordinatesLanes against MeanValueCoordinates, point by point, on the arm's cage at
-  // level 2: points inside and outside, four to a call in every mix; points on a vertex, on a
+  // level 2: points inside and outside, eight to a call in every mix; points on a vertex, on a
   // face, and a hair off a face's plane are left to the one-point kernel (their bit is 0).
   const RefinedCage r = RefineCage(ArmLikeCage(), 2);
   const MeanValueMesh mesh = MakeMeanValueMesh(r.points, r.triangles);
@@ -823,15 +824,15 @@ TEST(MeanValue, FourLanesEqualOnePointAtATime) {
   xs.push_back((a + b + c) / 3.0);                                      // on a face
   xs.push_back((a + b + c) / 3.0 + 1e-9 * normal);                      // a hair off it
   xs.push_back(a + 2.0 * (b - a) + 1e-9 * normal);                      // in the face's plane, off the face
-  while (xs.size() % 4) xs.emplace_back(0.0, 0.0, 0.5);
+  while (xs.size() % kMeanValueLanes) xs.emplace_back(0.0, 0.0, 0.5);
   MeanValueScratch scratch;
   MeanValueLanesScratch lanes;
   std::vector<double> one(R);
   int computed = 0, left = 0;
-  for (std::size_t g = 0; g < xs.size(); g += 4) {
-    MeanValuePoint out[4];
+  for (std::size_t g = 0; g < xs.size(); g += kMeanValueLanes) {
+    MeanValuePoint out[kMeanValueLanes];
     const unsigned bits = MeanValueCoordinatesLanes(mesh, &xs[g], lanes, out);
-    for (std::size_t l = 0; l < 4; ++l) {
+    for (std::size_t l = 0; l < kMeanValueLanes; ++l) {
       const std::size_t i = g + l;
       if (i >= special && i < special + 4) {
         EXPECT_FALSE(bits >> l & 1u) << i;
@@ -848,9 +849,9 @@ TEST(MeanValue, FourLanesEqualOnePointAtATime) {
       EXPECT_NEAR(out[l].winding, p.winding, 1e-9) << i;
       double worst = 0.0, l1 = 0.0, sum = 0.0;
       for (std::size_t k = 0; k < R; ++k) {
-        worst = std::max(worst, std::abs(lanes.weights[4 * k + l] - one[k]));
+        worst = std::max(worst, std::abs(lanes.weights[kMeanValueLanes * k + l] - one[k]));
         l1 += std::abs(one[k]);
-        sum += lanes.weights[4 * k + l];
+        sum += lanes.weights[kMeanValueLanes * k + l];
       }
       // Outside, the coordinates cancel (positive and negative triangles): rounding grows with it.
       EXPECT_LT(worst, (std::abs(p.winding) > 0.5 ? 1e-13 : 1e-11) * l1) << i;
@@ -859,6 +860,79 @@ TEST(MeanValue, FourLanesEqualOnePointAtATime) {
   }
   EXPECT_GT(computed, 100);
   EXPECT_GE(left, 4);
+}
+
+TEST(MeanValue, LaneBuildsGiveTheSameBits) {
+  // The portable, AVX2 and AVX-512 builds of the lanes (those the CPU runs) on the same points:
+  // inside, outside, and lanes left to the one-point kernel (on a vertex, a hair off a face), in
+  // every position of the eight; the weights, the lanes computed and the winding numbers bit for
+  // bit, then w = b·S of the weights.
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const MeanValueMesh mesh = MakeMeanValueMesh(r.points, r.triangles);
+  const std::size_t R = static_cast<std::size_t>(r.point_count()), C = static_cast<std::size_t>(r.coarse_count);
+  std::vector<Eigen::Vector3d> xs;
+  for (const Vec3f& p : ArmSkin(8, 6)) xs.push_back(p.cast<double>());
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.4, 1.4);
+  for (int k = 0; k < 24; ++k) xs.emplace_back(0.3 * u(rng), 0.3 * u(rng), u(rng));
+  const Eigen::Vector3d a = r.points.row(r.triangles[40][0]), b = r.points.row(r.triangles[40][1]),
+                        c = r.points.row(r.triangles[40][2]);
+  for (int k = 0; k < 3; ++k) xs.insert(xs.begin() + 3 + 9 * k, k == 1 ? a : (a + b + c) / 3.0 + 1e-9 * (b - a).cross(c - a));
+  while (xs.size() % kMeanValueLanes) xs.emplace_back(0.01, 0.0, 0.5);
+  std::vector<MeanValueBuild> builds = {MeanValueBuild::kPortable};
+  if (CpuHasAvx2Fma()) builds.push_back(MeanValueBuild::kAvx2);
+  if (CpuHasAvx512()) builds.push_back(MeanValueBuild::kAvx512);
+  std::printf("lane builds compared: %zu (%s)\n", builds.size(), CpuKernelName());
+  // S by columns, as BindCage composes it.
+  std::vector<std::int32_t> offsets(C + 1, 0), rows;
+  std::vector<double> values;
+  for (std::size_t k = 0; k < C; ++k) {
+    for (std::size_t q = 0; q < R; ++q)
+      for (std::int32_t n = r.stencil_offsets[q]; n < r.stencil_offsets[q + 1]; ++n)
+        if (static_cast<std::size_t>(r.stencil_indices[static_cast<std::size_t>(n)]) == k) {
+          rows.push_back(static_cast<std::int32_t>(q));
+          values.push_back(r.stencil_weights[static_cast<std::size_t>(n)]);
+        }
+    offsets[k + 1] = static_cast<std::int32_t>(rows.size());
+  }
+  std::vector<double> w_storage(kMeanValueLanes * C + 8);
+  double* w = w_storage.data() + ((64 - reinterpret_cast<std::uintptr_t>(w_storage.data()) % 64) % 64) / sizeof(double);
+  int left = 0;
+  for (std::size_t g = 0; g < xs.size(); g += kMeanValueLanes) {
+    std::vector<double> first_b, first_w;
+    unsigned first_bits = 0;
+    std::vector<double> first_winding;
+    for (MeanValueBuild build : builds) {
+      MeanValueLanesScratch lanes;
+      MeanValuePoint out[kMeanValueLanes];
+      const unsigned bits = MeanValueCoordinatesLanes(mesh, &xs[g], lanes, out, build);
+      std::vector<double> winding;
+      for (int l = 0; l < kMeanValueLanes; ++l) {
+        if (!(bits >> l & 1u)) {  // the one-point kernel's lane: no weights to compare
+          for (std::size_t k = 0; k < R; ++k) lanes.weights[kMeanValueLanes * k + static_cast<std::size_t>(l)] = 0.0;
+          continue;
+        }
+        winding.push_back(out[l].winding);
+        EXPECT_TRUE(out[l].finite);
+      }
+      const std::vector<double> bw(lanes.weights, lanes.weights + kMeanValueLanes * R);
+      ComposeLanes(C, offsets.data(), rows.data(), values.data(), lanes.weights, w, build);
+      std::vector<double> ww(w, w + kMeanValueLanes * C);
+      if (build == builds.front()) {
+        first_b = bw;
+        first_w = ww;
+        first_bits = bits;
+        first_winding = winding;
+        left += kMeanValueLanes - std::popcount(bits);
+        continue;
+      }
+      EXPECT_EQ(bits, first_bits) << g;
+      EXPECT_EQ(winding, first_winding) << g;
+      ASSERT_EQ(std::memcmp(bw.data(), first_b.data(), bw.size() * sizeof(double)), 0) << g << " " << static_cast<int>(build);
+      EXPECT_EQ(std::memcmp(ww.data(), first_w.data(), ww.size() * sizeof(double)), 0) << g << " " << static_cast<int>(build);
+    }
+  }
+  EXPECT_GE(left, 3);
 }
 
 TEST(CageBind, ExactTableEqualsTheTextbookBind) {

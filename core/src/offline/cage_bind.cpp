@@ -261,15 +261,15 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   runner.ParallelFor(regions, 1, [&](std::size_t region_begin, std::size_t region_end) {
     MeanValueScratch scratch;
     MeanValueLanesScratch lanes_scratch;
-    std::vector<double> b(R), w_storage(kLanes * C + 4);
-    double* w4 = w_storage.data() + ((32 - reinterpret_cast<std::uintptr_t>(w_storage.data()) % 32) % 32) / sizeof(double);
+    std::vector<double> b(R), w_storage(kLanes * C + 8);
+    double* w4 = w_storage.data() + ((64 - reinterpret_cast<std::uintptr_t>(w_storage.data()) % 64) % 64) / sizeof(double);
     std::vector<double> w(C);
     Eigen::MatrixXd W(static_cast<Eigen::Index>(CageTable::kRegionRows), static_cast<Eigen::Index>(C));
     Counts counts;
     for (std::size_t j = region_begin; j < region_end; ++j) {
       const std::size_t first = j * CageTable::kRegionRows, n = std::min(CageTable::kRegionRows, B - first);
       W.setZero();
-      // Four points at a time (the last group of a region padded with its last point): the lanes'
+      // Eight points at a time (the last group of a region padded with its last point): the lanes'
       // coordinates, MeanValueCoordinates for the lanes on or near the surface, then w = b·S.
       for (std::size_t g = 0; g < n; g += kLanes) {
         const std::size_t lanes = std::min(kLanes, n - g);

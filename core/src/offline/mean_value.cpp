@@ -4,7 +4,8 @@
 // Compiled with -fno-math-errno -fno-trapping-math -fno-rounding-math (core/CMakeLists.txt) so
 // that the per-edge loop vectorises: sqrt of non-negative values, branch-free selects. The fast
 // coordinates (mean_value_kernel.h) have a baseline and an AVX2 build, picked by
-// core::CpuHasAvx2Fma() (mean_value_avx2.cpp).
+// core::CpuHasAvx2Fma() (mean_value_avx2.cpp), and their lanes an AVX-512 build, picked by
+// core::CpuHasAvx512() (mean_value_avx512.cpp).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -45,24 +46,45 @@ unsigned MeanValueLanesAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d* x,
                             MeanValuePoint* out);
 void ComposeLanesAvx2(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
                       const double* b, double* w);
+unsigned MeanValueLanesAvx512(const MeanValueMesh& mesh, const Eigen::Vector3d* x, double* U, double* W,
+                              MeanValuePoint* out);
+void ComposeLanesAvx512(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows,
+                        const double* values, const double* b, double* w);
 }  // namespace mean_value_detail
 
 namespace {
-// A 32-byte aligned view of n doubles in v.
-double* Aligned32(std::vector<double>& v, std::size_t n) {
-  v.resize(n + 4);
+// A 64-byte aligned view of n doubles in v (a Lane of any build).
+double* Aligned64(std::vector<double>& v, std::size_t n) {
+  v.resize(n + 8);
   const auto a = reinterpret_cast<std::uintptr_t>(v.data());
-  return v.data() + ((32 - a % 32) % 32) / sizeof(double);
+  return v.data() + ((64 - a % 64) % 64) / sizeof(double);
+}
+
+// The build to run: the one asked for if the dispatch allows it, else the widest allowed.
+MeanValueBuild Pick(MeanValueBuild asked) {
+  const MeanValueBuild widest = CpuHasAvx512()    ? MeanValueBuild::kAvx512
+                                : CpuHasAvx2Fma() ? MeanValueBuild::kAvx2
+                                                  : MeanValueBuild::kPortable;
+  if (asked == MeanValueBuild::kDispatch || static_cast<int>(asked) > static_cast<int>(widest)) return widest;
+  return asked;
 }
 }  // namespace
 
 unsigned MeanValueCoordinatesLanes(const MeanValueMesh& mesh, const Eigen::Vector3d x[kMeanValueLanes],
-                                   MeanValueLanesScratch& s, MeanValuePoint out[kMeanValueLanes]) {
+                                   MeanValueLanesScratch& s, MeanValuePoint out[kMeanValueLanes],
+                                   MeanValueBuild build) {
   const std::size_t R = static_cast<std::size_t>(mesh.points->rows());
-  double* U = Aligned32(s.vertices, 16 * R);
-  s.weights = Aligned32(s.weight_storage, 4 * R);
-  if (CpuHasAvx2Fma()) return mean_value_detail::MeanValueLanesAvx2(mesh, x, U, s.weights, out);
-  return MeanValueLanesKernel(mesh, x, reinterpret_cast<Lane*>(U), reinterpret_cast<Lane*>(s.weights), out);
+  s.weights = Aligned64(s.weight_storage, kMeanValueLanes * R);
+  switch (Pick(build)) {
+    case MeanValueBuild::kAvx512:
+      return mean_value_detail::MeanValueLanesAvx512(mesh, x, Aligned64(s.vertices, 4 * kMeanValueLanes * R),
+                                                     s.weights, out);
+    case MeanValueBuild::kAvx2:
+      return mean_value_detail::MeanValueLanesAvx2(mesh, x, Aligned64(s.vertices, 4 * kMeanValueWidth * R), s.weights,
+                                                   out);
+    default:
+      return MeanValueLanesAll(mesh, x, Aligned64(s.vertices, 4 * kMeanValueWidth * R), s.weights, out);
+  }
 }
 
 std::size_t MeanValueLanesScratch::bytes() const {
@@ -70,9 +92,15 @@ std::size_t MeanValueLanesScratch::bytes() const {
 }
 
 void ComposeLanes(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
-                  const double* b, double* w) {
-  if (CpuHasAvx2Fma()) return mean_value_detail::ComposeLanesAvx2(C, col_offsets, rows, values, b, w);
-  ComposeLanesKernel(C, col_offsets, rows, values, reinterpret_cast<const Lane*>(b), reinterpret_cast<Lane*>(w));
+                  const double* b, double* w, MeanValueBuild build) {
+  switch (Pick(build)) {
+    case MeanValueBuild::kAvx512:
+      return mean_value_detail::ComposeLanesAvx512(C, col_offsets, rows, values, b, w);
+    case MeanValueBuild::kAvx2:
+      return mean_value_detail::ComposeLanesAvx2(C, col_offsets, rows, values, b, w);
+    default:
+      return ComposeLanesKernel(C, col_offsets, rows, values, b, w);
+  }
 }
 
 MeanValueMesh MakeMeanValueMesh(const Points3d& points, std::span<const Eigen::Vector3i> triangles) {

@@ -35,12 +35,12 @@ MeanValuePoint MeanValueAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d& x
 
 unsigned MeanValueLanesAvx2(const MeanValueMesh& mesh, const Eigen::Vector3d* x, double* U, double* W,
                             MeanValuePoint* out) {
-  return MeanValueLanesKernel(mesh, x, reinterpret_cast<Lane*>(U), reinterpret_cast<Lane*>(W), out);
+  return MeanValueLanesAll(mesh, x, U, W, out);
 }
 
 void ComposeLanesAvx2(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
                       const double* b, double* w) {
-  ComposeLanesKernel(C, col_offsets, rows, values, reinterpret_cast<const Lane*>(b), reinterpret_cast<Lane*>(w));
+  ComposeLanesKernel(C, col_offsets, rows, values, b, w);
 }
 
 }  // namespace exo::core::mean_value_detail

@@ -1,9 +1,11 @@
-// Internal: the fast 3D mean value coordinates and their helpers, written once and compiled twice
-// (exo/core/cpu.h): for the baseline in mean_value.cpp and for AVX2 + FMA in mean_value_avx2.cpp.
+// Internal: the fast 3D mean value coordinates and their helpers, written once and compiled for each
+// build (exo/core/cpu.h): the baseline in mean_value.cpp, AVX2 in mean_value_avx2.cpp and AVX-512
+// (the lanes) in mean_value_avx512.cpp.
 // The same IEEE operations in the same order either way (no reassociation, and no FMA contraction:
 // both files are compiled with -ffp-contract=off, core/CMakeLists.txt), so both builds give the
-// same bits. Include it inside an anonymous namespace,
-// after the standard library, Eigen and exo/core/offline/cage_bind.h; it includes nothing.
+// same bits; mean_value_avx512.cpp compiles the lanes part alone (EXO_MEAN_VALUE_LANES_ONLY) with
+// 8 lanes. Include it inside an anonymous namespace, after the standard library, Eigen and
+// exo/core/offline/cage_bind.h; it includes nothing.
 
 constexpr double kPi = std::numbers::pi;
 // A point closer than kVertexEps·scale to a cage vertex is on it, closer than kFaceEps·scale to
@@ -13,6 +15,8 @@ constexpr double kPi = std::numbers::pi;
 // evaluation error O(1e-16/ratio)). The reference's Figure 4 tests (π − h, |s_i|) use kAngleEps.
 constexpr double kVertexEps = 1e-12;
 constexpr double kFaceEps = 1e-6;
+
+#ifndef EXO_MEAN_VALUE_LANES_ONLY
 constexpr double kSkipRatio = 1e-8;
 constexpr double kAngleEps = 1e-10;
 
@@ -251,61 +255,127 @@ MeanValuePoint MeanValueKernel(const MeanValueMesh& mesh, const Eigen::Vector3d&
   return Normalise(weights, sum, 4.0 * kPi * wn);
 }
 
-// ---- Four points at once -------------------------------------------------------------------------
-// The same coordinates for kMeanValueLanes points, one per lane of a 4-double vector (GCC/Clang
-// vector extensions: AVX in the AVX2 build, SSE2 pairs in the baseline), so every load of the
-// cage's data serves four points and nothing is gathered. Each triangle evaluates its three edges
-// itself (an edge is evaluated twice, once per triangle) instead of reading a per-edge scratch:
-// the only per-point scratch is the unit vectors (#R × 4 lanes × 4 doubles, in L2), where the
-// edge scratch of four points would not fit. The formulas are MeanValueKernel's with each
-// triangle's own orientation: c_i = u_{i+1} × u_{i+2}, θ_i = atan2(|c_i|, u_{i+1}·u_{i+2}),
-// m = ½ Σ θ_j c_j / |c_j|, w_i = (c_i·m) / (det · d_i) (MeanValueKernel's (n_i·m) sin θ_i / (det · d_i),
-// n_i = c_i / |c_i|), so the two agree to rounding. A lane whose point is within kVertexEps of a
-// vertex or nearer than kFaceEps to a triangle's plane (where MeanValueKernel snaps to the
-// surface or skips the triangle) is not computed: its bit in the result is 0 and the caller runs
-// MeanValueKernel for it.
-typedef double Lane __attribute__((vector_size(32)));
+#endif  // !EXO_MEAN_VALUE_LANES_ONLY
 
-inline Lane Splat(double v) { return Lane{v, v, v, v}; }
+// ---- Several points at once ----------------------------------------------------------------------
+// The same coordinates for kMeanValueWidth points, one per lane of a vector of doubles (GCC/Clang
+// vector extensions: 8 lanes in zmm registers in the AVX-512 build, 4 in ymm in the AVX2 build,
+// SSE2 pairs in the baseline's 4), so every load of the cage's data serves all the lanes and
+// nothing is gathered. MeanValueCoordinatesLanes takes kMeanValueLanes (8) points: the 4-lane
+// builds run twice, on lanes 0-3 and 4-7 of the same 8-lane layout. Every operation of a lane is
+// the lane's own IEEE operation, in the same order in every build (no FMA contraction, no
+// reassociation: core/CMakeLists.txt), so the three builds give the same bits.
+//
+// Each triangle evaluates its three edges itself (an edge is evaluated twice, once per triangle)
+// instead of reading a per-edge scratch: the only per-point scratch is the unit vectors
+// (#R × lanes × 4 doubles). With c_i = u_{i+1} × u_{i+2}, d_i = u_{i+1}·u_{i+2}, s_i = |c_i| and
+// θ_i = atan2(s_i, d_i): m = ½ Σ θ_j c_j / s_j, w_i = (c_i·m) / (det · d_i) — MeanValueKernel's
+// (n_i·m) sin θ_i / (det · d_i), n_i = c_i / s_i — so the two agree to rounding.
+//
+// The arctangent is AtanRatio's (Cephes) rational a + a·z·P(z)/Q(z), z = a², a = N/D, multiplied
+// out over D: a·(1 + z·P/Q) = N·(Q̃ + T·P̃) / (D·Q̃) with T = N², P̃ = D⁸·P(T/D²) and
+// Q̃ = D¹⁰·Q(T/D²) (Horner in T with powers of D²), so that k_j = θ_j / (2 s_j) is one quotient
+// num_j / den_j. An edge seen under a small angle (d_j > 0 and s_j ≤ 0.66·d_j, s_j² ≤ 0.4356·d_j²:
+// N = s_j, D = d_j, no range reduction) needs no square root either: k_j = ½(Q̃ + s_j²·P̃) / (d_j·Q̃).
+// The other edges take s_j = √(s_j²) and AtanRatio's reductions, θ = A + σ·r (A ∈ {0, π/4, π/2,
+// 3π/4, π, ...}, σ = ±1: the reductions' constants), k = ½(A·D·Q̃ + σ·N·(Q̃ + T·P̃)) / (D·Q̃·s).
+// A triangle whose three edges are small in every lane (most of them, away from the point) skips
+// the second form; a lane's value never depends on the other lanes'. The triangle's three
+// quotients and 1/det come from one division: q = 1/(den_0·den_1·den_2·det), 1/den_0 =
+// den_1·den_2·det·q, ... (each a few roundings of the exact; the products stay far from overflow:
+// |u| = 1 bounds every factor, and a lane where they vanish is near the triangle's plane, left
+// to MeanValueKernel).
+//
+// A lane whose point is within kVertexEps of a vertex or nearer than kFaceEps to a triangle's plane
+// (where MeanValueKernel snaps to the surface or skips the triangle) is not computed: its bit in
+// the result is 0 and the caller runs MeanValueKernel for it.
+#ifndef EXO_MEAN_VALUE_WIDTH
+#define EXO_MEAN_VALUE_WIDTH 4
+#endif
+constexpr int kMeanValueWidth = EXO_MEAN_VALUE_WIDTH;
+typedef double Lane __attribute__((vector_size(8 * EXO_MEAN_VALUE_WIDTH)));
+// A lane's share of the 8-lane layout: lanes [h·W, h·W + W) of it are the W lanes of pass h.
+constexpr std::size_t kLaneSlots = static_cast<std::size_t>(kMeanValueLanes / kMeanValueWidth);
+
+inline Lane Splat(double v) {
+  Lane r;
+  for (int l = 0; l < kMeanValueWidth; ++l) r[l] = v;
+  return r;
+}
 inline Lane LaneSqrt(Lane v) {
-#if defined(EXO_MEAN_VALUE_AVX2)
+#if defined(EXO_MEAN_VALUE_AVX512)
+  // Two ymm square roots: on this project's Zen 5 one zmm vsqrtpd takes three times a ymm one.
+  typedef double Half __attribute__((vector_size(32)));
+  const Half lo = (Half)_mm256_sqrt_pd((__m256d)__builtin_shufflevector(v, v, 0, 1, 2, 3));
+  const Half hi = (Half)_mm256_sqrt_pd((__m256d)__builtin_shufflevector(v, v, 4, 5, 6, 7));
+  return __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7);
+#elif defined(EXO_MEAN_VALUE_AVX2)
   return (Lane)_mm256_sqrt_pd((__m256d)v);
 #else
-  return Lane{std::sqrt(v[0]), std::sqrt(v[1]), std::sqrt(v[2]), std::sqrt(v[3])};
+  Lane r;
+  for (int l = 0; l < kMeanValueWidth; ++l) r[l] = std::sqrt(v[l]);
+  return r;
 #endif
 }
 inline Lane LaneAbs(Lane v) { return v < 0.0 ? -v : v; }
-
-// AtanRatio and Atan2FirstQuadrant, lane by lane.
-inline Lane LaneAtanRatio(Lane n, Lane d) {
-  const auto big = n > 0.66 * d;
-  const Lane a = (big ? n - d : n) / (big ? n + d : d);
-  const Lane z = a * a;
-  const Lane p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z -
-                   7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z -
-                 6.485021904942025371773e1;
-  const Lane q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z +
-                   4.328810604912902668951e2) * z + 4.853903996359136964868e2) * z +
-                 1.945506571482613964425e2;
-  const Lane r = a + a * (z * p / q);
-  return big ? 0.25 * kPi + (r + 0.5 * 6.123233995736765886130e-17) : r;
-}
-inline Lane LaneAtan2FirstQuadrant(Lane y, Lane x) {
-  const auto swap = y > x;
-  const Lane num = swap ? x : y, den = swap ? y : x;
-  const Lane a = LaneAtanRatio(num, den < 1e-300 ? Splat(1e-300) : den);
-  return swap ? 0.5 * kPi - a : a;
+template <class Mask>
+inline bool AllLanes(Mask m) {
+  bool all = true;
+  for (int l = 0; l < kMeanValueWidth; ++l) all &= m[l] != 0;
+  return all;
 }
 
-// Returns the lanes computed (bit l for lane l); their weights, normalised, are
-// weights[kMeanValueLanes·r + l] (#R × 4, 32-byte aligned), with `out[l]`.
+// Q̃ + T·P̃ and Q̃ of the multiplied-out arctangent (the block comment above), E = D².
+inline void LaneAtanTerms(Lane T, Lane E, Lane& top, Lane& q) {
+  const Lane E2 = E * E, E3 = E2 * E, E4 = E3 * E, E5 = E4 * E;
+  const Lane p = (((-8.750608600031904122785e-1 * T - 1.615753718733365076637e1 * E) * T -
+                   7.500855792314704667340e1 * E2) * T - 1.228866684490136173410e2 * E3) * T -
+                 6.485021904942025371773e1 * E4;
+  q = ((((T + 2.485846490142306297962e1 * E) * T + 1.650270098316988542046e2 * E2) * T +
+        4.328810604912902668951e2 * E3) * T + 4.853903996359136964868e2 * E4) * T +
+      1.945506571482613964425e2 * E5;
+  top = q + T * p;
+}
+// k = θ/(2s) = num/den for an edge under a small angle (d > 0, s² ≤ 0.4356·d²): N = s, D = d.
+inline void LaneEdgeSmall(Lane s2, Lane d, Lane& num, Lane& den) {
+  Lane top, q;
+  LaneAtanTerms(s2, d * d, top, q);
+  num = 0.5 * top;
+  den = d * q;
+}
+// Any edge: θ = atan2(s, d) through Atan2FirstQuadrant's and AtanRatio's reductions.
+inline void LaneEdgeGeneral(Lane s, Lane d, Lane& num, Lane& den) {
+  const Lane ad = LaneAbs(d);
+  const auto swap = s > ad;
+  const Lane n = swap ? ad : s, m = swap ? s : ad;
+  const auto big = n > 0.66 * m;
+  const Lane N = big ? n - m : n, D = big ? n + m : m;
+  Lane top, q;
+  LaneAtanTerms(N * N, D * D, top, q);
+  // AtanRatio = c1 + r (c1 = π/4 when big), Atan2FirstQuadrant g = swap ? π/2 − (c1 + r) : c1 + r,
+  // θ = d < 0 ? π − g : g: θ = A + σ·r.
+  const Lane c1 = big ? Splat(0.25 * kPi) : Splat(0.0);
+  const Lane g0 = swap ? 0.5 * kPi - c1 : c1;
+  const Lane sg = swap ? Splat(-1.0) : Splat(1.0);
+  const Lane A = d < 0.0 ? kPi - g0 : g0;
+  const Lane sigma = d < 0.0 ? -sg : sg;
+  const Lane rden = D * q;
+  num = 0.5 * (A * rden + sigma * (N * top));
+  den = rden * s;
+}
+
+// Returns the lanes computed (bit l for lane l of the kMeanValueWidth given); their weights,
+// normalised, are W[kLaneSlots·r] (one Lane per refined point r, every kLaneSlots), with `out[l]`.
 unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* x, Lane* __restrict U,
                               Lane* __restrict W, MeanValuePoint* out) {
   const Points3d& P = *mesh.points;
   const std::size_t R = static_cast<std::size_t>(P.rows()), T = mesh.triangles.size();
-  const Lane X = {x[0].x(), x[1].x(), x[2].x(), x[3].x()};
-  const Lane Y = {x[0].y(), x[1].y(), x[2].y(), x[3].y()};
-  const Lane Z = {x[0].z(), x[1].z(), x[2].z(), x[3].z()};
+  Lane X, Y, Z;
+  for (int l = 0; l < kMeanValueWidth; ++l) {
+    X[l] = x[l].x();
+    Y[l] = x[l].y();
+    Z[l] = x[l].z();
+  }
   const double eps_vertex = kVertexEps * mesh.scale, eps_face = kFaceEps * mesh.scale;
   const double* p = P.data();
   auto bad = X != X;  // all false: the lanes left to MeanValueKernel
@@ -318,7 +388,7 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     U[4 * j + 1] = dy * inv;
     U[4 * j + 2] = dz * inv;
     U[4 * j + 3] = inv;
-    W[j] = Splat(0.0);
+    W[kLaneSlots * j] = Splat(0.0);
   }
   Lane sum = Splat(0.0), re = Splat(1.0), im = Splat(0.0), turns = Splat(0.0);
   for (std::size_t t = 0; t < T; ++t) {
@@ -335,24 +405,42 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     const Lane inv_ddd = A[3] * B[3] * C[3];
     bad |= ~(LaneAbs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd);
     const Lane d0 = bx * cx + by * cy + bz * cz, d1 = cx * ax + cy * ay + cz * az, d2 = ax * bx + ay * by + az * bz;
-    const Lane s0 = LaneSqrt(c0x * c0x + c0y * c0y + c0z * c0z);
-    const Lane s1 = LaneSqrt(c1x * c1x + c1y * c1y + c1z * c1z);
-    const Lane s2 = LaneSqrt(c2x * c2x + c2y * c2y + c2z * c2z);
-    const Lane g0 = LaneAtan2FirstQuadrant(s0, LaneAbs(d0)), g1 = LaneAtan2FirstQuadrant(s1, LaneAbs(d1)),
-               g2 = LaneAtan2FirstQuadrant(s2, LaneAbs(d2));
-    const Lane th0 = d0 < 0.0 ? kPi - g0 : g0, th1 = d1 < 0.0 ? kPi - g1 : g1, th2 = d2 < 0.0 ? kPi - g2 : g2;
-    const Lane k0 = 0.5 * th0 / (s0 < 1e-300 ? Splat(1e-300) : s0);
-    const Lane k1 = 0.5 * th1 / (s1 < 1e-300 ? Splat(1e-300) : s1);
-    const Lane k2 = 0.5 * th2 / (s2 < 1e-300 ? Splat(1e-300) : s2);
+    const Lane t0 = c0x * c0x + c0y * c0y + c0z * c0z;
+    const Lane t1 = c1x * c1x + c1y * c1y + c1z * c1z;
+    const Lane t2 = c2x * c2x + c2y * c2y + c2z * c2z;
+    const auto small0 = (d0 > 0.0) & (t0 <= 0.4356 * (d0 * d0));
+    const auto small1 = (d1 > 0.0) & (t1 <= 0.4356 * (d1 * d1));
+    const auto small2 = (d2 > 0.0) & (t2 <= 0.4356 * (d2 * d2));
+    Lane n0, n1, n2, e0, e1, e2;
+    LaneEdgeSmall(t0, d0, n0, e0);
+    LaneEdgeSmall(t1, d1, n1, e1);
+    LaneEdgeSmall(t2, d2, n2, e2);
+    if (!AllLanes(small0 & small1 & small2)) {
+      Lane g0, g1, g2, f0, f1, f2;
+      LaneEdgeGeneral(LaneSqrt(t0), d0, g0, f0);
+      LaneEdgeGeneral(LaneSqrt(t1), d1, g1, f1);
+      LaneEdgeGeneral(LaneSqrt(t2), d2, g2, f2);
+      n0 = small0 ? n0 : g0;
+      e0 = small0 ? e0 : f0;
+      n1 = small1 ? n1 : g1;
+      e1 = small1 ? e1 : f1;
+      n2 = small2 ? n2 : g2;
+      e2 = small2 ? e2 : f2;
+    }
+    // One division for k_0, k_1, k_2 and 1/det.
+    const Lane e01 = e0 * e1, e012 = e01 * e2;
+    const Lane q = 1.0 / (e012 * det);
+    const Lane qd = det * q;  // 1 / (e_0 e_1 e_2)
+    const Lane k0 = n0 * (e1 * e2 * qd), k1 = n1 * (e0 * e2 * qd), k2 = n2 * (e01 * qd);
+    const Lane inv_det = e012 * q;
     const Lane mx = k0 * c0x + k1 * c1x + k2 * c2x, my = k0 * c0y + k1 * c1y + k2 * c2y,
                mz = k0 * c0z + k1 * c1z + k2 * c2z;
-    const Lane inv_det = 1.0 / det;
     const Lane w0 = (c0x * mx + c0y * my + c0z * mz) * inv_det * A[3];
     const Lane w1 = (c1x * mx + c1y * my + c1z * mz) * inv_det * B[3];
     const Lane w2 = (c2x * mx + c2y * my + c2z * mz) * inv_det * C[3];
-    W[v[0]] += w0;
-    W[v[1]] += w1;
-    W[v[2]] += w2;
+    W[kLaneSlots * static_cast<std::size_t>(v[0])] += w0;
+    W[kLaneSlots * static_cast<std::size_t>(v[1])] += w1;
+    W[kLaneSlots * static_cast<std::size_t>(v[2])] += w2;
     sum += w0 + w1 + w2;
     // The winding number as in WindingAccumulator::Add, one product per lane.
     const Lane zr = 1.0 + d0 + d1 + d2, zi = det;
@@ -368,31 +456,47 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
   const Lane inv = 1.0 / sum;
   auto finite = (sum == sum) & (LaneAbs(sum) < std::numeric_limits<double>::infinity()) & (sum != 0.0);
   for (std::size_t j = 0; j < R; ++j) {
-    const Lane w = W[j] * inv;
+    const Lane w = W[kLaneSlots * j] * inv;
     finite &= LaneAbs(w) < std::numeric_limits<double>::infinity();  // false for NaN too
-    W[j] = w;
+    W[kLaneSlots * j] = w;
   }
   unsigned done = 0;
-  for (int l = 0; l < 4; ++l) {
+  for (int l = 0; l < kMeanValueWidth; ++l) {
     if (bad[l]) continue;
     done |= 1u << l;
     out[l] = MeanValuePoint{};
     out[l].winding = turns[l] + std::atan2(im[l], re[l]) / (2.0 * kPi);
     if (!finite[l]) {
       out[l].finite = false;
-      for (std::size_t j = 0; j < R; ++j) W[j][l] = 0.0;
+      for (std::size_t j = 0; j < R; ++j) W[kLaneSlots * j][l] = 0.0;
     }
   }
   return done;
 }
 
-// w = b·S for the four lanes: w[4k + l] = Σ_n S(rows[n], k) · b[4·rows[n] + l] over the column's
-// entries in increasing row order (the order of the scalar b·S of BindCage before).
+// All kMeanValueLanes points: kLaneSlots passes of kMeanValueWidth lanes. U: #R × 4 Lanes,
+// W: #R × kMeanValueLanes doubles, both aligned to a Lane.
+unsigned MeanValueLanesAll(const MeanValueMesh& mesh, const Eigen::Vector3d* x, double* U, double* W,
+                           MeanValuePoint* out) {
+  unsigned done = 0;
+  for (std::size_t h = 0; h < kLaneSlots; ++h)
+    done |= MeanValueLanesKernel(mesh, x + h * kMeanValueWidth, reinterpret_cast<Lane*>(U),
+                                 reinterpret_cast<Lane*>(W + h * kMeanValueWidth), out + h * kMeanValueWidth)
+            << (h * kMeanValueWidth);
+  return done;
+}
+
+// w = b·S for the kMeanValueLanes lanes: w[8k + l] = Σ_n S(rows[n], k) · b[8·rows[n] + l] over the
+// column's entries in increasing row order (the order of the scalar b·S of BindCage before).
 void ComposeLanesKernel(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
-                        const Lane* __restrict b, Lane* __restrict w) {
-  for (std::size_t k = 0; k < C; ++k) {
-    Lane acc = Splat(0.0);
-    for (std::int32_t n = col_offsets[k]; n < col_offsets[k + 1]; ++n) acc += values[n] * b[rows[n]];
-    w[k] = acc;
-  }
+                        const double* b, double* w) {
+  const Lane* __restrict bl = reinterpret_cast<const Lane*>(b);
+  Lane* __restrict wl = reinterpret_cast<Lane*>(w);
+  for (std::size_t k = 0; k < C; ++k)
+    for (std::size_t h = 0; h < kLaneSlots; ++h) {
+      Lane acc = Splat(0.0);
+      for (std::int32_t n = col_offsets[k]; n < col_offsets[k + 1]; ++n)
+        acc += values[n] * bl[kLaneSlots * static_cast<std::size_t>(rows[n]) + h];
+      wl[kLaneSlots * k + h] = acc;
+    }
 }

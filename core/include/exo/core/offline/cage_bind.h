@@ -129,35 +129,43 @@ MeanValuePoint MeanValueCoordinates(const MeanValueMesh& mesh, const Eigen::Vect
                                     MeanValueScratch& scratch, bool winding = true);
 
 /// How many points MeanValueCoordinatesLanes computes at once.
-inline constexpr int kMeanValueLanes = 4;
+inline constexpr int kMeanValueLanes = 8;
 
 /// Per-thread scratch of MeanValueCoordinatesLanes (sized on first use).
 struct MeanValueLanesScratch {
   std::vector<double> vertices, weight_storage;
   /// The last call's weights: lane l's weight of refined point r at weights[kMeanValueLanes·r + l]
-  /// (#R × 4, 32-byte aligned, in weight_storage). Writable: BindCage puts the lanes that
+  /// (#R × 8, 64-byte aligned, in weight_storage). Writable: BindCage puts the lanes that
   /// MeanValueCoordinates computed there.
   double* weights = nullptr;
   std::size_t bytes() const;
 };
 
-/// MeanValueCoordinates of four points at once, one per lane of a 4-double vector (AVX2, or SSE2
-/// pairs in the portable build): each triangle is read once for the four points and evaluates its
-/// own three edges. The same formulas as MeanValueCoordinates (to rounding: ~1e-15 of the
-/// weights' size apart) for points off the surface; a point within 1e-12 × scale of a cage vertex,
-/// or nearer than 1e-6 × scale to the plane of some triangle (where MeanValueCoordinates snaps to
-/// the surface or skips a triangle), is not computed here: its lane's bit is 0 in the result and
-/// the caller runs MeanValueCoordinates for it. Computed lanes have on_surface false and, like
+/// Which build of MeanValueCoordinatesLanes and ComposeLanes runs: the widest the CPU dispatch
+/// allows (exo/core/cpu.h: AVX-512 when CpuHasAvx512(), AVX2 when CpuHasAvx2Fma(), else the
+/// portable one), or one named, for the tests that compare the builds (a build the dispatch does
+/// not allow runs the widest it does). All give the same bits.
+enum class MeanValueBuild { kDispatch, kPortable, kAvx2, kAvx512 };
+
+/// MeanValueCoordinates of eight points at once, one per lane (8 doubles in zmm registers in the
+/// AVX-512 build; twice 4 lanes in the AVX2 build, or in SSE2 pairs in the portable build): each
+/// triangle is read once for the lanes and evaluates its own three edges. The same formulas as
+/// MeanValueCoordinates (to rounding: ~1e-15 of the weights' size apart) for points off the
+/// surface; a point within 1e-12 × scale of a cage vertex, or nearer than 1e-6 × scale to the
+/// plane of some triangle (where MeanValueCoordinates snaps to the surface or skips a triangle),
+/// is not computed here: its lane's bit is 0 in the result and the caller runs
+/// MeanValueCoordinates for it. Computed lanes have on_surface false and, like
 /// MeanValueCoordinates, zero weights when !finite.
 /// @return the lanes computed (bit l: lane l, x[l], out[l], scratch.weights)
 unsigned MeanValueCoordinatesLanes(const MeanValueMesh& mesh, const Eigen::Vector3d x[kMeanValueLanes],
-                                   MeanValueLanesScratch& scratch, MeanValuePoint out[kMeanValueLanes]);
+                                   MeanValueLanesScratch& scratch, MeanValuePoint out[kMeanValueLanes],
+                                   MeanValueBuild build = MeanValueBuild::kDispatch);
 
-/// w = b·S for four lanes at once: w[4k + l] = Σ_n values[n] · b[4·rows[n] + l] for n in
+/// w = b·S for eight lanes at once: w[8k + l] = Σ_n values[n] · b[8·rows[n] + l] for n in
 /// [col_offsets[k], col_offsets[k+1]), in that order (S by columns, rows increasing).
-/// b: #R × 4, w: #C × 4, both 32-byte aligned.
+/// b: #R × 8, w: #C × 8, both 64-byte aligned.
 void ComposeLanes(std::size_t C, const std::int32_t* col_offsets, const std::int32_t* rows, const double* values,
-                  const double* b, double* w);
+                  const double* b, double* w, MeanValueBuild build = MeanValueBuild::kDispatch);
 
 /// The same coordinates computed the textbook way, Figure 4 of the paper line by line
 /// (θ_i = 2 asin(l_i/2), h = Σθ_i/2, c_i = 2 sin h sin(h − θ_i)/(sin θ_{i+1} sin θ_{i−1}) − 1,
