@@ -13,8 +13,9 @@
 namespace exo::rig::detail {
 
 // Kavan et al. 2007, with the stretch of each joint blended linearly and applied first.
-// Scalar float code: the rigid path transforms by the blended unit dual quaternion directly,
-//   p' = p + 2 r×(r×p + w p) + t,  t = 2 (w d_v − d_w r_v + r_v × d_v)  (r = real.vec, w = real.w).
+// Scalar float code: the rigid path transforms by the blended dual quaternion directly, with
+// h = 2/λ², λ² = |real|² of the blend (which normalises it),
+//   p' = p + h r×(r×p + w p) + t,  t = h (w d_v − d_w r + r × d_v)  (r = real.vec, w = real.w).
 template <int Variant>
 __attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job, std::size_t begin, std::size_t end) {
   const std::size_t k = static_cast<std::size_t>(job.influences);
@@ -54,11 +55,14 @@ __attribute__((always_inline)) inline void DqsKernel(const SkinningJob& job, std
       if (tangents) out_t[v] = in_t[v];
       continue;
     }
-    const float inv = 1.0f / std::sqrt(len2);
-    const Vec3f r(br[0] * inv, br[1] * inv, br[2] * inv), dv(bd[0] * inv, bd[1] * inv, bd[2] * inv);
-    const float rw = br[3] * inv, dw = bd[3] * inv;
-    const Vec3f t = 2.0f * (rw * dv - dw * r + r.cross(dv));
-    auto rotate = [&](const Vec3f& x) -> Vec3f { return x + 2.0f * r.cross(r.cross(x) + rw * x); };
+    // The blend (r, w; d_v, d_w) is not normalised: its square norm λ² divides both products of
+    // two of its parts, the rotation's r×(r×x + w x) and the translation's, so h = 2/λ² stands
+    // for the 2 and the normalisation (no square root, one division).
+    const float h = 2.0f / len2;
+    const Vec3f r(br[0], br[1], br[2]), dv(bd[0], bd[1], bd[2]);
+    const float rw = br[3], dw = bd[3];
+    const Vec3f t = h * (rw * dv - dw * r + r.cross(dv));
+    auto rotate = [&](const Vec3f& x) -> Vec3f { return x + h * r.cross(r.cross(x) + rw * x); };
     Eigen::Matrix3f s;
     if (!rigid) {
       s.setZero();

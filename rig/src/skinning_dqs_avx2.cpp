@@ -3,7 +3,7 @@
 // EXO_AVX2_END is compiled for those instructions; skinning.cpp calls it only when
 // core::CpuHasAvx2Fma().
 //
-// Compiled without FMA contraction (rig/CMakeLists.txt): the blend, the normalisation, the stretch,
+// Compiled without FMA contraction (rig/CMakeLists.txt): the blend, its scale 2/λ², the stretch,
 // the rotation and the normals' renormalisation are the portable kernel's operations (dqs_kernel.h)
 // in its order (Eigen's where it uses Eigen), so the two give the same bits here (GCC, this Eigen;
 // the tests ask for 1e-6).
@@ -28,8 +28,9 @@ namespace {
 // Per block of 8 vertices: the weights and, per influence, the real and dual quaternions of the 8
 // vertices' joints are transposed into lanes (register c holds component c of 8 vertices), blended
 // with the sign of their dot product with the pivot (the first influence with a weight, as the
-// portable kernel takes it), normalised (sqrt and divide, as the portable kernel), and the
-// positions rotated and translated, normals and tangents rotated and renormalised, in lanes.
+// portable kernel takes it), and the positions rotated and translated, normals and tangents
+// rotated and renormalised, in lanes, by the blend scaled with h = 2/λ² (one division; the blend
+// itself is not normalised, as in the portable kernel).
 // Stretch: a block where some vertex has a weighted joint with a stretch blends S = Σ w_i S_i per
 // vertex in scalar code (as the portable kernel) and applies S (cof(S) for normals) in lanes,
 // selected per lane, so a vertex whose joints are all rigid gets the bits of the rigid path. A
@@ -107,7 +108,7 @@ inline void JointOffsets8(const std::uint16_t* jj, int k, std::uint32_t last, st
 }
 
 // NB blocks of 8 vertices, interleaved operation by operation so the blocks' long dependency
-// chains (gather, blend, square root, rotation) overlap. Block b reads jj[b][8k] (off[b][8k], their
+// chains (gather, blend, division, rotation) overlap. Block b reads jj[b][8k] (off[b][8k], their
 // JointOffsets8), ww[b][8k], in_p[b][24] (in_n[b][24], in_t[b][32]) and writes out_p[b][24]
 // (out_n[b][24], out_t[b][32]). `stretch`: some joint of the job has a stretch. A vertex's
 // operations are the same whatever NB and its block.
@@ -177,16 +178,21 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
       } else {
         quat(b, i, ri, di);
       }
-      __m256 dot = _mm256_mul_ps(pivot[b][0], ri[0]);  // in the portable kernel's order, for the same sign
-      for (int c = 1; c < 4; ++c) dot = _mm256_add_ps(dot, _mm256_mul_ps(pivot[b][c], ri[c]));
-      const __m256 sw = _mm256_or_ps(_mm256_andnot_ps(sign, w[b][i]), _mm256_and_ps(sign, dot));
+      // Influence 0, where weighted, is the pivot: its dot product, a sum of squares, is ≥ +0 and
+      // sw = |w|; where its weight is 0, sw · q adds ±0 to +0, which leaves +0.
+      __m256 sw = _mm256_andnot_ps(sign, w[b][i]);
+      if (i > 0) {
+        __m256 dot = _mm256_mul_ps(pivot[b][0], ri[0]);  // in the portable kernel's order, for the same sign
+        for (int c = 1; c < 4; ++c) dot = _mm256_add_ps(dot, _mm256_mul_ps(pivot[b][c], ri[c]));
+        sw = _mm256_or_ps(sw, _mm256_and_ps(sign, dot));
+      }
       for (int c = 0; c < 4; ++c) {
         br[b][c] = _mm256_add_ps(br[b][c], _mm256_mul_ps(sw, ri[c]));
         bd[b][c] = _mm256_add_ps(bd[b][c], _mm256_mul_ps(sw, di[c]));
       }
     }
   const __m256 two = _mm256_set1_ps(2.0f);
-  __m256 skinned[NB], rw[NB];
+  __m256 skinned[NB], rw[NB], h[NB];
   V3 r[NB], t[NB];
   for (int b = 0; b < NB; ++b) {
     __m256 len2 = _mm256_mul_ps(br[b][0], br[b][0]);
@@ -194,26 +200,26 @@ inline void DqsBlocks(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, b
     len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[b][2], br[b][2]));
     len2 = _mm256_add_ps(len2, _mm256_mul_ps(br[b][3], br[b][3]));
     skinned[b] = _mm256_cmp_ps(len2, zero, _CMP_GT_OQ);  // else no influence: the bind attributes
-    const __m256 inv = _mm256_div_ps(_mm256_set1_ps(1.0f), _mm256_sqrt_ps(len2));
-    r[b] = {_mm256_mul_ps(br[b][0], inv), _mm256_mul_ps(br[b][1], inv), _mm256_mul_ps(br[b][2], inv)};
-    const V3 dv = {_mm256_mul_ps(bd[b][0], inv), _mm256_mul_ps(bd[b][1], inv), _mm256_mul_ps(bd[b][2], inv)};
-    rw[b] = _mm256_mul_ps(br[b][3], inv);
-    const __m256 dw = _mm256_mul_ps(bd[b][3], inv);
-    // t = 2 (w d_v − d_w r + r × d_v)
+    h[b] = _mm256_div_ps(two, len2);  // 2/λ²: the blend is not normalised (dqs_kernel.h)
+    r[b] = {br[b][0], br[b][1], br[b][2]};
+    const V3 dv = {bd[b][0], bd[b][1], bd[b][2]};
+    rw[b] = br[b][3];
+    const __m256 dw = bd[b][3];
+    // t = h (w d_v − d_w r + r × d_v)
     const V3 rxd = Cross8(r[b], dv);
     auto tc = [&](__m256 d, __m256 rc, __m256 x) {
-      return _mm256_mul_ps(two, _mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(rw[b], d), _mm256_mul_ps(dw, rc)), x));
+      return _mm256_mul_ps(h[b], _mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(rw[b], d), _mm256_mul_ps(dw, rc)), x));
     };
     t[b] = {tc(dv.x, r[b].x, rxd.x), tc(dv.y, r[b].y, rxd.y), tc(dv.z, r[b].z, rxd.z)};
   }
-  // x + 2 r × (r × x + w x)
+  // x + h r × (r × x + w x)
   auto rotate = [&](int b, const V3& x) -> V3 {
     const V3 c0 = Cross8(r[b], x);
     const V3 c = {_mm256_add_ps(c0.x, _mm256_mul_ps(rw[b], x.x)), _mm256_add_ps(c0.y, _mm256_mul_ps(rw[b], x.y)),
                   _mm256_add_ps(c0.z, _mm256_mul_ps(rw[b], x.z))};
     const V3 e = Cross8(r[b], c);
-    return {_mm256_add_ps(x.x, _mm256_mul_ps(two, e.x)), _mm256_add_ps(x.y, _mm256_mul_ps(two, e.y)),
-            _mm256_add_ps(x.z, _mm256_mul_ps(two, e.z))};
+    return {_mm256_add_ps(x.x, _mm256_mul_ps(h[b], e.x)), _mm256_add_ps(x.y, _mm256_mul_ps(h[b], e.y)),
+            _mm256_add_ps(x.z, _mm256_mul_ps(h[b], e.z))};
   };
   V3 p[NB], p0[NB], n[NB], n0[NB], g[NB], g0[NB];
   __m256 gw[NB];  // the tangents' w (handedness), copied

@@ -4,8 +4,8 @@
 // core::CpuHasAvx512().
 //
 // The 8-lane kernel's operations (skinning_dqs_avx2.cpp) on 16 lanes, so on the same bits as the
-// portable kernel: compiled without FMA contraction (rig/CMakeLists.txt), the blend, the
-// normalisation (square root and divide), the stretch, the rotation and the renormalisation of
+// portable kernel: compiled without FMA contraction (rig/CMakeLists.txt), the blend, its scale
+// 2/λ² (one division), the stretch, the rotation and the renormalisation of
 // normals and tangents in the portable kernel's order. The joints' dual quaternions come into lanes
 // as in the 8-lane kernel: per influence, the 16 vertices' real parts are loaded as 16-byte pieces
 // four to a register (register m holds vertices m, 4 + m, 8 + m, 12 + m, one per 128-bit lane, put
@@ -193,9 +193,14 @@ inline void DqsBlock16(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, 
     } else {
       quat(i, ri, di);
     }
-    __m512 dot = _mm512_mul_ps(pivot[0], ri[0]);  // in the portable kernel's order, for the same sign
-    for (int c = 1; c < 4; ++c) dot = _mm512_add_ps(dot, _mm512_mul_ps(pivot[c], ri[c]));
-    const __m512 sw = _mm512_or_ps(_mm512_andnot_ps(sign, w[i]), _mm512_and_ps(sign, dot));
+    // Influence 0, where weighted, is the pivot: its dot product, a sum of squares, is ≥ +0 and
+    // sw = |w|; where its weight is 0, sw · q adds ±0 to +0, which leaves +0.
+    __m512 sw = _mm512_andnot_ps(sign, w[i]);
+    if (i > 0) {
+      __m512 dot = _mm512_mul_ps(pivot[0], ri[0]);  // in the portable kernel's order, for the same sign
+      for (int c = 1; c < 4; ++c) dot = _mm512_add_ps(dot, _mm512_mul_ps(pivot[c], ri[c]));
+      sw = _mm512_or_ps(sw, _mm512_and_ps(sign, dot));
+    }
     for (int c = 0; c < 4; ++c) {
       br[c] = _mm512_add_ps(br[c], _mm512_mul_ps(sw, ri[c]));
       bd[c] = _mm512_add_ps(bd[c], _mm512_mul_ps(sw, di[c]));
@@ -207,24 +212,23 @@ inline void DqsBlock16(const DualQuatJoint* dqs, std::uint32_t last, int k_dyn, 
   len2 = _mm512_add_ps(len2, _mm512_mul_ps(br[2], br[2]));
   len2 = _mm512_add_ps(len2, _mm512_mul_ps(br[3], br[3]));
   const __mmask16 skinned = _mm512_cmp_ps_mask(len2, zero, _CMP_GT_OQ);  // else no influence: the bind attributes
-  const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), _mm512_sqrt_ps(len2));
-  const V3 r = {_mm512_mul_ps(br[0], inv), _mm512_mul_ps(br[1], inv), _mm512_mul_ps(br[2], inv)};
-  const V3 dv = {_mm512_mul_ps(bd[0], inv), _mm512_mul_ps(bd[1], inv), _mm512_mul_ps(bd[2], inv)};
-  const __m512 rw = _mm512_mul_ps(br[3], inv), dw = _mm512_mul_ps(bd[3], inv);
-  // t = 2 (w d_v − d_w r + r × d_v)
+  const __m512 h = _mm512_div_ps(two, len2);  // 2/λ²: the blend is not normalised (dqs_kernel.h)
+  const V3 r = {br[0], br[1], br[2]}, dv = {bd[0], bd[1], bd[2]};
+  const __m512 rw = br[3], dw = bd[3];
+  // t = h (w d_v − d_w r + r × d_v)
   const V3 rxd = Cross16(r, dv);
   auto tc = [&](__m512 d, __m512 rc, __m512 x) {
-    return _mm512_mul_ps(two, _mm512_add_ps(_mm512_sub_ps(_mm512_mul_ps(rw, d), _mm512_mul_ps(dw, rc)), x));
+    return _mm512_mul_ps(h, _mm512_add_ps(_mm512_sub_ps(_mm512_mul_ps(rw, d), _mm512_mul_ps(dw, rc)), x));
   };
   const V3 t = {tc(dv.x, r.x, rxd.x), tc(dv.y, r.y, rxd.y), tc(dv.z, r.z, rxd.z)};
-  // x + 2 r × (r × x + w x)
+  // x + h r × (r × x + w x)
   auto rotate = [&](const V3& x) -> V3 {
     const V3 c0 = Cross16(r, x);
     const V3 c = {_mm512_add_ps(c0.x, _mm512_mul_ps(rw, x.x)), _mm512_add_ps(c0.y, _mm512_mul_ps(rw, x.y)),
                   _mm512_add_ps(c0.z, _mm512_mul_ps(rw, x.z))};
     const V3 e = Cross16(r, c);
-    return {_mm512_add_ps(x.x, _mm512_mul_ps(two, e.x)), _mm512_add_ps(x.y, _mm512_mul_ps(two, e.y)),
-            _mm512_add_ps(x.z, _mm512_mul_ps(two, e.z))};
+    return {_mm512_add_ps(x.x, _mm512_mul_ps(h, e.x)), _mm512_add_ps(x.y, _mm512_mul_ps(h, e.y)),
+            _mm512_add_ps(x.z, _mm512_mul_ps(h, e.z))};
   };
   V3 p0, n0, g0;
   LoadXyz16(in_p, p0.x, p0.y, p0.z);
