@@ -269,22 +269,22 @@ MeanValuePoint MeanValueKernel(const MeanValueMesh& mesh, const Eigen::Vector3d&
 // Each triangle evaluates its three edges itself (an edge is evaluated twice, once per triangle)
 // instead of reading a per-edge scratch: the only per-point scratch is the unit vectors
 // (#R × lanes × 4 doubles). With c_i = u_{i+1} × u_{i+2}, d_i = u_{i+1}·u_{i+2}, s_i = |c_i| and
-// θ_i = atan2(s_i, d_i): m = ½ Σ θ_j c_j / s_j, w_i = (c_i·m) / (det · d_i) — MeanValueKernel's
-// (n_i·m) sin θ_i / (det · d_i), n_i = c_i / s_i — so the two agree to rounding.
+// θ_i = atan2(s_i, d_i): m = ½ Σ θ_j c_j / s_j, w_i = (c_i·m) / (det · |p_i − x|) — MeanValueKernel's
+// (n_i·m) sin θ_i / (det · |p_i − x|), n_i = c_i / s_i — so the two agree to rounding.
 //
-// The arctangent is AtanRatio's (Cephes) rational a + a·z·P(z)/Q(z), z = a², a = N/D, multiplied
-// out over D: a·(1 + z·P/Q) = N·(Q̃ + T·P̃) / (D·Q̃) with T = N², P̃ = D⁸·P(T/D²) and
-// Q̃ = D¹⁰·Q(T/D²) (Horner in T with powers of D²), so that k_j = θ_j / (2 s_j) is one quotient
-// num_j / den_j. An edge seen under a small angle (d_j > 0 and s_j ≤ 0.66·d_j, s_j² ≤ 0.4356·d_j²:
-// N = s_j, D = d_j, no range reduction) needs no square root either: k_j = ½(Q̃ + s_j²·P̃) / (d_j·Q̃).
-// The other edges take s_j = √(s_j²) and AtanRatio's reductions, θ = A + σ·r (A ∈ {0, π/4, π/2,
+// Each edge gives k_j = θ_j / (2 s_j) as one quotient num_j / den_j. An edge seen under a small
+// angle (d_j > 0 and s_j² ≤ kSmallT: θ_j ≤ 20.3°) takes it from s_j² alone, k = G(s²)/2 with G(T) =
+// asin(√T)/√T ≈ P(T)/Q(T) ([5/5] Padé): no square root, no arctangent. The other edges take
+// AtanRatio's (Cephes) arctangent a + a·z·P(z)/Q(z), z = a², a = N/D, multiplied out over D:
+// a·(1 + z·P/Q) = N·(Q̃ + T·P̃) / (D·Q̃) with T = N², P̃ = D⁸·P(T/D²), Q̃ = D¹⁰·Q(T/D²) (Horner in
+// T with powers of D²), s_j = √(s_j²) and AtanRatio's reductions: θ = A + σ·r (A ∈ {0, π/4, π/2,
 // 3π/4, π, ...}, σ = ±1: the reductions' constants), k = ½(A·D·Q̃ + σ·N·(Q̃ + T·P̃)) / (D·Q̃·s).
-// A triangle whose three edges are small in every lane (most of them, away from the point) skips
-// the second form; a lane's value never depends on the other lanes'. The triangle's three
-// quotients and 1/det come from one division: q = 1/(den_0·den_1·den_2·det), 1/den_0 =
-// den_1·den_2·det·q, ... (each a few roundings of the exact; the products stay far from overflow:
-// |u| = 1 bounds every factor, and a lane where they vanish is near the triangle's plane, left
-// to MeanValueKernel).
+// A triangle whose three edges are small in every lane (nearly all of them, away from the point)
+// skips the second form; a lane's value never depends on the other lanes'. The triangle's three
+// quotients and 1/det come from one division: q = 1/(den_0·den_1·den_2·det), k_0/det =
+// num_0·den_1·den_2·q, ... (each a few roundings of the exact; the products stay far from
+// overflow: |u| = 1 bounds every factor, and a lane where they vanish is near the triangle's
+// plane, left to MeanValueKernel).
 //
 // A lane whose point is within kVertexEps of a vertex or nearer than kFaceEps to a triangle's plane
 // (where MeanValueKernel snaps to the surface or skips the triangle) is not computed: its bit in
@@ -324,7 +324,6 @@ inline bool AllLanes(Mask m) {
   for (int l = 0; l < kMeanValueWidth; ++l) all &= m[l] != 0;
   return all;
 }
-
 // Q̃ + T·P̃ and Q̃ of the multiplied-out arctangent (the block comment above), E = D².
 inline void LaneAtanTerms(Lane T, Lane E, Lane& top, Lane& q) {
   const Lane E2 = E * E, E3 = E2 * E, E4 = E3 * E, E5 = E4 * E;
@@ -336,12 +335,17 @@ inline void LaneAtanTerms(Lane T, Lane E, Lane& top, Lane& q) {
       1.945506571482613964425e2 * E5;
   top = q + T * p;
 }
-// k = θ/(2s) = num/den for an edge under a small angle (d > 0, s² ≤ 0.4356·d²): N = s, D = d.
-inline void LaneEdgeSmall(Lane s2, Lane d, Lane& num, Lane& den) {
-  Lane top, q;
-  LaneAtanTerms(s2, d * d, top, q);
-  num = 0.5 * top;
-  den = d * q;
+// k = θ/(2s) = num/den for an edge under a small angle (d > 0, s² = T ≤ kSmallT: θ ≤ 20.3°):
+// k = G(T)/2, G(T) = asin(√T)/√T ≈ P(T)/Q(T), the [5/5] Padé approximant (relative error below
+// 2.5e-17 there; Q has no zero there), P halved.
+constexpr double kSmallT = 0.12;
+inline void LaneEdgeSmall(Lane T, Lane& num, Lane& den) {
+  num = ((((0.1446265365804407105129 * T - 7.392341981822235124116) * T + 65.78145829598267159353) * T -
+          205.3052065741114372226) * T + 259.8318925993731749947) * T -
+        114.2195730116381717856;
+  den = ((((T - 26.42788982230899708646) * T + 181.0030928546742828564) * T - 486.4336398969147721082) * T +
+         557.7369762026257405846) * T -
+        228.4391460232763435713;
 }
 // Any edge: θ = atan2(s, d) through Atan2FirstQuadrant's and AtanRatio's reductions.
 inline void LaneEdgeGeneral(Lane s, Lane d, Lane& num, Lane& den) {
@@ -390,8 +394,15 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     U[4 * j + 3] = inv;
     W[kLaneSlots * j] = Splat(0.0);
   }
-  Lane sum = Splat(0.0), re = Splat(1.0), im = Splat(0.0), turns = Splat(0.0);
-  for (std::size_t t = 0; t < T; ++t) {
+  // One triangle's contributions w_0, w_1, w_2, its complex factor of the winding number and its
+  // near-the-plane lanes; the loop takes two triangles at a time (independent until they are
+  // added up, in triangle order, so the pairs change no bit) for the processor to overlap.
+  typedef decltype(X != X) Mask;
+  struct Contribution {
+    Lane w0, w1, w2, zr, zi;
+    Mask near;
+  };
+  auto triangle = [&](std::size_t t) {
     const Eigen::Vector3i& v = mesh.triangles[t];
     const Lane* A = U + 4 * static_cast<std::size_t>(v[0]);
     const Lane* B = U + 4 * static_cast<std::size_t>(v[1]);
@@ -403,18 +414,19 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     const Lane c2x = ay * bz - az * by, c2y = az * bx - ax * bz, c2z = ax * by - ay * bx;
     const Lane det = ax * c0x + ay * c0y + az * c0z;
     const Lane inv_ddd = A[3] * B[3] * C[3];
-    bad |= ~(LaneAbs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd);
+    Contribution r;
+    r.near = ~(LaneAbs(det) * mesh.inv_double_area[t] >= eps_face * inv_ddd);
     const Lane d0 = bx * cx + by * cy + bz * cz, d1 = cx * ax + cy * ay + cz * az, d2 = ax * bx + ay * by + az * bz;
     const Lane t0 = c0x * c0x + c0y * c0y + c0z * c0z;
     const Lane t1 = c1x * c1x + c1y * c1y + c1z * c1z;
     const Lane t2 = c2x * c2x + c2y * c2y + c2z * c2z;
-    const auto small0 = (d0 > 0.0) & (t0 <= 0.4356 * (d0 * d0));
-    const auto small1 = (d1 > 0.0) & (t1 <= 0.4356 * (d1 * d1));
-    const auto small2 = (d2 > 0.0) & (t2 <= 0.4356 * (d2 * d2));
+    const auto small0 = (d0 > 0.0) & (t0 <= kSmallT);
+    const auto small1 = (d1 > 0.0) & (t1 <= kSmallT);
+    const auto small2 = (d2 > 0.0) & (t2 <= kSmallT);
     Lane n0, n1, n2, e0, e1, e2;
-    LaneEdgeSmall(t0, d0, n0, e0);
-    LaneEdgeSmall(t1, d1, n1, e1);
-    LaneEdgeSmall(t2, d2, n2, e2);
+    LaneEdgeSmall(t0, n0, e0);
+    LaneEdgeSmall(t1, n1, e1);
+    LaneEdgeSmall(t2, n2, e2);
     if (!AllLanes(small0 & small1 & small2)) {
       Lane g0, g1, g2, f0, f1, f2;
       LaneEdgeGeneral(LaneSqrt(t0), d0, g0, f0);
@@ -427,23 +439,29 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
       n2 = small2 ? n2 : g2;
       e2 = small2 ? e2 : f2;
     }
-    // One division for k_0, k_1, k_2 and 1/det.
-    const Lane e01 = e0 * e1, e012 = e01 * e2;
-    const Lane q = 1.0 / (e012 * det);
-    const Lane qd = det * q;  // 1 / (e_0 e_1 e_2)
-    const Lane k0 = n0 * (e1 * e2 * qd), k1 = n1 * (e0 * e2 * qd), k2 = n2 * (e01 * qd);
-    const Lane inv_det = e012 * q;
+    // One division: k_j / det = num_j / (den_j · det), q = 1/(den_0 den_1 den_2 det); m' = m / det.
+    const Lane e01 = e0 * e1;
+    const Lane q = 1.0 / (e01 * e2 * det);
+    const Lane k0 = n0 * (e1 * e2 * q), k1 = n1 * (e0 * e2 * q), k2 = n2 * (e01 * q);
     const Lane mx = k0 * c0x + k1 * c1x + k2 * c2x, my = k0 * c0y + k1 * c1y + k2 * c2y,
                mz = k0 * c0z + k1 * c1z + k2 * c2z;
-    const Lane w0 = (c0x * mx + c0y * my + c0z * mz) * inv_det * A[3];
-    const Lane w1 = (c1x * mx + c1y * my + c1z * mz) * inv_det * B[3];
-    const Lane w2 = (c2x * mx + c2y * my + c2z * mz) * inv_det * C[3];
-    W[kLaneSlots * static_cast<std::size_t>(v[0])] += w0;
-    W[kLaneSlots * static_cast<std::size_t>(v[1])] += w1;
-    W[kLaneSlots * static_cast<std::size_t>(v[2])] += w2;
-    sum += w0 + w1 + w2;
+    r.w0 = (c0x * mx + c0y * my + c0z * mz) * A[3];
+    r.w1 = (c1x * mx + c1y * my + c1z * mz) * B[3];
+    r.w2 = (c2x * mx + c2y * my + c2z * mz) * C[3];
+    r.zr = 1.0 + d0 + d1 + d2;
+    r.zi = det;
+    return r;
+  };
+  Lane sum = Splat(0.0), re = Splat(1.0), im = Splat(0.0), turns = Splat(0.0);
+  auto add = [&](std::size_t t, const Contribution& r) {
+    const Eigen::Vector3i& v = mesh.triangles[t];
+    bad |= r.near;
+    W[kLaneSlots * static_cast<std::size_t>(v[0])] += r.w0;
+    W[kLaneSlots * static_cast<std::size_t>(v[1])] += r.w1;
+    W[kLaneSlots * static_cast<std::size_t>(v[2])] += r.w2;
+    sum += r.w0 + r.w1 + r.w2;
     // The winding number as in WindingAccumulator::Add, one product per lane.
-    const Lane zr = 1.0 + d0 + d1 + d2, zi = det;
+    const Lane zr = r.zr, zi = r.zi;
     const Lane nr = re * zr - im * zi, ni = re * zi + im * zr;
     turns += ((zi > 0.0) & (im >= 0.0) & (ni < 0.0)) ? Splat(1.0) : Splat(0.0);
     turns -= ((zi < 0.0) & (im < 0.0) & (ni >= 0.0)) ? Splat(1.0) : Splat(0.0);
@@ -451,7 +469,14 @@ unsigned MeanValueLanesKernel(const MeanValueMesh& mesh, const Eigen::Vector3d* 
     const Lane f = m > 0x1p200 ? Splat(0x1p-200) : ((m < 0x1p-200) & (m > 0.0)) ? Splat(0x1p200) : Splat(1.0);
     re = nr * f;
     im = ni * f;
+  };
+  std::size_t t = 0;
+  for (; t + 2 <= T; t += 2) {
+    const Contribution r0 = triangle(t), r1 = triangle(t + 1);
+    add(t, r0);
+    add(t + 1, r1);
   }
+  if (t < T) add(t, triangle(t));
   // Normalise; a lane whose sum vanished, or with a weight that is no number, is not finite.
   const Lane inv = 1.0 / sum;
   auto finite = (sum == sum) & (LaneAbs(sum) < std::numeric_limits<double>::infinity()) & (sum != 0.0);
