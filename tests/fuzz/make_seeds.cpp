@@ -1,8 +1,9 @@
 // exo_fuzz_seeds FOLDER [CHARACTER.glb...]: the fuzz seeds only exoskin can make, written at run
 // time (never committed): FOLDER/rig/*.rig.json, automatic rigs of the tube figure exo_fuzz_rig
 // builds against (with and without cages, one joint only), and FOLDER/exo/*.exo, the compiled
-// tube figure, the compiled elbow rig of a smaller one (within exo_fuzz_exo's -max_len) and the
-// compiled automatic rig of each CHARACTER (with its animations).
+// tube figure, the compiled elbow rig of a smaller one and the whole automatic rig of a tiny one
+// (exact and compressed cages; all three within exo_fuzz_exo's -max_len) and the compiled
+// automatic rig of each CHARACTER (with its animations).
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -49,6 +50,20 @@ int main(int argc, char** argv) {
     RigDefinition small_def = InitRig(small, elbow, nullptr, serial);
     small_def.source = "small-figure.rig.json";
     WriteRigAsset(out / "exo" / "small-figure-elbow.exo", MakeRigAsset(small, BuildRig(small, small_def, {}, serial)));
+    // A rig with a layer of every kind on a figure small enough for the same limit: joint and bone
+    // lattices, the tail's polyline, a cage (exact, then compressed: the regions' low-rank
+    // layout), contacts and volume on, so every kind of table the reader validates is in reach.
+    TubeFigureOptions tiny_options;
+    tiny_options.vertices = 100;
+    const Scene tiny = MakeTubeFigure(tiny_options);
+    RigInitOptions kinds;  // a joint lattice, a bone lattice, the tail's polyline and a cage
+    kinds.joints = {"elbow_L", "shoulder_L", "tail_0", "pelvis"};
+    RigDefinition tiny_def = InitRig(tiny, kinds, nullptr, serial);
+    tiny_def.source = "tiny-figure.rig.json";
+    WriteRigAsset(out / "exo" / "tiny-figure.exo", MakeRigAsset(tiny, BuildRig(tiny, tiny_def, {}, serial)));
+    for (LayerDef& layer : tiny_def.layers)
+      if (layer.kind == LayerDefKind::kCage) layer.cage_tolerance = 0.3;
+    WriteRigAsset(out / "exo" / "tiny-figure-compressed.exo", MakeRigAsset(tiny, BuildRig(tiny, tiny_def, {}, serial)));
     for (int i = 2; i < argc; ++i) {
       const LoadedCharacter c = LoadGltf(argv[i]);
       RigDefinition def = InitRig(c.scene, {}, nullptr, serial);

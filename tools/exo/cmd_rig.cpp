@@ -89,7 +89,7 @@ std::string ToText(const TableInfo& t) {
   std::ostringstream s;
   s << t.layout << " table " << Bytes(t.bytes);
   if (t.layout == "compressed") {
-    s << " (" << t.regions << " regions, " << t.exact_regions << " exact, rank ≤ " << t.max_rank << ")";
+    s << " (" << Count(t.regions, "region") << ", " << t.exact_regions << " exact, rank ≤ " << t.max_rank << ")";
   }
   return s.str();
 }
@@ -138,10 +138,10 @@ int CompiledRigInfo(const std::string& file, bool json) {
   std::cout << file << ": compiled rig, format version " << rig::kRigAssetVersion << ", " << Bytes(file_bytes) << ", loaded in "
             << std::fixed << std::setprecision(2) << seconds * 1e3 << " ms\n";
   std::cout.unsetf(std::ios::floatfield);
-  std::cout << "skeleton: " << r.skeleton.joint_count() << " joints; skin: " << r.vertex_count << " vertices, " << r.triangles.size() / 3
-            << " triangles, skinning " << rig::ToString(r.skinning) << "\n";
-  std::cout << "layers: " << r.layers.size() << ", " << r.point_count() << " control points, " << r.drivers.size() << " drivers, "
-            << r.muscles.size() << " muscles, " << r.contacts.size() << " contacts\n";
+  std::cout << "skeleton: " << Count(r.skeleton.joint_count(), "joint") << "; skin: " << Count(r.vertex_count, "vertex", "vertices")
+            << ", " << Count(r.triangles.size() / 3, "triangle") << ", skinning " << rig::ToString(r.skinning) << "\n";
+  std::cout << "layers: " << r.layers.size() << ", " << Count(r.point_count(), "control point") << ", " << Count(r.drivers.size(), "driver")
+            << ", " << Count(r.muscles.size(), "muscle") << ", " << Count(r.contacts.size(), "contact") << "\n";
   for (std::size_t i = 0; i < r.layers.size(); ++i) {
     const rig::RigLayer& l = r.layers[i];
     std::cout << "  [" << i << "] " << l.name << "  " << rig::ToString(l.kind) << "  " << l.point_end - l.point_begin << " points, "
@@ -225,7 +225,7 @@ void AddRigInfo(CLI::App& rig, int* exit_code) {
       std::cout << opt->file << ": " << r.character.file.string() << " (" << s.vertices << " vertices), skinning "
                 << rig::ToString(r.definition.skinning) << "\n";
       std::cout << "layers: " << r.definition.layers.size() << " (" << s.layers.size() << " bound), " << points
-                << " control points\n";
+                << (points == 1 ? " control point\n" : " control points\n");
       std::size_t bound = 0;
       for (std::size_t i = 0; i < r.definition.layers.size(); ++i) {
         const rig::LayerDef& d = r.definition.layers[i];
