@@ -123,6 +123,8 @@ void RunPackedKernel(const SkinningJob& job, std::size_t begin, std::size_t end)
     if (core::CpuHasAvx512()) detail::RunDqsAvx512(job, begin, end);
     else if (core::CpuHasAvx2Fma()) detail::RunDqsAvx2(job, begin, end);
     else detail::DqsKernel<0>(job, begin, end);
+  } else if (core::CpuHasAvx512()) {
+    detail::RunLbsAvx512(job, begin, end);
   } else if (core::CpuHasAvx2Fma()) {
     detail::RunLbsAvx2(job, begin, end);
   } else {

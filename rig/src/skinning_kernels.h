@@ -14,6 +14,9 @@ namespace exo::rig::detail {
 
 /// LBS with AVX2 + FMA; call only when the CPU has both. Same formulas as the portable kernel.
 void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
+/// LBS with AVX-512 (skinning_lbs_avx512.cpp), positions only (with normals or tangents it runs
+/// RunLbsAvx2); call only when core::CpuHasAvx512(). Agrees with the portable kernel to 1e-5.
+void RunLbsAvx512(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// LBS in portable C++ (Eigen); the fallback, and the reference the AVX2 kernel is tested against.
 void RunLbsPortable(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// DQS with AVX2 + FMA (skinning_dqs_avx2.cpp): 8 vertices in the lanes of 256-bit registers.

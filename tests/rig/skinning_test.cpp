@@ -707,3 +707,61 @@ TEST(Skinning, DqsLanesGiveTheSameBitsForAnySplitAndStride) {
 
 }  // namespace
 }  // namespace exo::rig
+
+// The AVX-512 LBS build (positions only) against the portable kernel, with the matrix table on and
+// off a 64-byte boundary (off it, long ranges run from an aligned copy: the same bits as from an
+// aligned table), and the same bits for any split of the job (positions only: the split check
+// above runs normals, which take the AVX2 build).
+namespace exo::rig {
+namespace {
+
+TEST(Skinning, Avx512LbsMatchesThePortableOneAlignedOrNot) {
+  if (!core::CpuHasAvx512()) GTEST_SKIP() << "no AVX-512 on this CPU (or EXO_KERNELS caps it)";
+  for (int k : {1, 2, 3, 4, 5, 8})
+    for (std::size_t n : {1u, 15u, 16u, 17u, 100u, 1001u}) {
+      Fixture f(k, n, 9, 110 + static_cast<std::uint32_t>(k * 7 + n), false);
+      f.joints[0] = 60000;  // clamped to the last joint
+      // The table at 64-byte offsets 0, 16, 32 and 48 from a 64-byte boundary.
+      std::vector<Eigen::Matrix4f> store(f.mats.size() + 2);
+      char* base = reinterpret_cast<char*>(store.data());
+      base += (64 - reinterpret_cast<std::uintptr_t>(base) % 64) % 64;
+      std::vector<Vec3f> first;
+      for (int shift = 0; shift < 4; ++shift) {
+        Eigen::Matrix4f* table = reinterpret_cast<Eigen::Matrix4f*>(base + 16 * shift);
+        ASSERT_LE(reinterpret_cast<char*>(table + f.mats.size()), reinterpret_cast<char*>(store.data() + store.size()));
+        std::copy(f.mats.begin(), f.mats.end(), table);
+        SkinningJob a = f.Job(SkinningMethod::kLinear);
+        a.world_from_bind = std::span<const Eigen::Matrix4f>(table, f.mats.size());
+        a.in_normals = {};
+        a.out_normals = {};
+        f.ResetOutputs();
+        detail::RunLbsAvx512(a, 0, f.n);
+        const std::vector<Vec3f> pa = f.out_p;
+        if (shift == 0) first = pa;
+        f.ResetOutputs();
+        detail::RunLbsPortable(a, 0, f.n);
+        for (std::size_t v = 0; v < f.n; ++v) {
+          ASSERT_LT((pa[v] - f.out_p[v]).norm(), 1e-5) << k << " " << n << " " << shift << " " << v;
+          ASSERT_TRUE(test::SameBits(pa[v], first[v])) << k << " " << n << " " << shift << " " << v;
+        }
+        if (n != 1001) continue;
+        // Any split, and a pool, through the dispatch: the bits of the whole run.
+        f.ResetOutputs();
+        ASSERT_TRUE(a.Run());
+        const std::vector<Vec3f> whole = f.out_p;
+        for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], pa[v])) << k << " " << v;
+        for (const std::size_t grain : {1u, 7u, 16u, 17u, 333u}) {
+          f.ResetOutputs();
+          for (std::size_t b = 0; b < f.n; b += grain) ASSERT_TRUE(a.Slice(b, std::min(f.n, b + grain)).Run());
+          for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], f.out_p[v])) << grain << " " << v;
+        }
+        core::ThreadPool pool(3);
+        f.ResetOutputs();
+        ASSERT_TRUE(core::RunParallel(a, pool, 100));
+        for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], f.out_p[v])) << "pool " << v;
+      }
+    }
+}
+
+}  // namespace
+}  // namespace exo::rig
