@@ -35,9 +35,10 @@ namespace {
 // vertex in scalar code (as the portable kernel) and applies S (cof(S) for normals) in lanes,
 // selected per lane, so a vertex whose joints are all rigid gets the bits of the rigid path. A
 // range's last < 8 vertices run through the same lane code from padded copies, so every vertex
-// takes the same instructions whatever block or range it falls in (any split, the same bits). Two
-// blocks run interleaved (16 vertices a step): one block's dependency chain is longer than the
-// reorder window can hide (1.3× faster so).
+// takes the same instructions whatever block or range it falls in (any split, the same bits).
+// DqsBlocks can interleave NB blocks operation by operation; the kernel runs one block a step:
+// two (16 vertices a step) were 1.3× faster while a square root and two divisions lengthened each
+// block's dependency chain, and 3–5% slower since (register spills).
 
 // Lane order of every SoA register: [v0 v1 v2 v3 | v4 v5 v6 v7].
 inline __m256 Load2x128(const float* lo, const float* hi) {
@@ -327,30 +328,11 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   auto normal_at = [&](auto* base, std::size_t v) { return kNormals ? base + 3 * v : nullptr; };
   auto tangent_at = [&](auto* base, std::size_t v) { return kTangents ? base + 4 * v : nullptr; };
   std::size_t v = begin;
-  alignas(32) std::uint32_t offsets[2][2][8 * kMax];  // this step's joint offsets and the next one's
-  if (v + 16 <= end) {
-    JointOffsets8(joints + v * kk, k, last, offsets[0][0]);
-    JointOffsets8(joints + (v + 8) * kk, k, last, offsets[0][1]);
-  }
-  for (int s = 0; v + 16 <= end; v += 16, s ^= 1) {
-    if (v + 32 <= end) {
-      JointOffsets8(joints + (v + 16) * kk, k, last, offsets[s ^ 1][0]);
-      JointOffsets8(joints + (v + 24) * kk, k, last, offsets[s ^ 1][1]);
-    }
-    const std::uint32_t* off[2] = {offsets[s][0], offsets[s][1]};
-    const std::uint16_t* jj[2] = {joints + v * kk, joints + (v + 8) * kk};
-    const float* ww[2] = {weights + v * kk, weights + (v + 8) * kk};
-    const float* ip[2] = {in + 3 * v, in + 3 * (v + 8)};
-    float* op[2] = {out + 3 * v, out + 3 * (v + 8)};
-    const float* inn[2] = {normal_at(in_n, v), normal_at(in_n, v + 8)};
-    float* on[2] = {normal_at(out_n, v), normal_at(out_n, v + 8)};
-    const float* it[2] = {tangent_at(in_t, v), tangent_at(in_t, v + 8)};
-    float* ot[2] = {tangent_at(out_t, v), tangent_at(out_t, v + 8)};
-    DqsBlocks<2, K, kNormals, kTangents>(dqs, last, k, stretch, jj, off, ww, ip, op, inn, on, it, ot);
-  }
-  for (; v + 8 <= end; v += 8) {
-    JointOffsets8(joints + v * kk, k, last, offsets[0][0]);
-    const std::uint32_t* off[1] = {offsets[0][0]};
+  alignas(32) std::uint32_t offsets[2][8 * kMax];  // this block's joint offsets and the next one's
+  if (v + 8 <= end) JointOffsets8(joints + v * kk, k, last, offsets[0]);
+  for (int s = 0; v + 8 <= end; v += 8, s ^= 1) {
+    if (v + 16 <= end) JointOffsets8(joints + (v + 8) * kk, k, last, offsets[s ^ 1]);
+    const std::uint32_t* off[1] = {offsets[s]};
     const std::uint16_t* jj[1] = {joints + v * kk};
     const float* ww[1] = {weights + v * kk};
     const float* ip[1] = {in + 3 * v};
@@ -379,8 +361,8 @@ void DqsLanes(const SkinningJob& job, std::size_t begin, std::size_t end, bool s
   float* pon[1] = {on};
   const float* pit[1] = {itt};
   float* pot[1] = {ott};
-  JointOffsets8(jj, k, last, offsets[0][0]);
-  const std::uint32_t* po[1] = {offsets[0][0]};
+  JointOffsets8(jj, k, last, offsets[0]);
+  const std::uint32_t* po[1] = {offsets[0]};
   DqsBlocks<1, K, kNormals, kTangents>(dqs, last, k, stretch, pj, po, pw, pip, pop, pinn, pon, pit, pot);
   std::copy(op, op + 3 * m, out + 3 * v);
   if constexpr (kNormals) std::copy(on, on + 3 * m, out_n + 3 * v);
