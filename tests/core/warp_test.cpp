@@ -317,11 +317,15 @@ TEST(Warp, CachedHeatFactorisationsGiveTheDistancesOfFreshOnes) {
   EXPECT_EQ(GeodesicCacheStatistics().entries, 0u);
 }
 
-TEST(Warp, HeatSharedAnalysisGivesTheDistancesOfTheEigenPath) {
-  // The heat method orders and analyses M + tL's pattern once and reuses the analysis for
-  // L + 1e-8·I (the same pattern): its distances are those of the earlier path, Eigen's
-  // CholmodSupernodalLLT analysing each matrix on its own, bit for bit — on a closed mesh, on a
-  // flat grid with a border (fan-triangulated quads), and on a seed's patch.
+TEST(Warp, HeatPathGivesTheDistancesOfTheEigenPathForAnyThreadCount) {
+  // The heat method assembles its matrices in place (no triplet list), orders and analyses
+  // M + tL's pattern once and reuses the analysis for L + 1e-8·I, and with 2 or more threads runs
+  // the two numeric factorisations side by side (subnormals flushed while they run): its distances
+  // are those of the earlier path — CGAL's Eigen_sparse_matrix and Eigen's CholmodSupernodalLLT
+  // analysing each matrix on its own, on one thread — bit for bit, with no runner, 2 and 3
+  // threads. On a closed mesh, on flat grids with a border (fan-triangulated quads; the larger one
+  // has factors of several MB, which CHOLMOD gets from the huge-page allocator), on the bundled
+  // arm (an open tube, 4,658 vertices), and on a seed's patch.
   struct Case {
     const char* name;
     Mesh mesh;
@@ -331,22 +335,51 @@ TEST(Warp, HeatSharedAnalysisGivesTheDistancesOfTheEigenPath) {
   const double inf = std::numeric_limits<double>::infinity();
   const std::vector<Case> cases = {{"icosphere", Icosphere(4), {0, 1000}, inf},
                                    {"grid", QuadGrid(40), {0, 860}, inf},
+                                   {"grid 200", QuadGrid(200), {20100}, inf},
+                                   {"arm", ReadObj(test::AssetsDir() / "arm.obj"), {0, 2300}, inf},
                                    {"icosphere patch", Icosphere(4), {7}, 0.5}};
+  ThreadPool two(2), three(3);
   for (const Case& c : cases) {
     ClearGeodesicCache();
     detail::SetHeatSolverPath(detail::HeatSolverPath::kEigenCholmod);
     const auto eigen = GeodesicDistances(c.mesh, c.sources, GeodesicMethod::kHeat, c.max_distance);
-    ClearGeodesicCache();
     detail::SetHeatSolverPath(detail::HeatSolverPath::kSharedAnalysis);
-    const auto shared = GeodesicDistances(c.mesh, c.sources, GeodesicMethod::kHeat, c.max_distance);
-    ASSERT_EQ(shared.size(), eigen.size()) << c.name;
-    std::size_t finite = 0;
-    for (std::size_t k = 0; k < shared.size(); ++k) {
-      ASSERT_EQ(std::memcmp(&shared[k], &eigen[k], sizeof(double)), 0) << c.name << " " << k << ": " << shared[k] << " / " << eigen[k];
-      finite += std::isfinite(shared[k]);
+    for (TaskRunner* runner : {static_cast<TaskRunner*>(nullptr), static_cast<TaskRunner*>(&two),
+                               static_cast<TaskRunner*>(&three)}) {
+      const int threads = runner ? runner->thread_count() : 1;
+      ClearGeodesicCache();
+      const auto shared = GeodesicDistances(c.mesh, c.sources, GeodesicMethod::kHeat, c.max_distance, runner);
+      EXPECT_EQ(GeodesicCacheStatistics().factorisations, c.sources.size() == 1 || std::isinf(c.max_distance) ? 1u : c.sources.size());
+      ASSERT_EQ(shared.size(), eigen.size()) << c.name;
+      std::size_t finite = 0;
+      for (std::size_t k = 0; k < shared.size(); ++k) {
+        ASSERT_EQ(std::memcmp(&shared[k], &eigen[k], sizeof(double)), 0)
+            << c.name << ", " << threads << " threads, " << k << ": " << shared[k] << " / " << eigen[k];
+        finite += std::isfinite(shared[k]);
+      }
+      EXPECT_GT(finite, shared.size() / 4) << c.name;
     }
-    EXPECT_GT(finite, shared.size() / 4) << c.name;
   }
+  ClearGeodesicCache();
+}
+
+TEST(Warp, GeodesicBindIsTheSameForAnyThreadCount) {
+  // The warp's bind passes its runner's thread count to the heat method: the same table.
+  const Mesh m = QuadGrid(60);
+  const std::int32_t seeds[] = {0, 1830};
+  WarpBindOptions o;
+  o.metric = WarpMetric::kGeodesic;
+  o.radius = 25.0;
+  ClearGeodesicCache();
+  const WarpTable one = BindWarp(m, seeds, o);
+  ThreadPool two(2);
+  ClearGeodesicCache();
+  const WarpTable both = BindWarp(m, seeds, o, &two);
+  EXPECT_GT(one.affected_count(), 0u);
+  EXPECT_EQ(one.offsets, both.offsets);
+  EXPECT_EQ(one.seeds, both.seeds);
+  ASSERT_EQ(one.weights.size(), both.weights.size());
+  EXPECT_EQ(std::memcmp(one.weights.data(), both.weights.data(), one.weights.size() * sizeof(float)), 0);
   ClearGeodesicCache();
 }
 

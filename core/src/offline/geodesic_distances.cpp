@@ -7,6 +7,8 @@
 #include "exo/core/offline/geodesic_distances.h"
 
 #include <dlfcn.h>
+#include <sys/mman.h>
+#include <xmmintrin.h>
 
 #include <Eigen/CholmodSupport>
 
@@ -21,6 +23,8 @@
 #include <array>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <list>
@@ -28,8 +32,11 @@
 #include <mutex>
 #include <numeric>
 #include <string>
+#include <thread>
+#include <unordered_map>
 
 #include "exo/core/offline/error.h"
+#include "exo/core/parallel.h"
 
 namespace exo::core {
 namespace {
@@ -59,6 +66,10 @@ struct SharedAnalysis {
   cholmod_common common{};
   cholmod_factor* symbolic = nullptr;     // the first matrix's analysis, not factorised
   std::vector<int> outer, inner;          // its pattern (lower triangle's view: the whole matrix)
+  // Two threads: the first matrix's numeric factorisation runs on a thread of its own while CGAL
+  // goes on to the second matrix, whose factorisation (on the calling thread) then waits for it.
+  bool parallel = false;
+  class HeatSolver* pending = nullptr;    // the first matrix's solver while its thread runs
   SharedAnalysis() { cholmod_start(&common); }
   ~SharedAnalysis() {
     if (symbolic) cholmod_free_factor(&symbolic, &common);
@@ -98,13 +109,291 @@ class SerialOpenMp {
   int saved_ = 0;
 };
 
+// CHOLMOD's large blocks on transparent huge pages. A million-vertex factor is about 600 MB
+// (CHOLMOD zeroes it supernode by supernode as it factorises): on 4 KB pages that is 150,000 page
+// faults a factor, each a trap into the kernel. SuiteSparse takes its allocator from
+// SuiteSparse_config (set once, here, before main: the header asks for it to be set before
+// threads start); blocks of 4 MB and more are mapped by themselves, 2 MB aligned, with
+// madvise(MADV_HUGEPAGE) — which takes effect where /sys/kernel/mm/transparent_hugepage/enabled
+// is `madvise` or `always` and is harmless elsewhere — and smaller ones stay with malloc. Where
+// the memory lies changes no arithmetic. Blocks from before (or from anyone else) are told apart
+// by a registry of the mapped ones, so free() always reaches the allocator that made the block.
+namespace huge_blocks {
+constexpr std::size_t kPage = std::size_t{2} << 20;
+constexpr std::size_t kMin = std::size_t{4} << 20;
+
+struct Registry {
+  std::mutex mutex;
+  std::unordered_map<void*, std::size_t> length;  // mapped blocks: start → mapped length
+};
+Registry& TheRegistry() {
+  static Registry* r = new Registry;  // never destroyed: blocks may be freed during exit
+  return *r;
+}
+void* Map(std::size_t bytes) {
+  const std::size_t len = (bytes + kPage - 1) & ~(kPage - 1);
+  void* raw = mmap(nullptr, len + kPage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (raw == MAP_FAILED) return nullptr;
+  const auto a = reinterpret_cast<std::uintptr_t>(raw);
+  const std::uintptr_t start = (a + kPage - 1) & ~(kPage - 1), end = start + len, raw_end = a + len + kPage;
+  if (start > a) munmap(raw, start - a);
+  if (raw_end > end) munmap(reinterpret_cast<void*>(end), raw_end - end);
+  void* p = reinterpret_cast<void*>(start);
+  madvise(p, len, MADV_HUGEPAGE);
+  Registry& r = TheRegistry();
+  std::lock_guard lock(r.mutex);
+  r.length[p] = len;
+  return p;
+}
+// The mapped length of a block of ours, 0 for any other pointer (malloc's are never 2 MB aligned
+// but by chance: the registry decides).
+std::size_t Length(void* p) {
+  if (!p || (reinterpret_cast<std::uintptr_t>(p) & (kPage - 1)) != 0) return 0;
+  Registry& r = TheRegistry();
+  std::lock_guard lock(r.mutex);
+  const auto it = r.length.find(p);
+  return it == r.length.end() ? 0 : it->second;
+}
+void Unmap(void* p, std::size_t len) {
+  {
+    Registry& r = TheRegistry();
+    std::lock_guard lock(r.mutex);
+    r.length.erase(p);
+  }
+  munmap(p, len);
+}
+void* Malloc(std::size_t n) { return n >= kMin ? Map(n) : std::malloc(n); }
+void* Calloc(std::size_t count, std::size_t size) {
+  if (size != 0 && count > std::numeric_limits<std::size_t>::max() / size) return nullptr;
+  return count * size >= kMin ? Map(count * size) : std::calloc(count, size);  // mappings come zeroed
+}
+void Free(void* p) {
+  if (const std::size_t len = Length(p)) Unmap(p, len);
+  else std::free(p);
+}
+void* Realloc(void* p, std::size_t n) {
+  const std::size_t len = Length(p);
+  if (len == 0) return p || n < kMin ? std::realloc(p, n) : Map(n);
+  if (n <= len) return p;  // shrinks in place
+  void* q = Map(n);
+  if (!q) return nullptr;
+  std::memcpy(q, p, len);
+  Unmap(p, len);
+  return q;
+}
+const bool kInstalled = [] {
+  SuiteSparse_config.malloc_func = Malloc;
+  SuiteSparse_config.calloc_func = Calloc;
+  SuiteSparse_config.realloc_func = Realloc;
+  SuiteSparse_config.free_func = Free;
+  return true;
+}();
+}  // namespace huge_blocks
+
+// The heat method's matrices, as CGAL::Eigen_sparse_matrix<double> builds them but without its
+// triplet list (16 bytes an add_coef call, 15 calls a face for the Laplacian, the list doubled as it
+// grows, then sorted through a transposed copy: on a million vertices about 2 GB of memory touched
+// and freed, and the page faults with it). Entries accumulate in place — the diagonal in its own
+// array, up to kSlots off-diagonal rows a column inline, more in an overflow map — and
+// assemble_matrix() writes the compressed columns, rows in order. Every entry is its first value
+// plus the later ones in call order, as setFromTriplets sums duplicates: the same matrix, bit for
+// bit. Single columns (the source delta, the divergence) are dense: the solver reads them so.
+class HeatMatrix {
+ public:
+  using NT = double;
+  using EigenType = Eigen::SparseMatrix<double>;
+
+  HeatMatrix() = default;
+  HeatMatrix(int rows, int columns) : rows_(rows), cols_(columns) { Reset(); }
+  HeatMatrix(std::size_t rows, std::size_t columns) : HeatMatrix(static_cast<int>(rows), static_cast<int>(columns)) {}
+  explicit HeatMatrix(int dimension) : HeatMatrix(dimension, dimension) {}
+  explicit HeatMatrix(EigenType m)
+      : rows_(static_cast<int>(m.rows())), cols_(static_cast<int>(m.cols())), built_(true), matrix_(std::move(m)) {
+    matrix_.makeCompressed();
+  }
+
+  void swap(HeatMatrix& o) noexcept {
+    std::swap(rows_, o.rows_);
+    std::swap(cols_, o.cols_);
+    std::swap(built_, o.built_);
+    matrix_.swap(o.matrix_);
+    dense_.swap(o.dense_);
+    touched_.swap(o.touched_);
+    diag_.swap(o.diag_);
+    diag_set_.swap(o.diag_set_);
+    count_.swap(o.count_);
+    slot_row_.swap(o.slot_row_);
+    slot_value_.swap(o.slot_value_);
+    overflow_.swap(o.overflow_);
+    overflow_entries_.swap(o.overflow_entries_);
+  }
+
+  int row_dimension() const { return rows_; }
+  int column_dimension() const { return cols_; }
+  bool dense_column() const { return cols_ == 1 && !built_; }
+  // The single column's values (dense_column()): entries never set are +0.
+  const Eigen::VectorXd& dense() const { return dense_; }
+
+  void add_coef(std::size_t i_, std::size_t j_, double v) {
+    const auto i = static_cast<std::int32_t>(i_), j = static_cast<std::int32_t>(j_);
+    if (built_) {
+      matrix_.coeffRef(i, j) += v;
+    } else if (cols_ == 1) {
+      Accumulate(dense_[i], touched_[i], v);
+    } else if (i == j) {
+      Accumulate(diag_[i], diag_set_[i], v);
+    } else {
+      *Slot(i, j, true) += v;
+    }
+  }
+  // new_coef: a new entry (CGAL keeps it as a triplet, so a second one adds); else the entry is
+  // replaced.
+  void set_coef(std::size_t i_, std::size_t j_, double v, bool new_coef = false) {
+    const auto i = static_cast<std::int32_t>(i_), j = static_cast<std::int32_t>(j_);
+    if (new_coef && !built_) {
+      add_coef(i_, j_, v);
+    } else if (cols_ == 1 && !built_) {
+      dense_[i] = v;
+      touched_[i] = 1;
+    } else {
+      assemble_matrix();
+      matrix_.coeffRef(i, j) = v;
+    }
+  }
+  void assemble_matrix() const {
+    if (built_) return;
+    const_cast<HeatMatrix*>(this)->Assemble();
+  }
+  const EigenType& eigen_object() const {
+    assemble_matrix();
+    matrix_.makeCompressed();
+    return matrix_;
+  }
+
+  friend HeatMatrix operator*(const double& c, const HeatMatrix& m) { return HeatMatrix(EigenType(c * m.eigen_object())); }
+  friend HeatMatrix operator+(const HeatMatrix& a, const HeatMatrix& b) {
+    return HeatMatrix(EigenType(a.eigen_object() + b.eigen_object()));
+  }
+
+ private:
+  static constexpr int kSlots = 8;
+  static void Accumulate(double& value, char& set, double v) {
+    value = set ? value + v : v;  // the first value as it is (−0 stays −0), then sums in order
+    set = 1;
+  }
+  void Reset() {
+    if (cols_ == 1) {
+      dense_ = Eigen::VectorXd::Zero(rows_);
+      touched_.assign(static_cast<std::size_t>(rows_), 0);
+    } else {
+      diag_.assign(static_cast<std::size_t>(cols_), 0.0);
+      diag_set_.assign(static_cast<std::size_t>(cols_), 0);
+      count_.assign(static_cast<std::size_t>(cols_), 0);  // the slots come with the first off-diagonal entry
+    }
+  }
+  // The off-diagonal entry (i, j); `create`: a new one gets its first value through the return
+  // (it is set to −0, and −0 + v is v for every v, −0 included).
+  double* Slot(std::int32_t i, std::int32_t j, bool create) {
+    if (slot_row_.empty()) {
+      slot_row_.resize(static_cast<std::size_t>(cols_) * kSlots);
+      slot_value_.resize(static_cast<std::size_t>(cols_) * kSlots);
+    }
+    const std::size_t base = static_cast<std::size_t>(j) * kSlots;
+    const int n = count_[static_cast<std::size_t>(j)];
+    for (int k = 0; k < n; ++k)
+      if (slot_row_[base + k] == i) return &slot_value_[base + k];
+    if (n < kSlots) {
+      if (!create) return nullptr;
+      slot_row_[base + n] = i;
+      slot_value_[base + n] = -0.0;
+      count_[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(n + 1);
+      return &slot_value_[base + n];
+    }
+    const std::uint64_t key = static_cast<std::uint64_t>(static_cast<std::uint32_t>(j)) << 32 | static_cast<std::uint32_t>(i);
+    auto [it, fresh] = overflow_.try_emplace(key, overflow_entries_.size());
+    if (fresh) overflow_entries_.push_back({i, j, -0.0});
+    return &overflow_entries_[it->second].value;
+  }
+  void Assemble() {
+    built_ = true;
+    matrix_ = EigenType(rows_, cols_);
+    if (cols_ == 1) {
+      std::vector<Eigen::Triplet<double, int>> t;
+      for (int i = 0; i < rows_; ++i)
+        if (touched_[static_cast<std::size_t>(i)]) t.emplace_back(i, 0, dense_[i]);
+      matrix_.setFromTriplets(t.begin(), t.end());
+      dense_ = {};
+      touched_ = {};
+      return;
+    }
+    std::vector<int> extra(static_cast<std::size_t>(cols_) + 1, 0);
+    for (const auto& e : overflow_entries_) ++extra[static_cast<std::size_t>(e.col) + 1];
+    std::vector<int> outer(static_cast<std::size_t>(cols_) + 1, 0);
+    for (int j = 0; j < cols_; ++j)
+      outer[j + 1] = outer[j] + diag_set_[j] + count_[j] + extra[j + 1];
+    for (int j = 0; j < cols_; ++j) extra[j + 1] += extra[j];  // overflow entries by column
+    std::vector<std::size_t> order(overflow_entries_.size());
+    {
+      std::vector<int> fill(extra.begin(), extra.end() - 1);
+      for (std::size_t k = 0; k < overflow_entries_.size(); ++k) order[fill[overflow_entries_[k].col]++] = k;
+    }
+    const int nnz = outer[cols_];
+    matrix_.resizeNonZeros(nnz);
+    int* outer_ptr = matrix_.outerIndexPtr();
+    int* inner = matrix_.innerIndexPtr();
+    double* value = matrix_.valuePtr();
+    for (int j = 0; j <= cols_; ++j) outer_ptr[j] = outer[j];
+    for (int j = 0; j < cols_; ++j) {
+      int at = outer[j];
+      const std::size_t base = static_cast<std::size_t>(j) * kSlots;
+      auto put = [&](int row, double v) {  // insertion into the column's sorted rows
+        int k = at++;
+        while (k > outer[j] && inner[k - 1] > row) {
+          inner[k] = inner[k - 1];
+          value[k] = value[k - 1];
+          --k;
+        }
+        inner[k] = row;
+        value[k] = v;
+      };
+      if (diag_set_[j]) put(j, diag_[j]);
+      for (int k = 0; k < count_[j]; ++k) put(slot_row_[base + k], slot_value_[base + k]);
+      for (int k = extra[j]; k < extra[j + 1]; ++k) put(overflow_entries_[order[k]].row, overflow_entries_[order[k]].value);
+    }
+    diag_ = {};
+    diag_set_ = {};
+    count_ = {};
+    slot_row_ = {};
+    slot_value_ = {};
+    overflow_ = {};
+    overflow_entries_ = {};
+  }
+
+  struct Entry {
+    std::int32_t row, col;
+    double value;
+  };
+  int rows_ = 0, cols_ = 0;
+  mutable bool built_ = false;
+  mutable EigenType matrix_;
+  Eigen::VectorXd dense_;
+  std::vector<char> touched_;
+  std::vector<double> diag_;
+  std::vector<char> diag_set_;
+  std::vector<std::uint8_t> count_;
+  std::vector<std::int32_t> slot_row_;
+  std::vector<double> slot_value_;
+  std::unordered_map<std::uint64_t, std::size_t> overflow_;
+  std::vector<Entry> overflow_entries_;
+};
+
 // CGAL's SparseLinearAlgebraWithFactorTraits_d over CHOLMOD's supernodal LLᵀ, as EigenCholmod
 // (Eigen's CholmodSupernodalLLT: the lower triangle, final_asis, no shift) computes it, but with
 // the symbolic analysis shared through t_shared_analysis.
 class HeatSolver {
  public:
   using NT = double;
-  using Matrix = CGAL::Eigen_sparse_matrix<double>;
+  using Matrix = HeatMatrix;
   using Vector = CGAL::Eigen_vector<double>;
   using Index = Eigen::Index;
 
@@ -114,6 +403,7 @@ class HeatSolver {
     common_.supernodal = CHOLMOD_SUPERNODAL;
   }
   ~HeatSolver() {
+    Finish();
     if (factor_) cholmod_free_factor(&factor_, &common_);
     cholmod_finish(&common_);
   }
@@ -122,6 +412,7 @@ class HeatSolver {
 
   bool factor(const Matrix& a, NT& d) {
     d = 1;
+    Finish();
     if (factor_) cholmod_free_factor(&factor_, &common_);
     const auto& m = a.eigen_object();
     cholmod_sparse view = Eigen::viewAsCholmod(m.selfadjointView<Eigen::Lower>());
@@ -138,15 +429,41 @@ class HeatSolver {
       }
     }
     if (!factor_) return false;
-    double beta[2] = {0.0, 0.0};
-    cholmod_factorize_p(&view, beta, nullptr, 0, factor_, &common_);
-    return factor_->minor == factor_->n;
+    if (shared && shared->parallel && !shared->pending && shared->symbolic && compressed) {
+      // The first matrix (M + tL, a temporary of CGAL's): factorised from a copy on a thread of
+      // its own; the solve CGAL's construction makes with it (a placeholder source whose
+      // distances no one reads) gets a stand-in, and the second factor() waits for the thread.
+      owned_ = m;
+      shared->pending = this;
+      worker_ = std::thread([this] {
+        SerialOpenMp serial;  // (an OpenMP setting of the thread, which a new thread does not inherit)
+        const Eigen::SparseMatrix<double>& own_matrix = owned_;
+        cholmod_sparse own = Eigen::viewAsCholmod(own_matrix.selfadjointView<Eigen::Lower>());
+        Numeric(own);
+      });
+      return true;
+    }
+    bool ok = Numeric(view);
+    if (shared && shared->pending) {
+      ok = shared->pending->Finish() && ok;
+      shared->pending = nullptr;
+    }
+    return ok;
+  }
+  // Waits for a factorisation running on its own thread; false when it failed.
+  bool Finish() {
+    if (worker_.joinable()) {
+      worker_.join();
+      owned_ = {};
+    }
+    return ok_;
   }
   // B dense: cholmod_solve, as Eigen's dense solve.
   bool linear_solver(const Vector& b, Vector& x) { return Solve(b, x, false); }
   // B sparse: Eigen's sparse solve is cholmod_spsolve, which solves the dense column and keeps
   // its nonzeros: the same numbers, −0 read back as +0.
   bool linear_solver(const Matrix& b, Vector& x) {
+    if (b.dense_column()) return Solve(b.dense(), x, true);
     Eigen::VectorXd dense = b.eigen_object().col(0);
     return Solve(dense, x, true);
   }
@@ -158,7 +475,27 @@ class HeatSolver {
            std::equal(s.outer.begin(), s.outer.end(), m.outerIndexPtr()) &&
            std::equal(s.inner.begin(), s.inner.end(), m.innerIndexPtr());
   }
+  bool Numeric(cholmod_sparse& view) {
+    double beta[2] = {0.0, 0.0};
+    // Subnormals flushed to zero (FTZ) and read as zero (DAZ) on this thread while it factorises:
+    // M + tL's factor decays fast away from the diagonal, and products of its smallest entries
+    // (some below 1e-200) underflow, which costs microcode assists on every such operation.
+    const unsigned csr = _mm_getcsr();
+    _mm_setcsr(csr | 0x8040);  // FTZ (bit 15) | DAZ (bit 6)
+    cholmod_factorize_p(&view, beta, nullptr, 0, factor_, &common_);
+    _mm_setcsr(csr);
+    ok_ = factor_->minor == factor_->n;
+    return ok_;
+  }
   bool Solve(const Eigen::VectorXd& b, Vector& x, bool positive_zeros) {
+    if (worker_.joinable()) {
+      // CGAL's construction solves once with a placeholder source before it factorises the
+      // second matrix and throws the result away (every estimate solves again): 1, 2, 3, …
+      // stand in for it (distinct values: every face has a gradient, no 0/0).
+      x.resize(b.size());
+      for (Eigen::Index i = 0; i < b.size(); ++i) x[i] = static_cast<double>(i + 1);
+      return true;
+    }
     if (!factor_) return false;
     Eigen::VectorXd rhs = b;
     cholmod_dense bd{};
@@ -178,6 +515,9 @@ class HeatSolver {
   }
   cholmod_common common_{};
   cholmod_factor* factor_ = nullptr;
+  bool ok_ = false;
+  Eigen::SparseMatrix<double> owned_;  // the matrix factorised on worker_
+  std::thread worker_;
 };
 
 using Heat = CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<SurfaceMesh, CGAL::Heat_method_3::Intrinsic_Delaunay,
@@ -197,12 +537,14 @@ struct HeatEntry {
   std::unique_ptr<HeatEigen> heat_eigen;  // or this (detail::HeatSolverPath::kEigenCholmod)
   std::mutex mutex;                       // one solve at a time (the heat object keeps its sources)
 
-  void Build() {
+  // threads ≥ 2: the two numeric factorisations run side by side (the same factors, bit for bit).
+  void Build(int threads) {
     if (g_heat_path.load() == detail::HeatSolverPath::kEigenCholmod) {
       heat_eigen = std::make_unique<HeatEigen>(mesh);
       return;
     }
     SharedAnalysis shared;
+    shared.parallel = threads >= 2;
     SerialOpenMp serial;
     t_shared_analysis = &shared;
     try {
@@ -212,6 +554,8 @@ struct HeatEntry {
       throw;
     }
     t_shared_analysis = nullptr;
+    if (shared.pending && !shared.pending->Finish())  // (the second factor() has waited already)
+      throw InputError("the heat method's factorisation failed");
   }
   // The distances from `source` into `map` (a vertex property of `mesh`).
   template <class Map>
@@ -236,7 +580,8 @@ class HeatCache {
  public:
   // The entry for this mesh: from the cache when an equal mesh is there, else a new one (the
   // factorisations happen here), cached when it fits. `mesh` is consumed.
-  std::shared_ptr<HeatEntry> Get(SurfaceMesh&& mesh, std::vector<std::array<std::int32_t, 3>>&& triangles) {
+  std::shared_ptr<HeatEntry> Get(SurfaceMesh&& mesh, std::vector<std::array<std::int32_t, 3>>&& triangles,
+                                 int threads) {
     auto e = std::make_shared<HeatEntry>();
     e->points.reserve(3 * mesh.number_of_vertices());
     for (VertexIndex v : mesh.vertices()) {
@@ -261,7 +606,7 @@ class HeatCache {
     }
     // Factorised under the lock: two binds of one mesh then share a single factorisation.
     e->mesh = std::move(mesh);
-    e->Build();
+    e->Build(threads);
     ++stats_.factorisations;
     const std::size_t nv = e->mesh.number_of_vertices();
     if (nv <= limit_) {
@@ -318,7 +663,8 @@ void SetGeodesicCacheLimit(std::size_t vertices) { TheHeatCache().SetLimit(verti
 
 std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpans faces,
                                       std::span<const std::int32_t> sources, GeodesicMethod method,
-                                      double max_distance) {
+                                      double max_distance, TaskRunner* runner) {
+  const int threads = runner ? runner->thread_count() : 1;
   const auto nv = static_cast<std::int32_t>(positions.size());
   constexpr double kInf = std::numeric_limits<double>::infinity();
   std::vector<double> out(sources.size() * static_cast<std::size_t>(nv), kInf);
@@ -425,12 +771,12 @@ std::vector<double> GeodesicDistances(std::span<const Vec3f> positions, FaceSpan
     std::shared_ptr<HeatEntry> heat;
     if (method == GeodesicMethod::kHeat) {
       if (on_patch) {
-        heat = TheHeatCache().Get(std::move(patch.mesh), std::move(patch.triangles));
+        heat = TheHeatCache().Get(std::move(patch.mesh), std::move(patch.triangles), threads);
       } else {
         if (!whole_heat) {
           SurfaceMesh copy = sm;
           std::vector<std::array<std::int32_t, 3>> tris = triangles;
-          whole_heat = TheHeatCache().Get(std::move(copy), std::move(tris));
+          whole_heat = TheHeatCache().Get(std::move(copy), std::move(tris), threads);
         }
         heat = whole_heat;
       }

@@ -64,14 +64,14 @@ std::vector<std::int32_t> HopDistances(FaceSpans faces, std::int32_t vertex_coun
 }
 
 WarpTable BindWarp(std::span<const Vec3f> rest, FaceSpans faces, std::span<const std::int32_t> seed_vertices,
-                   const WarpBindOptions& o) {
+                   const WarpBindOptions& o, TaskRunner* runner) {
   const auto nv = static_cast<std::int32_t>(rest.size());
   const std::size_t S = seed_vertices.size();
   // weight[s·#V + j] = f(u_js); built seed by seed, then gathered per vertex.
   std::vector<float> weight(S * static_cast<std::size_t>(nv), 0.0f);
   std::vector<double> geodesic;
   if (o.metric == WarpMetric::kGeodesic)
-    geodesic = GeodesicDistances(rest, faces, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat, o.radius);
+    geodesic = GeodesicDistances(rest, faces, seed_vertices, o.exact ? GeodesicMethod::kExact : GeodesicMethod::kHeat, o.radius, runner);
   for (std::size_t s = 0; s < S; ++s) {
     float* row = weight.data() + s * static_cast<std::size_t>(nv);
     const std::int32_t seed = seed_vertices[s];

@@ -43,13 +43,13 @@ class WarpDeformer final : public Deformer {
   }
   std::string_view type() const override { return "warp"; }
 
-  void Bind(const Mesh& rest, TaskRunner& /*runner*/) override {
+  void Bind(const Mesh& rest, TaskRunner& runner) override {
     for (std::size_t j = 0; j < seed_vertices_.size(); ++j)
       if (seed_vertices_[j] >= rest.vertex_count())
         vertex_nodes_[j].Fail("vertex " + std::to_string(seed_vertices_[j]) + " out of range (" +
                               std::to_string(rest.vertex_count()) + " vertices)");
     try {
-      table_ = BindWarp(rest, seed_vertices_, options_);
+      table_ = BindWarp(rest, seed_vertices_, options_, &runner);
     } catch (const InputError& e) {
       entry_["metric"].Fail(std::string("the mesh cannot be used: ") + e.what());
     }

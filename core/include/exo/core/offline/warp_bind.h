@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "exo/core/mesh.h"
+#include "exo/core/parallel.h"
 #include "exo/core/warp.h"
 
 namespace exo::core {
@@ -39,11 +40,13 @@ inline std::vector<std::int32_t> HopDistances(const Mesh& mesh, std::int32_t sou
 
 /// Binds the seeds `seed_vertices` (#S indices into rest_positions, checked by the caller) at
 /// their rest positions on the surface `faces`. @throws InputError when the geodesic metric meets
-/// a surface CGAL rejects (the message names the face).
+/// a surface CGAL rejects (the message names the face). `runner`: its thread count goes to the
+/// geodesic metric (GeodesicDistances); the table is the same for any.
 WarpTable BindWarp(std::span<const Vec3f> rest_positions, FaceSpans faces, std::span<const std::int32_t> seed_vertices,
-                   const WarpBindOptions& options);
-inline WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices, const WarpBindOptions& options) {
-  return BindWarp(AsSpan(rest.positions), rest.faces(), seed_vertices, options);
+                   const WarpBindOptions& options, TaskRunner* runner = nullptr);
+inline WarpTable BindWarp(const Mesh& rest, std::span<const std::int32_t> seed_vertices, const WarpBindOptions& options,
+                          TaskRunner* runner = nullptr) {
+  return BindWarp(AsSpan(rest.positions), rest.faces(), seed_vertices, options, runner);
 }
 
 }  // namespace exo::core
