@@ -8,9 +8,11 @@ target_link_libraries(exo_rig PUBLIC exo_core)
 exo_use_warnings(exo_rig)
 set_target_properties(exo_rig PROPERTIES EXPORT_NAME rig)
 # The 8- and 16-lane DQS kernels compute what the portable one does, operation for operation, only
-# without FMA contraction, which GCC does by default in C++ once FMA is enabled.
+# without FMA contraction, which GCC does by default in C++ once FMA is enabled; the AVX-512 LBS
+# build computes what the AVX2 one does (its fused multiply-adds written out).
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/skinning_dqs_avx2.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/skinning_dqs_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/skinning_dqs_avx512.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/skinning_lbs_avx512.cpp
+  PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 if(NOT EXO_BUILD_OFFLINE)
   return()

@@ -14,8 +14,8 @@ namespace exo::rig::detail {
 
 /// LBS with AVX2 + FMA; call only when the CPU has both. Same formulas as the portable kernel.
 void RunLbsAvx2(const SkinningJob& job, std::size_t begin, std::size_t end);
-/// LBS with AVX-512 (skinning_lbs_avx512.cpp), positions only (with normals or tangents it runs
-/// RunLbsAvx2); call only when core::CpuHasAvx512(). Agrees with the portable kernel to 1e-5.
+/// LBS with AVX-512 (skinning_lbs_avx512.cpp), positions alone or with normals (with tangents it
+/// runs RunLbsAvx2); call only when core::CpuHasAvx512(). The same bits as RunLbsAvx2.
 void RunLbsAvx512(const SkinningJob& job, std::size_t begin, std::size_t end);
 /// LBS in portable C++ (Eigen); the fallback, and the reference the AVX2 kernel is tested against.
 void RunLbsPortable(const SkinningJob& job, std::size_t begin, std::size_t end);

@@ -708,15 +708,15 @@ TEST(Skinning, DqsLanesGiveTheSameBitsForAnySplitAndStride) {
 }  // namespace
 }  // namespace exo::rig
 
-// The AVX-512 LBS build (positions only) against the portable kernel, with the matrix table on and
-// off a 64-byte boundary (off it, long ranges run from an aligned copy: the same bits as from an
-// aligned table), and the same bits for any split of the job (positions only: the split check
-// above runs normals, which take the AVX2 build).
+// The AVX-512 LBS build (positions, and normals in 16 lanes) against the AVX2 build (the same bits)
+// and the portable kernel (1e-5), with the matrix table on and off a 64-byte boundary (off it, long ranges run from an aligned copy: the
+// same bits as from an aligned table), and the same bits for any split of the job and on a pool.
 namespace exo::rig {
 namespace {
 
 TEST(Skinning, Avx512LbsMatchesThePortableOneAlignedOrNot) {
   if (!core::CpuHasAvx512()) GTEST_SKIP() << "no AVX-512 on this CPU (or EXO_KERNELS caps it)";
+  for (bool normals : {false, true})
   for (int k : {1, 2, 3, 4, 5, 8})
     for (std::size_t n : {1u, 15u, 16u, 17u, 100u, 1001u}) {
       Fixture f(k, n, 9, 110 + static_cast<std::uint32_t>(k * 7 + n), false);
@@ -725,40 +725,61 @@ TEST(Skinning, Avx512LbsMatchesThePortableOneAlignedOrNot) {
       std::vector<Eigen::Matrix4f> store(f.mats.size() + 2);
       char* base = reinterpret_cast<char*>(store.data());
       base += (64 - reinterpret_cast<std::uintptr_t>(base) % 64) % 64;
-      std::vector<Vec3f> first;
+      std::vector<Vec3f> first, first_n;
       for (int shift = 0; shift < 4; ++shift) {
         Eigen::Matrix4f* table = reinterpret_cast<Eigen::Matrix4f*>(base + 16 * shift);
         ASSERT_LE(reinterpret_cast<char*>(table + f.mats.size()), reinterpret_cast<char*>(store.data() + store.size()));
         std::copy(f.mats.begin(), f.mats.end(), table);
         SkinningJob a = f.Job(SkinningMethod::kLinear);
         a.world_from_bind = std::span<const Eigen::Matrix4f>(table, f.mats.size());
-        a.in_normals = {};
-        a.out_normals = {};
+        if (!normals) {
+          a.in_normals = {};
+          a.out_normals = {};
+        }
         f.ResetOutputs();
         detail::RunLbsAvx512(a, 0, f.n);
-        const std::vector<Vec3f> pa = f.out_p;
-        if (shift == 0) first = pa;
+        const std::vector<Vec3f> pa = f.out_p, na = f.out_n;
+        if (shift == 0) first = pa, first_n = na;
+        f.ResetOutputs();
+        detail::RunLbsAvx2(a, 0, f.n);  // the same operations: the same bits
+        for (std::size_t v = 0; v < f.n; ++v) {
+          ASSERT_TRUE(test::SameBits(pa[v], f.out_p[v])) << "AVX2 " << k << " " << n << " " << shift << " " << v;
+          if (normals) {
+            ASSERT_TRUE(test::SameBits(na[v], f.out_n[v])) << "AVX2 normal " << k << " " << n << " " << shift << " " << v;
+          }
+        }
         f.ResetOutputs();
         detail::RunLbsPortable(a, 0, f.n);
         for (std::size_t v = 0; v < f.n; ++v) {
           ASSERT_LT((pa[v] - f.out_p[v]).norm(), 1e-5) << k << " " << n << " " << shift << " " << v;
           ASSERT_TRUE(test::SameBits(pa[v], first[v])) << k << " " << n << " " << shift << " " << v;
+          if (!normals) continue;
+          ASSERT_LT((na[v] - f.out_n[v]).norm(), 1e-5) << "normal " << k << " " << n << " " << shift << " " << v;
+          ASSERT_TRUE(test::SameBits(na[v], first_n[v])) << "normal " << k << " " << n << " " << shift << " " << v;
         }
         if (n != 1001) continue;
         // Any split, and a pool, through the dispatch: the bits of the whole run.
         f.ResetOutputs();
         ASSERT_TRUE(a.Run());
-        const std::vector<Vec3f> whole = f.out_p;
+        const std::vector<Vec3f> whole = f.out_p, whole_n = f.out_n;
         for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], pa[v])) << k << " " << v;
+        auto same = [&](const std::string& how) {
+          for (std::size_t v = 0; v < f.n; ++v) {
+            ASSERT_TRUE(test::SameBits(whole[v], f.out_p[v])) << how << " " << v;
+            if (normals) {
+              ASSERT_TRUE(test::SameBits(whole_n[v], f.out_n[v])) << how << " normal " << v;
+            }
+          }
+        };
         for (const std::size_t grain : {1u, 7u, 16u, 17u, 333u}) {
           f.ResetOutputs();
           for (std::size_t b = 0; b < f.n; b += grain) ASSERT_TRUE(a.Slice(b, std::min(f.n, b + grain)).Run());
-          for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], f.out_p[v])) << grain << " " << v;
+          same("slices of " + std::to_string(grain));
         }
         core::ThreadPool pool(3);
         f.ResetOutputs();
         ASSERT_TRUE(core::RunParallel(a, pool, 100));
-        for (std::size_t v = 0; v < f.n; ++v) ASSERT_TRUE(test::SameBits(whole[v], f.out_p[v])) << "pool " << v;
+        same("pool");
       }
     }
 }
