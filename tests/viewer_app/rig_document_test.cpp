@@ -52,6 +52,18 @@ core::Points3f FreshRigSkin(const Document& doc, const fs::path& file) {
   return p;
 }
 
+/// The figure (assets/gltf/figure.glb) at t = 0.6 s with its automatic rig, written to `dir` as
+/// figure.rig.json, opened and shown (the setup of most tests here); returns the rig file.
+fs::path OpenFigureRig(Document& doc, const fs::path& dir) {
+  const fs::path figure = GltfAsset("figure.glb");
+  const fs::path file = fs::exists(dir / "figure.rig.json") ? dir / "figure.rig.json" : WriteAutoRig(figure, dir, "figure");
+  doc.OpenModel(figure);
+  doc.SetTime(0.6f);
+  doc.OpenRig(file);
+  doc.SetRigSkin(true);
+  return file;
+}
+
 TEST(ViewerRigDocument, MuscleEditsPatchTheBoundRigExactlyAsABindWouldAndUndoBitForBit) {
   const auto dir = TempDir("viewer_app_rig");
   const fs::path figure = GltfAsset("figure.glb");
@@ -125,13 +137,8 @@ TEST(ViewerRigDocument, MuscleEditsPatchTheBoundRigExactlyAsABindWouldAndUndoBit
 
 TEST(ViewerRigDocument, RestPointDragsMoveTheSkinAndARigOfAnotherCharacterIsRefused) {
   const auto dir = TempDir("viewer_app_rig_drag");
-  const fs::path figure = GltfAsset("figure.glb");
-  const fs::path file = WriteAutoRig(figure, dir, "figure");
   Document doc;
-  doc.OpenModel(figure);
-  doc.SetTime(0.6f);
-  doc.OpenRig(file);
-  doc.SetRigSkin(true);
+  const fs::path file = OpenFigureRig(doc, dir);
   const core::Points3f before = doc.deformed_mesh().positions;
   viewer::RigDocument& rd = *doc.rig();
   int layer = -1;  // the first lattice
@@ -175,13 +182,8 @@ int FirstJointLattice(const rig::RigDefinition& d) {
 // the skin is that rig's bit for bit, and undo gives the skin back bit for bit.
 TEST(ViewerRigDocument, CurveEditsPatchTheDriversExactlyAsABindWouldAndUndoBitForBit) {
   const auto dir = TempDir("viewer_app_rig_curve");
-  const fs::path figure = GltfAsset("figure.glb");
-  const fs::path file = WriteAutoRig(figure, dir, "figure");
   Document doc;
-  doc.OpenModel(figure);
-  doc.SetTime(0.6f);
-  doc.OpenRig(file);
-  doc.SetRigSkin(true);
+  const fs::path file = OpenFigureRig(doc, dir);
   // The joint lattice whose joint is turned the most from its rest rotation at this pose.
   int layer = -1;
   float turned = 0.0f;
@@ -249,17 +251,9 @@ TEST(ViewerRigDocument, CurveEditsPatchTheDriversExactlyAsABindWouldAndUndoBitFo
 // latest wins); a bind that fails reverts the definition and leaves the undo history.
 TEST(ViewerRigDocument, BackgroundBindsEqualSynchronousOnesAndQueueLaterEdits) {
   const auto dir = TempDir("viewer_app_rig_background");
-  const fs::path figure = GltfAsset("figure.glb");
-  const fs::path file = WriteAutoRig(figure, dir, "figure");
-  const auto open = [&](Document& doc) {
-    doc.OpenModel(figure);
-    doc.SetTime(0.6f);
-    doc.OpenRig(file);
-    doc.SetRigSkin(true);
-  };
   Document sync, background;
-  open(sync);
-  open(background);
+  const fs::path file = OpenFigureRig(sync, dir);
+  OpenFigureRig(background, dir);
   background.rig()->set_background_binds(true);
   const int layer = FirstJointLattice(sync.rig()->definition());
   ASSERT_GE(layer, 0);
