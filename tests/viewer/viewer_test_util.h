@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -30,23 +31,39 @@ inline bool HaveXvfb() { return Run("command -v xvfb-run").exit_code == 0; }
 /// The environment every viewer run gets: LeakSanitizer suppressions for Mesa/llvmpipe and X
 /// (.ci/lsan.supp; only read by sanitizer builds), no shader cache writes into $HOME.
 ///
-/// Leak checking of the viewer process is off unless EXO_VIEWER_LSAN=1: with the other core busy
-/// (ctest -j2), LeakSanitizer's stop-the-world tracer itself crashes at exit while llvmpipe's
-/// threads wind down ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error"),
-/// failing a run whose code had no error. AddressSanitizer and UBSan stay on for every viewer run,
-/// and the test executables keep leak checking.
+/// Sanitizer builds check the viewer process for leaks (EXO_VIEWER_LSAN=0 turns it off). The
+/// suppressions name only the GL, X and LLVM libraries, which keep driver state alive until exit;
+/// the sanitizer build marks them RTLD_NODELETE (viewer/platform/sanitizer_support.cpp) so their
+/// allocations are attributed to them and not to "<unknown module>".
+inline bool ViewerLeakChecks() {
+  const char* want = std::getenv("EXO_VIEWER_LSAN");
+  return !(want && std::string(want) == "0");
+}
+
 inline std::string ViewerEnv() {
   std::string lsan = "suppressions=" + (SourceDir() / ".ci" / "lsan.supp").string() + ":print_suppressions=0";
   if (const char* old = std::getenv("LSAN_OPTIONS")) lsan += std::string(":") + old;
-  const char* want_lsan = std::getenv("EXO_VIEWER_LSAN");
-  const bool leaks = want_lsan && std::string(want_lsan) == "1";
-  std::string asan = leaks ? "detect_leaks=1" : "detect_leaks=0";
+  std::string asan = ViewerLeakChecks() ? "detect_leaks=1" : "detect_leaks=0";
   if (const char* old = std::getenv("ASAN_OPTIONS")) asan = std::string(old) + ":" + asan;
   return "env LSAN_OPTIONS='" + lsan + "' ASAN_OPTIONS='" + asan + "' MESA_SHADER_CACHE_DISABLE=true ";
 }
 
+/// LeakSanitizer's own stop-the-world tracer failed, not the program: it crashed while suspending
+/// the threads at exit ("Tracer caught signal 11"), before any leak was looked for. A known,
+/// rare failure of the sanitizer runtime that no suppression can address.
+inline bool LeakTracerFailed(const std::string& output) {
+  return output.find("Tracer caught signal") != std::string::npos &&
+         output.find("LeakSanitizer has encountered a fatal error") != std::string::npos;
+}
+
 /// `exo-viewer ARGS` under `xvfb-run -a`. `prefix` runs inside the X session before the viewer
 /// (e.g. "ulimit -f 1;").
+///
+/// xvfb-run is given its X authority file (-f, a file named after this process in the temporary
+/// directory, removed after the run), so it makes no temporary directory of its own: removing that
+/// directory at exit failed now and then under parallel tests ("problem while cleaning up
+/// temporary directory", exit 5, whatever the viewer's exit code was). A run whose leak tracer
+/// crashed (LeakTracerFailed) runs once more; a leak, or any other failure, is reported as it is.
 inline RunResult Viewer(const std::string& args, const std::string& prefix = "") {
   const std::string viewer = (BinDir() / "exo-viewer").string();
   const std::string inner = prefix + " exec " + ViewerEnv() + viewer + " " + args;
@@ -55,11 +72,21 @@ inline RunResult Viewer(const std::string& args, const std::string& prefix = "")
   // ctest runs tests in parallel: start the search for a free display at a number of this
   // process's own (xvfb-run -a then takes the next free one), and retry if Xvfb lost a race.
   const std::string server = std::to_string(100 + static_cast<int>(getpid() % 800));
+  static int runs = 0;
+  const std::filesystem::path auth = std::filesystem::temp_directory_path() /
+                                     ("exo-viewer-xauth-" + std::to_string(getpid()) + "-" + std::to_string(++runs));
   RunResult r;
   for (int attempt = 0; attempt < 3; ++attempt) {
-    r = Run("xvfb-run -a -n " + server + " -s '-screen 0 1600x1200x24' sh -c '" + quoted + "'");
-    if (r.output.find("Xvfb failed to start") == std::string::npos) break;
+    r = Run("xvfb-run -a -n " + server + " -f " + ShellQuote(auth) + " -s '-screen 0 1600x1200x24' sh -c '" + quoted + "'");
+    if (r.output.find("Xvfb failed to start") != std::string::npos) continue;
+    if (LeakTracerFailed(r.output) && attempt == 0) {
+      std::fprintf(stderr, "viewer run: LeakSanitizer's tracer crashed at exit; running it once more\n");
+      continue;
+    }
+    break;
   }
+  std::error_code ignored;
+  std::filesystem::remove(auth, ignored);
   return r;
 }
 
