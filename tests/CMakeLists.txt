@@ -125,8 +125,9 @@ exo_add_avx2_run(core exo_core_tests "Cpu.*")
 exo_add_portable_run(rig exo_rig_tests "Skinning.*:Morph.*")
 exo_add_avx2_run(rig exo_rig_tests "Skinning.*")
 exo_add_portable_run(core_offline exo_core_offline_tests "MeanValue.*:CageBind.FastApplyEqualsReferenceForAnyThreadsAndSplits:CageBind.ExactTableEqualsTheTextbookBind:CageCompressed.*")
-# The mean value coordinates' lanes have an AVX-512 build (mean_value_avx512.cpp).
-exo_add_avx2_run(core_offline exo_core_offline_tests "MeanValue.*:CageBind.ExactTableEqualsTheTextbookBind:CageCompressed.DeterministicForAnyThreadCountAndSplit")
+# The mean value coordinates' lanes and the compressed cage table's int16 kernels have an AVX-512
+# build (mean_value_avx512.cpp, cage_kernel_avx512.cpp): once more capped at AVX2.
+exo_add_avx2_run(core_offline exo_core_offline_tests "MeanValue.*:CageBind.ExactTableEqualsTheTextbookBind:CageCompressed.*")
 if(EXO_BUILD_TOOLS)
   exo_add_test_folder(tools exo_rig_offline exo_core_offline draco::draco meshoptimizer::meshoptimizer)
   if(TARGET exo_tools_tests)

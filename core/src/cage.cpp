@@ -12,7 +12,19 @@ std::size_t CageTable::bytes() const {
   return rest_cage_points.size() * sizeof(Vec3f) + rest_points.size() * sizeof(Vec3f) +
          weights.size() * sizeof(float) + (row_offsets.size() + columns.size()) * sizeof(std::int32_t) +
          region_rank.size() * sizeof(std::int32_t) + region_offsets.size() * sizeof(std::uint64_t) +
-         affine_fit.size() * sizeof(float);
+         affine_fit.size() * sizeof(float) + region_quantized.size() * sizeof(std::uint8_t) +
+         region_quantized_offsets.size() * sizeof(std::uint64_t) + quantized.size() * sizeof(std::int16_t);
+}
+
+Vec3f CageTable::AffineOrigin() const {
+  float x = 0.0f, y = 0.0f, z = 0.0f;
+  for (const Vec3f& p : rest_cage_points) {
+    x += p.x();
+    y += p.y();
+    z += p.z();
+  }
+  const float n = static_cast<float>(rest_cage_points.size() ? rest_cage_points.size() : 1);
+  return Vec3f(x / n, y / n, z / n);
 }
 
 namespace {
@@ -22,15 +34,24 @@ struct Region {
   std::size_t first = 0, rows = 0;
   int rank = -1;
   std::size_t offset = 0, size = 0;
+  bool quantized = false;
+  std::size_t qoffset = 0, qsize = 0;  // into CageTable::quantized
 };
 
 std::size_t RoundUp(std::size_t n, std::size_t m) { return (n + m - 1) / m * m; }
 
 // Floats of a region of `rows` rows and rank r (−1: exact dense rows).
-std::size_t RegionFloats(std::size_t rows, int rank, std::size_t C) {
+std::size_t RegionFloats(std::size_t rows, int rank, std::size_t C, bool quantized) {
   if (rank < 0) return RoundUp(rows, CageTable::kRowBlock) * C;
   const std::size_t r = static_cast<std::size_t>(rank);
+  if (quantized) return r;
   return C * r + RoundUp(rows, CageTable::kLaneRows) * (r + 4);
+}
+
+std::size_t RegionQuantized(std::size_t rows, int rank, std::size_t C, bool quantized) {
+  if (!quantized || rank < 0) return 0;
+  const std::size_t r = static_cast<std::size_t>(rank);
+  return C * RoundUp(r, 8) + RoundUp(rows, CageTable::kQuantRows) * r;
 }
 
 Region RegionOf(const CageTable& t, std::size_t j) {
@@ -40,13 +61,87 @@ Region RegionOf(const CageTable& t, std::size_t j) {
   g.rank = t.region_rank[j];
   g.offset = static_cast<std::size_t>(t.region_offsets[j]);
   g.size = static_cast<std::size_t>(t.region_offsets[j + 1] - t.region_offsets[j]);
+  g.quantized = t.region_quantized[j] != 0;
+  g.qoffset = static_cast<std::size_t>(t.region_quantized_offsets[j]);
+  g.qsize = static_cast<std::size_t>(t.region_quantized_offsets[j + 1] - t.region_quantized_offsets[j]);
   return g;
+}
+
+// The shape checks IsValid and CageJob::Validate share: the arrays' lengths, then each region of
+// [jb, je) (IsValid: all of them; a job: those its rows fall in, O(rows / kRegionRows)); null
+// when they pass.
+const char* CompressedShapeError(const CageTable& t, std::size_t jb, std::size_t je, std::size_t* region = nullptr) {
+  const std::size_t B = t.point_count(), C = t.cage_point_count(), R = t.region_count();
+  if (t.region_rank.size() != R || t.region_offsets.size() != R + 1 || t.region_offsets.front() != 0)
+    return "compressed table: #regions ranks and #regions+1 offsets from 0 expected";
+  if (t.region_quantized.size() != R || t.region_quantized_offsets.size() != R + 1 ||
+      t.region_quantized_offsets.front() != 0)
+    return "compressed table: #regions encodings and #regions+1 int16 offsets from 0 expected";
+  if (t.affine_fit.size() != 4 * C) return "compressed table: affine fit must be 4·#C";
+  for (std::size_t j = jb; j < je && j < R; ++j) {
+    if (region) *region = j;
+    const int rank = t.region_rank[j];
+    if (rank < -1 || rank > CageTable::kMaxRank) return "compressed table: region rank out of range";
+    const std::uint8_t q = t.region_quantized[j];
+    if (q > 1 || (q == 1 && rank < 1)) return "compressed table: region encoding must be 0, or 1 with a rank of 1 or more";
+    const std::size_t rows = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
+    if (t.region_offsets[j + 1] < t.region_offsets[j] ||
+        t.region_offsets[j + 1] - t.region_offsets[j] != RegionFloats(rows, rank, C, q == 1))
+      return "compressed table: a region's size disagrees with its rank";
+    if (t.region_quantized_offsets[j + 1] < t.region_quantized_offsets[j] ||
+        t.region_quantized_offsets[j + 1] - t.region_quantized_offsets[j] != RegionQuantized(rows, rank, C, q == 1))
+      return "compressed table: a region's int16 size disagrees with its rank";
+  }
+  // The regions checked are monotone: their end within the arrays keeps them inside.
+  const std::size_t last = std::min(je, R);
+  if (t.region_offsets.back() != t.weights.size() || t.region_offsets[last] > t.weights.size())
+    return "compressed table: offsets disagree with weights";
+  if (t.region_quantized_offsets.back() != t.quantized.size() || t.region_quantized_offsets[last] > t.quantized.size())
+    return "compressed table: int16 offsets disagree with the int16 values";
+  return nullptr;
 }
 
 }  // namespace
 
-std::size_t CageRegionFloats(std::size_t rows, int rank, std::size_t cage_points) {
-  return RegionFloats(rows, rank, cage_points);
+std::size_t CageRegionFloats(std::size_t rows, int rank, std::size_t cage_points, bool quantized) {
+  return RegionFloats(rows, rank, cage_points, quantized);
+}
+
+std::size_t CageRegionQuantized(std::size_t rows, int rank, std::size_t cage_points, bool quantized) {
+  return RegionQuantized(rows, rank, cage_points, quantized);
+}
+
+void CageTable::RowWeights(std::size_t i, std::span<double> out) const {
+  const std::size_t C = cage_point_count();
+  if (!compressed() || region_quantized[i / kRegionRows] == 0) {
+    for (std::size_t k = 0; k < C; ++k) out[k] = Weight(i, k);
+    return;
+  }
+  const Region g = RegionOf(*this, i / kRegionRows);
+  const std::size_t l = i - g.first, r = static_cast<std::size_t>(g.rank), r8 = RoundUp(r, 8);
+  const float* s = weights.data() + g.offset;
+  const std::int16_t* v = quantized.data() + g.qoffset;
+  const std::int16_t* u = v + C * r8 + (l / kQuantRows) * kQuantRows * r + l % kQuantRows;
+  const Vec3f o = AffineOrigin();
+  // α = [1, r_i − o] less Σ_q c_q V̂_qᵀA, c_q = Û_iq s_q; then w = α·F + Σ_q c_q V̂_q.
+  double a[4] = {1.0, static_cast<double>(rest_points[i].x()) - o.x(), static_cast<double>(rest_points[i].y()) - o.y(),
+                 static_cast<double>(rest_points[i].z()) - o.z()};
+  for (std::size_t k = 0; k < C; ++k) out[k] = 0.0;
+  for (std::size_t q = 0; q < r; ++q) {
+    const double c = static_cast<double>(u[kQuantRows * q]) * s[q];
+    double t[4] = {0, 0, 0, 0};
+    for (std::size_t k = 0; k < C; ++k) {
+      const double vk = v[k * r8 + q];
+      t[0] += vk;
+      t[1] += vk * (static_cast<double>(rest_cage_points[k].x()) - o.x());
+      t[2] += vk * (static_cast<double>(rest_cage_points[k].y()) - o.y());
+      t[3] += vk * (static_cast<double>(rest_cage_points[k].z()) - o.z());
+      out[k] += c * vk;
+    }
+    for (std::size_t m = 0; m < 4; ++m) a[m] -= c * t[m];
+  }
+  for (std::size_t k = 0; k < C; ++k)
+    for (std::size_t m = 0; m < 4; ++m) out[k] += a[m] * affine_fit[m * C + k];
 }
 
 float CageTable::Weight(std::size_t i, std::size_t k) const {
@@ -54,6 +149,11 @@ float CageTable::Weight(std::size_t i, std::size_t k) const {
   if (compressed()) {
     const std::size_t C = cage_point_count();
     const Region g = RegionOf(*this, i / kRegionRows);
+    if (g.quantized) {
+      std::vector<double> row(C);
+      RowWeights(i, row);
+      return static_cast<float>(row[k]);
+    }
     const std::size_t l = i - g.first;
     const float* w = weights.data() + g.offset;
     if (g.rank < 0) return w[(l / kRowBlock) * kRowBlock * C + kRowBlock * k + l % kRowBlock];
@@ -77,22 +177,18 @@ bool CageTable::IsValid(std::string* error) const {
   const std::size_t B = point_count(), C = cage_point_count();
   if (compressed()) {
     if (dense || !row_offsets.empty() || !columns.empty()) return fail("compressed table with dense or CSR arrays");
-    const std::size_t R = region_count();
-    if (region_rank.size() != R || region_offsets.size() != R + 1 || region_offsets.front() != 0)
-      return fail("compressed table: #regions ranks and #regions+1 offsets from 0 expected");
-    if (affine_fit.size() != 4 * C) return fail("compressed table: affine fit must be 4·#C");
-    for (std::size_t j = 0; j < R; ++j) {
-      const int rank = region_rank[j];
-      if (rank < -1 || rank > kMaxRank) return fail("compressed table: region rank out of range");
-      const std::size_t rows = std::min(kRegionRows, B - j * kRegionRows);
-      if (region_offsets[j + 1] < region_offsets[j] ||
-          region_offsets[j + 1] - region_offsets[j] != RegionFloats(rows, rank, C))
-        return fail("compressed table: region " + std::to_string(j) + " size disagrees with its rank");
+    std::size_t region = 0;
+    if (const char* why = CompressedShapeError(*this, 0, region_count(), &region)) {
+      // Name the region at fault ("a region's …" → "region j …").
+      const std::string text = why;
+      const std::size_t at = text.find("a region's");
+      if (at == std::string::npos) return fail(text);
+      return fail(text.substr(0, at) + "region " + std::to_string(region) + text.substr(at + 10));
     }
-    if (region_offsets.back() != weights.size()) return fail("compressed table: offsets disagree with weights");
     for (float w : affine_fit)
       if (!std::isfinite(w)) return fail("affine fit must be finite");
-  } else if (!region_rank.empty() || !affine_fit.empty()) {
+  } else if (!region_rank.empty() || !affine_fit.empty() || !region_quantized.empty() ||
+             !region_quantized_offsets.empty() || !quantized.empty()) {
     return fail("region arrays without region offsets");
   } else if (dense) {
     if (weights.size() != padded_point_count() * C) return fail("dense weights must be padded #B·#C");
@@ -120,17 +216,10 @@ bool CageJob::Validate(const char** reason) const {
   const CageTable& t = *table;
   const std::size_t B = t.point_count(), C = t.cage_point_count();
   if (t.compressed()) {
-    if (t.region_rank.size() != t.region_count() || t.region_offsets.size() != t.region_count() + 1 ||
-        t.region_offsets.back() != t.weights.size() || t.affine_fit.size() != 4 * C)
-      return Fail(reason, "table: compressed arrays disagree in length");
-    // O(#B / kRegionRows): the kernel relies on every region's rank and size.
-    for (std::size_t j = 0; j < t.region_count(); ++j) {
-      const int rank = t.region_rank[j];
-      const std::size_t rows = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
-      if (rank < -1 || rank > CageTable::kMaxRank || t.region_offsets[j + 1] < t.region_offsets[j] ||
-          t.region_offsets[j + 1] - t.region_offsets[j] != RegionFloats(rows, rank, C))
-        return Fail(reason, "table: a compressed region's size disagrees with its rank");
-    }
+    // The regions the rows fall in (the kernel relies on their ranks and sizes): O(rows / kRegionRows).
+    const ResolvedRange r = ResolveJobRange(begin, end, B);
+    const std::size_t jb = r.begin / CageTable::kRegionRows, je = (r.end + CageTable::kRegionRows - 1) / CageTable::kRegionRows;
+    if (const char* why = CompressedShapeError(t, jb, je)) return Fail(reason, why);
   } else if (t.dense && t.weights.size() != t.padded_point_count() * C) {
     return Fail(reason, "table: dense weights must be padded #B·#C");
   } else if (!t.dense && (t.row_offsets.size() != B + 1 || t.columns.size() != t.weights.size())) {
@@ -186,13 +275,104 @@ void DenseRows(const float* w0, std::size_t C, const Vec3f* rest, const Vec3f* m
 std::size_t OutStride(const std::span<Vec3f>&) { return sizeof(Vec3f); }
 std::size_t OutStride(const StridedSpan<Vec3f>& s) { return s.stride(); }
 
+enum class Level { kPortable, kAvx2, kAvx512 };
+
+// Cage points up to which CompressedRows keeps the int16 regions' residual d on the stack (beyond:
+// each region computes it).
+constexpr std::size_t kResidualStack = 1024;
+
+// d_k = D_k − (M_0 + (P_k − o)·M_1..3), separate multiplies and adds.
+void Residual(const Vec3f& moved, const Vec3f& rest, const float* M, const float* o, float* d) {
+  const float px = rest.x() - o[0], py = rest.y() - o[1], pz = rest.z() - o[2];
+  for (std::size_t c = 0; c < 3; ++c) {
+    float fit = M[c];
+    fit += px * M[3 + c];
+    fit += py * M[6 + c];
+    fit += pz * M[9 + c];
+    d[c] = (moved[static_cast<Eigen::Index>(c)] - rest[static_cast<Eigen::Index>(c)]) - fit;
+  }
+}
+
+// An int16 region's rows [lo, hi) (local): G_q = s_q·Σ_k V̂_kq d'_k with d'_k = D_k − (M_0 + (P_k − o)·M_1..3)
+// (the displacements less their affine fit, summed over k in order), then
+// x_l = r_l + ((M_0 + (r_l − o)·M_1..3) + Σ_q Û_lq G_q), the sum over q in order. The portable build
+// with separate multiplies and adds; the AVX2 and AVX-512 builds (cage_kernel.h) with fused ones.
+template <class Out>
+void QuantizedRegion(const CageTable& t, const Region& g, const Vec3f* moved, const float* M, const float* o,
+                     const float* residual, std::size_t lo, std::size_t hi, const Out& out, Level level) {
+  const std::size_t C = t.cage_point_count(), R = static_cast<std::size_t>(g.rank), R8 = RoundUp(R, 8);
+  const Vec3f* rest = t.rest_cage_points.data();
+  const float* scales = t.weights.data() + g.offset;
+  const std::int16_t* vq = t.quantized.data() + g.qoffset;
+  const std::int16_t* uq = vq + C * R8;
+  const Vec3f* r0 = t.rest_points.data() + g.first;
+  if (level != Level::kPortable) {
+    cage_detail::QuantRegionArgs a;
+    a.vq = vq;
+    a.uq = uq;
+    a.scales = scales;
+    a.moved = moved->data();
+    a.rest = rest->data();
+    a.affine = M;
+    a.origin = o;
+    a.residual = residual;
+    a.rest_points = r0->data();
+    a.out = reinterpret_cast<unsigned char*>(&out[g.first]);
+    a.stride = OutStride(out);
+    a.C = C;
+    a.R = R;
+    a.rows = g.rows;
+    a.lo = lo;
+    a.hi = hi;
+    if (level == Level::kAvx512) cage_detail::QuantizedRegionAvx512(a);
+    else cage_detail::QuantizedRegionAvx2(a);
+    return;
+  }
+  float G[CageTable::kMaxRank][3];
+  for (std::size_t q = 0; q < R; ++q) G[q][0] = G[q][1] = G[q][2] = 0.0f;
+  for (std::size_t k = 0; k < C; ++k) {
+    float dk[3];
+    const float* d = residual ? residual + 3 * k : (Residual(moved[k], rest[k], M, o, dk), dk);
+    const std::int16_t* v = vq + k * R8;
+    for (std::size_t q = 0; q < R; ++q) {
+      const float vv = static_cast<float>(v[q]);
+      G[q][0] += vv * d[0];
+      G[q][1] += vv * d[1];
+      G[q][2] += vv * d[2];
+    }
+  }
+  for (std::size_t q = 0; q < R; ++q)
+    for (std::size_t c = 0; c < 3; ++c) G[q][c] *= scales[q];
+  constexpr std::size_t kQ = CageTable::kQuantRows;
+  for (std::size_t l = lo; l < hi; ++l) {
+    const std::int16_t* u = uq + (l / kQ) * kQ * R + l % kQ;
+    const Vec3f& r = r0[l];
+    const float px = r.x() - o[0], py = r.y() - o[1], pz = r.z() - o[2];
+    float x[3];
+    for (std::size_t c = 0; c < 3; ++c) {
+      float v = M[c];
+      v += px * M[3 + c];
+      v += py * M[6 + c];
+      v += pz * M[9 + c];
+      x[c] = v;
+    }
+    for (std::size_t q = 0; q < R; ++q) {
+      const float uu = static_cast<float>(u[kQ * q]);
+      x[0] += uu * G[q][0];
+      x[1] += uu * G[q][1];
+      x[2] += uu * G[q][2];
+    }
+    out[g.first + l] = Vec3f(r.x() + x[0], r.y() + x[1], r.z() + x[2]);
+  }
+}
+
 // Compressed rows [first, end): per region, G = [F·D; Vᵀ·D] ((r + 4) by 3, on the stack), then
 // x_i = r_i + c_i·G. G depends only on the region (its sums run over k in order), and each row's
 // sum runs over q in order with separate multiplies and adds, in a block of kLaneRows or alone:
 // any split gives the same bits.
 template <class Out>
 void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out,
-                    bool avx2) {
+                    Level level) {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
   constexpr std::size_t kL = CageTable::kLaneRows;
@@ -204,6 +384,20 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
     for (std::size_t q = 0; q < 4; ++q)
       for (std::size_t c = 0; c < 3; ++c) M[q][c] += t.affine_fit[q * C + k] * d[c];
   }
+  const Vec3f o = t.AffineOrigin();
+  const float origin[3] = {o.x(), o.y(), o.z()};
+  // The int16 regions' residual d, once for all of them (the same values a region would compute).
+  float residual_stack[3 * kResidualStack];
+  const float* residual = nullptr;
+  if (C <= kResidualStack) {
+    bool any = false;
+    for (std::size_t j = first / CageTable::kRegionRows; j * CageTable::kRegionRows < end && !any; ++j)
+      any = t.region_quantized[j] != 0;
+    if (any) {
+      for (std::size_t k = 0; k < C; ++k) Residual(moved[k], rest[k], &M[0][0], origin, residual_stack + 3 * k);
+      residual = residual_stack;
+    }
+  }
   for (std::size_t j = first / CageTable::kRegionRows; j * CageTable::kRegionRows < end; ++j) {
     const Region g = RegionOf(t, j);
     const std::size_t lo = std::max(first, g.first) - g.first, hi = std::min(end, g.first + g.rows) - g.first;
@@ -213,8 +407,12 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
       DenseRows(w, C, rest, moved, r0, lo, hi, g.first, out);
       continue;
     }
+    if (g.quantized) {
+      QuantizedRegion(t, g, moved, &M[0][0], origin, residual, lo, hi, out, level);
+      continue;
+    }
     const std::size_t R = static_cast<std::size_t>(g.rank), Q = R + 4;
-    if (avx2) {
+    if (level != Level::kPortable) {
       static_assert(sizeof(Vec3f) == 3 * sizeof(float));
       cage_detail::RegionArgs a;
       a.vt = w;
@@ -279,10 +477,10 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
 
 // Rows [first, end) of the job into `out` (a packed std::span or a StridedSpan, indexed by row).
 template <class Out>
-void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out, bool avx2) {
+void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::size_t end, const Out& out, Level level) {
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
-  if (t.compressed()) return CompressedRows(t, moved, first, end, out, avx2);
+  if (t.compressed()) return CompressedRows(t, moved, first, end, out, level);
   if (t.dense) return DenseRows(t.weights.data(), C, rest, moved, t.rest_points.data(), first, end, 0, out);
   for (std::size_t row = first; row < end; ++row) {
     const Vec3f* r = t.rest_points.data() + row;
@@ -304,9 +502,11 @@ void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::si
 bool CageJob::Run() const {
   if (!Validate()) return false;
   const ResolvedRange r = ResolveJobRange(begin, end, size());
-  const bool avx2 = EXO_AVX2_BUILD && kernel == CageKernel::kAuto && CpuHasAvx2Fma();
-  if (out_positions.packed()) CageRows(*table, cage_points.data(), r.begin, r.end, out_positions.as_span(), avx2);
-  else CageRows(*table, cage_points.data(), r.begin, r.end, out_positions, avx2);
+  Level level = Level::kPortable;
+  if (EXO_AVX2_BUILD && kernel != CageKernel::kPortable && CpuHasAvx2Fma())
+    level = EXO_AVX512_BUILD && kernel == CageKernel::kAuto && CpuHasAvx512() ? Level::kAvx512 : Level::kAvx2;
+  if (out_positions.packed()) CageRows(*table, cage_points.data(), r.begin, r.end, out_positions.as_span(), level);
+  else CageRows(*table, cage_points.data(), r.begin, r.end, out_positions, level);
   return true;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 namespace exo::core::cage_detail {
 
@@ -25,5 +26,30 @@ struct RegionArgs {
 // sum over q in order with fused multiply-adds. Every row is computed the same way whatever
 // [lo, hi) is (whole blocks of 8 rows are computed, the rows outside [lo, hi) not written).
 void CompressedRegionAvx2(const RegionArgs& args);
+
+// One int16 region of the compressed layout (exo/core/cage.h, CageTable), rows [lo, hi) of it.
+struct QuantRegionArgs {
+  const std::int16_t* vq = nullptr;  // C·R8: V̂[k·R8 + q], R8 = R rounded up to 8 (zeros beyond R)
+  const std::int16_t* uq = nullptr;  // Û in blocks of 16 rows (padded): [(l / 16)·16·R + 16·q + l % 16]
+  const float* scales = nullptr;     // R: s_q
+  const float* moved = nullptr;      // C xyz: P'
+  const float* rest = nullptr;       // C xyz: P
+  const float* affine = nullptr;     // 12: M = F·D, M[q·3 + c]
+  const float* origin = nullptr;     // 3: o (CageTable::AffineOrigin)
+  const float* residual = nullptr;   // C xyz: d_k = D_k − (M_0 + (P_k − o)·M_1..3) as cage.cpp computes it,
+                                     // or null: computed per region, the same bits (QuantResidual)
+  const float* rest_points = nullptr;  // the region's rest points, xyz of row l at 3·l (rows < `rows` only)
+  unsigned char* out = nullptr;        // row l's xyz at out + l·stride
+  std::size_t stride = 12;
+  std::size_t C = 0, R = 0, rows = 0;
+  std::size_t lo = 0, hi = 0;
+};
+
+// x_l = r_l + ((M_0 + (r_l − o)·M_1..3) + Σ_q Û_lq G_q), G_q = s_q·Σ_k V̂_kq (D_k − (M_0 + (P_k − o)·M_1..3)),
+// with fused multiply-adds in k and q order. The AVX2 build (8 rows to a vector) and the AVX-512
+// build (16) do the same operations in every lane: the same bits. Every row is computed the same
+// way whatever [lo, hi) is.
+void QuantizedRegionAvx2(const QuantRegionArgs& args);
+void QuantizedRegionAvx512(const QuantRegionArgs& args);
 
 }  // namespace exo::core::cage_detail

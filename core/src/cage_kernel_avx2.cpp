@@ -116,7 +116,81 @@ void Rows(const RegionArgs& a, std::size_t b, const float* gx, const float* gy, 
   }
 }
 
+#include "cage_kernel_quant_impl.h"
+
+// Rows [b, b + 8·NH) of an int16 region (b a multiple of 8; half-blocks of the 16-row blocks),
+// those in [lo, hi) written.
+template <int NH>
+void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const float* gy, const float* gz) {
+  const std::size_t R = a.R;
+  const float* M = a.affine;
+  const __m256i idx = _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21);
+  const __m256 ox = _mm256_set1_ps(a.origin[0]), oy = _mm256_set1_ps(a.origin[1]), oz = _mm256_set1_ps(a.origin[2]);
+  __m256 x[NH], y[NH], z[NH];
+  const std::int16_t* u[NH];
+  for (int h = 0; h < NH; ++h) {
+    const std::size_t row0 = b + 8 * static_cast<std::size_t>(h);
+    u[h] = a.uq + row0 / 16 * 16 * R + row0 % 16;
+    const std::size_t valid = row0 >= a.rows ? 0 : (a.rows - row0 < 8 ? a.rows - row0 : 8);
+    const __m256 mask = _mm256_castsi256_ps(valid ? FirstLanes(valid) : _mm256_setzero_si256());
+    const float* base = a.rest_points + 3 * row0;
+    const __m256 px = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, idx, mask, 4), ox);
+    const __m256 py = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base + 1, idx, mask, 4), oy);
+    const __m256 pz = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base + 2, idx, mask, 4), oz);
+    __m256* acc[3] = {&x[h], &y[h], &z[h]};
+    for (int c = 0; c < 3; ++c) {
+      __m256 v = _mm256_fmadd_ps(px, _mm256_set1_ps(M[3 + c]), _mm256_set1_ps(M[c]));
+      v = _mm256_fmadd_ps(py, _mm256_set1_ps(M[6 + c]), v);
+      *acc[c] = _mm256_fmadd_ps(pz, _mm256_set1_ps(M[9 + c]), v);
+    }
+  }
+  for (std::size_t q = 0; q < R; ++q) {
+    const __m256 g0 = _mm256_broadcast_ss(gx + q), g1 = _mm256_broadcast_ss(gy + q), g2 = _mm256_broadcast_ss(gz + q);
+    for (int h = 0; h < NH; ++h) {
+      _mm_prefetch(reinterpret_cast<const char*>(u[h] + 16 * q + kPrefetchAhead), _MM_HINT_T0);
+      const __m256 uu =
+          _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u[h] + 16 * q))));
+      x[h] = _mm256_fmadd_ps(uu, g0, x[h]);
+      y[h] = _mm256_fmadd_ps(uu, g1, y[h]);
+      z[h] = _mm256_fmadd_ps(uu, g2, z[h]);
+    }
+  }
+  alignas(32) float sx[8 * NH], sy[8 * NH], sz[8 * NH];
+  for (int h = 0; h < NH; ++h) {
+    _mm256_store_ps(sx + 8 * h, x[h]);
+    _mm256_store_ps(sy + 8 * h, y[h]);
+    _mm256_store_ps(sz + 8 * h, z[h]);
+  }
+  for (std::size_t i = 0; i < 8 * NH; ++i) {
+    const std::size_t l = b + i;
+    if (l < a.lo || l >= a.hi) continue;
+    const float* r = a.rest_points + 3 * l;
+    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
+    o[0] = r[0] + sx[i];
+    o[1] = r[1] + sy[i];
+    o[2] = r[2] + sz[i];
+  }
+}
+
 }  // namespace
+
+void QuantizedRegionAvx2(const QuantRegionArgs& a) {
+  alignas(32) float gx[kMaxQ], gy[kMaxQ], gz[kMaxQ];
+  QuantProject(a, gx, gy, gz);
+  std::size_t b = a.lo / 8 * 8;
+  while (b < a.hi) {
+    if (b + 24 < a.hi) {
+      QuantRows<4>(a, b, gx, gy, gz);
+      b += 32;
+    } else if (b + 8 < a.hi) {
+      QuantRows<2>(a, b, gx, gy, gz);
+      b += 16;
+    } else {
+      QuantRows<1>(a, b, gx, gy, gz);
+      b += 8;
+    }
+  }
+}
 
 void CompressedRegionAvx2(const RegionArgs& a) {
   alignas(32) float gx[kMaxQ], gy[kMaxQ], gz[kMaxQ];
@@ -153,6 +227,7 @@ EXO_AVX2_END
 
 namespace exo::core::cage_detail {
 void CompressedRegionAvx2(const RegionArgs&) {}
+void QuantizedRegionAvx2(const QuantRegionArgs&) {}
 }  // namespace exo::core::cage_detail
 
 #endif

@@ -387,6 +387,10 @@ void IoCage(A& a, core::CageTable& c) {
   a.Array(c.region_rank, "cage.region_rank");
   a.Array(c.region_offsets, "cage.region_offsets");
   a.Array(c.affine_fit, "cage.affine_fit");
+  // Version 5: the int16 encoding of compressed regions (empty arrays for the other layouts).
+  a.Array(c.region_quantized, "cage.region_quantized");
+  a.Array(c.region_quantized_offsets, "cage.region_quantized_offsets");
+  a.Array(c.quantized, "cage.quantized");
 }
 
 template <class A>

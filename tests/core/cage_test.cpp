@@ -9,6 +9,7 @@
 
 #include <bit>
 #include <cmath>
+#include <functional>
 #include <cstring>
 #include <numbers>
 #include <random>
@@ -724,11 +725,17 @@ TEST(CageCompressed, WithinItsBudgetOfTheExactTable) {
   // and the affine moments kept.
   const std::size_t C = c.cage_point_count();
   double worst_l1 = 0.0;
+  std::vector<double> row(C);
+  EXPECT_GT(s.regions_quantized, 0u);
   for (std::size_t i = 0; i < pts.size(); ++i) {
     double l1 = 0.0, sum_c = 0.0, sum_e = 0.0;
     Eigen::Vector3d m_c = Eigen::Vector3d::Zero(), m_e = Eigen::Vector3d::Zero();
+    c.RowWeights(i, row);
     for (std::size_t k = 0; k < C; ++k) {
-      const double wc = c.Weight(i, k), we = exact.Weight(i, k);
+      const double wc = row[k], we = exact.Weight(i, k);
+      if (k == i % C) {
+        EXPECT_NEAR(c.Weight(i, k), wc, 1e-7) << i;  // Weight: the same, rounded to float
+      }
       const Eigen::Vector3d P = r.coarse_points.row(static_cast<Eigen::Index>(k)).transpose();
       l1 += std::abs(wc - we);
       sum_c += wc;
@@ -768,9 +775,21 @@ TEST(CageCompressed, RanksAreThoseOfTheExactEigenvectors) {
   exact_options.tolerance = 0.0;
   const CageTable exact = BindCage(r, pts, exact_options, serial);
   CageBindSummary summary;
-  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial, &summary);
+  CageBindOptions float_options;
+  float_options.int16 = false;  // the ranks of the float encoding; the int16 one's are checked below
+  const CageTable c = BindCage(r, pts, float_options, serial, &summary);
   ASSERT_TRUE(c.compressed());
+  EXPECT_EQ(summary.regions_quantized, 0u);
   EXPECT_EQ(summary.regions_full_eigen, 0u) << ::testing::PrintToString(c.region_rank);  // within the block
+  // The int16 encoding takes the float encoding's rank or up to 12 more (its rounding).
+  CageBindSummary s16;
+  const CageTable q = BindCage(r, pts, CageBindOptions{}, serial, &s16);
+  EXPECT_GT(s16.regions_quantized, 0u);
+  for (std::size_t j = 0; j < q.region_count(); ++j) {
+    if (!q.region_quantized[j]) continue;
+    EXPECT_GE(q.region_rank[j], c.region_rank[j]) << j;
+    EXPECT_LE(q.region_rank[j], c.region_rank[j] + 12) << j;
+  }
   const std::size_t C = c.cage_point_count();
   const Eigen::Index Ci = static_cast<Eigen::Index>(C);
   Eigen::MatrixXd A(Ci, 4);
@@ -989,6 +1008,7 @@ TEST(CageCompressed, UnmovedIsIdentityAndAffineMapsStayExact) {
   const CageTable c = BindCage(r, pts, o, serial, &s);
   ASSERT_TRUE(c.compressed());
   ASSERT_GT(s.regions_low_rank, 0u);
+  ASSERT_GT(s.regions_quantized, 0u);  // the int16 encoding (α derived, V̂ rounded)
   EXPECT_GT(s.weight_error_l1_max, 1e-3);
   // Unmoved: the rest points bit for bit.
   const auto same = Apply(c, c.rest_cage_points, serial);
@@ -1010,8 +1030,10 @@ TEST(CageCompressed, DeterministicForAnyThreadCountAndSplit) {
   const RefinedCage r = RefineCage(ArmLikeCage(), 2);
   const std::vector<Vec3f> pts = ArmSkin(30, 20);  // 600 points: the last region has 88
   SerialRunner serial;
-  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  CageBindSummary s;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial, &s);
   ASSERT_TRUE(c.compressed());
+  ASSERT_EQ(s.regions_quantized, 3u);
   const std::vector<Vec3f> bent = BentArmCage(r);
   std::vector<Vec3f> whole(pts.size());
   ASSERT_TRUE((CageJob{&c, bent, whole, 0}.Run()));
@@ -1021,6 +1043,8 @@ TEST(CageCompressed, DeterministicForAnyThreadCountAndSplit) {
     EXPECT_EQ(again.weights, c.weights) << threads;
     EXPECT_EQ(again.region_rank, c.region_rank) << threads;
     EXPECT_EQ(again.region_offsets, c.region_offsets) << threads;
+    EXPECT_EQ(again.quantized, c.quantized) << threads;
+    EXPECT_EQ(again.region_quantized, c.region_quantized) << threads;
     const auto out = Apply(c, bent, pool);
     EXPECT_EQ(std::memcmp(out.data(), whole.data(), whole.size() * sizeof(Vec3f)), 0) << threads;
   }
@@ -1039,7 +1063,9 @@ TEST(CageCompressed, FastKernelEqualsReferenceWithinRounding) {
   const RefinedCage r = RefineCage(ArmLikeCage(), 2);
   const std::vector<Vec3f> pts = ArmSkin(31, 23);  // 713 points: 3 regions, the last of 201 rows
   SerialRunner serial;
-  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  CageBindOptions float_options;
+  float_options.int16 = false;
+  const CageTable c = BindCage(r, pts, float_options, serial);
   ASSERT_TRUE(c.compressed());
   std::size_t low_rank = 0;
   for (int rank : c.region_rank) low_rank += rank >= 0;
@@ -1122,7 +1148,9 @@ TEST(CageCompressed, ValidateRejectsBadRegions) {
   const RefinedCage r = RefineCage(ArmLikeCage(), 2);
   const std::vector<Vec3f> pts = ArmSkin(32, 12);
   SerialRunner serial;
-  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial);
+  CageBindOptions float_options;
+  float_options.int16 = false;
+  const CageTable c = BindCage(r, pts, float_options, serial);
   ASSERT_TRUE(c.compressed());
   std::vector<Vec3f> out(pts.size());
   const char* reason = nullptr;
@@ -1149,6 +1177,128 @@ TEST(CageCompressed, ValidateRejectsBadRegions) {
   CageBindOptions o;
   o.tolerance = -1e-4;
   EXPECT_FALSE(o.IsValid(nullptr));
+  // The int16 encoding's arrays: each edit rejected by the job and by the full check, naming it.
+  const std::vector<Vec3f> pts16 = ArmSkin(32, 16);
+  const CageTable q = BindCage(r, pts16, CageBindOptions{}, serial);
+  ASSERT_EQ(q.region_quantized[0], 1) << ::testing::PrintToString(q.region_rank);
+  out.resize(pts16.size());
+  EXPECT_TRUE((CageJob{&q, q.rest_cage_points, out, 0}.Validate(&reason)));
+  std::string why;
+  EXPECT_TRUE(q.IsValid(&why)) << why;
+  auto rejected = [&](const std::function<void(CageTable&)>& edit, const std::string& expected) {
+    CageTable h = q;
+    edit(h);
+    std::string w;
+    EXPECT_FALSE(h.IsValid(&w)) << expected;
+    EXPECT_NE(w.find(expected), std::string::npos) << w << " (expected " << expected << ")";
+    EXPECT_FALSE((CageJob{&h, q.rest_cage_points, out, 0}.Validate(&reason))) << expected;
+  };
+  rejected([](CageTable& h) { h.region_quantized[0] = 2; }, "region encoding must be 0, or 1");
+  rejected([](CageTable& h) { h.region_quantized[0] = 0; }, "region 0 size disagrees with its rank");
+  rejected([](CageTable& h) { h.region_quantized.pop_back(); }, "#regions encodings");
+  rejected([](CageTable& h) { h.region_quantized_offsets[0] = 2; }, "#regions encodings");
+  rejected([](CageTable& h) { h.region_quantized_offsets[1] -= 1; }, "region 0 int16 size disagrees with its rank");
+  rejected([](CageTable& h) { h.quantized.pop_back(); }, "int16 offsets disagree with the int16 values");
+  rejected([](CageTable& h) { h.region_rank[0] += 1; }, "region 0 size disagrees with its rank");
+  rejected([&](CageTable& h) {
+    h.region_rank[0] = 0;  // rank 0 has no int16 encoding (its floats made to match)
+    h.weights.erase(h.weights.begin(), h.weights.begin() + static_cast<std::ptrdiff_t>(h.region_offsets[1]));
+    for (std::size_t j = 1; j < h.region_offsets.size(); ++j) h.region_offsets[j] -= q.region_offsets[1];
+  }, "region encoding must be 0, or 1 with a rank of 1 or more");
+  CageTable plain = c;  // region arrays without the compressed layout
+  plain.region_offsets.clear();
+  plain.region_rank.clear();
+  plain.affine_fit.clear();
+  plain.region_quantized.clear();
+  plain.region_quantized_offsets.clear();
+  plain.quantized.push_back(0);
+  why.clear();
+  EXPECT_FALSE(plain.IsValid(&why));
+  EXPECT_NE(why.find("region arrays without region offsets"), std::string::npos) << why;
+}
+
+// The int16 encoding (CageBindOptions::int16, the default): chosen where it meets the budget, its
+// kernels against the stored weights' result in double, AVX2 and AVX-512 bit for bit, any split.
+TEST(CageCompressed, Int16KernelsEqualTheStoredWeightsInDouble) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  const std::vector<Vec3f> pts = ArmSkin(31, 23);  // 713 points: 3 regions, the last of 201 rows
+  SerialRunner serial;
+  CageBindSummary s;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial, &s);
+  ASSERT_TRUE(c.compressed());
+  ASSERT_EQ(s.regions_quantized, 3u) << ::testing::PrintToString(c.region_rank);
+  EXPECT_LE(s.weight_error_l1_max, CageBindOptions{}.tolerance);
+  std::vector<Vec3f> moved = BentArmCage(r);
+  std::mt19937 rng(9);
+  std::normal_distribution<float> jitter(0.0f, 0.02f);
+  for (Vec3f& p : moved) p += Vec3f(jitter(rng), jitter(rng), jitter(rng));
+  const std::size_t B = pts.size(), C = c.cage_point_count();
+  std::vector<Vec3f> fast(B), avx2(B), ref(B);
+  ASSERT_TRUE((CageJob{&c, moved, fast, 0}.Run()));
+  CageJob job2{&c, moved, avx2, 0};
+  job2.kernel = CageKernel::kAvx2;
+  ASSERT_TRUE(job2.Run());
+  CageJob reference{&c, moved, ref, 0};
+  reference.kernel = CageKernel::kPortable;
+  ASSERT_TRUE(reference.Run());
+  std::vector<double> w(C);
+  double worst_fast = 0.0, worst_ref = 0.0, moved_most = 0.0;
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < B; ++i) {
+    c.RowWeights(i, w);
+    Eigen::Vector3d x = pts[i].cast<double>();
+    for (std::size_t k = 0; k < C; ++k) x += w[k] * (moved[k] - c.rest_cage_points[k]).cast<double>();
+    worst_fast = std::max(worst_fast, (fast[i].cast<double>() - x).cwiseAbs().maxCoeff());
+    worst_ref = std::max(worst_ref, (ref[i].cast<double>() - x).cwiseAbs().maxCoeff());
+    moved_most = std::max(moved_most, (x - pts[i].cast<double>()).norm());
+    differ += fast[i] != ref[i];
+  }
+  EXPECT_GT(moved_most, 0.1 * CageSize(r));  // a real deformation
+  EXPECT_LE(worst_fast, 1e-6 * CageSize(r));
+  EXPECT_LE(worst_ref, 1e-6 * CageSize(r));
+  // Fused against separate multiplies and adds: not the same bits, but the AVX2 and AVX-512 builds are.
+  if (CpuHasAvx2Fma()) {
+    EXPECT_GT(differ, 0u);
+  }
+  EXPECT_EQ(std::memcmp(fast.data(), avx2.data(), B * sizeof(Vec3f)), 0) << CpuKernelName();
+  // Through an interleaved buffer and in slices cutting blocks of 16 and regions; each build.
+  for (CageKernel kernel : {CageKernel::kAuto, CageKernel::kAvx2, CageKernel::kPortable}) {
+    const std::vector<Vec3f>& whole = kernel == CageKernel::kPortable ? ref : fast;
+    std::vector<float> buffer(5 * B, -1.0f);
+    const StridedSpan<Vec3f> strided(reinterpret_cast<Vec3f*>(buffer.data()), B, 20);
+    CageJob sj{&c, moved, strided, 0};
+    sj.kernel = kernel;
+    std::vector<Vec3f> packed(B);
+    CageJob pj{&c, moved, packed, 0};
+    pj.kernel = kernel;
+    for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 5}, {5, 13}, {13, 77}, {77, 250}, {250, 262}, {262, 700}, {700, 713}}) {
+      ASSERT_TRUE(sj.Slice(b0, e0).Run());
+      ASSERT_TRUE(pj.Slice(b0, e0).Run());
+    }
+    for (std::size_t i = 0; i < B; ++i) {
+      EXPECT_EQ(strided[i], whole[i]) << i;
+      EXPECT_EQ(packed[i], whole[i]) << i;
+      EXPECT_EQ(buffer[5 * i + 3], -1.0f);
+    }
+  }
+}
+
+// Points outside the cage (policy keep: zero rows) do not reproduce affine maps: a region with
+// them keeps the float encoding, whose α is stored.
+TEST(CageCompressed, RegionsWithZeroRowsKeepTheFloatEncoding) {
+  const RefinedCage r = RefineCage(ArmLikeCage(), 2);
+  std::vector<Vec3f> pts = ArmSkin(32, 16);  // 512 points: 2 regions
+  for (std::size_t l = 0; l < 8; ++l) pts[300 + l] = Vec3f(5.0f, 5.0f, 5.0f + static_cast<float>(l));  // far outside, in region 1
+  SerialRunner serial;
+  CageBindSummary s;
+  const CageTable c = BindCage(r, pts, CageBindOptions{}, serial, &s);
+  ASSERT_TRUE(c.compressed());
+  EXPECT_EQ(s.outside, 8u);
+  EXPECT_EQ(c.region_quantized[0], 1);
+  EXPECT_EQ(c.region_quantized[1], 0);
+  EXPECT_LE(s.weight_error_l1_max, CageBindOptions{}.tolerance);
+  const auto out = Apply(c, BentArmCage(r), serial);
+  for (std::size_t l = 0; l < 8; ++l) EXPECT_EQ(out[300 + l], pts[300 + l]);  // kept where they are
 }
 
 }  // namespace

@@ -166,6 +166,9 @@ void ExpectSameAsset(const RigAsset& x, const RigAsset& y) {
         ExpectSameVector(ca.region_rank, cb.region_rank, la.name + ".cage.region_rank");
         ExpectSameVector(ca.region_offsets, cb.region_offsets, la.name + ".cage.region_offsets");
         ExpectSameVector(ca.affine_fit, cb.affine_fit, la.name + ".cage.affine_fit");
+        ExpectSameVector(ca.region_quantized, cb.region_quantized, la.name + ".cage.region_quantized");
+        ExpectSameVector(ca.region_quantized_offsets, cb.region_quantized_offsets, la.name + ".cage.region_quantized_offsets");
+        ExpectSameVector(ca.quantized, cb.quantized, la.name + ".cage.quantized");
       }
       if (la.polyline) {
         const core::PolylineBinding &pa = *la.polyline, &pb = *lb.polyline;
@@ -437,6 +440,7 @@ void ExpectInStorage(const RigAsset& a) {
     if (l.ffd) in(l.ffd->s), in(l.ffd->order), in(l.ffd->basis[2]);
     if (l.cage) in(l.cage->weights), in(l.cage->rest_points), in(l.cage->row_offsets), in(l.cage->columns);
     if (l.cage) in(l.cage->region_rank), in(l.cage->region_offsets), in(l.cage->affine_fit);
+    if (l.cage) in(l.cage->region_quantized), in(l.cage->region_quantized_offsets), in(l.cage->quantized);
     if (l.polyline) in(l.polyline->offsets);
     const void* table = l.ffd ? static_cast<const void*>(l.ffd.get()) : l.cage ? static_cast<const void*>(l.cage.get()) : l.polyline.get();
     outside += !(static_cast<const std::byte*>(table) >= lo && static_cast<const std::byte*>(table) < hi);
@@ -776,7 +780,7 @@ TEST(RigAsset, CompressedCageTablesRoundTripEvaluateAlikeAndHostileRegionsAreRej
   };
   auto expect = [&](const std::function<void(core::CageTable&)>& edit, const std::string& reason) {
     const std::string why = rejection(edit);
-    EXPECT_NE(why.find("section \"layers\": layer 2 (wrist_cage): cage table: " + reason), std::string::npos) << why;
+    EXPECT_NE(why.find("section \"layers\": layer 2 (wrist_cage): cage table: " + reason), std::string::npos) << why << " (expected " << reason << ")";
   };
   expect([](core::CageTable& c) { c.region_rank[0] = core::CageTable::kMaxRank + 1; }, "compressed table: region rank out of range");
   expect([](core::CageTable& c) { c.region_rank[0] = -2; }, "compressed table: region rank out of range");
@@ -789,6 +793,15 @@ TEST(RigAsset, CompressedCageTablesRoundTripEvaluateAlikeAndHostileRegionsAreRej
   expect([](core::CageTable& c) { c.affine_fit.pop_back(); }, "compressed table: affine fit must be 4·#C");
   expect([](core::CageTable& c) { c.dense = true; }, "compressed table with dense or CSR arrays");
   expect([](core::CageTable& c) { c.region_offsets.clear(); }, "region arrays without region offsets");
+  // Version 5's int16 regions.
+  expect([](core::CageTable& c) { c.region_quantized[0] = 2; }, "compressed table: region encoding must be 0, or 1 with a rank of 1 or more");
+  expect([](core::CageTable& c) { c.region_quantized.pop_back(); }, "compressed table: #regions encodings and #regions+1 int16 offsets");
+  expect([](core::CageTable& c) { c.region_quantized_offsets[0] = 1; }, "compressed table: #regions encodings and #regions+1 int16 offsets");
+  expect([](core::CageTable& c) { c.quantized.push_back(7); }, "compressed table: int16 offsets disagree with the int16 values");
+  expect([](core::CageTable& c) {
+    c.region_quantized_offsets.back() += 16;
+    c.quantized.resize(c.quantized.size() + 16);
+  }, "compressed table: region 0 int16 size disagrees with its rank");
   EXPECT_NE(rejection([](core::CageTable& c) { c.affine_fit[3] = std::numeric_limits<float>::quiet_NaN(); })
                 .find("cage.affine_fit: value 3 is not a finite number"),
             std::string::npos);
@@ -888,7 +901,7 @@ TEST(RigAsset, HugeCountsBadSectionTablesAndOtherVersionsAreRejected) {
   {  // another format version names both
     RawFile f;
     f.Set<std::uint32_t>(8, 2);
-    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 4");
+    EXPECT_EQ(f.Rejected(), "header: format version 2, this build reads version 5");
     EXPECT_EQ(RigAssetFileVersion(Span(f.bytes)), 2u);
   }
   {  // the other byte order
@@ -928,9 +941,10 @@ TEST(RigAsset, TheStoredStructuresHaveTheFieldsTheFormatKnows) {
   EXPECT_EQ(sizeof(rig::RigSecondary), 28u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdBinding), 440u) << kMessage;
   EXPECT_EQ(sizeof(core::FfdLattice), 84u) << kMessage;
-  // 328: every field but the runtime's none (version 4 stores the compressed layout's
-  // region_rank, region_offsets and affine_fit too).
-  EXPECT_EQ(sizeof(core::CageTable), 328u) << kMessage;
+  // 448: every field but the runtime's none (version 4 stores the compressed layout's
+  // region_rank, region_offsets and affine_fit too; version 5 its int16 regions' region_quantized,
+  // region_quantized_offsets and quantized).
+  EXPECT_EQ(sizeof(core::CageTable), 448u) << kMessage;
   EXPECT_EQ(sizeof(core::PolylineBinding), 168u) << kMessage;
   EXPECT_EQ(sizeof(rig::Skeleton), 120u) << kMessage;
   EXPECT_EQ(sizeof(rig::Transform), 48u) << kMessage;

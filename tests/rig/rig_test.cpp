@@ -978,7 +978,8 @@ bool SameFfdTable(const core::FfdBinding& a, const core::FfdBinding& b) {
 bool SameCageTable(const core::CageTable& a, const core::CageTable& b) {
   return a.rest_cage_points == b.rest_cage_points && a.rest_points == b.rest_points && a.dense == b.dense && a.weights == b.weights &&
          a.row_offsets == b.row_offsets && a.columns == b.columns && a.region_rank == b.region_rank &&
-         a.region_offsets == b.region_offsets && a.affine_fit == b.affine_fit;
+         a.region_offsets == b.region_offsets && a.affine_fit == b.affine_fit && a.region_quantized == b.region_quantized &&
+         a.region_quantized_offsets == b.region_quantized_offsets && a.quantized == b.quantized;
 }
 
 // Every table and the skin at a bent pose of `a` equal to `b`'s, bit for bit.

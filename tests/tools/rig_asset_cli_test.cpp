@@ -54,7 +54,7 @@ TEST(RigAssetCli, TheCompiledArmPosesByteForByteLikeItsSource) {
   // exo rig info reads it.
   r = Exo("rig info " + ShellQuote(exo));
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_NE(r.output.find("compiled rig, format version 4"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("compiled rig, format version 5"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("animations: 3 (\"bend\", \"step\", \"cubic\")"), std::string::npos) << r.output;
   r = Exo("rig info --json " + ShellQuote(exo));
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -206,7 +206,7 @@ TEST(RigAssetCli, BadCompiledRigsExitTwoWithAReasonAndCompileKeepsTheOldFile) {
   WriteText(dir / "v7.exo", bytes);
   r = Exo("pose " + ShellQuote(dir / "v7.exo") + " -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("v7.exo: header: format version 7, this build reads version 4"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("v7.exo: header: format version 7, this build reads version 5"), std::string::npos) << r.output;
   // Not a compiled rig at all.
   r = Exo("pose " + ShellQuote(dir / "missing.exo") + " -o " + ShellQuote(out));
   EXPECT_EQ(r.exit_code, 2) << r.output;

@@ -53,6 +53,8 @@ struct RegionOut {
   std::size_t nnz = 0;
   double error_l1 = 0.0;
   bool full_eigen = false;  // needed more ranks than the subspace iteration's block
+  bool quantized = false;            // the int16 encoding (floats: the scales)
+  std::vector<std::int16_t> q16;     // its V̂ and Û
 };
 
 // Exact rows of W (n by C, double) into the region: dense rows, or CSR when their fill is at most
@@ -138,10 +140,63 @@ Eigen::MatrixXd LeadingEigenvectors(const Eigen::MatrixXd& M, std::size_t count)
 // eigen-decomposition once the block would be half of #C or more.
 constexpr std::size_t kSubspaceBlock = 48;
 
+// The int16 encoding of rank R of a region (exo/core/cage.h): α_i = [1, r_i − o] derived from the
+// rest point (alpha_derived, n by 4), V̂ = round(V / s_v) per rank (V the leading R eigenvectors),
+// the effective basis Ve = (I − A·F)ᵀ·V̂ (what the runtime applies: it projects D − A·F·D), U fitted
+// to it by least squares (which absorbs most of V̂'s rounding), then Û = round(U / s) per rank, s
+// rounded to float. True, with the floats (the scales), the int16 values and the largest row error
+// ‖w' − w‖₁ of what is stored, when that error is within `tolerance`.
+bool QuantizedCandidate(const Eigen::MatrixXd& Wn, const Eigen::MatrixXd& alpha_derived, const Eigen::MatrixXd& A,
+                        const Eigen::MatrixXd& F, const Eigen::MatrixXd& V, std::size_t R, double tolerance,
+                        std::vector<float>& floats, std::vector<std::int16_t>& q16, double& error) {
+  const std::size_t n = static_cast<std::size_t>(Wn.rows()), C = static_cast<std::size_t>(Wn.cols());
+  const Eigen::Index Ri = static_cast<Eigen::Index>(R), Ci = static_cast<Eigen::Index>(C);
+  const std::size_t R8 = (R + 7) / 8 * 8, Q = CageTable::kQuantRows;
+  Eigen::MatrixXd Vq(Ci, Ri);
+  for (Eigen::Index q = 0; q < Ri; ++q) {
+    const double top = V.col(q).cwiseAbs().maxCoeff();
+    const double sv = top > 0.0 ? top / 32767.0 : 1.0;
+    for (Eigen::Index k = 0; k < Ci; ++k) Vq(k, q) = std::round(V(k, q) / sv);
+  }
+  const Eigen::MatrixXd Ve = Vq - F.transpose() * (A.transpose() * Vq);  // C by R
+  const Eigen::MatrixXd Wq = Wn - alpha_derived * F;                     // n by C
+  const Eigen::MatrixXd gram = Ve.transpose() * Ve;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(gram);
+  if (ldlt.info() != Eigen::Success) return false;
+  const Eigen::MatrixXd U = ldlt.solve(Ve.transpose() * Wq.transpose()).transpose();  // n by R
+  if (!U.allFinite()) return false;
+  std::vector<float> scales(R);
+  Eigen::MatrixXd Uq(static_cast<Eigen::Index>(n), Ri);
+  for (Eigen::Index q = 0; q < Ri; ++q) {
+    const double top = U.col(q).cwiseAbs().maxCoeff();
+    const float s = static_cast<float>(top / 32767.0);
+    scales[static_cast<std::size_t>(q)] = s;
+    for (Eigen::Index l = 0; l < static_cast<Eigen::Index>(n); ++l)
+      Uq(l, q) = s > 0.0f ? std::clamp(std::round(U(l, q) / s), -32767.0, 32767.0) : 0.0;
+  }
+  Eigen::MatrixXd Us = Uq;
+  for (Eigen::Index q = 0; q < Ri; ++q) Us.col(q) *= static_cast<double>(scales[static_cast<std::size_t>(q)]);
+  error = (Us * Ve.transpose() - Wq).rowwise().lpNorm<1>().maxCoeff();
+  if (!(error <= tolerance)) return false;
+  floats = std::move(scales);
+  q16.assign(CageRegionQuantized(n, static_cast<int>(R), C, true), 0);
+  for (std::size_t k = 0; k < C; ++k)
+    for (std::size_t q = 0; q < R; ++q)
+      q16[k * R8 + q] = static_cast<std::int16_t>(Vq(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(q)));
+  std::int16_t* u = q16.data() + C * R8;
+  for (std::size_t l = 0; l < n; ++l)
+    for (std::size_t q = 0; q < R; ++q)
+      u[(l / Q) * Q * R + Q * q + l % Q] = static_cast<std::int16_t>(Uq(static_cast<Eigen::Index>(l), static_cast<Eigen::Index>(q)));
+  return true;
+}
+
+// Ranks beyond the float encoding's that the int16 encoding may try (its rounding may ask for a few more).
+constexpr std::size_t kQuantizedExtraRanks = 12;
+
 // The compressed region of least floats whose rows are within `tolerance` (‖e_i‖₁) of W's, or
 // the exact rows when they take fewer. F = (AᵀA)⁻¹Aᵀ as stored (float values), A = [1, P − o].
 void StoreCompressed(const Eigen::MatrixXd& W, std::size_t n, const Eigen::MatrixXd& A, const Eigen::MatrixXd& F,
-                     double tolerance, double csr_fill, RegionOut& out) {
+                     const Eigen::MatrixXd& alpha_derived, double tolerance, double csr_fill, bool int16, RegionOut& out) {
   const std::size_t C = static_cast<std::size_t>(W.cols());
   const Eigen::Index N = static_cast<Eigen::Index>(n);
   const Eigen::MatrixXd Wn = W.topRows(N);
@@ -188,6 +243,24 @@ void StoreCompressed(const Eigen::MatrixXd& W, std::size_t n, const Eigen::Matri
         out.floats = std::move(f);
         out.error_l1 = err;
         out.nnz = out.floats.size();
+        // The int16 encoding when it meets the budget at this rank or a few more (rows that
+        // reproduce affine maps only: their α is derived, not stored).
+        const std::size_t last = std::min({R + kQuantizedExtraRanks, max_rank, static_cast<std::size_t>(eigenvectors.cols())});
+        for (std::size_t Rq = std::max<std::size_t>(R, 1); int16 && R >= 1 && Rq <= last; ++Rq) {
+          std::vector<float> scales;
+          std::vector<std::int16_t> q16;
+          double qerr = 0.0;
+          if (!QuantizedCandidate(Wn, alpha_derived, A, F, eigenvectors.leftCols(static_cast<Eigen::Index>(Rq)), Rq,
+                                  tolerance, scales, q16, qerr))
+            continue;
+          out.rank = static_cast<int>(Rq);
+          out.quantized = true;
+          out.floats = std::move(scales);
+          out.q16 = std::move(q16);
+          out.error_l1 = qerr;
+          out.nnz = out.floats.size() + out.q16.size();
+          break;
+        }
         return;
       }
     }
@@ -221,11 +294,13 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   // The affine basis A = [1, P − o] (o the mean rest cage point) and F = (AᵀA)⁻¹Aᵀ, as stored.
   Eigen::MatrixXd A(static_cast<Eigen::Index>(C), 4), F;
   if (compress) {
-    const Eigen::RowVector3d o = refined.coarse_points.colwise().mean();
+    // o and P as the runtime has them (floats; CageTable::AffineOrigin), so that the int16
+    // encoding's derived α = [1, r − o] is the one the runtime forms.
+    const Eigen::RowVector3d o = table.AffineOrigin().cast<double>().transpose();
     for (std::size_t k = 0; k < C; ++k) {
       const Eigen::Index ki = static_cast<Eigen::Index>(k);
       A(ki, 0) = 1.0;
-      A.block<1, 3>(ki, 1) = refined.coarse_points.row(ki) - o;
+      A.block<1, 3>(ki, 1) = table.rest_cage_points[k].cast<double>().transpose() - o;
     }
     F = (A.transpose() * A).ldlt().solve(A.transpose());
     table.affine_fit.resize(4 * C);
@@ -329,7 +404,15 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
             W(static_cast<Eigen::Index>(row), static_cast<Eigen::Index>(k)) = scale * w[k];
         }
       }
-      if (compress) StoreCompressed(W, n, A, F, options.tolerance, options.csr_fill, stored[j]);
+      if (compress) {
+        Eigen::MatrixXd alpha_derived(static_cast<Eigen::Index>(n), 4);
+        const Eigen::Vector3d o = table.AffineOrigin().cast<double>();
+        for (std::size_t l = 0; l < n; ++l) {
+          alpha_derived(static_cast<Eigen::Index>(l), 0) = 1.0;
+          alpha_derived.block<1, 3>(static_cast<Eigen::Index>(l), 1) = (points[first + l].cast<double>() - o).transpose();
+        }
+        StoreCompressed(W, n, A, F, alpha_derived, options.tolerance, options.csr_fill, options.int16, stored[j]);
+      }
       else StoreExact(W, n, options.csr_fill, stored[j]);
       const std::size_t now = done.fetch_add(n) + n;
       std::lock_guard lock(mutex);
@@ -348,14 +431,16 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
   });
 
   // The table from the regions, in order.
-  std::size_t nnz = 0, low_rank = 0, stored_bytes = 0, full_eigen = 0;
+  std::size_t nnz = 0, low_rank = 0, stored_bytes = 0, full_eigen = 0, quantized = 0;
   double err = 0.0, rank_sum = 0.0;
   bool any_compressed = false;
   for (const RegionOut& g : stored) {
     nnz += g.nnz;
     full_eigen += g.full_eigen;
     err = std::max(err, g.error_l1);
-    stored_bytes += g.floats.size() * sizeof(float) + g.columns.size() * sizeof(std::int32_t);
+    stored_bytes += g.floats.size() * sizeof(float) + g.columns.size() * sizeof(std::int32_t) +
+                    g.q16.size() * sizeof(std::int16_t);
+    quantized += g.quantized;
     if (g.rank >= 0) {
       any_compressed = true;
       ++low_rank;
@@ -371,11 +456,17 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     table.region_offsets.reserve(regions + 1);
     table.region_offsets.push_back(0);
     std::size_t floats = 0;
+    std::size_t int16s = 0;
     for (std::size_t j = 0; j < regions; ++j) {
       const std::size_t n = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
-      floats += CageRegionFloats(n, stored[j].rank, C);
+      floats += CageRegionFloats(n, stored[j].rank, C, stored[j].quantized);
+      int16s += CageRegionQuantized(n, stored[j].rank, C, stored[j].quantized);
     }
     table.weights.reserve(floats);
+    table.quantized.reserve(int16s);
+    table.region_quantized.reserve(regions);
+    table.region_quantized_offsets.reserve(regions + 1);
+    table.region_quantized_offsets.push_back(0);
     for (std::size_t j = 0; j < regions; ++j) {
       RegionOut& g = stored[j];
       const std::size_t n = std::min(CageTable::kRegionRows, B - j * CageTable::kRegionRows);
@@ -391,6 +482,10 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
       }
       table.region_rank.push_back(g.rank);
       table.region_offsets.push_back(table.weights.size());
+      table.region_quantized.push_back(g.quantized ? 1 : 0);
+      table.quantized.insert(table.quantized.end(), g.q16.begin(), g.q16.end());
+      table.region_quantized_offsets.push_back(table.quantized.size());
+      std::vector<std::int16_t>().swap(g.q16);
       std::vector<float>().swap(g.floats);
       std::vector<std::int32_t>().swap(g.columns);
     }
@@ -467,6 +562,7 @@ CageTable BindCage(const RefinedCage& refined, std::span<const Vec3f> points, co
     summary->regions = regions;
     summary->regions_low_rank = low_rank;
     summary->regions_full_eigen = full_eigen;
+    summary->regions_quantized = quantized;
     summary->mean_rank = low_rank ? rank_sum / static_cast<double>(low_rank) : 0.0;
     summary->mvc_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }

@@ -187,6 +187,7 @@ class CageDeformer final : public Deformer {
     out["error_bound"] = s.weight_error_l1_max * s.cage_size;
     out["regions"] = s.regions;
     out["regions_low_rank"] = s.regions_low_rank;
+    out["regions_int16"] = s.regions_quantized;
     out["mean_rank"] = s.mean_rank;
     out["nonzeros"] = s.nonzeros;
     out["table_bytes"] = s.table_bytes;

@@ -31,7 +31,7 @@ namespace exo::rig {
 inline constexpr char kRigAssetMagic[8] = {'\x89', 'E', 'X', 'O', '\r', '\n', '\x1a', '\n'};
 /// The format version this build reads and writes (a file of any other version is rejected,
 /// naming both).
-inline constexpr std::uint32_t kRigAssetVersion = 4;  // 2: pose-space correctives; 3: contacts' volume tolerance; 4: compressed cage tables
+inline constexpr std::uint32_t kRigAssetVersion = 5;  // 2: pose-space correctives; 3: contacts' volume tolerance; 4: compressed cage tables; 5: their int16 regions
 /// Written as a native u32 by a little-endian writer; read back as 0x04030201 on a big-endian
 /// machine or from a byte-swapped file.
 inline constexpr std::uint32_t kRigAssetEndianTag = 0x01020304u;

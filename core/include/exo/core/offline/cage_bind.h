@@ -212,6 +212,11 @@ struct CageBindOptions {
   /// iteration on a block of 48 (96, … when a region needs more; the full eigen-decomposition
   /// once the block would reach #C / 2). 0: the exact table (dense or CSR).
   double tolerance = 1e-4;
+  /// Compressed regions whose points reproduce affine maps (every point inside) may take the
+  /// int16 encoding (exo/core/cage.h): 16-bit V and U with a float scale per rank, α derived from
+  /// the rest point, U fitted to the rounded V, the rank raised (up to 12 more) until the rows as
+  /// stored are within `tolerance`; false: the float encoding only.
+  bool int16 = true;
   /// Called now and then with (points done, total) from any thread (serialised).
   std::function<void(std::size_t, std::size_t)> progress;
 
@@ -236,6 +241,9 @@ struct CageBindSummary {
   /// Regions whose rank search went beyond the subspace iteration's blocks (48, then 96 … while
   /// below #C / 2 vectors) and used the full eigen-decomposition.
   std::size_t regions_full_eigen = 0;
+  /// Low-rank regions stored in the int16 encoding (exo/core/cage.h: 16-bit V and U with a scale
+  /// per rank, α derived from the rest point), chosen where it meets the budget.
+  std::size_t regions_quantized = 0;
   double mean_rank = 0.0;              ///< over the low-rank regions
 };
 

@@ -1,0 +1,66 @@
+// Internal: the projection of an int16 region of the compressed cage layout (cage_kernel.h,
+// QuantRegionArgs), written once for the AVX2 and the AVX-512 builds so that both give the same
+// bits: included by cage_kernel_avx2.cpp and cage_kernel_avx512.cpp inside their target region,
+// in an anonymous namespace, after <immintrin.h>.
+//
+// G_q = s_q·Σ_k V̂_kq d_k, d_k = (P'_k − P_k) − (M_0 + (P_k − o)·M_1..3) (passed in, or computed
+// the same way), 8 ranks to a vector, k in order with fused multiply-adds; then times s_q.
+
+// d_k, the displacement of cage point k less the affine fit M, with separate multiplies and adds
+// in cage.cpp's order (Residual): the same bits as the residual cage.cpp passes in.
+inline void QuantResidual(const QuantRegionArgs& a, std::size_t k, float* d) {
+  const float* m = a.moved + 3 * k;
+  const float* p = a.rest + 3 * k;
+  const float* M = a.affine;
+  const __m128 px = _mm_sub_ss(_mm_set_ss(p[0]), _mm_set_ss(a.origin[0]));
+  const __m128 py = _mm_sub_ss(_mm_set_ss(p[1]), _mm_set_ss(a.origin[1]));
+  const __m128 pz = _mm_sub_ss(_mm_set_ss(p[2]), _mm_set_ss(a.origin[2]));
+  for (int c = 0; c < 3; ++c) {
+    __m128 fit = _mm_add_ss(_mm_set_ss(M[c]), _mm_mul_ss(px, _mm_set_ss(M[3 + c])));
+    fit = _mm_add_ss(fit, _mm_mul_ss(py, _mm_set_ss(M[6 + c])));
+    fit = _mm_add_ss(fit, _mm_mul_ss(pz, _mm_set_ss(M[9 + c])));
+    d[c] = _mm_cvtss_f32(_mm_sub_ss(_mm_sub_ss(_mm_set_ss(m[c]), _mm_set_ss(p[c])), fit));
+  }
+}
+
+template <int NC>
+void QuantProjectChunks(const QuantRegionArgs& a, std::size_t R8, std::size_t q0, float* gx, float* gy, float* gz) {
+  __m256 ax[NC], ay[NC], az[NC];
+  for (int c = 0; c < NC; ++c) ax[c] = ay[c] = az[c] = _mm256_setzero_ps();
+  for (std::size_t k = 0; k < a.C; ++k) {
+    float dk[3];
+    const float* d = a.residual ? a.residual + 3 * k : (QuantResidual(a, k, dk), dk);
+    const __m256 dx = _mm256_set1_ps(d[0]), dy = _mm256_set1_ps(d[1]), dz = _mm256_set1_ps(d[2]);
+    const std::int16_t* v = a.vq + k * R8 + q0;
+    _mm_prefetch(reinterpret_cast<const char*>(v + 2 * kPrefetchAhead), _MM_HINT_T0);
+    for (int c = 0; c < NC; ++c) {
+      const __m256 vv = _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v + 8 * c))));
+      ax[c] = _mm256_fmadd_ps(vv, dx, ax[c]);
+      ay[c] = _mm256_fmadd_ps(vv, dy, ay[c]);
+      az[c] = _mm256_fmadd_ps(vv, dz, az[c]);
+    }
+  }
+  for (int c = 0; c < NC; ++c) {
+    _mm256_storeu_ps(gx + q0 + 8 * static_cast<std::size_t>(c), ax[c]);
+    _mm256_storeu_ps(gy + q0 + 8 * static_cast<std::size_t>(c), ay[c]);
+    _mm256_storeu_ps(gz + q0 + 8 * static_cast<std::size_t>(c), az[c]);
+  }
+}
+
+// gx, gy, gz: R8 floats each; lanes from R on are left as summed (never used).
+inline void QuantProject(const QuantRegionArgs& a, float* gx, float* gy, float* gz) {
+  const std::size_t R8 = (a.R + 7) / 8 * 8;
+  for (std::size_t q0 = 0; q0 < R8; q0 += 32) {
+    switch ((R8 - q0) / 8) {
+      case 1: QuantProjectChunks<1>(a, R8, q0, gx, gy, gz); break;
+      case 2: QuantProjectChunks<2>(a, R8, q0, gx, gy, gz); break;
+      case 3: QuantProjectChunks<3>(a, R8, q0, gx, gy, gz); break;
+      default: QuantProjectChunks<4>(a, R8, q0, gx, gy, gz); break;
+    }
+  }
+  for (std::size_t q = 0; q < a.R; ++q) {
+    gx[q] *= a.scales[q];
+    gy[q] *= a.scales[q];
+    gz[q] *= a.scales[q];
+  }
+}
