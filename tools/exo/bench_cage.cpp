@@ -106,14 +106,21 @@ core::CageTable TileRegions(const core::CageTable& t, std::size_t vertices) {
   out.rest_points.resize(vertices);
   for (std::size_t i = 0; i < vertices; ++i) out.rest_points[i] = t.rest_points[i % B];
   out.region_offsets.push_back(0);
+  out.region_quantized_offsets.push_back(0);
   for (std::size_t j = 0; j < out.region_count(); ++j) {
     const std::size_t src = j % regions;
     const std::size_t rows = std::min(core::CageTable::kRegionRows, vertices - j * core::CageTable::kRegionRows);
-    const std::size_t n = core::CageRegionFloats(rows, t.region_rank[src], C);
+    const std::size_t n = core::CageRegionFloats(rows, t.region_rank[src], C, t.region_quantized[src] != 0);
     const auto from = t.weights.begin() + static_cast<std::ptrdiff_t>(t.region_offsets[src]);
     out.weights.insert(out.weights.end(), from, from + static_cast<std::ptrdiff_t>(n));
     out.region_rank.push_back(t.region_rank[src]);
     out.region_offsets.push_back(out.weights.size());
+    const bool q = t.region_quantized[src] != 0;
+    const std::size_t m = core::CageRegionQuantized(rows, t.region_rank[src], C, q);
+    const auto qfrom = t.quantized.begin() + static_cast<std::ptrdiff_t>(t.region_quantized_offsets[src]);
+    out.quantized.insert(out.quantized.end(), qfrom, qfrom + static_cast<std::ptrdiff_t>(m));
+    out.region_quantized.push_back(q ? 1 : 0);
+    out.region_quantized_offsets.push_back(out.quantized.size());
   }
   return out;
 }
@@ -188,17 +195,21 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
     struct Layout {
       const char* name;
       double csr_fill, prune, tolerance;
+      bool int16 = true;
     };
     const core::CageBindOptions defaults;
     const std::vector<Layout> layouts =
-        arm ? std::vector<Layout>{{"dense", 0.0, 0.0, 0.0}, {"compressed", 0.0, 0.0, defaults.tolerance}}
+        arm ? std::vector<Layout>{{"dense", 0.0, 0.0, 0.0}, {"compressed_float", 0.0, 0.0, defaults.tolerance, false},
+                                  {"compressed", 0.0, 0.0, defaults.tolerance}}
             : std::vector<Layout>{{"dense", 0.0, 0.0, 0.0}, {"csr", 1.0, 0.0, 0.0}, {"csr_pruned", 1.0, 0.01, 0.0},
+                                  {"compressed_float", 0.0, 0.0, defaults.tolerance, false},
                                   {"compressed", 0.0, 0.0, defaults.tolerance}};
     for (const Layout& layout : layouts) {
       core::CageBindOptions bo;
       bo.csr_fill = layout.csr_fill;
       bo.prune = layout.prune;
       bo.tolerance = layout.tolerance;
+      bo.int16 = layout.int16;
       core::ThreadPool bind_pool(o.threads.back());
       core::CageBindSummary summary;
       const core::CageTable bound = core::BindCage(refined, sample, bo, bind_pool, &summary);
@@ -225,6 +236,7 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
           r["tolerance"] = layout.tolerance;
           r["weight_error_l1_max"] = summary.weight_error_l1_max;
           r["regions_low_rank"] = summary.regions_low_rank;
+          r["regions_int16"] = summary.regions_quantized;
           r["regions"] = summary.regions;
           r["mean_rank"] = summary.mean_rank;
         }
