@@ -137,17 +137,20 @@ void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const f
     const __m256 px = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, idx, mask, 4), ox);
     const __m256 py = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base + 1, idx, mask, 4), oy);
     const __m256 pz = _mm256_sub_ps(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base + 2, idx, mask, 4), oz);
-    __m256* acc[3] = {&x[h], &y[h], &z[h]};
-    for (int c = 0; c < 3; ++c) {
-      __m256 v = _mm256_fmadd_ps(px, _mm256_set1_ps(M[3 + c]), _mm256_set1_ps(M[c]));
-      v = _mm256_fmadd_ps(py, _mm256_set1_ps(M[6 + c]), v);
-      *acc[c] = _mm256_fmadd_ps(pz, _mm256_set1_ps(M[9 + c]), v);
-    }
+    // M_c + (r − o)·M_1..3,c per component (no pointers to the accumulators: they stay in registers).
+    auto fit = [&](int c) {
+      const __m256 v = _mm256_fmadd_ps(px, _mm256_set1_ps(M[3 + c]), _mm256_set1_ps(M[c]));
+      return _mm256_fmadd_ps(pz, _mm256_set1_ps(M[9 + c]), _mm256_fmadd_ps(py, _mm256_set1_ps(M[6 + c]), v));
+    };
+    x[h] = fit(0);
+    y[h] = fit(1);
+    z[h] = fit(2);
   }
   for (std::size_t q = 0; q < R; ++q) {
     const __m256 g0 = _mm256_broadcast_ss(gx + q), g1 = _mm256_broadcast_ss(gy + q), g2 = _mm256_broadcast_ss(gz + q);
+    // One line of Û a step, 8 KB ahead (the half-blocks of a block share their lines).
+    _mm_prefetch(reinterpret_cast<const char*>(u[0] + 16 * q + 2 * kPrefetchAhead), _MM_HINT_T0);
     for (int h = 0; h < NH; ++h) {
-      _mm_prefetch(reinterpret_cast<const char*>(u[h] + 16 * q + kPrefetchAhead), _MM_HINT_T0);
       const __m256 uu =
           _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u[h] + 16 * q))));
       x[h] = _mm256_fmadd_ps(uu, g0, x[h]);
@@ -179,9 +182,9 @@ void QuantizedRegionAvx2(const QuantRegionArgs& a) {
   QuantProject(a, gx, gy, gz);
   std::size_t b = a.lo / 8 * 8;
   while (b < a.hi) {
-    if (b + 24 < a.hi) {
-      QuantRows<4>(a, b, gx, gy, gz);
-      b += 32;
+    if (b + 16 < a.hi) {  // 3 half-blocks: 9 accumulators, 3 broadcasts, one value (4 would spill)
+      QuantRows<3>(a, b, gx, gy, gz);
+      b += 24;
     } else if (b + 8 < a.hi) {
       QuantRows<2>(a, b, gx, gy, gz);
       b += 16;

@@ -133,12 +133,14 @@ void QuantBlocks(const QuantRegionArgs& a, std::size_t b, const float* gx, const
     px = _mm512_sub_ps(px, ox);
     py = _mm512_sub_ps(py, oy);
     pz = _mm512_sub_ps(pz, oz);
-    __m512* acc[3] = {&x[j], &y[j], &z[j]};
-    for (int c = 0; c < 3; ++c) {
-      __m512 v = _mm512_fmadd_ps(px, _mm512_set1_ps(M[3 + c]), _mm512_set1_ps(M[c]));
-      v = _mm512_fmadd_ps(py, _mm512_set1_ps(M[6 + c]), v);
-      *acc[c] = _mm512_fmadd_ps(pz, _mm512_set1_ps(M[9 + c]), v);
-    }
+    // M_c + (r − o)·M_1..3,c per component (no pointers to the accumulators: they stay in registers).
+    auto fit = [&](int c) {
+      const __m512 v = _mm512_fmadd_ps(px, _mm512_set1_ps(M[3 + c]), _mm512_set1_ps(M[c]));
+      return _mm512_fmadd_ps(pz, _mm512_set1_ps(M[9 + c]), _mm512_fmadd_ps(py, _mm512_set1_ps(M[6 + c]), v));
+    };
+    x[j] = fit(0);
+    y[j] = fit(1);
+    z[j] = fit(2);
   }
   for (std::size_t q = 0; q < R; ++q) {
     const __m512 g0 = _mm512_set1_ps(gx[q]), g1 = _mm512_set1_ps(gy[q]), g2 = _mm512_set1_ps(gz[q]);
