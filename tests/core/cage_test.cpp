@@ -781,14 +781,16 @@ TEST(CageCompressed, RanksAreThoseOfTheExactEigenvectors) {
   ASSERT_TRUE(c.compressed());
   EXPECT_EQ(summary.regions_quantized, 0u);
   EXPECT_EQ(summary.regions_full_eigen, 0u) << ::testing::PrintToString(c.region_rank);  // within the block
-  // The int16 encoding takes the float encoding's rank or up to 12 more (its rounding).
+  // The int16 encoding takes the float encoding's rank or up to 12 more (its rounding), the
+  // first that meets the budget: on this arm a few more.
   CageBindSummary s16;
   const CageTable q = BindCage(r, pts, CageBindOptions{}, serial, &s16);
   EXPECT_GT(s16.regions_quantized, 0u);
   for (std::size_t j = 0; j < q.region_count(); ++j) {
     if (!q.region_quantized[j]) continue;
     EXPECT_GE(q.region_rank[j], c.region_rank[j]) << j;
-    EXPECT_LE(q.region_rank[j], c.region_rank[j] + 12) << j;
+    EXPECT_LE(q.region_rank[j], c.region_rank[j] + 4) << j << ": " << ::testing::PrintToString(q.region_rank) << " against "
+                                                       << ::testing::PrintToString(c.region_rank);
   }
   const std::size_t C = c.cage_point_count();
   const Eigen::Index Ci = static_cast<Eigen::Index>(C);

@@ -140,30 +140,43 @@ Eigen::MatrixXd LeadingEigenvectors(const Eigen::MatrixXd& M, std::size_t count)
 // eigen-decomposition once the block would be half of #C or more.
 constexpr std::size_t kSubspaceBlock = 48;
 
-// The int16 encoding of rank R of a region (exo/core/cage.h): α_i = [1, r_i − o] derived from the
-// rest point (alpha_derived, n by 4), V̂ = round(V / s_v) per rank (V the leading R eigenvectors),
-// the effective basis Ve = (I − A·F)ᵀ·V̂ (what the runtime applies: it projects D − A·F·D), U fitted
-// to it by least squares (which absorbs most of V̂'s rounding), then Û = round(U / s) per rank, s
-// rounded to float. True, with the floats (the scales), the int16 values and the largest row error
-// ‖w' − w‖₁ of what is stored, when that error is within `tolerance`.
-bool QuantizedCandidate(const Eigen::MatrixXd& Wn, const Eigen::MatrixXd& alpha_derived, const Eigen::MatrixXd& A,
-                        const Eigen::MatrixXd& F, const Eigen::MatrixXd& V, std::size_t R, double tolerance,
-                        std::vector<float>& floats, std::vector<std::int16_t>& q16, double& error) {
-  const std::size_t n = static_cast<std::size_t>(Wn.rows()), C = static_cast<std::size_t>(Wn.cols());
-  const Eigen::Index Ri = static_cast<Eigen::Index>(R), Ci = static_cast<Eigen::Index>(C);
-  const std::size_t R8 = (R + 7) / 8 * 8, Q = CageTable::kQuantRows;
-  Eigen::MatrixXd Vq(Ci, Ri);
-  for (Eigen::Index q = 0; q < Ri; ++q) {
-    const double top = V.col(q).cwiseAbs().maxCoeff();
-    const double sv = top > 0.0 ? top / 32767.0 : 1.0;
-    for (Eigen::Index k = 0; k < Ci; ++k) Vq(k, q) = std::round(V(k, q) / sv);
+// The int16 encoding's candidates for a region (exo/core/cage.h), ranks up to `last`: α_i =
+// [1, r_i − o] derived from the rest point (alpha_derived, n by 4), V̂ = round(V / s_v) per rank (V
+// the leading eigenvectors), the effective basis Ve = (I − A·F)ᵀ·V̂ (what the runtime applies: it
+// projects D − A·F·D). A column of V̂ and of Ve depends on its rank alone, so the products the least
+// squares fit of every candidate rank needs, VeᵀVe and Veᵀ·Wqᵀ (Wq = W − α·F), are made once for
+// `last` ranks and each candidate takes their leading rows and columns.
+struct QuantizedBasis {
+  Eigen::MatrixXd Vq, Ve, gram, rhs, Wq;  // C by last, C by last, last by last, last by n, n by C
+  QuantizedBasis(const Eigen::MatrixXd& Wn, const Eigen::MatrixXd& alpha_derived, const Eigen::MatrixXd& A,
+                 const Eigen::MatrixXd& F, const Eigen::MatrixXd& V) {
+    const Eigen::Index C = V.rows(), R = V.cols();
+    Vq.resize(C, R);
+    for (Eigen::Index q = 0; q < R; ++q) {
+      const double top = V.col(q).cwiseAbs().maxCoeff();
+      const double sv = top > 0.0 ? top / 32767.0 : 1.0;
+      for (Eigen::Index k = 0; k < C; ++k) Vq(k, q) = std::round(V(k, q) / sv);
+    }
+    Ve = Vq - F.transpose() * (A.transpose() * Vq);
+    Wq = Wn - alpha_derived * F;
+    gram = Ve.transpose() * Ve;
+    rhs = Ve.transpose() * Wq.transpose();
   }
-  const Eigen::MatrixXd Ve = Vq - F.transpose() * (A.transpose() * Vq);  // C by R
-  const Eigen::MatrixXd Wq = Wn - alpha_derived * F;                     // n by C
-  const Eigen::MatrixXd gram = Ve.transpose() * Ve;
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(gram);
+};
+
+// The int16 encoding of rank R (≤ the basis's ranks): U fitted to the first R columns of Ve by
+// least squares (which absorbs most of V̂'s rounding), then Û = round(U / s) per rank, s rounded to
+// float. True, with the floats (the scales), the int16 values and the largest row error ‖w' − w‖₁
+// of what is stored, when that error is within `tolerance`.
+bool QuantizedCandidate(const QuantizedBasis& b, std::size_t R, double tolerance, std::vector<float>& floats,
+                        std::vector<std::int16_t>& q16, double& error) {
+  const std::size_t n = static_cast<std::size_t>(b.Wq.rows()), C = static_cast<std::size_t>(b.Wq.cols());
+  const Eigen::Index Ri = static_cast<Eigen::Index>(R);
+  const std::size_t R8 = (R + 7) / 8 * 8, Q = CageTable::kQuantRows;
+  const auto Ve = b.Ve.leftCols(Ri);
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(b.gram.topLeftCorner(Ri, Ri));
   if (ldlt.info() != Eigen::Success) return false;
-  const Eigen::MatrixXd U = ldlt.solve(Ve.transpose() * Wq.transpose()).transpose();  // n by R
+  const Eigen::MatrixXd U = ldlt.solve(b.rhs.topRows(Ri)).transpose();  // n by R
   if (!U.allFinite()) return false;
   std::vector<float> scales(R);
   Eigen::MatrixXd Uq(static_cast<Eigen::Index>(n), Ri);
@@ -176,13 +189,13 @@ bool QuantizedCandidate(const Eigen::MatrixXd& Wn, const Eigen::MatrixXd& alpha_
   }
   Eigen::MatrixXd Us = Uq;
   for (Eigen::Index q = 0; q < Ri; ++q) Us.col(q) *= static_cast<double>(scales[static_cast<std::size_t>(q)]);
-  error = (Us * Ve.transpose() - Wq).rowwise().lpNorm<1>().maxCoeff();
+  error = (Us * Ve.transpose() - b.Wq).rowwise().lpNorm<1>().maxCoeff();
   if (!(error <= tolerance)) return false;
   floats = std::move(scales);
   q16.assign(CageRegionQuantized(n, static_cast<int>(R), C, true), 0);
   for (std::size_t k = 0; k < C; ++k)
     for (std::size_t q = 0; q < R; ++q)
-      q16[k * R8 + q] = static_cast<std::int16_t>(Vq(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(q)));
+      q16[k * R8 + q] = static_cast<std::int16_t>(b.Vq(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(q)));
   std::int16_t* u = q16.data() + C * R8;
   for (std::size_t l = 0; l < n; ++l)
     for (std::size_t q = 0; q < R; ++q)
@@ -246,13 +259,13 @@ void StoreCompressed(const Eigen::MatrixXd& W, std::size_t n, const Eigen::Matri
         // The int16 encoding when it meets the budget at this rank or a few more (rows that
         // reproduce affine maps only: their α is derived, not stored).
         const std::size_t last = std::min({R + kQuantizedExtraRanks, max_rank, static_cast<std::size_t>(eigenvectors.cols())});
-        for (std::size_t Rq = std::max<std::size_t>(R, 1); int16 && R >= 1 && Rq <= last; ++Rq) {
+        if (!int16 || R < 1) return;
+        const QuantizedBasis basis(Wn, alpha_derived, A, F, eigenvectors.leftCols(static_cast<Eigen::Index>(last)));
+        for (std::size_t Rq = R; Rq <= last; ++Rq) {
           std::vector<float> scales;
           std::vector<std::int16_t> q16;
           double qerr = 0.0;
-          if (!QuantizedCandidate(Wn, alpha_derived, A, F, eigenvectors.leftCols(static_cast<Eigen::Index>(Rq)), Rq,
-                                  tolerance, scales, q16, qerr))
-            continue;
+          if (!QuantizedCandidate(basis, Rq, tolerance, scales, q16, qerr)) continue;
           out.rank = static_cast<int>(Rq);
           out.quantized = true;
           out.floats = std::move(scales);
