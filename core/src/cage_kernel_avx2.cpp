@@ -19,6 +19,8 @@ namespace {
 constexpr std::size_t kMaxQ = 160 + 4 + 8;  // CageTable::kMaxRank + 4, and a vector of slack
 constexpr std::size_t kPrefetchAhead = 2048;  // floats (8 KB): a few blocks of rows ahead
 
+#include "cage_kernel_quant_impl.h"
+
 // The first n (1..8) lanes on.
 __m256i FirstLanes(std::size_t n) {
   static const std::int32_t m[16] = {-1, -1, -1, -1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0};
@@ -105,18 +107,9 @@ void Rows(const RegionArgs& a, std::size_t b, const float* gx, const float* gy, 
     _mm256_store_ps(sy + 8 * j, y[j]);
     _mm256_store_ps(sz + 8 * j, z[j]);
   }
-  for (std::size_t i = 0; i < 8 * NB; ++i) {
-    const std::size_t l = b + i;
-    if (l < a.lo || l >= a.hi) continue;
-    const float* r = a.rest_points + 3 * l;
-    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
-    o[0] = r[0] + sx[i];
-    o[1] = r[1] + sy[i];
-    o[2] = r[2] + sz[i];
-  }
+  WriteRows(a, b, 8 * NB, sx, sy, sz);
 }
 
-#include "cage_kernel_quant_impl.h"
 
 // Rows [b, b + 8·NH) of an int16 region (b a multiple of 8; half-blocks of the 16-row blocks),
 // those in [lo, hi) written.
@@ -164,15 +157,7 @@ void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const f
     _mm256_store_ps(sy + 8 * h, y[h]);
     _mm256_store_ps(sz + 8 * h, z[h]);
   }
-  for (std::size_t i = 0; i < 8 * NH; ++i) {
-    const std::size_t l = b + i;
-    if (l < a.lo || l >= a.hi) continue;
-    const float* r = a.rest_points + 3 * l;
-    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
-    o[0] = r[0] + sx[i];
-    o[1] = r[1] + sy[i];
-    o[2] = r[2] + sz[i];
-  }
+  WriteRows(a, b, 8 * NH, sx, sy, sz);
 }
 
 }  // namespace

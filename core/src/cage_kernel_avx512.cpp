@@ -169,15 +169,7 @@ void QuantBlocks(const QuantRegionArgs& a, std::size_t b, const float* gx, const
     _mm512_store_ps(sy + 16 * j, y[j]);
     _mm512_store_ps(sz + 16 * j, z[j]);
   }
-  for (std::size_t i = 0; i < 16 * NB; ++i) {
-    const std::size_t l = b + i;
-    if (l < a.lo || l >= a.hi) continue;
-    const float* r = a.rest_points + 3 * l;
-    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
-    o[0] = r[0] + sx[i];
-    o[1] = r[1] + sy[i];
-    o[2] = r[2] + sz[i];
-  }
+  WriteRows(a, b, 16 * NB, sx, sy, sz);
 }
 
 }  // namespace

@@ -1,10 +1,25 @@
 // Internal: the projection of an int16 region of the compressed cage layout (cage_kernel.h,
 // QuantRegionArgs), written once for the AVX2 and the AVX-512 builds so that both give the same
-// bits: included by cage_kernel_avx2.cpp and cage_kernel_avx512.cpp inside their target region,
+// bits, and the rows' write-out every compressed kernel shares: included by cage_kernel_avx2.cpp and cage_kernel_avx512.cpp inside their target region,
 // in an anonymous namespace, after <immintrin.h>.
 //
 // G_q = s_q·Σ_k V̂_kq d_k, d_k = (P'_k − P_k) − (M_0 + (P_k − o)·M_1..3) (passed in, or computed
 // the same way), 8 ranks to a vector, k in order with fused multiply-adds; then times s_q.
+
+// Rows [b, b + n) of a region whose sums are (sx, sy, sz)[l − b], those in [lo, hi) written:
+// x_l = r_l + sum (both layouts' kernels, Args = RegionArgs or QuantRegionArgs).
+template <typename Args>
+inline void WriteRows(const Args& a, std::size_t b, std::size_t n, const float* sx, const float* sy, const float* sz) {
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t l = b + i;
+    if (l < a.lo || l >= a.hi) continue;
+    const float* r = a.rest_points + 3 * l;
+    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
+    o[0] = r[0] + sx[i];
+    o[1] = r[1] + sy[i];
+    o[2] = r[2] + sz[i];
+  }
+}
 
 // d_k, the displacement of cage point k less the affine fit M, with separate multiplies and adds
 // in cage.cpp's order (Residual): the same bits as the residual cage.cpp passes in.
