@@ -17,7 +17,6 @@ namespace exo::core::cage_detail {
 namespace {
 
 constexpr std::size_t kMaxQ = 160 + 4 + 8;  // CageTable::kMaxRank + 4, and a vector of slack
-constexpr std::size_t kPrefetchAhead = 2048;  // floats (8 KB): a few blocks of rows ahead
 
 #include "cage_kernel_quant_impl.h"
 
@@ -41,6 +40,7 @@ void ProjectChunks(const RegionArgs& a, std::size_t q0, std::size_t n, float* gx
   }
   const std::size_t C = a.C, R = a.R;
   std::size_t k = 0;
+  StreamPrefetch ahead(a.vt, a.vt + C * R, C);
   for (; k + static_cast<std::size_t>(kSets) <= C; k += kSets)
     for (int s = 0; s < kSets; ++s) {
       const std::size_t kk = k + static_cast<std::size_t>(s);
@@ -48,7 +48,7 @@ void ProjectChunks(const RegionArgs& a, std::size_t q0, std::size_t n, float* gx
       const float* p = a.rest + 3 * kk;
       const __m256 dx = _mm256_set1_ps(m[0] - p[0]), dy = _mm256_set1_ps(m[1] - p[1]), dz = _mm256_set1_ps(m[2] - p[2]);
       const float* v = a.vt + kk * R + q0;
-      _mm_prefetch(reinterpret_cast<const char*>(v + kPrefetchAhead), _MM_HINT_T0);
+      ahead.Step();
       for (int c = 0; c < NC; ++c) {
         const __m256 vv = _mm256_maskload_ps(v + 8 * c, mask[c]);
         ax[s][c] = _mm256_fmadd_ps(vv, dx, ax[s][c]);
@@ -88,11 +88,11 @@ void Rows(const RegionArgs& a, std::size_t b, const float* gx, const float* gy, 
   const float* c = a.coeff + b * Q;  // block b / 8 starts at (b / 8)·8·Q
   __m256 x[NB], y[NB], z[NB];
   for (int j = 0; j < NB; ++j) x[j] = y[j] = z[j] = _mm256_setzero_ps();
-  // One cache line of coefficients per q for two blocks: the line as far ahead as kPrefetchAhead
-  // floats (then the next region's Vᵀ and coefficients, which follow in the table).
-  const float* ahead = c + 8 * NB * Q + kPrefetchAhead;
+  // The blocks' coefficients (8·NB·Q floats, read 8·NB a step), then the next blocks' or the next
+  // region's Vᵀ and coefficients, which follow in the table.
+  StreamPrefetch ahead(c, c + 8 * NB * Q, Q);
   for (std::size_t q = 0; q < Q; ++q) {
-    _mm_prefetch(reinterpret_cast<const char*>(ahead + 16 * q), _MM_HINT_T0);
+    ahead.Step();
     const __m256 g0 = _mm256_broadcast_ss(gx + q), g1 = _mm256_broadcast_ss(gy + q), g2 = _mm256_broadcast_ss(gz + q);
     for (int j = 0; j < NB; ++j) {
       const __m256 u = _mm256_loadu_ps(c + static_cast<std::size_t>(j) * 8 * Q + 8 * q);
@@ -139,10 +139,12 @@ void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const f
     y[h] = fit(1);
     z[h] = fit(2);
   }
+  // Û of the rows [b, b + 8·NH): 8·NH·R values read 8·NH a step (as a linear stream from b·R: the
+  // half-blocks of a block share their lines, the calls' streams follow one another).
+  StreamPrefetch ahead(a.uq + b * R, a.uq + (b + 8 * NH) * R, R);
   for (std::size_t q = 0; q < R; ++q) {
     const __m256 g0 = _mm256_broadcast_ss(gx + q), g1 = _mm256_broadcast_ss(gy + q), g2 = _mm256_broadcast_ss(gz + q);
-    // One line of Û a step, 8 KB ahead (the half-blocks of a block share their lines).
-    _mm_prefetch(reinterpret_cast<const char*>(u[0] + 16 * q + 2 * kPrefetchAhead), _MM_HINT_T0);
+    ahead.Step();
     for (int h = 0; h < NH; ++h) {
       const __m256 uu =
           _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(u[h] + 16 * q))));

@@ -17,7 +17,6 @@ namespace exo::core::cage_detail {
 namespace {
 
 constexpr std::size_t kMaxQ = 160 + 16;         // CageTable::kMaxRank, and a vector of slack
-constexpr std::size_t kPrefetchAhead = 4096;    // int16 values (8 KB) ahead
 
 #include "cage_kernel_quant_impl.h"
 
@@ -33,12 +32,13 @@ void ProjectPass(const QuantRegionArgs& a, std::size_t R8, std::size_t q0, float
     const std::size_t n = R8 - at < 16 ? R8 - at : 16;
     mask[c] = static_cast<__mmask16>((1u << n) - 1u);
   }
+  StreamPrefetch ahead(a.vq, a.vq + a.C * R8, a.C);
   for (std::size_t k = 0; k < a.C; ++k) {
     float dk[3];
     const float* d = a.residual ? a.residual + 3 * k : (QuantResidual(a, k, dk), dk);
     const __m512 dx = _mm512_set1_ps(d[0]), dy = _mm512_set1_ps(d[1]), dz = _mm512_set1_ps(d[2]);
     const std::int16_t* v = a.vq + k * R8 + q0;
-    _mm_prefetch(reinterpret_cast<const char*>(v + kPrefetchAhead), _MM_HINT_T0);
+    ahead.Step();
     for (int c = 0; c < NC; ++c) {
       const __m256i w = _mm256_maskz_loadu_epi16(mask[c], v + 16 * c);
       const __m512 vv = _mm512_maskz_cvtepi32_ps(0xffff, _mm512_maskz_cvtepi16_epi32(0xffff, w));
@@ -142,9 +142,11 @@ void QuantBlocks(const QuantRegionArgs& a, std::size_t b, const float* gx, const
     y[j] = fit(1);
     z[j] = fit(2);
   }
+  // The blocks' Û (NB·16·R values, read NB·16 a step), and after them the next blocks' or region's.
+  StreamPrefetch ahead(u, u + NB * 16 * R, R);
   for (std::size_t q = 0; q < R; ++q) {
     const __m512 g0 = _mm512_set1_ps(gx[q]), g1 = _mm512_set1_ps(gy[q]), g2 = _mm512_set1_ps(gz[q]);
-    _mm_prefetch(reinterpret_cast<const char*>(u + 16 * q + kPrefetchAhead), _MM_HINT_T0);
+    ahead.Step();
     for (int j = 0; j < NB; ++j) {
       const __m256i w = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(u + static_cast<std::size_t>(j) * 16 * R + 16 * q));
       const __m512 uu = _mm512_maskz_cvtepi32_ps(0xffff, _mm512_maskz_cvtepi16_epi32(0xffff, w));

@@ -6,6 +6,34 @@
 // G_q = s_q·Σ_k V̂_kq d_k, d_k = (P'_k − P_k) − (M_0 + (P_k − o)·M_1..3) (passed in, or computed
 // the same way), 8 ranks to a vector, k in order with fused multiply-adds; then times s_q.
 
+// Bytes a kernel's software prefetch runs ahead of its reads (into L1). The table's arrays are
+// streamed once per frame, so what the hardware prefetchers do not bring in time costs DRAM
+// latency: every line read is prefetched, once.
+constexpr std::size_t kPrefetchBytes = 8192;
+
+// The software prefetch of a linear stream: the lines of [from, to) moved kPrefetchBytes ahead,
+// spread evenly over `steps` calls of Step() — the loop that reads [from, to) calls it once a
+// step, so every line of what it reads next is prefetched once, at the pace it is read. (Lines
+// beyond an array's end may be prefetched: a prefetch never faults.)
+struct StreamPrefetch {
+  const char* next;    // the next line to prefetch
+  const char* target;  // prefetch up to here (not a line boundary)
+  const char* end;
+  std::size_t per_step;
+  StreamPrefetch(const void* from, const void* to, std::size_t steps) {
+    const std::uintptr_t f = reinterpret_cast<std::uintptr_t>(from) + kPrefetchBytes;
+    const std::uintptr_t t = reinterpret_cast<std::uintptr_t>(to) + kPrefetchBytes;
+    next = reinterpret_cast<const char*>(f & ~std::uintptr_t{63});
+    target = reinterpret_cast<const char*>(f);
+    end = reinterpret_cast<const char*>(t);
+    per_step = steps ? (t - f + steps - 1) / steps : t - f;
+  }
+  void Step() {
+    target = end - target > static_cast<std::ptrdiff_t>(per_step) ? target + per_step : end;
+    for (; next < target; next += 64) _mm_prefetch(next, _MM_HINT_T0);
+  }
+};
+
 // Rows [b, b + n) of a region whose sums are (sx, sy, sz)[l − b], those in [lo, hi) written:
 // x_l = r_l + sum (both layouts' kernels, Args = RegionArgs or QuantRegionArgs).
 template <typename Args>
@@ -42,12 +70,13 @@ template <int NC>
 void QuantProjectChunks(const QuantRegionArgs& a, std::size_t R8, std::size_t q0, float* gx, float* gy, float* gz) {
   __m256 ax[NC], ay[NC], az[NC];
   for (int c = 0; c < NC; ++c) ax[c] = ay[c] = az[c] = _mm256_setzero_ps();
+  StreamPrefetch ahead(a.vq, a.vq + a.C * R8, a.C);
   for (std::size_t k = 0; k < a.C; ++k) {
     float dk[3];
     const float* d = a.residual ? a.residual + 3 * k : (QuantResidual(a, k, dk), dk);
     const __m256 dx = _mm256_set1_ps(d[0]), dy = _mm256_set1_ps(d[1]), dz = _mm256_set1_ps(d[2]);
     const std::int16_t* v = a.vq + k * R8 + q0;
-    _mm_prefetch(reinterpret_cast<const char*>(v + 2 * kPrefetchAhead), _MM_HINT_T0);
+    ahead.Step();
     for (int c = 0; c < NC; ++c) {
       const __m256 vv = _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(v + 8 * c))));
       ax[c] = _mm256_fmadd_ps(vv, dx, ax[c]);
