@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 
 #include "exo/rig/offline/rig_file.h"
@@ -107,7 +108,13 @@ TEST(QualityCli, APoseFileMeasuresAsTheAnimationAtThatPose) {
     EXPECT_NEAR(by_file[m]["distance"]["min_ratio"].get<double>(), by_animation[m]["distance"]["min_ratio"].get<double>(), 1e-5) << m;
     EXPECT_NEAR(by_file[m]["distance"]["max_ratio"].get<double>(), by_animation[m]["distance"]["max_ratio"].get<double>(), 1e-5) << m;
     EXPECT_NEAR(by_file[m]["volume"]["min_ratio"].get<double>(), by_animation[m]["volume"]["min_ratio"].get<double>(), 1e-6) << m;
-    EXPECT_EQ(by_file[m]["self_intersections"]["pairs"], by_animation[m]["self_intersections"]["pairs"]) << m;
+    // The two paths' joint matrices differ in their last bits, and a pair of triangles that just
+    // touch may count in one and not the other: the counts agree within two pairs (the rest pose,
+    // a pose file not applied, has none of the bent arm's dozens).
+    const int file_pairs = by_file[m]["self_intersections"]["pairs"].get<int>();
+    const int animation_pairs = by_animation[m]["self_intersections"]["pairs"].get<int>();
+    EXPECT_GT(animation_pairs, 10) << m;
+    EXPECT_LE(std::abs(file_pairs - animation_pairs), 2) << m;
   }
   // Over the animation: the pose file replaces the rotations it gives (here the same as t = 1's).
   const json over = QualityJson("--animation bend --time 0.5 --pose " + ShellQuote(pose));
