@@ -293,6 +293,24 @@ void Residual(const Vec3f& moved, const Vec3f& rest, const float* M, const float
   }
 }
 
+// The part of a region's kernel arguments every compressed encoding shares.
+template <class Out>
+void FillRows(cage_detail::RegionRowsArgs& a, const CageTable& t, const Region& g, const Vec3f* moved, const float* M,
+              std::size_t lo, std::size_t hi, const Out& out) {
+  static_assert(sizeof(Vec3f) == 3 * sizeof(float));
+  a.moved = reinterpret_cast<const float*>(moved);
+  a.rest = reinterpret_cast<const float*>(t.rest_cage_points.data());
+  a.affine = M;
+  a.rest_points = reinterpret_cast<const float*>(t.rest_points.data() + g.first);
+  a.out = reinterpret_cast<unsigned char*>(&out[g.first]);
+  a.stride = OutStride(out);
+  a.C = t.cage_point_count();
+  a.R = static_cast<std::size_t>(g.rank);
+  a.rows = g.rows;
+  a.lo = lo;
+  a.hi = hi;
+}
+
 // An int16 region's rows [lo, hi) (local): G_q = s_q·Σ_k V̂_kq d'_k with d'_k = D_k − (M_0 + (P_k − o)·M_1..3)
 // (the displacements less their affine fit, summed over k in order), then
 // x_l = r_l + ((M_0 + (r_l − o)·M_1..3) + Σ_q Û_lq G_q), the sum over q in order. The portable build
@@ -308,22 +326,12 @@ void QuantizedRegion(const CageTable& t, const Region& g, const Vec3f* moved, co
   const Vec3f* r0 = t.rest_points.data() + g.first;
   if (level != Level::kPortable) {
     cage_detail::QuantRegionArgs a;
+    FillRows(a, t, g, moved, M, lo, hi, out);
     a.vq = vq;
     a.uq = uq;
     a.scales = scales;
-    a.moved = moved->data();
-    a.rest = rest->data();
-    a.affine = M;
     a.origin = o;
     a.residual = residual;
-    a.rest_points = r0->data();
-    a.out = reinterpret_cast<unsigned char*>(&out[g.first]);
-    a.stride = OutStride(out);
-    a.C = C;
-    a.R = R;
-    a.rows = g.rows;
-    a.lo = lo;
-    a.hi = hi;
     if (level == Level::kAvx512) cage_detail::QuantizedRegionAvx512(a);
     else cage_detail::QuantizedRegionAvx2(a);
     return;
@@ -413,21 +421,10 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
     }
     const std::size_t R = static_cast<std::size_t>(g.rank), Q = R + 4;
     if (level != Level::kPortable) {
-      static_assert(sizeof(Vec3f) == 3 * sizeof(float));
       cage_detail::RegionArgs a;
+      FillRows(a, t, g, moved, &M[0][0], lo, hi, out);
       a.vt = w;
       a.coeff = w + C * R;
-      a.moved = moved->data();
-      a.rest = rest->data();
-      a.affine = &M[0][0];
-      a.rest_points = r0->data();
-      a.out = reinterpret_cast<unsigned char*>(&out[g.first]);
-      a.stride = OutStride(out);
-      a.C = C;
-      a.R = R;
-      a.rows = g.rows;
-      a.lo = lo;
-      a.hi = hi;
       cage_detail::CompressedRegionAvx2(a);
       continue;
     }

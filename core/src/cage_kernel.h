@@ -8,18 +8,23 @@
 
 namespace exo::core::cage_detail {
 
-// One low-rank region of the compressed layout (exo/core/cage.h, CageTable), rows [lo, hi) of it.
-struct RegionArgs {
-  const float* vt = nullptr;      // C·R: V[k·R + q]
-  const float* coeff = nullptr;   // the rows' coefficients [α, U] in blocks of 8 rows (padded)
+// What every compressed region's kernel is given: the cage, the affine fit, the rows and where
+// they go (exo/core/cage.h, CageTable), rows [lo, hi) of the region.
+struct RegionRowsArgs {
   const float* moved = nullptr;   // C xyz: P', the deformed cage points
   const float* rest = nullptr;    // C xyz: P, the rest cage points
   const float* affine = nullptr;  // 12: M = F·D, M[q·3 + c] (the same for every region)
-  const float* rest_points = nullptr;  // the region's rest points, xyz of row l at 3·l
+  const float* rest_points = nullptr;  // the region's rest points, xyz of row l at 3·l (rows < `rows` only)
   unsigned char* out = nullptr;        // row l's xyz at out + l·stride (3 floats)
   std::size_t stride = 12;
   std::size_t C = 0, R = 0, rows = 0;  // cage points, rank, the region's rows
   std::size_t lo = 0, hi = 0;          // the rows written, local to the region
+};
+
+// One low-rank region of the float encoding.
+struct RegionArgs : RegionRowsArgs {
+  const float* vt = nullptr;      // C·R: V[k·R + q]
+  const float* coeff = nullptr;   // the rows' coefficients [α, U] in blocks of 8 rows (padded)
 };
 
 // x_l = r_l + c_l·G, G = [M; Vᵀ·D] ((R + 4) by 3): G summed over k in order, then each row's
@@ -27,22 +32,14 @@ struct RegionArgs {
 // [lo, hi) is (whole blocks of 8 rows are computed, the rows outside [lo, hi) not written).
 void CompressedRegionAvx2(const RegionArgs& args);
 
-// One int16 region of the compressed layout (exo/core/cage.h, CageTable), rows [lo, hi) of it.
-struct QuantRegionArgs {
+// One int16 region.
+struct QuantRegionArgs : RegionRowsArgs {
   const std::int16_t* vq = nullptr;  // C·R8: V̂[k·R8 + q], R8 = R rounded up to 8 (zeros beyond R)
   const std::int16_t* uq = nullptr;  // Û in blocks of 16 rows (padded): [(l / 16)·16·R + 16·q + l % 16]
   const float* scales = nullptr;     // R: s_q
-  const float* moved = nullptr;      // C xyz: P'
-  const float* rest = nullptr;       // C xyz: P
-  const float* affine = nullptr;     // 12: M = F·D, M[q·3 + c]
   const float* origin = nullptr;     // 3: o (CageTable::AffineOrigin)
   const float* residual = nullptr;   // C xyz: d_k = D_k − (M_0 + (P_k − o)·M_1..3) as cage.cpp computes it,
                                      // or null: computed per region, the same bits (QuantResidual)
-  const float* rest_points = nullptr;  // the region's rest points, xyz of row l at 3·l (rows < `rows` only)
-  unsigned char* out = nullptr;        // row l's xyz at out + l·stride
-  std::size_t stride = 12;
-  std::size_t C = 0, R = 0, rows = 0;
-  std::size_t lo = 0, hi = 0;
 };
 
 // x_l = r_l + ((M_0 + (r_l − o)·M_1..3) + Σ_q Û_lq G_q), G_q = s_q·Σ_k V̂_kq (D_k − (M_0 + (P_k − o)·M_1..3)),
