@@ -16,21 +16,21 @@ constexpr std::size_t kPrefetchBytes = 8192;
 // step, so every line of what it reads next is prefetched once, at the pace it is read. (Lines
 // beyond an array's end may be prefetched: a prefetch never faults.)
 struct StreamPrefetch {
-  const char* next;    // the next line to prefetch
-  const char* target;  // prefetch up to here (not a line boundary)
-  const char* end;
-  std::size_t per_step;
+  // Addresses as integers: the stream runs past the arrays' ends, where no pointer may point.
+  std::uintptr_t next;    // the next line to prefetch
+  std::uintptr_t target;  // prefetch up to here (not a line boundary)
+  std::uintptr_t end;
+  std::uintptr_t per_step;
   StreamPrefetch(const void* from, const void* to, std::size_t steps) {
     const std::uintptr_t f = reinterpret_cast<std::uintptr_t>(from) + kPrefetchBytes;
-    const std::uintptr_t t = reinterpret_cast<std::uintptr_t>(to) + kPrefetchBytes;
-    next = reinterpret_cast<const char*>(f & ~std::uintptr_t{63});
-    target = reinterpret_cast<const char*>(f);
-    end = reinterpret_cast<const char*>(t);
-    per_step = steps ? (t - f + steps - 1) / steps : t - f;
+    end = reinterpret_cast<std::uintptr_t>(to) + kPrefetchBytes;
+    next = f & ~std::uintptr_t{63};
+    target = f;
+    per_step = steps ? (end - f + steps - 1) / steps : end - f;
   }
   void Step() {
-    target = end - target > static_cast<std::ptrdiff_t>(per_step) ? target + per_step : end;
-    for (; next < target; next += 64) _mm_prefetch(next, _MM_HINT_T0);
+    target = end - target > per_step ? target + per_step : end;
+    for (; next < target; next += 64) _mm_prefetch(reinterpret_cast<const char*>(next), _MM_HINT_T0);
   }
 };
 
