@@ -332,6 +332,16 @@ std::size_t Bytes(const core::Table<T>& v) {
 }
 }  // namespace
 
+std::size_t RigLayer::table_bytes() const {
+  std::size_t n = 0;
+  if (ffd)
+    n += Bytes(ffd->s) + Bytes(ffd->t) + Bytes(ffd->u) + Bytes(ffd->cell) + Bytes(ffd->order) + Bytes(ffd->basis[0]) +
+         Bytes(ffd->basis[1]) + Bytes(ffd->basis[2]);
+  if (cage) n += cage->bytes();
+  if (polyline) n += Bytes(polyline->segments) + Bytes(polyline->t) + Bytes(polyline->wedge) + Bytes(polyline->offsets);
+  return n;
+}
+
 std::size_t Rig::bytes() const {
   std::size_t n = Bytes(rest_world_from_joint) + Bytes(rest_joint_from_world) + Bytes(rest_positions) +
                   Bytes(rest_normals) + Bytes(triangles) + Bytes(skin_joints) + Bytes(joint_from_bind) +
@@ -341,14 +351,7 @@ std::size_t Rig::bytes() const {
                   Bytes(point_rest_distance) + Bytes(muscle_basis) + Bytes(blend.vertices) + Bytes(blend.offsets) +
                   Bytes(blend.slots) + Bytes(blend.weights) + Bytes(blend.skin_slot) + Bytes(rest_normal_buffer) +
                   Bytes(recompute_vertices) + Bytes(recompute_offsets) + Bytes(recompute_triangles);
-  for (const RigLayer& l : layers) {
-    if (l.ffd)
-      n += Bytes(l.ffd->s) + Bytes(l.ffd->t) + Bytes(l.ffd->u) + Bytes(l.ffd->cell) + Bytes(l.ffd->order) +
-           Bytes(l.ffd->basis[0]) + Bytes(l.ffd->basis[1]) + Bytes(l.ffd->basis[2]);
-    if (l.cage) n += l.cage->bytes();
-    if (l.polyline)
-      n += Bytes(l.polyline->segments) + Bytes(l.polyline->t) + Bytes(l.polyline->wedge) + Bytes(l.polyline->offsets);
-  }
+  for (const RigLayer& l : layers) n += l.table_bytes();
   for (const Driver& d : drivers) n += Bytes(d.curve.x) * 3;
   for (const RigCorrective& c : correctives) n += Bytes(c.joints) + Bytes(c.centers) + Bytes(c.weights) + Bytes(c.linear);
   for (const RigContact& c : contacts) n += Bytes(c.vertices) + Bytes(c.side) + Bytes(c.bulge) + Bytes(c.rest_offset) + Bytes(c.triangles);

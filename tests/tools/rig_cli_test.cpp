@@ -83,6 +83,9 @@ TEST(RigCli, InfoReportsTheLayers) {
   EXPECT_GT(j["layers"][0]["table_bytes"].get<int>(), 0);
   EXPECT_EQ(j["layers"][0]["table"]["layout"], "ffd");
   EXPECT_EQ(j["layers"][0]["table"]["bytes"], j["layers"][0]["table_bytes"]);
+  // The layers' tables are part of the rig, counted the same way everywhere.
+  EXPECT_EQ(j["table_bytes"].get<long>(), j["layers"][0]["table_bytes"].get<long>() + j["layers"][1]["table_bytes"].get<long>());
+  EXPECT_LT(j["table_bytes"].get<long>(), j["rig_bytes"].get<long>());
   EXPECT_EQ(j["vertices"].get<int>(), 41 * 16 + 16);  // the two primitives share a ring
   EXPECT_LT(j["skin_only"].get<int>(), j["vertices"].get<int>());
 }

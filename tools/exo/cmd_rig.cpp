@@ -48,13 +48,12 @@ struct TableInfo {
 };
 TableInfo LayerTable(const rig::RigLayer& l) {
   TableInfo t;
+  t.bytes = l.table_bytes();
   if (l.ffd) {
     t.layout = "ffd";
-    t.bytes = (l.ffd->s.size() + l.ffd->t.size() + l.ffd->u.size()) * sizeof(float) + (l.ffd->cell.size() + l.ffd->order.size()) * 4;
   } else if (l.cage) {
     const core::CageTable& c = *l.cage;
     t.layout = c.compressed() ? "compressed" : c.dense ? "dense" : "csr";
-    t.bytes = c.bytes();
     if (c.compressed()) {
       t.regions = c.region_rank.size();
       std::size_t low = 0;
@@ -71,7 +70,6 @@ TableInfo LayerTable(const rig::RigLayer& l) {
     }
   } else if (l.polyline) {
     t.layout = "polyline";
-    t.bytes = l.polyline->vertex_count() * (4 + 4 + 4 + 12);
   }
   return t;
 }

@@ -1106,11 +1106,7 @@ Rig BuildRig(const Scene& scene, const RigDefinition& def, const RigBuildOptions
         reached[v] = true;
         if (beta >= 1.0f) ++s.vertices_full;
       }
-      const RigLayer& layer = rig.layers[l];
-      if (layer.ffd)
-        s.table_bytes = (layer.ffd->s.size() * 3) * sizeof(float) + layer.ffd->cell.size() * 4 + layer.ffd->order.size() * 4;
-      if (layer.cage) s.table_bytes = layer.cage->bytes();
-      if (layer.polyline) s.table_bytes = layer.polyline->vertex_count() * (4 + 4 + 4 + 12);
+      s.table_bytes = rig.layers[l].table_bytes();
       s.bind_seconds = seconds[l];
       s.reused = b.layer_reuse[l] != nullptr;
       summary->layers.push_back(s);

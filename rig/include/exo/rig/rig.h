@@ -174,6 +174,10 @@ struct RigLayer {
   /// Cage and polyline tables write their rows to combined entries [output_offset, + rows).
   std::uint32_t output_offset = 0;
 
+  /// Bytes of the layer's bound table: every array of its FFD, cage or polyline binding (what
+  /// Rig::bytes(), the bind summary and `exo rig info` count for the layer).
+  std::size_t table_bytes() const;
+
   RigLayer() = default;
   /// A copy shares the bound tables, except those of a loaded rig (held in its storage, not owned
   /// by the pointer): those are copied, so a copy outlives the rig it was copied from.
