@@ -10,6 +10,12 @@ target_link_libraries(exo_core PUBLIC Eigen3::Eigen Threads::Threads)
 exo_use_warnings(exo_core)
 set_target_properties(exo_core PROPERTIES EXPORT_NAME core)
 
+# The cage kernels' dense rows give the portable kernel's bits only without FMA contraction (GCC
+# contracts a multiply and an add in C++ once FMA is enabled, intrinsics included); their other
+# sums use explicit fused multiply-adds.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/cage_kernel_avx2.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/cage_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+
 if(NOT EXO_BUILD_OFFLINE)
   return()
 endif()

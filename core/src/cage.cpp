@@ -281,6 +281,37 @@ enum class Level { kPortable, kAvx2, kAvx512 };
 // each region computes it).
 constexpr std::size_t kResidualStack = 1024;
 
+// Dense rows [first, end) as DenseRows, the whole blocks of 4 rows among them through the AVX2 or
+// AVX-512 build (cage_kernel.h: the same operations per row, the same bits) when `level` allows
+// and the displacements fit on the stack.
+template <class Out>
+void DenseRowsAt(Level level, const float* w0, std::size_t C, const Vec3f* rest, const Vec3f* moved, const Vec3f* r0,
+                 std::size_t first, std::size_t end, std::size_t offset, const Out& out) {
+  constexpr std::size_t kB = CageTable::kRowBlock;
+  const std::size_t lo = (first + kB - 1) / kB * kB, hi = end / kB * kB;
+  if (level == Level::kPortable || C > kResidualStack || lo >= hi)
+    return DenseRows(w0, C, rest, moved, r0, first, end, offset, out);
+  float d[3 * kResidualStack];
+  for (std::size_t k = 0; k < C; ++k) {
+    d[3 * k] = moved[k].x() - rest[k].x();
+    d[3 * k + 1] = moved[k].y() - rest[k].y();
+    d[3 * k + 2] = moved[k].z() - rest[k].z();
+  }
+  DenseRows(w0, C, rest, moved, r0, first, lo, offset, out);
+  cage_detail::DenseArgs a;
+  a.w = w0;
+  a.d = d;
+  a.rest_points = reinterpret_cast<const float*>(r0);
+  a.out = reinterpret_cast<unsigned char*>(&out[offset]);
+  a.stride = OutStride(out);
+  a.C = C;
+  a.lo = lo;
+  a.hi = hi;
+  if (level == Level::kAvx512) cage_detail::DenseRowsAvx512(a);
+  else cage_detail::DenseRowsAvx2(a);
+  DenseRows(w0, C, rest, moved, r0, hi, end, offset, out);
+}
+
 // d_k = D_k − (M_0 + (P_k − o)·M_1..3), separate multiplies and adds.
 void Residual(const Vec3f& moved, const Vec3f& rest, const float* M, const float* o, float* d) {
   const float px = rest.x() - o[0], py = rest.y() - o[1], pz = rest.z() - o[2];
@@ -412,7 +443,7 @@ void CompressedRows(const CageTable& t, const Vec3f* moved, std::size_t first, s
     const float* w = t.weights.data() + g.offset;
     const Vec3f* r0 = t.rest_points.data() + g.first;
     if (g.rank < 0) {
-      DenseRows(w, C, rest, moved, r0, lo, hi, g.first, out);
+      DenseRowsAt(level, w, C, rest, moved, r0, lo, hi, g.first, out);
       continue;
     }
     if (g.quantized) {
@@ -478,7 +509,7 @@ void CageRows(const CageTable& t, const Vec3f* moved, std::size_t first, std::si
   const std::size_t C = t.cage_point_count();
   const Vec3f* rest = t.rest_cage_points.data();
   if (t.compressed()) return CompressedRows(t, moved, first, end, out, level);
-  if (t.dense) return DenseRows(t.weights.data(), C, rest, moved, t.rest_points.data(), first, end, 0, out);
+  if (t.dense) return DenseRowsAt(level, t.weights.data(), C, rest, moved, t.rest_points.data(), first, end, 0, out);
   for (std::size_t row = first; row < end; ++row) {
     const Vec3f* r = t.rest_points.data() + row;
     float x = 0.0f, y = 0.0f, z = 0.0f;

@@ -21,6 +21,21 @@ struct RegionRowsArgs {
   std::size_t lo = 0, hi = 0;          // the rows written, local to the region
 };
 
+// Rows of dense weights (exo/core/cage.h: row l's weight for cage point k at w[(l / 4)·4·C + 4·k + l % 4]),
+// whole blocks of 4 rows [lo, hi) (lo, hi multiples of 4): x_l = r_l + Σ_k w_lk d_k, summed over
+// k in order with separate multiplies and adds (these files are compiled without FMA contraction),
+// one vector lane per row: the portable kernel's operations, the same bits.
+struct DenseArgs {
+  const float* w = nullptr;            // the weights, blocks of 4 rows
+  const float* d = nullptr;            // C xyz: d_k = P'_k − P_k
+  const float* rest_points = nullptr;  // xyz of row l at 3·l
+  unsigned char* out = nullptr;        // row l's xyz at out + l·stride
+  std::size_t stride = 12;
+  std::size_t C = 0, lo = 0, hi = 0;
+};
+void DenseRowsAvx2(const DenseArgs& args);
+void DenseRowsAvx512(const DenseArgs& args);
+
 // One low-rank region of the float encoding.
 struct RegionArgs : RegionRowsArgs {
   const float* vt = nullptr;      // C·R: V[k·R + q]

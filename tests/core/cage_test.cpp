@@ -496,6 +496,26 @@ TEST(CageBind, FastApplyEqualsReferenceForAnyThreadsAndSplits) {
   for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 1}, {1, 100}, {100, 101}, {101, 300}})
     ASSERT_TRUE(whole.Slice(b0, e0).Run());
   EXPECT_EQ(std::memcmp(sliced.data(), fast.data(), fast.size() * sizeof(Vec3f)), 0);
+  // The dense rows' builds (AVX-512, AVX2, portable) give the same bits, for any slice (ranges
+  // that start and end inside a block of 4 rows, a vector of 16 or 8 rows, or the last blocks)
+  // and into a strided output.
+  for (CageKernel kernel : {CageKernel::kAuto, CageKernel::kAvx2, CageKernel::kPortable}) {
+    std::vector<Vec3f> built(pts.size(), Vec3f::Constant(-7.0f));
+    CageJob job{&table, cage_points, built, 0};
+    job.kernel = kernel;
+    for (auto [b0, e0] : {std::pair<std::size_t, std::size_t>{0, 3}, {3, 37}, {37, 64}, {64, 203}, {203, 300}})
+      ASSERT_TRUE(job.Slice(b0, e0).Run());
+    EXPECT_EQ(std::memcmp(built.data(), fast.data(), fast.size() * sizeof(Vec3f)), 0) << static_cast<int>(kernel);
+    std::vector<float> interleaved(pts.size() * 5, -7.0f);
+    CageJob strided{&table, cage_points, StridedSpan<Vec3f>(reinterpret_cast<Vec3f*>(interleaved.data() + 1), pts.size(), 5 * sizeof(float)), 0};
+    strided.kernel = kernel;
+    ASSERT_TRUE(strided.Run());
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      EXPECT_EQ(std::memcmp(&interleaved[5 * i + 1], fast[i].data(), sizeof(Vec3f)), 0) << i;
+      EXPECT_EQ(interleaved[5 * i], -7.0f);
+      EXPECT_EQ(interleaved[5 * i + 4], -7.0f);
+    }
+  }
   // CSR and dense layouts give the same bits.
   o.csr_fill = 1.0;
   const CageTable csr = BindCage(r, pts, o, serial);
