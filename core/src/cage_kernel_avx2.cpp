@@ -162,55 +162,33 @@ void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const f
   WriteRows(a, b, 8 * NH, sx, sy, sz);
 }
 
-// Dense blocks: 2 blocks of 4 rows to a vector (8 rows), NV vectors a step; lane i is row i's
-// sum in k order (mul, then add). NV = 0: one block, 4 rows in a 128-bit vector.
+// Dense blocks: 2 blocks of 4 rows to a vector (8 rows), NV vectors a step; lane i is row l0 + i's
+// sum in k order (a multiply, then an add), as DenseBlocks128 sums a last block.
 template <int NV>
 void DenseGroup(const DenseArgs& a, std::size_t l0) {
   const std::size_t C = a.C;
-  constexpr int kRows = NV ? 8 * NV : 4;
-  const float* w = a.w + l0 * C;
-  StreamPrefetch ahead(w, w + kRows * C, C);
-  alignas(32) float sx[kRows], sy[kRows], sz[kRows];
-  if constexpr (NV > 0) {
-    __m256 x[NV], y[NV], z[NV];
-    for (int j = 0; j < NV; ++j) x[j] = y[j] = z[j] = _mm256_setzero_ps();
-    for (std::size_t k = 0; k < C; ++k) {
-      ahead.Step();
-      const __m256 dx = _mm256_set1_ps(a.d[3 * k]), dy = _mm256_set1_ps(a.d[3 * k + 1]), dz = _mm256_set1_ps(a.d[3 * k + 2]);
-      for (int j = 0; j < NV; ++j) {
-        const float* wk = w + static_cast<std::size_t>(j) * 8 * C + 4 * k;
-        const __m256 v = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(wk)), _mm_loadu_ps(wk + 4 * C), 1);
-        x[j] = _mm256_add_ps(x[j], _mm256_mul_ps(v, dx));
-        y[j] = _mm256_add_ps(y[j], _mm256_mul_ps(v, dy));
-        z[j] = _mm256_add_ps(z[j], _mm256_mul_ps(v, dz));
-      }
-    }
+  const float* w = a.w + l0 * C;  // block l0 / 4 starts at (l0 / 4)·4·C
+  StreamPrefetch ahead(w, w + 8 * NV * C, C);
+  __m256 x[NV], y[NV], z[NV];
+  for (int j = 0; j < NV; ++j) x[j] = y[j] = z[j] = _mm256_setzero_ps();
+  for (std::size_t k = 0; k < C; ++k) {
+    ahead.Step();
+    const __m256 dx = _mm256_set1_ps(a.d[3 * k]), dy = _mm256_set1_ps(a.d[3 * k + 1]), dz = _mm256_set1_ps(a.d[3 * k + 2]);
     for (int j = 0; j < NV; ++j) {
-      _mm256_store_ps(sx + 8 * j, x[j]);
-      _mm256_store_ps(sy + 8 * j, y[j]);
-      _mm256_store_ps(sz + 8 * j, z[j]);
+      const float* wk = w + static_cast<std::size_t>(j) * 8 * C + 4 * k;
+      const __m256 v = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(wk)), _mm_loadu_ps(wk + 4 * C), 1);
+      x[j] = _mm256_add_ps(x[j], _mm256_mul_ps(v, dx));
+      y[j] = _mm256_add_ps(y[j], _mm256_mul_ps(v, dy));
+      z[j] = _mm256_add_ps(z[j], _mm256_mul_ps(v, dz));
     }
-  } else {
-    __m128 x = _mm_setzero_ps(), y = x, z = x;
-    for (std::size_t k = 0; k < C; ++k) {
-      ahead.Step();
-      const __m128 v = _mm_loadu_ps(w + 4 * k);
-      x = _mm_add_ps(x, _mm_mul_ps(v, _mm_set1_ps(a.d[3 * k])));
-      y = _mm_add_ps(y, _mm_mul_ps(v, _mm_set1_ps(a.d[3 * k + 1])));
-      z = _mm_add_ps(z, _mm_mul_ps(v, _mm_set1_ps(a.d[3 * k + 2])));
-    }
-    _mm_store_ps(sx, x);
-    _mm_store_ps(sy, y);
-    _mm_store_ps(sz, z);
   }
-  for (std::size_t i = 0; i < static_cast<std::size_t>(kRows); ++i) {
-    const std::size_t l = l0 + i;
-    const float* r = a.rest_points + 3 * l;
-    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
-    o[0] = r[0] + sx[i];
-    o[1] = r[1] + sy[i];
-    o[2] = r[2] + sz[i];
+  alignas(32) float sx[8 * NV], sy[8 * NV], sz[8 * NV];
+  for (int j = 0; j < NV; ++j) {
+    _mm256_store_ps(sx + 8 * j, x[j]);
+    _mm256_store_ps(sy + 8 * j, y[j]);
+    _mm256_store_ps(sz + 8 * j, z[j]);
   }
+  WriteRows(a, l0, 8 * NV, sx, sy, sz);
 }
 
 }  // namespace
@@ -222,7 +200,7 @@ void DenseRowsAvx2(const DenseArgs& a) {
     DenseGroup<1>(a, l);
     l += 8;
   }
-  if (l < a.hi) DenseGroup<0>(a, l);
+  if (l < a.hi) DenseBlocks128<1>(a, l);
 }
 
 void QuantizedRegionAvx2(const QuantRegionArgs& a) {

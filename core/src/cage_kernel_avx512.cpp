@@ -174,68 +174,40 @@ void QuantBlocks(const QuantRegionArgs& a, std::size_t b, const float* gx, const
   WriteRows(a, b, 16 * NB, sx, sy, sz);
 }
 
-// Dense blocks: 4 blocks of 4 rows to a vector (16 rows), then the last 1–3 blocks 4 rows to a
-// 128-bit vector; lane i of either is row i's sum in k order (mul, then add).
-template <int NB>
-void DenseGroup(const DenseArgs& a, std::size_t l0) {
+// Dense blocks: 4 blocks of 4 rows to a vector (16 rows); lane i is row l0 + i's sum in k order
+// (a multiply, then an add), as DenseBlocks128 sums the last 1–3 blocks.
+void DenseGroup16(const DenseArgs& a, std::size_t l0) {
   const std::size_t C = a.C;
   const float* w = a.w + l0 * C;  // block l0 / 4 starts at (l0 / 4)·4·C
-  StreamPrefetch ahead(w, w + 4 * NB * C, C);
-  alignas(64) float sx[4 * NB], sy[4 * NB], sz[4 * NB];
-  if constexpr (NB == 4) {
-    __m512 x = _mm512_setzero_ps(), y = x, z = x;
-    for (std::size_t k = 0; k < C; ++k) {
-      ahead.Step();
-      const float* wk = w + 4 * k;
-      __m512 v = _mm512_castps128_ps512(_mm_loadu_ps(wk));
-      v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 4 * C), 1);
-      v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 8 * C), 2);
-      v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 12 * C), 3);
-      x = _mm512_add_ps(x, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k])));
-      y = _mm512_add_ps(y, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 1])));
-      z = _mm512_add_ps(z, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 2])));
-    }
-    _mm512_store_ps(sx, x);
-    _mm512_store_ps(sy, y);
-    _mm512_store_ps(sz, z);
-  } else {
-    __m128 x[NB], y[NB], z[NB];
-    for (int j = 0; j < NB; ++j) x[j] = y[j] = z[j] = _mm_setzero_ps();
-    for (std::size_t k = 0; k < C; ++k) {
-      ahead.Step();
-      const __m128 dx = _mm_set1_ps(a.d[3 * k]), dy = _mm_set1_ps(a.d[3 * k + 1]), dz = _mm_set1_ps(a.d[3 * k + 2]);
-      for (int j = 0; j < NB; ++j) {
-        const __m128 v = _mm_loadu_ps(w + static_cast<std::size_t>(j) * 4 * C + 4 * k);
-        x[j] = _mm_add_ps(x[j], _mm_mul_ps(v, dx));
-        y[j] = _mm_add_ps(y[j], _mm_mul_ps(v, dy));
-        z[j] = _mm_add_ps(z[j], _mm_mul_ps(v, dz));
-      }
-    }
-    for (int j = 0; j < NB; ++j) {
-      _mm_store_ps(sx + 4 * j, x[j]);
-      _mm_store_ps(sy + 4 * j, y[j]);
-      _mm_store_ps(sz + 4 * j, z[j]);
-    }
+  StreamPrefetch ahead(w, w + 16 * C, C);
+  __m512 x = _mm512_setzero_ps(), y = x, z = x;
+  for (std::size_t k = 0; k < C; ++k) {
+    ahead.Step();
+    const float* wk = w + 4 * k;
+    __m512 v = _mm512_castps128_ps512(_mm_loadu_ps(wk));
+    v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 4 * C), 1);
+    v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 8 * C), 2);
+    v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 12 * C), 3);
+    x = _mm512_add_ps(x, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k])));
+    y = _mm512_add_ps(y, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 1])));
+    z = _mm512_add_ps(z, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 2])));
   }
-  for (std::size_t i = 0; i < 4 * NB; ++i) {
-    const std::size_t l = l0 + i;
-    const float* r = a.rest_points + 3 * l;
-    float* o = reinterpret_cast<float*>(a.out + l * a.stride);
-    o[0] = r[0] + sx[i];
-    o[1] = r[1] + sy[i];
-    o[2] = r[2] + sz[i];
-  }
+  alignas(64) float sx[16], sy[16], sz[16];
+  _mm512_store_ps(sx, x);
+  _mm512_store_ps(sy, y);
+  _mm512_store_ps(sz, z);
+  WriteRows(a, l0, 16, sx, sy, sz);
 }
 
 }  // namespace
 
 void DenseRowsAvx512(const DenseArgs& a) {
   std::size_t l = a.lo;
-  for (; l + 16 <= a.hi; l += 16) DenseGroup<4>(a, l);
+  for (; l + 16 <= a.hi; l += 16) DenseGroup16(a, l);
   switch ((a.hi - l) / 4) {
-    case 1: DenseGroup<1>(a, l); break;
-    case 2: DenseGroup<2>(a, l); break;
-    case 3: DenseGroup<3>(a, l); break;
+    case 1: DenseBlocks128<1>(a, l); break;
+    case 2: DenseBlocks128<2>(a, l); break;
+    case 3: DenseBlocks128<3>(a, l); break;
     default: break;
   }
 }

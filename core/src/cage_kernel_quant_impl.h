@@ -35,7 +35,7 @@ struct StreamPrefetch {
 };
 
 // Rows [b, b + n) of a region whose sums are (sx, sy, sz)[l − b], those in [lo, hi) written:
-// x_l = r_l + sum (both layouts' kernels, Args = RegionArgs or QuantRegionArgs).
+// x_l = r_l + sum (every compressed and dense kernel: Args = RegionArgs, QuantRegionArgs or DenseArgs).
 template <typename Args>
 inline void WriteRows(const Args& a, std::size_t b, std::size_t n, const float* sx, const float* sy, const float* sz) {
   for (std::size_t i = 0; i < n; ++i) {
@@ -47,6 +47,35 @@ inline void WriteRows(const Args& a, std::size_t b, std::size_t n, const float* 
     o[1] = r[1] + sy[i];
     o[2] = r[2] + sz[i];
   }
+}
+
+// Dense blocks [l0, l0 + 4·NB) (cage_kernel.h, DenseArgs), one 128-bit vector of 4 rows each:
+// lane i is its row's sum over k in order, a multiply then an add, as the wider vectors and the
+// portable kernel sum it.
+template <int NB>
+void DenseBlocks128(const DenseArgs& a, std::size_t l0) {
+  const std::size_t C = a.C;
+  const float* w = a.w + l0 * C;  // block l0 / 4 starts at (l0 / 4)·4·C
+  StreamPrefetch ahead(w, w + 4 * NB * C, C);
+  __m128 x[NB], y[NB], z[NB];
+  for (int j = 0; j < NB; ++j) x[j] = y[j] = z[j] = _mm_setzero_ps();
+  for (std::size_t k = 0; k < C; ++k) {
+    ahead.Step();
+    const __m128 dx = _mm_set1_ps(a.d[3 * k]), dy = _mm_set1_ps(a.d[3 * k + 1]), dz = _mm_set1_ps(a.d[3 * k + 2]);
+    for (int j = 0; j < NB; ++j) {
+      const __m128 v = _mm_loadu_ps(w + static_cast<std::size_t>(j) * 4 * C + 4 * k);
+      x[j] = _mm_add_ps(x[j], _mm_mul_ps(v, dx));
+      y[j] = _mm_add_ps(y[j], _mm_mul_ps(v, dy));
+      z[j] = _mm_add_ps(z[j], _mm_mul_ps(v, dz));
+    }
+  }
+  alignas(16) float sx[4 * NB], sy[4 * NB], sz[4 * NB];
+  for (int j = 0; j < NB; ++j) {
+    _mm_store_ps(sx + 4 * j, x[j]);
+    _mm_store_ps(sy + 4 * j, y[j]);
+    _mm_store_ps(sz + 4 * j, z[j]);
+  }
+  WriteRows(a, l0, 4 * NB, sx, sy, sz);
 }
 
 // d_k, the displacement of cage point k less the affine fit M, with separate multiplies and adds
