@@ -117,8 +117,10 @@ std::size_t CageRegionQuantized(std::size_t rows, int rank, std::size_t cage_poi
 /// bits; the portable one sums with separate multiplies and adds; on the arm's cage, bent and
 /// jittered, all three are within 1e-6 of the cage's size of x_i = r_i + Σ_k w_ik D_k evaluated in
 /// double with the stored weights (CageTable::RowWeights), tested. Each build is bit for bit the
-/// same for any split, and all give the rest points bit for bit for an unmoved cage. Dense, CSR
-/// and exact regions have one kernel.
+/// same for any split, and all give the rest points bit for bit for an unmoved cage. Dense rows
+/// (the dense layout and the exact regions) have AVX2 and AVX-512 builds (8 and 16 rows to a
+/// vector) with the portable kernel's separate multiplies and adds in its order: all three give
+/// the same bits, tested. CSR has the portable kernel only.
 enum class CageKernel : unsigned char {
   kAuto,      ///< AVX-512 / AVX2 + FMA as exo/core/cpu.h allows, else portable
   kPortable,  ///< the reference
