@@ -13,6 +13,10 @@
 #include <string>
 #include <vector>
 
+namespace exo::core {
+class TaskRunner;
+}  // namespace exo::core
+
 namespace exo::cli {
 
 struct BenchOptions {
@@ -40,6 +44,11 @@ void RunRigBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& 
 void RunRigLoadBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);  // bench_load.cpp
 void RunFitBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);      // bench_fit.cpp
 void RunBindBenchmarks(const BenchOptions& options, std::vector<nlohmann::json>& results);     // bench_bind.cpp
+
+/// A run of the skinning suite's LBS-4 job, positions only, over `vertices` vertices on the runner
+/// it is given (its data, built once, is held by the function): the yardstick another suite times
+/// its kernel against in turns (InterleavedSeconds, PairRatios), as the skinning suite times DQS.
+std::function<void(core::TaskRunner&)> LbsYardstick(std::size_t vertices);
 
 /// Times `run` (after one warm-up call) `repeats` times and returns the median in seconds (wall
 /// clock; the process's CPU time under `exo bench --cpu-time`).

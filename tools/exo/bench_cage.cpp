@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <numbers>
 #include <random>
 
@@ -157,6 +158,9 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
   // --filter cage-bind (or any <type>-bind) is the bind suite's record alone.
   if (o.filter.find("-bind") != std::string::npos) return;
   const int level = 2;
+  // The compressed tables run o.vertices points, as LBS does: LBS-4 over as many vertices is timed
+  // in turns with them, and their records carry their speed over it (ratio_to_lbs...).
+  const std::function<void(core::TaskRunner&)> lbs = LbsYardstick(o.vertices);
   struct Config {
     const char* shape;
     int around, rings;
@@ -223,9 +227,16 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
       std::vector<core::Vec3f> out(vertices);
       for (int threads : o.threads) {
         core::ThreadPool pool(threads);
-        const double s = MedianSeconds(o.repeats, [&] {
-          core::RunParallel(core::CageJob{&table, cage_points, out, 0}, pool);
-        });
+        const auto run = [&] { core::RunParallel(core::CageJob{&table, cage_points, out, 0}, pool); };
+        double s = 0.0;
+        RatioSpread q;
+        if (layout.tolerance > 0.0) {
+          const std::vector<std::vector<double>> t = InterleavedSeconds(o.repeats, {[&] { lbs(pool); }, run});
+          s = Median(t[1]);
+          q = PairRatios(t[0], t[1]);
+        } else {
+          s = MedianSeconds(o.repeats, run);
+        }
         nlohmann::json r = {{"kernel", "cage"}, {"cage", cfg.shape}, {"cage_points", C}, {"level", level},
                             {"layout", layout.name},
                             {"nonzeros_per_vertex", static_cast<double>(table.nonzeros()) / static_cast<double>(vertices)},
@@ -233,6 +244,10 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
                             {"threads", threads}, {"vertices", vertices},
                             {"mverts_per_s", static_cast<double>(vertices) / s / 1e6}};
         if (layout.tolerance > 0.0) {
+          r["ratio_to_lbs"] = q.median;
+          r["ratio_to_lbs_min"] = q.min;
+          r["ratio_to_lbs_max"] = q.max;
+          r["ratio_to_lbs_best"] = q.of_minima;
           r["tolerance"] = layout.tolerance;
           r["weight_error_l1_max"] = summary.weight_error_l1_max;
           r["regions_low_rank"] = summary.regions_low_rank;
@@ -240,11 +255,15 @@ void RunCageBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& resul
           r["regions"] = summary.regions;
           r["mean_rank"] = summary.mean_rank;
         }
-        if (o.verbose)
-          std::fprintf(stderr, "%-40s %8.1f M vertices/s  %6.0f bytes/vertex\n",
+        if (o.verbose) {
+          char ratio[96] = "";
+          if (layout.tolerance > 0.0)
+            std::snprintf(ratio, sizeof ratio, "  %.3f x LBS (pairs %.3f-%.3f)", q.median, q.min, q.max);
+          std::fprintf(stderr, "%-40s %8.1f M vertices/s  %6.0f bytes/vertex%s\n",
                        ("cage " + std::string(cfg.shape) + " C=" + std::to_string(C) + " " + layout.name +
                         " threads=" + std::to_string(threads)).c_str(),
-                       r["mverts_per_s"].get<double>(), r["bytes_per_vertex"].get<double>());
+                       r["mverts_per_s"].get<double>(), r["bytes_per_vertex"].get<double>(), ratio);
+        }
         results.push_back(r);
       }
     }

@@ -9,6 +9,7 @@
 // transform), compiled here with the project's flags, the yardstick of the LBS kernel.
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -19,34 +20,74 @@
 #include "exo/rig/skinning.h"
 
 namespace exo::cli {
+namespace {
+
+constexpr int kInfluences = 4, kJoints = 64;
+
+// The suite's data: kJoints random rigid transforms, kInfluences random weights a vertex over
+// random joints, random positions and unit normals, and the outputs.
+struct SkinningData {
+  std::vector<Eigen::Matrix4f> mats;
+  std::vector<rig::DualQuatJoint> dqs;
+  std::vector<std::uint16_t> joints;
+  std::vector<float> weights;
+  std::vector<core::Vec3f> pos, nrm, out_p, out_n;
+  explicit SkinningData(std::size_t n) : mats(kJoints), dqs(kJoints), joints(n * kInfluences), weights(n * kInfluences),
+                                         pos(n), nrm(n), out_p(n), out_n(n) {
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<float> u(-1, 1), w01(0.01f, 1);
+    for (auto& m : mats) {
+      rig::Transform t;
+      t.rotation = Eigen::Quaternionf(Eigen::Vector4f(u(rng), u(rng), u(rng), u(rng)).normalized());
+      t.translation = {u(rng), u(rng), u(rng)};
+      m = t.Matrix();
+    }
+    rig::ToDualQuatJoints(mats, dqs);
+    for (std::size_t v = 0; v < n; ++v) {
+      float sum = 0;
+      for (int i = 0; i < kInfluences; ++i) {
+        joints[v * kInfluences + static_cast<std::size_t>(i)] = static_cast<std::uint16_t>(rng() % kJoints);
+        sum += weights[v * kInfluences + static_cast<std::size_t>(i)] = w01(rng);
+      }
+      for (int i = 0; i < kInfluences; ++i) weights[v * kInfluences + static_cast<std::size_t>(i)] /= sum;
+      pos[v] = {u(rng), u(rng), u(rng)};
+      nrm[v] = core::Vec3f(u(rng), u(rng), u(rng)).normalized();
+    }
+  }
+  rig::SkinningJob Job(rig::SkinningMethod method, bool normals) {
+    rig::SkinningJob job;
+    job.method = method;
+    job.world_from_bind = mats;
+    job.dual_quats = dqs;
+    job.influences = kInfluences;
+    job.joints = joints;
+    job.weights = weights;
+    job.in_positions = pos;
+    job.out_positions = out_p;
+    if (normals) {
+      job.in_normals = nrm;
+      job.out_normals = out_n;
+    }
+    return job;
+  }
+};
+
+}  // namespace
+
+std::function<void(core::TaskRunner&)> LbsYardstick(std::size_t vertices) {
+  auto data = std::make_shared<SkinningData>(vertices);
+  const rig::SkinningJob job = data->Job(rig::SkinningMethod::kLinear, false);
+  return [data, job](core::TaskRunner& runner) { core::RunParallel(job, runner); };
+}
 
 void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& results) {
-  constexpr int kInfluences = 4, kJoints = 64;
   const std::size_t n = o.vertices;
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<float> u(-1, 1), w01(0.01f, 1);
-  std::vector<Eigen::Matrix4f> mats(kJoints);
-  for (auto& m : mats) {
-    rig::Transform t;
-    t.rotation = Eigen::Quaternionf(Eigen::Vector4f(u(rng), u(rng), u(rng), u(rng)).normalized());
-    t.translation = {u(rng), u(rng), u(rng)};
-    m = t.Matrix();
-  }
-  std::vector<rig::DualQuatJoint> dqs(kJoints);
-  rig::ToDualQuatJoints(mats, dqs);
-  std::vector<std::uint16_t> joints(n * kInfluences);
-  std::vector<float> weights(n * kInfluences);
-  std::vector<core::Vec3f> pos(n), nrm(n), out_p(n), out_n(n);
-  for (std::size_t v = 0; v < n; ++v) {
-    float sum = 0;
-    for (int i = 0; i < kInfluences; ++i) {
-      joints[v * kInfluences + static_cast<std::size_t>(i)] = static_cast<std::uint16_t>(rng() % kJoints);
-      sum += weights[v * kInfluences + static_cast<std::size_t>(i)] = w01(rng);
-    }
-    for (int i = 0; i < kInfluences; ++i) weights[v * kInfluences + static_cast<std::size_t>(i)] /= sum;
-    pos[v] = {u(rng), u(rng), u(rng)};
-    nrm[v] = core::Vec3f(u(rng), u(rng), u(rng)).normalized();
-  }
+  SkinningData data(n);
+  const std::vector<Eigen::Matrix4f>& mats = data.mats;
+  const std::vector<std::uint16_t>& joints = data.joints;
+  const std::vector<float>& weights = data.weights;
+  const std::vector<core::Vec3f>& pos = data.pos;
+  std::vector<core::Vec3f>& out_p = data.out_p;
   // With LBS: --filter skinning (or a part of it), skinning-lbs, lbs-loop.
   if (o.filter.empty() || std::string("skinning").find(o.filter) != std::string::npos ||
       o.filter.find("lbs") != std::string::npos) {
@@ -76,22 +117,7 @@ void RunSkinningBenchmarks(const BenchOptions& o, std::vector<nlohmann::json>& r
       core::ThreadPool pool(threads);
       std::vector<rig::SkinningJob> jobs;
       std::vector<std::function<void()>> runs;
-      for (rig::SkinningMethod method : methods) {
-        rig::SkinningJob job;
-        job.method = method;
-        job.world_from_bind = mats;
-        job.dual_quats = dqs;
-        job.influences = kInfluences;
-        job.joints = joints;
-        job.weights = weights;
-        job.in_positions = pos;
-        job.out_positions = out_p;
-        if (normals) {
-          job.in_normals = nrm;
-          job.out_normals = out_n;
-        }
-        jobs.push_back(job);
-      }
+      for (rig::SkinningMethod method : methods) jobs.push_back(data.Job(method, normals));
       for (const rig::SkinningJob& job : jobs) runs.push_back([&job, &pool] { core::RunParallel(job, pool); });
       // LBS and DQS timed in turns in this process (InterleavedSeconds), so a change of load
       // weighs on both: DQS's record carries its ratio to LBS per pair of runs.
