@@ -101,13 +101,7 @@ void Rows(const RegionArgs& a, std::size_t b, const float* gx, const float* gy, 
       z[j] = _mm256_fmadd_ps(u, g2, z[j]);
     }
   }
-  alignas(32) float sx[8 * NB], sy[8 * NB], sz[8 * NB];
-  for (int j = 0; j < NB; ++j) {
-    _mm256_store_ps(sx + 8 * j, x[j]);
-    _mm256_store_ps(sy + 8 * j, y[j]);
-    _mm256_store_ps(sz + 8 * j, z[j]);
-  }
-  WriteRows(a, b, 8 * NB, sx, sy, sz);
+  WriteLanes(a, b, x, y, z);
 }
 
 
@@ -153,13 +147,7 @@ void QuantRows(const QuantRegionArgs& a, std::size_t b, const float* gx, const f
       z[h] = _mm256_fmadd_ps(uu, g2, z[h]);
     }
   }
-  alignas(32) float sx[8 * NH], sy[8 * NH], sz[8 * NH];
-  for (int h = 0; h < NH; ++h) {
-    _mm256_store_ps(sx + 8 * h, x[h]);
-    _mm256_store_ps(sy + 8 * h, y[h]);
-    _mm256_store_ps(sz + 8 * h, z[h]);
-  }
-  WriteRows(a, b, 8 * NH, sx, sy, sz);
+  WriteLanes(a, b, x, y, z);
 }
 
 // Dense blocks: 2 blocks of 4 rows to a vector (8 rows), NV vectors a step; lane i is row l0 + i's
@@ -182,13 +170,7 @@ void DenseGroup(const DenseArgs& a, std::size_t l0) {
       z[j] = _mm256_add_ps(z[j], _mm256_mul_ps(v, dz));
     }
   }
-  alignas(32) float sx[8 * NV], sy[8 * NV], sz[8 * NV];
-  for (int j = 0; j < NV; ++j) {
-    _mm256_store_ps(sx + 8 * j, x[j]);
-    _mm256_store_ps(sy + 8 * j, y[j]);
-    _mm256_store_ps(sz + 8 * j, z[j]);
-  }
-  WriteRows(a, l0, 8 * NV, sx, sy, sz);
+  WriteLanes(a, l0, x, y, z);
 }
 
 }  // namespace

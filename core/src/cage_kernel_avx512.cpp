@@ -64,11 +64,7 @@ void Project512(const QuantRegionArgs& a, float* gx, float* gy, float* gz) {
       default: ProjectPass<4>(a, R8, q0, gx, gy, gz); break;
     }
   }
-  for (std::size_t q = 0; q < a.R; ++q) {
-    gx[q] *= a.scales[q];
-    gy[q] *= a.scales[q];
-    gz[q] *= a.scales[q];
-  }
+  ScaleRanks(a, gx, gy, gz);
 }
 
 // Lane i of x, y, z from 16 xyz triples in three vectors (AoS → SoA) and back.
@@ -165,13 +161,7 @@ void QuantBlocks(const QuantRegionArgs& a, std::size_t b, const float* gx, const
     }
     return;
   }
-  alignas(64) float sx[16 * NB], sy[16 * NB], sz[16 * NB];
-  for (int j = 0; j < NB; ++j) {
-    _mm512_store_ps(sx + 16 * j, x[j]);
-    _mm512_store_ps(sy + 16 * j, y[j]);
-    _mm512_store_ps(sz + 16 * j, z[j]);
-  }
-  WriteRows(a, b, 16 * NB, sx, sy, sz);
+  WriteLanes(a, b, x, y, z);
 }
 
 // Dense blocks: 4 blocks of 4 rows to a vector (16 rows); lane i is row l0 + i's sum in k order
@@ -180,7 +170,7 @@ void DenseGroup16(const DenseArgs& a, std::size_t l0) {
   const std::size_t C = a.C;
   const float* w = a.w + l0 * C;  // block l0 / 4 starts at (l0 / 4)·4·C
   StreamPrefetch ahead(w, w + 16 * C, C);
-  __m512 x = _mm512_setzero_ps(), y = x, z = x;
+  __m512 x[1] = {_mm512_setzero_ps()}, y[1] = {x[0]}, z[1] = {x[0]};
   for (std::size_t k = 0; k < C; ++k) {
     ahead.Step();
     const float* wk = w + 4 * k;
@@ -188,15 +178,11 @@ void DenseGroup16(const DenseArgs& a, std::size_t l0) {
     v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 4 * C), 1);
     v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 8 * C), 2);
     v = _mm512_insertf32x4(v, _mm_loadu_ps(wk + 12 * C), 3);
-    x = _mm512_add_ps(x, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k])));
-    y = _mm512_add_ps(y, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 1])));
-    z = _mm512_add_ps(z, _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 2])));
+    x[0] = _mm512_add_ps(x[0], _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k])));
+    y[0] = _mm512_add_ps(y[0], _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 1])));
+    z[0] = _mm512_add_ps(z[0], _mm512_mul_ps(v, _mm512_set1_ps(a.d[3 * k + 2])));
   }
-  alignas(64) float sx[16], sy[16], sz[16];
-  _mm512_store_ps(sx, x);
-  _mm512_store_ps(sy, y);
-  _mm512_store_ps(sz, z);
-  WriteRows(a, l0, 16, sx, sy, sz);
+  WriteLanes(a, l0, x, y, z);
 }
 
 }  // namespace

@@ -49,6 +49,29 @@ inline void WriteRows(const Args& a, std::size_t b, std::size_t n, const float* 
   }
 }
 
+// Rows [b, b + lanes·N) from N vectors of each sum (V a float vector the build has: __m128,
+// __m256 or __m512; row b + lanes·j + i in lane i of vector j): stored, then written by WriteRows.
+template <typename Args, typename V, int N>
+inline void WriteLanes(const Args& a, std::size_t b, const V (&x)[N], const V (&y)[N], const V (&z)[N]) {
+  constexpr std::size_t kLanes = sizeof(V) / sizeof(float);
+  alignas(64) float sx[kLanes * N], sy[kLanes * N], sz[kLanes * N];
+  for (std::size_t j = 0; j < static_cast<std::size_t>(N); ++j) {
+    __builtin_memcpy(sx + kLanes * j, &x[j], sizeof(V));
+    __builtin_memcpy(sy + kLanes * j, &y[j], sizeof(V));
+    __builtin_memcpy(sz + kLanes * j, &z[j], sizeof(V));
+  }
+  WriteRows(a, b, kLanes * N, sx, sy, sz);
+}
+
+// G_q ·= s_q for the region's R ranks (the projections' last step).
+inline void ScaleRanks(const QuantRegionArgs& a, float* gx, float* gy, float* gz) {
+  for (std::size_t q = 0; q < a.R; ++q) {
+    gx[q] *= a.scales[q];
+    gy[q] *= a.scales[q];
+    gz[q] *= a.scales[q];
+  }
+}
+
 // Dense blocks [l0, l0 + 4·NB) (cage_kernel.h, DenseArgs), one 128-bit vector of 4 rows each:
 // lane i is its row's sum over k in order, a multiply then an add, as the wider vectors and the
 // portable kernel sum it.
@@ -69,13 +92,7 @@ void DenseBlocks128(const DenseArgs& a, std::size_t l0) {
       z[j] = _mm_add_ps(z[j], _mm_mul_ps(v, dz));
     }
   }
-  alignas(16) float sx[4 * NB], sy[4 * NB], sz[4 * NB];
-  for (int j = 0; j < NB; ++j) {
-    _mm_store_ps(sx + 4 * j, x[j]);
-    _mm_store_ps(sy + 4 * j, y[j]);
-    _mm_store_ps(sz + 4 * j, z[j]);
-  }
-  WriteRows(a, l0, 4 * NB, sx, sy, sz);
+  WriteLanes(a, l0, x, y, z);
 }
 
 // d_k, the displacement of cage point k less the affine fit M, with separate multiplies and adds
@@ -131,9 +148,5 @@ inline void QuantProject(const QuantRegionArgs& a, float* gx, float* gy, float* 
       default: QuantProjectChunks<4>(a, R8, q0, gx, gy, gz); break;
     }
   }
-  for (std::size_t q = 0; q < a.R; ++q) {
-    gx[q] *= a.scales[q];
-    gy[q] *= a.scales[q];
-    gz[q] *= a.scales[q];
-  }
+  ScaleRanks(a, gx, gy, gz);
 }
